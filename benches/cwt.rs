@@ -1,0 +1,2 @@
+//! CWT throughput benchmarks (being built).
+fn main() {}

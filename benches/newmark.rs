@@ -1,0 +1,2 @@
+//! Newmark pass benchmarks (being built).
+fn main() {}

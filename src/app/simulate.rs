@@ -1,0 +1,7 @@
+//! `driveby simulate`.
+
+use std::process::ExitCode;
+
+pub fn run(_args: crate::cli::SimulateArgs) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("`driveby simulate` is being built")
+}

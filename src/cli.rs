@@ -1,0 +1,160 @@
+//! The command line: clap derive structs only. Handlers live in `src/app/`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Drive-by structural health monitoring of railway bridges: simulate train–track–bridge
+/// passes, transform bogie accelerations with a Mexican-hat CWT (GPU or CPU), and turn
+/// healthy-vs-damaged differences into detectability statistics.
+#[derive(Debug, Parser)]
+#[command(name = "driveby", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a detectability study: simulate, add noise, transform, write statistics and plots.
+    Run(RunArgs),
+    /// Check a study file and report every problem at once.
+    Validate(ValidateArgs),
+    /// Simulate one pass (or a moving force on the bare beam) and write its time histories.
+    Simulate(SimulateArgs),
+    /// Natural frequencies of the bridge beam (or of the coupled track + bridge).
+    Modes(ModesArgs),
+    /// Continuous wavelet transform of one column of a signal file.
+    Cwt(CwtArgs),
+    /// List the GPU adapters found and which one `--backend auto` picks.
+    Devices,
+}
+
+/// Which CWT backend runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// A hardware GPU if one can be created, else the CPU (says which and why).
+    Auto,
+    /// A GPU adapter (software adapters such as lavapipe accepted); an error if none.
+    Gpu,
+    /// The CPU (rayon).
+    Cpu,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The study file (TOML).
+    pub study: PathBuf,
+    /// Results folder (default: `results/<study name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overrides the study's `backend`.
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print only errors.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// The study file (TOML).
+    pub study: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct DamageArgs {
+    /// Depth loss α in [0, 1) of the damaged elements.
+    #[arg(long, requires = "damage_elements")]
+    pub damage_level: Option<f64>,
+    /// Damaged beam elements, 1-based, comma-separated (e.g. 22,23).
+    #[arg(long, value_delimiter = ',', requires = "damage_level")]
+    pub damage_elements: Option<Vec<usize>>,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Model file (TOML with `[vehicle]`, `[track]`, `[bridge]`, `[simulation]` sections).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Vehicle (or force) speed, km/h (default: the model's, 120).
+    #[arg(long)]
+    pub speed_kmh: Option<f64>,
+    /// Time step, s (default: the model's, 1.25e-3).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    #[command(flatten)]
+    pub damage: DamageArgs,
+    /// Verification mode: a constant force of this many newtons crossing the bare beam
+    /// (no track, no vehicle).
+    #[arg(long)]
+    pub moving_force: Option<f64>,
+    /// Output file, `.parquet` or `.csv`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Model file (TOML).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    #[command(flatten)]
+    pub damage: DamageArgs,
+    /// Number of frequencies.
+    #[arg(long, default_value_t = 5)]
+    pub count: usize,
+    /// Modes of the coupled track + bridge system (bridge-dominated modes marked).
+    #[arg(long)]
+    pub coupled: bool,
+    /// Print `{"frequencies_hz": [...]}`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DiscretisationArg {
+    Sampled,
+    Pywt,
+}
+
+#[derive(Debug, Args)]
+pub struct CwtArgs {
+    /// Signal file, `.parquet` or `.csv`.
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Column holding the signal.
+    #[arg(long)]
+    pub column: String,
+    /// Sampling period, s (default: from a `time_s` column).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Scales `A:B[:STEP]` (step default 1).
+    #[arg(long, group = "scale_spec")]
+    pub scales: Option<String>,
+    /// Scales as a list `a,b,c`.
+    #[arg(long, group = "scale_spec", value_delimiter = ',')]
+    pub scales_list: Option<Vec<f64>>,
+    /// A pseudo-frequency band `LO:HI` in Hz (with --scale-count).
+    #[arg(long, group = "scale_spec", requires = "scale_count")]
+    pub band_hz: Option<String>,
+    /// Number of log-spaced scales in --band-hz.
+    #[arg(long)]
+    pub scale_count: Option<usize>,
+    #[arg(long, value_enum, default_value_t = DiscretisationArg::Sampled)]
+    pub discretisation: DiscretisationArg,
+    /// `pywt` precision (2^P points of the integrated wavelet).
+    #[arg(long, default_value_t = 10)]
+    pub precision: u32,
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+    /// 32 or 64 (the GPU computes in 32).
+    #[arg(long)]
+    pub precision_bits: Option<u32>,
+    /// Output file (`.parquet`).
+    #[arg(long)]
+    pub out: PathBuf,
+}

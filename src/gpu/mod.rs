@@ -1,0 +1,1 @@
+//! The GPU backend of the CWT: the only module that imports wgpu.

@@ -1,0 +1,41 @@
+//! # driveby — drive-by structural health monitoring of railway bridges
+//!
+//! A train crosses a bridge; accelerometers on its front bogie record the ride; damage in the
+//! bridge (a loss of stiffness in a few beam elements) changes that record. driveby answers
+//! *how small a damage can this detect, at which noise level, how reliably, and where?*
+//!
+//! The pipeline, one module per step:
+//!
+//! 1. [`study`] — a TOML study file → a validated [`study::Study`] → a grid of scenarios.
+//! 2. [`model`] — the train–track–bridge (TTB) model: 10-DOF vehicle, rail on pad / sleeper /
+//!    ballast / sub-ballast, the simply supported bridge beam and its damage, assembled in
+//!    position-ordered banded form.
+//! 3. [`solver`] — banded SPD factorisation and Newmark-β time stepping with the moving wheel
+//!    coupling as a low-rank update; modal analysis. One call = one clean pass.
+//! 4. [`noise`] — counter-based random streams and the measurement-noise models.
+//! 5. [`wavelet`] — the Mexican-hat CWT behind one seam, [`wavelet::CwtBackend`], with a CPU
+//!    implementation here and a GPU one in [`gpu`] (the only module that touches wgpu;
+//!    its WGSL kernels live in `shaders/`).
+//! 6. [`detect`] — damage indicators, null thresholds, POD with Clopper–Pearson intervals,
+//!    minimum detectable damage and localisation; pure functions of arrays.
+//! 7. [`output`] — Parquet / CSV tables (atomic writes), PNG plots, the run manifest.
+//!
+//! `src/main.rs` and `src/cli.rs` are the command-line interface only.
+//!
+//! Units are SI throughout (m, s, kg, N, Pa, m/s²); vertical quantities are positive upward.
+
+pub mod detect;
+pub mod error;
+#[cfg(feature = "gpu")]
+pub mod gpu;
+pub mod model;
+pub mod noise;
+pub mod output;
+pub mod solver;
+pub mod study;
+pub mod wavelet;
+
+pub use error::Error;
+
+/// The crate version, recorded in every output file's metadata.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

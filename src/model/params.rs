@@ -1,0 +1,298 @@
+//! Every physical parameter of the train–track–bridge model, with the paper's values as
+//! defaults (Bowe, Quirke, Cantero & OBrien 2015, Tables 1–3; DESIGN.md §2).
+//!
+//! These are plain, already-validated numbers in SI units. Reading them from TOML (with
+//! file/line errors) lives in `study::model_spec`; building matrices from them lives in the
+//! other files of [`crate::model`].
+
+/// The 10-DOF "half-car" vehicle (paper Table 1, Chinese Star power car).
+///
+/// DOFs: body bounce and pitch, two bogies' bounce and pitch, four wheels' vertical
+/// displacement. Wheel 1 leads; axle offsets are measured backwards from the leading wheel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleParams {
+    /// Mass of one wheel (wheelset share), kg. Table 1: 1843.5.
+    pub wheel_mass_kg: f64,
+    /// Mass of one bogie, kg. Table 1: 5630.8.
+    pub bogie_mass_kg: f64,
+    /// Pitch moment of inertia of one bogie, kg·m². Table 1: 9487.
+    pub bogie_inertia_kgm2: f64,
+    /// Mass of the car body, kg. Table 1: 59364.2.
+    pub body_mass_kg: f64,
+    /// Pitch moment of inertia of the car body, kg·m². Table 1: 1.723e6.
+    pub body_inertia_kgm2: f64,
+    /// Primary suspension stiffness per wheel, N/m. Table 1: 4.7992e6.
+    pub primary_stiffness_npm: f64,
+    /// Primary suspension damping per wheel, N·s/m. Table 1: 60e3.
+    pub primary_damping_nspm: f64,
+    /// Secondary suspension stiffness per bogie, N/m. Table 1: 1.7716e6.
+    pub secondary_stiffness_npm: f64,
+    /// Secondary suspension damping per bogie, N·s/m. Table 1: 90e3.
+    pub secondary_damping_nspm: f64,
+    /// Distance between the two bogie centres, m. Table 1: 11.46.
+    pub bogie_spacing_m: f64,
+    /// Distance between the two axles of a bogie, m. Table 1: 3.
+    pub axle_spacing_m: f64,
+    /// Overhang of the body beyond the outer axles, front and back, m. Table 1: 3.
+    /// Geometry only (it sets the train length); it carries no stiffness.
+    pub overhang_m: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        // Bowe et al. 2015, Table 1.
+        Self {
+            wheel_mass_kg: 1843.5,
+            bogie_mass_kg: 5630.8,
+            bogie_inertia_kgm2: 9487.0,
+            body_mass_kg: 59364.2,
+            body_inertia_kgm2: 1.723e6,
+            primary_stiffness_npm: 4.7992e6,
+            primary_damping_nspm: 60e3,
+            secondary_stiffness_npm: 1.7716e6,
+            secondary_damping_nspm: 90e3,
+            bogie_spacing_m: 11.46,
+            axle_spacing_m: 3.0,
+            overhang_m: 3.0,
+        }
+    }
+}
+
+impl VehicleParams {
+    /// Offsets of the four wheels behind the leading wheel, m: `[0, a, b, b + a]` with
+    /// `a` the axle spacing and `b` the bogie spacing (x₂ = x₁ − 3, x₃ = x₁ − 11.46,
+    /// x₄ = x₁ − 14.46 for the paper's car).
+    pub fn wheel_offsets_m(&self) -> [f64; 4] {
+        let a = self.axle_spacing_m;
+        let b = self.bogie_spacing_m;
+        [0.0, a, b, b + a]
+    }
+
+    /// Total mass of the vehicle, kg (body + 2 bogies + 4 wheels).
+    pub fn total_mass_kg(&self) -> f64 {
+        self.body_mass_kg + 2.0 * self.bogie_mass_kg + 4.0 * self.wheel_mass_kg
+    }
+}
+
+/// The track (paper Table 2). Values the paper marks "per rail" are already doubled here for
+/// the planar model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackParams {
+    /// Rail Young's modulus, Pa. Table 2: 2.059e11.
+    pub rail_youngs_modulus_pa: f64,
+    /// Rail second moment of area, both rails, m⁴. Table 2: 2 × 3.217e-5.
+    pub rail_second_moment_m4: f64,
+    /// Rail mass per unit length, both rails, kg/m. Table 2: 2 × 60.64.
+    pub rail_mass_per_length_kgpm: f64,
+    /// Rail pad stiffness (rail–sleeper), N/m. Table 2: 6.5e7.
+    pub pad_stiffness_npm: f64,
+    /// Rail pad damping, N·s/m. Table 2: 7.5e4.
+    pub pad_damping_nspm: f64,
+    /// Sleeper mass (both half-sleepers), kg. Table 2: 2 × 125.5.
+    pub sleeper_mass_kg: f64,
+    /// Sleeper spacing, m. Table 2: 0.545. Rail elements are half of it.
+    pub sleeper_spacing_m: f64,
+    /// Ballast stiffness (sleeper–ballast mass), N/m. Table 2: 137.75e6.
+    pub ballast_stiffness_npm: f64,
+    /// Ballast damping, N·s/m. Table 2: 5.88e4.
+    pub ballast_damping_nspm: f64,
+    /// Ballast mass per sleeper, kg. Table 2: 531.4.
+    pub ballast_mass_kg: f64,
+    /// Sub-ballast stiffness (ballast mass–ground), N/m. Table 2: 77.5e6.
+    pub subballast_stiffness_npm: f64,
+    /// Sub-ballast damping, N·s/m. Table 2: 3.115e4.
+    pub subballast_damping_nspm: f64,
+    /// Beam–sleeper pad stiffness on the bridge (no ballast there), N/m. Table 2: 77.5e6.
+    pub beam_pad_stiffness_npm: f64,
+    /// Beam–sleeper pad damping, N·s/m. Table 2: 90e3.
+    pub beam_pad_damping_nspm: f64,
+    /// Rail modelled before the bridge's left support, m **(choice)**: long enough that the
+    /// whole vehicle starts on track (the leading wheel starts `approach_m` before the bridge)
+    /// and doubling it changes the bogie signal by < 1 %.
+    pub margin_before_m: f64,
+    /// Rail modelled after the bridge's right support, m **(choice)**, same rule.
+    pub margin_after_m: f64,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        // Bowe et al. 2015, Table 2 (per-rail values doubled for the planar model).
+        Self {
+            rail_youngs_modulus_pa: 2.059e11,
+            rail_second_moment_m4: 2.0 * 3.217e-5,
+            rail_mass_per_length_kgpm: 2.0 * 60.64,
+            pad_stiffness_npm: 6.5e7,
+            pad_damping_nspm: 7.5e4,
+            sleeper_mass_kg: 2.0 * 125.5,
+            sleeper_spacing_m: 0.545,
+            ballast_stiffness_npm: 137.75e6,
+            ballast_damping_nspm: 5.88e4,
+            ballast_mass_kg: 531.4,
+            subballast_stiffness_npm: 77.5e6,
+            subballast_damping_nspm: 3.115e4,
+            beam_pad_stiffness_npm: 77.5e6,
+            beam_pad_damping_nspm: 90e3,
+            margin_before_m: 40.0,
+            margin_after_m: 40.0,
+        }
+    }
+}
+
+/// The simply supported bridge beam (paper Table 3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeParams {
+    /// Young's modulus, Pa. Table 3: 25e9.
+    pub youngs_modulus_pa: f64,
+    /// Second moment of area, m⁴. Table 3: 1.46.
+    pub second_moment_m4: f64,
+    /// Mass per unit length, kg/m. Table 3: 17777.
+    pub mass_per_length_kgpm: f64,
+    /// Number of beam elements; each equals a rail element (half a sleeper spacing), so the
+    /// span is `elements × sleeper_spacing / 2` = 74 × 0.2725 = 20.165 m. Paper §2.3: 74.
+    pub elements: usize,
+    /// Rayleigh damping ratio on the first two modes. Table 3: 0.01.
+    pub damping_ratio: f64,
+}
+
+impl Default for BridgeParams {
+    fn default() -> Self {
+        // Bowe et al. 2015, Table 3 and §2.3.
+        Self {
+            youngs_modulus_pa: 25e9,
+            second_moment_m4: 1.46,
+            mass_per_length_kgpm: 17777.0,
+            elements: 74,
+            damping_ratio: 0.01,
+        }
+    }
+}
+
+/// How a pass is integrated in time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationParams {
+    /// Time step, s **(choice)**: 1.25 ms (DESIGN.md §3: the paper's scale band 10–50 then
+    /// maps to 20–4 Hz).
+    pub dt_s: f64,
+    /// Vehicle speed, m/s. Paper §4: 120 km/h.
+    pub speed_mps: f64,
+    /// Distance from the leading wheel to the left support at t = 0, m. Paper §2.4: 10.
+    pub approach_m: f64,
+    /// Free-vibration time after the last wheel leaves the bridge, s. DESIGN.md §2: 1.
+    pub free_vibration_s: f64,
+    /// Newmark γ. Newmark (1959) average acceleration: 1/2.
+    pub newmark_gamma: f64,
+    /// Newmark β. Newmark (1959) average acceleration: 1/4.
+    pub newmark_beta: f64,
+    /// Keep the convective wheel terms (N′·v, N″·v²) of the moving contact.
+    pub convective_terms: bool,
+    /// Apply gravity (static initial state under self-weight and vehicle weight).
+    pub gravity: bool,
+    /// Gravitational acceleration, m/s².
+    pub gravity_mps2: f64,
+}
+
+impl Default for SimulationParams {
+    fn default() -> Self {
+        Self {
+            dt_s: 1.25e-3,
+            speed_mps: 120.0 / 3.6,
+            approach_m: 10.0,
+            free_vibration_s: 1.0,
+            newmark_gamma: 0.5,
+            newmark_beta: 0.25,
+            convective_terms: true,
+            gravity: true,
+            gravity_mps2: 9.81,
+        }
+    }
+}
+
+/// Damage: a loss `level` of section depth in chosen beam elements (1-based, 1..=elements).
+/// The element's second moment of area becomes `I·(1 − level)³`; its mass is unchanged
+/// (DESIGN.md §2, **choice**). Several zones may carry different levels.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Damage {
+    /// Damaged zones; empty means a healthy bridge.
+    pub zones: Vec<DamageZone>,
+}
+
+/// One damaged zone: the same depth loss in each listed element.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DamageZone {
+    /// Depth loss α in [0, 1).
+    pub level: f64,
+    /// 1-based element numbers.
+    pub elements: Vec<usize>,
+}
+
+impl Damage {
+    /// A healthy bridge.
+    pub fn none() -> Self {
+        Self::default()
+    }
+
+    /// One zone of depth loss `level` over `elements` (1-based).
+    pub fn single(level: f64, elements: &[usize]) -> Self {
+        Self {
+            zones: vec![DamageZone {
+                level,
+                elements: elements.to_vec(),
+            }],
+        }
+    }
+
+    /// Stiffness factor `(1 − α)³` of element `element` (1-based); 1 when undamaged. If
+    /// zones overlap, their depth losses compound: `Π (1 − αᵢ)³`.
+    pub fn stiffness_factor(&self, element: usize) -> f64 {
+        self.zones
+            .iter()
+            .filter(|z| z.elements.contains(&element))
+            .map(|z| (1.0 - z.level).powi(3))
+            .product()
+    }
+}
+
+/// The whole model: what `--model FILE` and a study's `[vehicle]`, `[track]`, `[bridge]`,
+/// `[simulation]` sections override.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ModelParams {
+    pub vehicle: VehicleParams,
+    pub track: TrackParams,
+    pub bridge: BridgeParams,
+    pub simulation: SimulationParams,
+}
+
+impl ModelParams {
+    /// Length of one rail (and beam) element, m: half a sleeper spacing (paper §2.2).
+    pub fn element_length_m(&self) -> f64 {
+        self.track.sleeper_spacing_m / 2.0
+    }
+
+    /// The discretised bridge span, m (74 × 0.2725 = 20.165 m by default).
+    pub fn span_m(&self) -> f64 {
+        self.bridge.elements as f64 * self.element_length_m()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_span_and_first_frequency() {
+        let m = ModelParams::default();
+        assert!((m.span_m() - 20.165).abs() < 1e-12);
+        // Euler–Bernoulli simply supported beam: f1 = π/(2L²)·√(EI/μ) = 5.5353 Hz (DESIGN §2).
+        let b = &m.bridge;
+        let f1 = std::f64::consts::PI / (2.0 * m.span_m().powi(2))
+            * (b.youngs_modulus_pa * b.second_moment_m4 / b.mass_per_length_kgpm).sqrt();
+        assert!((f1 - 5.5353).abs() < 5e-4, "f1 = {f1}");
+    }
+
+    #[test]
+    fn damage_factor_is_cubic_in_depth_loss() {
+        let d = Damage::single(0.1, &[22, 23]);
+        assert!((d.stiffness_factor(22) - 0.729).abs() < 1e-12);
+        assert_eq!(d.stiffness_factor(21), 1.0);
+    }
+}

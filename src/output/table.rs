@@ -1,0 +1,282 @@
+//! A small columnar table and its writers: Parquet (snappy, with key–value metadata) and
+//! CSV. Files are written to a temporary file in the destination folder and renamed into
+//! place, so an interrupted run never leaves a partial file that looks complete.
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::builder::{Int64Builder, ListBuilder};
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use super::OutputError;
+
+/// One column's values.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    F64(Vec<f64>),
+    I64(Vec<i64>),
+    Bool(Vec<bool>),
+    Str(Vec<String>),
+    /// A list of integers per row (Parquet `list<int64>`; CSV: `22;23`).
+    ListI64(Vec<Vec<i64>>),
+}
+
+impl Column {
+    pub fn len(&self) -> usize {
+        match self {
+            Self::F64(v) => v.len(),
+            Self::I64(v) => v.len(),
+            Self::Bool(v) => v.len(),
+            Self::Str(v) => v.len(),
+            Self::ListI64(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn data_type(&self) -> DataType {
+        match self {
+            Self::F64(_) => DataType::Float64,
+            Self::I64(_) => DataType::Int64,
+            Self::Bool(_) => DataType::Boolean,
+            Self::Str(_) => DataType::Utf8,
+            Self::ListI64(_) => DataType::List(Arc::new(Field::new("item", DataType::Int64, true))),
+        }
+    }
+
+    fn to_array(&self) -> ArrayRef {
+        match self {
+            Self::F64(v) => Arc::new(Float64Array::from(v.clone())),
+            Self::I64(v) => Arc::new(Int64Array::from(v.clone())),
+            Self::Bool(v) => Arc::new(BooleanArray::from(v.clone())),
+            Self::Str(v) => Arc::new(StringArray::from(v.clone())),
+            Self::ListI64(v) => {
+                let mut b = ListBuilder::new(Int64Builder::new());
+                for row in v {
+                    b.values().append_slice(row);
+                    b.append(true);
+                }
+                Arc::new(b.finish())
+            }
+        }
+    }
+
+    fn csv_cell(&self, row: usize) -> String {
+        match self {
+            Self::F64(v) => format!("{:e}", v[row]),
+            Self::I64(v) => v[row].to_string(),
+            Self::Bool(v) => v[row].to_string(),
+            Self::Str(v) => v[row].clone(),
+            Self::ListI64(v) => v[row]
+                .iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(";"),
+        }
+    }
+}
+
+/// Named columns of equal length, plus key–value metadata for Parquet.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Table {
+    pub columns: Vec<(String, Column)>,
+    pub metadata: Vec<(String, String)>,
+}
+
+impl Table {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Appends a column (builder style).
+    pub fn with(mut self, name: &str, column: Column) -> Self {
+        self.columns.push((name.to_string(), column));
+        self
+    }
+
+    /// Appends a key–value metadata entry (builder style).
+    pub fn meta(mut self, key: &str, value: impl Into<String>) -> Self {
+        self.metadata.push((key.to_string(), value.into()));
+        self
+    }
+
+    /// Number of rows (0 for a table without columns).
+    pub fn rows(&self) -> usize {
+        self.columns.first().map_or(0, |(_, c)| c.len())
+    }
+
+    /// The Arrow schema (field order = column order; nullable = false except list items).
+    pub fn schema(&self) -> Schema {
+        let fields: Vec<Field> = self
+            .columns
+            .iter()
+            .map(|(n, c)| Field::new(n, c.data_type(), false))
+            .collect();
+        Schema::new(fields)
+    }
+
+    /// The table as one Arrow record batch.
+    ///
+    /// # Panics
+    /// If the columns differ in length (a programming error of the caller).
+    pub fn to_record_batch(&self) -> RecordBatch {
+        let arrays: Vec<ArrayRef> = self.columns.iter().map(|(_, c)| c.to_array()).collect();
+        RecordBatch::try_new(Arc::new(self.schema()), arrays)
+            .expect("table columns must have equal lengths")
+    }
+
+    /// Writes Parquet to any writer (used for round-trip tests through a `Vec<u8>`).
+    ///
+    /// # Errors
+    /// A Parquet or I/O failure, as a message.
+    pub fn write_parquet_to<W: Write + Send>(&self, w: W) -> Result<(), String> {
+        let kv: Vec<KeyValue> = self
+            .metadata
+            .iter()
+            .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
+            .collect();
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .set_key_value_metadata(Some(kv))
+            .build();
+        let batch = self.to_record_batch();
+        let mut writer =
+            ArrowWriter::try_new(w, batch.schema(), Some(props)).map_err(|e| e.to_string())?;
+        writer.write(&batch).map_err(|e| e.to_string())?;
+        writer.close().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    /// Writes CSV (header row, then one line per row) to any writer.
+    ///
+    /// # Errors
+    /// An I/O failure.
+    pub fn write_csv_to<W: Write>(&self, mut w: W) -> std::io::Result<()> {
+        let header: Vec<&str> = self.columns.iter().map(|(n, _)| n.as_str()).collect();
+        writeln!(w, "{}", header.join(","))?;
+        for row in 0..self.rows() {
+            let cells: Vec<String> = self.columns.iter().map(|(_, c)| c.csv_cell(row)).collect();
+            writeln!(w, "{}", cells.join(","))?;
+        }
+        Ok(())
+    }
+
+    /// Writes the table to `path`, Parquet or CSV by extension, atomically.
+    ///
+    /// # Errors
+    /// An unknown extension, or an I/O / Parquet failure (naming the path).
+    pub fn write(&self, path: &Path) -> Result<(), OutputError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("parquet") => write_atomically(path, |f| {
+                self.write_parquet_to(f)
+                    .map_err(|message| OutputError::Format {
+                        path: path.to_path_buf(),
+                        message,
+                    })
+            }),
+            Some("csv") => write_atomically(path, |f| {
+                self.write_csv_to(std::io::BufWriter::new(f))
+                    .map_err(|source| OutputError::Io {
+                        path: path.to_path_buf(),
+                        source,
+                    })
+            }),
+            _ => Err(OutputError::Extension {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// Writes a file through `fill` into a temporary file beside `path`, then renames it into
+/// place. On any error the temporary file is removed and `path` is untouched.
+///
+/// # Errors
+/// Whatever `fill` returns, or an I/O failure creating, syncing or renaming the file.
+pub fn write_atomically<F>(path: &Path, fill: F) -> Result<(), OutputError>
+where
+    F: FnOnce(&mut std::fs::File) -> Result<(), OutputError>,
+{
+    let io = |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".driveby-partial-")
+        .tempfile_in(dir)
+        .map_err(io)?;
+    fill(tmp.as_file_mut())?;
+    tmp.as_file_mut().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arrow_array::Array;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+    fn sample() -> Table {
+        Table::new()
+            .with("time_s", Column::F64(vec![0.0, 0.5]))
+            .with("n", Column::I64(vec![1, 2]))
+            .with("elements", Column::ListI64(vec![vec![22, 23], vec![]]))
+            .meta("driveby.version", "test")
+    }
+
+    #[test]
+    fn parquet_round_trips_values_and_metadata() {
+        let mut buf = Vec::new();
+        sample().write_parquet_to(&mut buf).unwrap();
+        let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(buf)).unwrap();
+        let kv = b
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .unwrap()
+            .clone();
+        assert!(
+            kv.iter()
+                .any(|k| k.key == "driveby.version" && k.value.as_deref() == Some("test"))
+        );
+        let batch = b.build().unwrap().next().unwrap().unwrap();
+        let t = batch
+            .column(0)
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .unwrap();
+        assert_eq!(t.values(), &[0.0, 0.5]);
+        assert_eq!(batch.column(2).len(), 2);
+    }
+
+    #[test]
+    fn csv_has_header_and_rows() {
+        let mut buf = Vec::new();
+        sample().write_csv_to(&mut buf).unwrap();
+        let s = String::from_utf8(buf).unwrap();
+        assert_eq!(s.lines().next().unwrap(), "time_s,n,elements");
+        assert_eq!(s.lines().nth(1).unwrap(), "0e0,1,22;23");
+    }
+
+    #[test]
+    fn failed_write_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.parquet");
+        let r = write_atomically(&p, |_| Err(OutputError::Extension { path: p.clone() }));
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+}

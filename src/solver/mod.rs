@@ -1,0 +1,19 @@
+//! *How* the model evolves: banded SPD factorisation, Newmark-β time stepping with the
+//! moving wheel contact, and modal analysis. Pure numerics: no files, no printing.
+pub mod record;
+
+pub use record::{PassRecord, SolverWarning};
+
+/// A failure of a solve.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// A banded factorisation met a non-positive pivot.
+    #[error("matrix is not positive definite: pivot {pivot} is {value:e}")]
+    NotPositiveDefinite { pivot: usize, value: f64 },
+    /// The state became NaN or infinite.
+    #[error("non-finite state at step {step} (t = {time_s:.6} s)")]
+    NonFinite { step: usize, time_s: f64 },
+    /// Parameters the solver cannot use (validated callers never hit this).
+    #[error("invalid model: {0}")]
+    InvalidModel(String),
+}

@@ -1,0 +1,8 @@
+//! Orchestration: a study file (TOML) → a validated [`Study`] → the grid of scenarios → the
+//! Monte Carlo loop. Also the model-file schema shared by `--model FILE` and a study's model
+//! sections. The only module that touches toml/serde.
+pub mod diag;
+pub mod types;
+
+pub use diag::{Diagnostics, Problem, StudyErrors};
+pub use types::{DamageLocation, Method, Outputs, Study};

@@ -1,0 +1,95 @@
+//! The validated, fully resolved study: what everything downstream of `study::validate`
+//! takes. No `Option` defaults left; SI units; scales resolved to samples.
+
+use std::path::PathBuf;
+
+use crate::model::ModelParams;
+use crate::noise::NoiseReference;
+use crate::wavelet::{BackendChoice, Discretisation, ScaleSpec};
+
+/// One damage location of the grid: a named set of beam elements (1-based).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DamageLocation {
+    /// 1-based element numbers (one zone).
+    pub elements: Vec<usize>,
+}
+
+/// Which outputs beyond `detectability.parquet`, `summary.parquet`, `manifest.json`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    /// `realisations.parquet`: DI, argmax and hit per realisation.
+    pub realisations: bool,
+    /// `signals.parquet`: the clean signals with time and bogie position.
+    pub signals: bool,
+    /// `scalograms.parquet` and difference-map plots for these damage levels (noise-free).
+    pub scalogram_damage_levels: Vec<f64>,
+    /// PNG plots.
+    pub plots: bool,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        // The paper's Figures 5 and 6: 10 % and 20 % damage.
+        Self {
+            realisations: false,
+            signals: true,
+            scalogram_damage_levels: vec![0.10, 0.20],
+            plots: true,
+        }
+    }
+}
+
+/// How the Monte Carlo indicators are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Common random numbers through the CWT's linearity: transform unit noise once per
+    /// realisation and reuse it for every noise and damage level (DESIGN.md §4).
+    #[default]
+    CommonRandomNumbers,
+    /// Form every noisy signal and transform it (the reference path; needed for
+    /// `pointwise` noise).
+    Direct,
+}
+
+/// A validated study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// The study's name (file stem unless given).
+    pub name: String,
+    /// Where it was read from (for messages and the manifest).
+    pub source_path: PathBuf,
+    /// The study file's full text (recorded in outputs).
+    pub source_text: String,
+    /// The model, with the study's overrides applied (speed and dt inside are the defaults
+    /// for the grid below).
+    pub model: ModelParams,
+    /// Vehicle speeds of the grid, m/s.
+    pub speeds_mps: Vec<f64>,
+    /// Damage levels α of the grid (depth loss, [0, 1)); 0 is allowed and is a healthy
+    /// control.
+    pub damage_levels: Vec<f64>,
+    /// Damage locations of the grid.
+    pub damage_locations: Vec<DamageLocation>,
+    /// Noise levels ε of the grid (0.01 = 1 %).
+    pub noise_levels: Vec<f64>,
+    pub noise_reference: NoiseReference,
+    /// Monte Carlo realisations per scenario.
+    pub realisations: usize,
+    /// Healthy-vs-healthy pairs for the null distribution.
+    pub null_pairs: usize,
+    /// False-alarm rate α of the detection threshold.
+    pub false_alarm_rate: f64,
+    /// Noisy healthy passes averaged into the baseline (K).
+    pub baseline_passes: usize,
+    /// Localisation hit tolerance, m.
+    pub localisation_tolerance_m: f64,
+    /// The scales as given, and resolved (samples, at the model's dt).
+    pub scale_spec: ScaleSpec,
+    pub scales: Vec<f64>,
+    pub discretisation: Discretisation,
+    pub backend: BackendChoice,
+    pub method: Method,
+    /// The study seed of every random stream.
+    pub seed: u64,
+    pub outputs: Outputs,
+}

@@ -1,0 +1,276 @@
+//! The Mexican-hat continuous wavelet transform (CWT): definitions, the one CPU/GPU seam,
+//! and the CPU backend. `shared/CWT_CONVENTIONS.md` (copied into this module's docs where it
+//! matters) fixes every definition; no wgpu here (that is [`crate::gpu`]).
+//!
+//! Concepts, each in one place:
+//! - [`scales`]: scale specifications (range, list, log-spaced, band in Hz) and the
+//!   pseudo-frequency F = F_c / (s·Δ), F_c = 0.25.
+//! - [`Discretisation`]: `sampled` (the wavelet sampled at the signal's samples) or `pywt`
+//!   (PyWavelets / MATLAB-classic, with `precision`).
+//! - [`CwtPlan`]: scales × signal length × discretisation × precision, with the filter bank
+//!   ([`Fir`] per scale) built once in f64. Every backend evaluates the same FIR form
+//!   `W[s][n] = Σ_j taps_s[j] · x[n + j − centre_s]` (x = 0 outside the signal).
+//! - [`CwtBackend`]: the seam. Host slices in, host slices out; batched over signals;
+//!   a sample window; fused peak reductions ([`Peak`]).
+pub mod scales;
+
+use std::ops::Range;
+
+pub use scales::{ScaleSpec, pseudo_frequency_hz};
+
+/// The Mexican-hat centre frequency used for pseudo-frequencies (MATLAB `centfrq('mexh')`,
+/// PyWavelets `scale2frequency`): 0.25. The true spectral peak is √2/(2π) ≈ 0.2251.
+pub const CENTRE_FREQUENCY: f64 = 0.25;
+
+/// How the continuous wavelet is turned into a discrete filter (CWT_CONVENTIONS.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Discretisation {
+    /// ψ sampled at the signal's own samples, centred, support |k| ≤ ⌈8a⌉.
+    Sampled,
+    /// PyWavelets' `pywt.cwt(x, scales, 'mexh')` with the integrated wavelet on 2^precision
+    /// points (precision 10 = MATLAB classic `cwt`).
+    Pywt { precision: u32 },
+}
+
+impl Discretisation {
+    /// The name written to output metadata: `sampled` or `pywt`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Sampled => "sampled",
+            Self::Pywt { .. } => "pywt",
+        }
+    }
+}
+
+/// Arithmetic precision of a transform. GPUs run `F32` only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+/// One scale's filter in correlation form: `W[n] = Σ_j taps[j] · x[n + j − centre]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fir {
+    /// Filter taps (f64; backends in f32 round them once).
+    pub taps: Vec<f64>,
+    /// Index of the tap aligned with output sample n.
+    pub centre: usize,
+}
+
+/// The peak of |coefficient| over a window, and where it lies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    /// max |value| over the scales and the window.
+    pub value: f64,
+    /// Index into the plan's scales of the argmax.
+    pub scale_index: usize,
+    /// Sample index (into the whole signal, not the window) of the argmax.
+    pub sample: usize,
+}
+
+/// A failure of a transform.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CwtError {
+    #[error("scale {index} must be a positive finite number, got {value}")]
+    InvalidScale { index: usize, value: f64 },
+    #[error("no scales given")]
+    NoScales,
+    #[error("signal is empty")]
+    EmptySignal,
+    #[error("signal {signal}, sample {sample}: value is not finite ({value})")]
+    NonFinite {
+        signal: usize,
+        sample: usize,
+        value: f64,
+    },
+    #[error("{what}: expected length {expected}, got {got}")]
+    LengthMismatch {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("window {start}..{end} is empty or outside the signal of {len} samples")]
+    InvalidWindow {
+        start: usize,
+        end: usize,
+        len: usize,
+    },
+    #[error("invalid scale specification: {0}")]
+    InvalidScaleSpec(String),
+    #[error("precision {0} must be in 4..=20")]
+    InvalidPrecision(u32),
+    #[error("not supported by the {backend} backend: {what}")]
+    Unsupported { backend: &'static str, what: String },
+    #[error("no GPU adapter: {0}")]
+    NoAdapter(String),
+    #[error("GPU failure: {0}")]
+    Gpu(String),
+}
+
+/// The transform to run: scales, signal length, discretisation and precision, plus the
+/// filter bank built once from them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CwtPlan {
+    scales: Vec<f64>,
+    len: usize,
+    discretisation: Discretisation,
+    precision: Precision,
+    filters: Vec<Fir>,
+}
+
+impl CwtPlan {
+    /// Scales in samples (any positive reals), signals of `len` samples.
+    ///
+    /// # Errors
+    /// A non-positive or non-finite scale, no scale, `len == 0`, a precision outside 4..=20.
+    pub fn try_new(
+        scales: &[f64],
+        len: usize,
+        discretisation: Discretisation,
+        precision: Precision,
+    ) -> Result<Self, CwtError> {
+        if scales.is_empty() {
+            return Err(CwtError::NoScales);
+        }
+        if let Some((index, &value)) = scales
+            .iter()
+            .enumerate()
+            .find(|(_, s)| !(s.is_finite() && **s > 0.0))
+        {
+            return Err(CwtError::InvalidScale { index, value });
+        }
+        if len == 0 {
+            return Err(CwtError::EmptySignal);
+        }
+        if let Discretisation::Pywt { precision } = discretisation {
+            if !(4..=20).contains(&precision) {
+                return Err(CwtError::InvalidPrecision(precision));
+            }
+        }
+        let filters = scales
+            .iter()
+            .map(|&a| mexican_hat_filter(a, discretisation))
+            .collect();
+        Ok(Self {
+            scales: scales.to_vec(),
+            len,
+            discretisation,
+            precision,
+            filters,
+        })
+    }
+
+    pub fn scales(&self) -> &[f64] {
+        &self.scales
+    }
+    /// Signal length N, samples.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn discretisation(&self) -> Discretisation {
+        self.discretisation
+    }
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+    /// One filter per scale, in the order of [`Self::scales`].
+    pub fn filters(&self) -> &[Fir] {
+        &self.filters
+    }
+
+    /// Checks a batch of signals (B × N, row-major) and a window; returns B.
+    ///
+    /// # Errors
+    /// A length that is not a multiple of N, an empty batch, a non-finite sample, a window
+    /// that is empty or reaches past N.
+    pub fn check_batch(&self, signals: &[f64], window: &Range<usize>) -> Result<usize, CwtError> {
+        if signals.is_empty() {
+            return Err(CwtError::EmptySignal);
+        }
+        if signals.len() % self.len != 0 {
+            return Err(CwtError::LengthMismatch {
+                what: "signal batch (a multiple of the plan's length)",
+                expected: self.len * (signals.len() / self.len + 1),
+                got: signals.len(),
+            });
+        }
+        if window.start >= window.end || window.end > self.len {
+            return Err(CwtError::InvalidWindow {
+                start: window.start,
+                end: window.end,
+                len: self.len,
+            });
+        }
+        if let Some(i) = signals.iter().position(|v| !v.is_finite()) {
+            return Err(CwtError::NonFinite {
+                signal: i / self.len,
+                sample: i % self.len,
+                value: signals[i],
+            });
+        }
+        Ok(signals.len() / self.len)
+    }
+}
+
+/// The filter of one scale (placeholder entry point; the wavelet module fills it in).
+fn mexican_hat_filter(_scale: f64, _discretisation: Discretisation) -> Fir {
+    unimplemented!("mexican_hat filter bank: see src/wavelet/mexican_hat.rs")
+}
+
+/// The CPU/GPU seam. Host slices in, host slices out; device buffers never leave `gpu/`.
+///
+/// Batches are row-major: `signals` is B × N (N = `plan.len()`); transforms are written
+/// B × S × W (S scales, W = window length); peaks B × K.
+pub trait CwtBackend: Send + Sync {
+    /// `cpu` or `gpu`.
+    fn name(&self) -> &'static str;
+
+    /// What runs the transform, for logs and metadata (e.g. `cpu (rayon, 2 threads)` or
+    /// `gpu: NVIDIA H100 (Vulkan, DiscreteGpu)`).
+    fn description(&self) -> String;
+
+    /// Transforms each signal and writes the coefficients of the samples in `window`.
+    ///
+    /// # Errors
+    /// Bad lengths or window, non-finite input, an unsupported precision, a device failure.
+    fn transform(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), CwtError>;
+
+    /// Fused reduction: for each signal b and weight k, the peak over the scales and
+    /// `window` of |reference + weights[k] · W(signal_b)| (reference S × W, zero if `None`).
+    /// Ties go to the first element in (scale, sample) row-major order. Whole maps are never
+    /// read back.
+    ///
+    /// # Errors
+    /// As [`Self::transform`], plus a reference of the wrong length or no weight.
+    fn peaks(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [Peak],
+    ) -> Result<(), CwtError>;
+}
+
+/// Which backend a user asked for (`auto | gpu | cpu`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// A hardware GPU adapter when one can be created, else the CPU (with the reason).
+    #[default]
+    Auto,
+    /// Any GPU adapter, software ones (lavapipe) included; an error when there is none.
+    Gpu,
+    /// The CPU backend.
+    Cpu,
+}

@@ -1,0 +1,159 @@
+//! Scale specifications and pseudo-frequencies (paper Eq. 6: F = F_c / (s·Δ)).
+
+use super::{CENTRE_FREQUENCY, CwtError};
+
+/// The pseudo-frequency of `scale` (samples) at sampling period `dt_s`, Hz.
+pub fn pseudo_frequency_hz(scale: f64, dt_s: f64) -> f64 {
+    CENTRE_FREQUENCY / (scale * dt_s)
+}
+
+/// How a user names the scales of a transform.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScaleSpec {
+    /// `start, start + step, …` up to and including `end` (within 1e-9·step).
+    Range { start: f64, end: f64, step: f64 },
+    /// Exactly these scales.
+    List(Vec<f64>),
+    /// `count` scales log-spaced from `start` to `end`, both included.
+    LogSpaced { start: f64, end: f64, count: usize },
+    /// `count` scales whose pseudo-frequencies are log-spaced from `high_hz` down to `low_hz`
+    /// (ascending scales), both included.
+    BandHz {
+        low_hz: f64,
+        high_hz: f64,
+        count: usize,
+    },
+}
+
+impl ScaleSpec {
+    /// The scales, in samples, ascending as given.
+    ///
+    /// # Errors
+    /// Non-positive or non-finite bounds, `end < start`, a zero count, a band outside
+    /// (0, Nyquist) for this `dt_s`, or `dt_s ≤ 0`.
+    pub fn resolve(&self, dt_s: f64) -> Result<Vec<f64>, CwtError> {
+        let bad = |m: String| Err(CwtError::InvalidScaleSpec(m));
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        match *self {
+            Self::Range { start, end, step } => {
+                if !(positive(start) && positive(end) && positive(step)) {
+                    return bad(format!(
+                        "range {start}:{end}:{step} needs positive start, end and step"
+                    ));
+                }
+                if end < start {
+                    return bad(format!("range end {end} is below its start {start}"));
+                }
+                let n = ((end - start) / step + 1e-9).floor() as usize + 1;
+                if n > 100_000 {
+                    return bad(format!(
+                        "range {start}:{end}:{step} has {n} scales (max 100000)"
+                    ));
+                }
+                Ok((0..n).map(|i| start + i as f64 * step).collect())
+            }
+            Self::List(ref v) => {
+                if v.is_empty() {
+                    return bad("the scale list is empty".into());
+                }
+                if let Some(s) = v.iter().find(|s| !positive(**s)) {
+                    return bad(format!("scale {s} must be positive"));
+                }
+                Ok(v.clone())
+            }
+            Self::LogSpaced { start, end, count } => {
+                if !(positive(start) && positive(end)) || end < start || count == 0 {
+                    return bad(format!(
+                        "log-spaced {start}..{end} × {count} needs 0 < start ≤ end and count ≥ 1"
+                    ));
+                }
+                Ok(log_spaced(start, end, count))
+            }
+            Self::BandHz {
+                low_hz,
+                high_hz,
+                count,
+            } => {
+                if !positive(dt_s) {
+                    return bad(format!("dt must be positive, got {dt_s}"));
+                }
+                let nyquist = 0.5 / dt_s;
+                if !(positive(low_hz) && high_hz.is_finite()) || high_hz < low_hz || count == 0 {
+                    return bad(format!(
+                        "band {low_hz}:{high_hz} Hz × {count} needs 0 < low ≤ high and count ≥ 1"
+                    ));
+                }
+                if high_hz >= nyquist {
+                    return bad(format!(
+                        "band {low_hz}:{high_hz} Hz reaches the Nyquist frequency {nyquist} Hz"
+                    ));
+                }
+                let s_lo = CENTRE_FREQUENCY / (high_hz * dt_s);
+                let s_hi = CENTRE_FREQUENCY / (low_hz * dt_s);
+                Ok(log_spaced(s_lo, s_hi, count))
+            }
+        }
+    }
+}
+
+fn log_spaced(start: f64, end: f64, count: usize) -> Vec<f64> {
+    if count == 1 {
+        return vec![start];
+    }
+    let (l0, l1) = (start.ln(), end.ln());
+    (0..count)
+        .map(|i| {
+            if i == count - 1 {
+                end
+            } else {
+                (l0 + (l1 - l0) * i as f64 / (count - 1) as f64).exp()
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integer_range_10_to_50_has_41_scales() {
+        let s = ScaleSpec::Range {
+            start: 10.0,
+            end: 50.0,
+            step: 1.0,
+        }
+        .resolve(1e-3)
+        .unwrap();
+        assert_eq!(s.len(), 41);
+        assert_eq!((s[0], s[40]), (10.0, 50.0));
+    }
+
+    #[test]
+    fn band_maps_through_pseudo_frequency() {
+        // 20..4 Hz at 1.25 ms is scales 10..50 (CWT_CONVENTIONS.md).
+        let s = ScaleSpec::BandHz {
+            low_hz: 4.0,
+            high_hz: 20.0,
+            count: 5,
+        }
+        .resolve(1.25e-3)
+        .unwrap();
+        assert!(
+            (s[0] - 10.0).abs() < 1e-9 && (s[4] - 50.0).abs() < 1e-9,
+            "{s:?}"
+        );
+        assert!((pseudo_frequency_hz(10.0, 1.25e-3) - 20.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn band_above_nyquist_is_rejected() {
+        let r = ScaleSpec::BandHz {
+            low_hz: 1.0,
+            high_hz: 500.0,
+            count: 3,
+        }
+        .resolve(1e-3);
+        assert!(matches!(r, Err(CwtError::InvalidScaleSpec(m)) if m.contains("Nyquist")));
+    }
+}
