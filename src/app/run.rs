@@ -1,7 +1,133 @@
-//! `driveby run`.
+//! `driveby run STUDY [--out DIR] [--backend auto|gpu|cpu] [--threads N] [--quiet]`.
+//!
+//! Loads and validates the study (nothing is written when it is invalid), builds a rayon pool
+//! of `--threads` workers and runs everything inside it, selects the CWT backend (printing
+//! the reason), runs the Monte Carlo engine with a progress bar on a terminal (one log line
+//! per phase otherwise, nothing with `--quiet`), then writes the dataset, the plots and the
+//! manifest into DIR (default `results/<study name>`).
 
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
 
-pub fn run(_args: crate::cli::RunArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`driveby run` is being built")
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use driveby::study::run::{Progress, RunOptions};
+use driveby::wavelet::BackendChoice;
+
+use super::InputError;
+use crate::cli::{BackendArg, RunArgs};
+
+/// How progress is shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Bar,
+    Lines,
+    Quiet,
+}
+
+struct Reporter {
+    mode: Mode,
+    bar: Mutex<Option<ProgressBar>>,
+}
+
+impl Progress for Reporter {
+    fn begin(&self, phase: &str, total: u64) {
+        if self.mode != Mode::Bar {
+            return;
+        }
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        if let Ok(style) =
+            ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} {elapsed} (eta {eta})")
+        {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(phase.to_string());
+        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) = Some(bar);
+    }
+
+    fn advance(&self, n: u64) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            b.inc(n);
+        }
+    }
+
+    fn end(&self, phase: &str, seconds: f64, note: &str) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            b.finish_and_clear();
+        }
+        if self.mode != Mode::Quiet {
+            eprintln!("{phase}: {note} in {seconds:.2} s");
+        }
+    }
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    // Validation first: nothing is created or written for an invalid study.
+    let mut study = driveby::study::load(&args.study)?;
+    if let Some(b) = args.backend {
+        study.backend = match b {
+            BackendArg::Auto => BackendChoice::Auto,
+            BackendArg::Gpu => BackendChoice::Gpu,
+            BackendArg::Cpu => BackendChoice::Cpu,
+        };
+    }
+    if args.threads == Some(0) {
+        return Err(InputError("--threads: must be at least 1, got 0".into()).into());
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(&study.name));
+    let mode = if args.quiet {
+        Mode::Quiet
+    } else if std::io::stderr().is_terminal() {
+        Mode::Bar
+    } else {
+        Mode::Lines
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("building the worker pool")?;
+    let threads = pool.current_num_threads();
+    pool.install(|| -> anyhow::Result<ExitCode> {
+        let selection = driveby::wavelet::select_backend(study.backend)
+            .context("selecting the CWT backend")?;
+        if mode != Mode::Quiet {
+            eprintln!("backend: {}", selection.reason);
+        }
+        let reporter = Reporter {
+            mode,
+            bar: Mutex::new(None),
+        };
+        let info = driveby::study::run::backend_info(&*selection.backend, &selection.reason);
+        let mut results = driveby::study::run::run(
+            &study,
+            &*selection.backend,
+            info,
+            &RunOptions::default(),
+            &reporter,
+        )
+        .with_context(|| format!("running {}", args.study.display()))?;
+        for w in &results.warnings {
+            if mode != Mode::Quiet {
+                eprintln!("warning: {w}");
+            }
+        }
+        let t = Instant::now();
+        let files = driveby::output::results::write_dataset(&out, &study, &mut results, threads)?;
+        if mode != Mode::Quiet {
+            eprintln!(
+                "output: {} files in {} in {:.2} s",
+                files.len(),
+                out.display(),
+                t.elapsed().as_secs_f64()
+            );
+        }
+        Ok(ExitCode::SUCCESS)
+    })
 }

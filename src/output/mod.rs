@@ -1,5 +1,8 @@
 //! Everything that becomes a file: columnar tables (Parquet / CSV, always written atomically),
 //! PNG plots and the run manifest. The only module that touches arrow, parquet and plotters.
+pub mod manifest;
+pub mod plot;
+pub mod results;
 pub mod table;
 
 pub use table::{Column, Table};

@@ -1,0 +1,520 @@
+//! PNG plots of a study (plotters, bitmap backend, DejaVu Sans shipped in `assets/`):
+//!
+//! - difference maps (the paper's Figures 5, 6 and 8): front bogie position on the bridge ×
+//!   scale (right axis: pseudo-frequency F = F_c/(s·Δ), paper Eq. 6), colour = coefficient
+//!   difference W(baseline) − W(damaged) on a diverging scale symmetric about 0; a vertical
+//!   line at the damage centre and a cross at the maximum |difference|;
+//! - maximum difference vs damage level, noise-free (Figure 7);
+//! - POD vs damage level per noise level with the 95 % Clopper–Pearson band;
+//! - a damage × noise detectability map (colour = POD).
+//!
+//! Each PNG is drawn into a temporary file beside its destination and renamed into place.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use super::OutputError;
+use crate::study::Study;
+use crate::study::results::{DifferenceMap, ScenarioRow, StudyResults};
+use crate::wavelet::pseudo_frequency_hz;
+
+/// DejaVu Sans 2.37 (Debian `fonts-dejavu-core`; licence in `assets/DejaVuSans-LICENSE.txt`).
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+static FONT_ONCE: Once = Once::new();
+
+/// 1 m/s in km/h.
+const KMH_PER_MPS: f64 = 3.6;
+
+fn register_font() {
+    FONT_ONCE.call_once(|| {
+        // The bytes are a valid TrueType font checked into the repository; failure to parse
+        // them is a build defect, caught by the plot tests.
+        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
+
+type Root<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Draws into a temporary PNG beside `path`, then renames it into place.
+fn write_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<(), OutputError>
+where
+    F: FnOnce(&Root) -> Result<(), String>,
+{
+    register_font();
+    let io = |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let tmp = tempfile::Builder::new()
+        .prefix(".driveby-partial-")
+        .suffix(".png")
+        .tempfile_in(dir)
+        .map_err(io)?;
+    let tmp_path = tmp.path().to_path_buf();
+    let fmt = |message: String| OutputError::Format {
+        path: path.to_path_buf(),
+        message,
+    };
+    {
+        let root = BitMapBackend::new(&tmp_path, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fmt(e.to_string()))?;
+        draw(&root).map_err(fmt)?;
+        root.present().map_err(|e| fmt(e.to_string()))?;
+    }
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+fn s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// Diverging blue–white–red colour of `v` in [−1, 1].
+fn diverging(v: f64) -> RGBColor {
+    let v = v.clamp(-1.0, 1.0);
+    let (r, g, b) = if v >= 0.0 {
+        (1.0, 1.0 - v, 1.0 - v)
+    } else {
+        (1.0 + v, 1.0 + v, 1.0)
+    };
+    RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
+}
+
+/// Sequential colour of `v` in [0, 1] (white → dark blue).
+fn sequential(v: f64) -> RGBColor {
+    let v = v.clamp(0.0, 1.0);
+    let lerp = |a: f64, b: f64| (a + (b - a) * v) as u8;
+    RGBColor(lerp(255.0, 8.0), lerp(255.0, 48.0), lerp(229.0, 107.0))
+}
+
+/// Cell edges of points `c` (midpoints, extended by half a step at the ends).
+fn edges(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    if n == 1 {
+        return vec![c[0] - 0.5, c[0] + 0.5];
+    }
+    let mut e = Vec::with_capacity(n + 1);
+    e.push(c[0] - 0.5 * (c[1] - c[0]));
+    for k in 0..n - 1 {
+        e.push(0.5 * (c[k] + c[k + 1]));
+    }
+    e.push(c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]));
+    e
+}
+
+/// A difference map (Figures 5, 6, 8).
+///
+/// # Errors
+/// A drawing or I/O failure, naming the file.
+pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), OutputError> {
+    write_png(path, (1000, 600), |root| {
+        let (main, bar) = root.split_horizontally(880);
+        let w = map.window.len();
+        let xe = edges(&map.bogie_x_m);
+        let ye = edges(&map.scales);
+        let vmax = map.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = if vmax > 0.0 { vmax } else { 1.0 };
+        let noise = if map.noise_level > 0.0 {
+            format!("{:.3} % noise, realisation {}", 100.0 * map.noise_level,
+                map.realisation.unwrap_or(0))
+        } else {
+            "0 % noise".to_string()
+        };
+        let title = format!(
+            "W(healthy) − W(damaged), front bogie: {:.0} % damage, {noise}, {:.0} km/h",
+            100.0 * map.damage_level,
+            map.speed_mps * KMH_PER_MPS
+        );
+        let (y0, y1) = (ye[0], ye[ye.len() - 1]);
+        let dt = map.dt_s;
+        let mut chart = ChartBuilder::on(&main)
+            .caption(title, (FAMILY, 18))
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .right_y_label_area_size(60)
+            .build_cartesian_2d(xe[0]..xe[w], y0..y1)
+            .map_err(s)?
+            .set_secondary_coord(xe[0]..xe[w], y0..y1);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("front bogie position on the bridge, m")
+            .y_desc("scale s, samples")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        chart
+            .configure_secondary_axes()
+            .y_desc("pseudo-frequency F = 0.25/(s·Δ), Hz")
+            .y_label_formatter(&|v| format!("{:.1}", pseudo_frequency_hz(*v, dt)))
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        let cells = (0..map.scales.len()).flat_map(|si| {
+            let xe = &xe;
+            let ye = &ye;
+            (0..w).map(move |j| {
+                let v = map.values[si * w + j] / scale;
+                Rectangle::new([(xe[j], ye[si]), (xe[j + 1], ye[si + 1])], diverging(v).filled())
+            })
+        });
+        chart.draw_series(cells).map_err(s)?;
+        chart
+            .draw_series(LineSeries::new(
+                [(map.damage_x_m, y0), (map.damage_x_m, y1)],
+                BLACK.stroke_width(2),
+            ))
+            .map_err(s)?
+            .label(format!("damage centre x = {:.2} m", map.damage_x_m))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        let (px, py) = (
+            map.bogie_x_m[map.peak_column],
+            map.scales[map.peak_scale_index],
+        );
+        chart
+            .draw_series([Cross::new((px, py), 8, GREEN.stroke_width(3))])
+            .map_err(s)?
+            .label(format!(
+                "max |Δ| = {:.3e} at x = {:.2} m, s = {:.1} ({:.2} Hz)",
+                map.peak_value,
+                px,
+                py,
+                pseudo_frequency_hz(py, dt)
+            ))
+            .legend(|(x, y)| Cross::new((x + 10, y), 6, GREEN.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        colour_bar(&bar, -scale, scale, "Δ coefficient", |v| diverging(v / scale))
+    })
+}
+
+fn colour_bar(
+    area: &Root,
+    lo: f64,
+    hi: f64,
+    desc: &str,
+    colour: impl Fn(f64) -> RGBColor,
+) -> Result<(), String> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(55)
+        .margin_right(5)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(s)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(desc)
+        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .label_style((FAMILY, 12))
+        .draw()
+        .map_err(s)?;
+    let n = 100;
+    let step = (hi - lo) / n as f64;
+    chart
+        .draw_series((0..n).map(|k| {
+            let a = lo + k as f64 * step;
+            Rectangle::new([(0.0, a), (1.0, a + step)], colour(a + 0.5 * step).filled())
+        }))
+        .map_err(s)?;
+    Ok(())
+}
+
+/// Distinct colours for series (plotters' palette).
+fn series_colour(k: usize) -> RGBColor {
+    let c = Palette99::pick(k).to_rgba();
+    RGBColor(c.0, c.1, c.2)
+}
+
+/// One (speed, location) group of scenario rows.
+struct Group<'a> {
+    speed_index: usize,
+    location_index: usize,
+    label: String,
+    rows: Vec<&'a ScenarioRow>,
+}
+
+fn groups(rows: &[ScenarioRow]) -> Vec<Group<'_>> {
+    let mut out: Vec<Group> = Vec::new();
+    for r in rows {
+        match out
+            .iter_mut()
+            .find(|g| g.speed_index == r.speed_index && g.location_index == r.location_index)
+        {
+            Some(g) => g.rows.push(r),
+            None => out.push(Group {
+                speed_index: r.speed_index,
+                location_index: r.location_index,
+                label: format!(
+                    "{:.0} km/h, elements {}",
+                    r.speed_mps * KMH_PER_MPS,
+                    r.damage_elements
+                        .iter()
+                        .map(|e| e.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                ),
+                rows: vec![r],
+            }),
+        }
+    }
+    out
+}
+
+fn sorted_levels(rows: &[&ScenarioRow]) -> Vec<f64> {
+    let mut v: Vec<f64> = rows.iter().map(|r| r.damage_level).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+fn sorted_noise(rows: &[&ScenarioRow]) -> Vec<f64> {
+    let mut v: Vec<f64> = rows.iter().map(|r| r.noise_level).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// Figure 7: noise-free maximum difference vs damage level, one line per (speed, location).
+///
+/// # Errors
+/// A drawing or I/O failure.
+pub fn max_difference_png(path: &Path, rows: &[ScenarioRow]) -> Result<(), OutputError> {
+    let gs = groups(rows);
+    write_png(path, (900, 600), |root| {
+        let mut ymax = 0.0f64;
+        let mut xmax = 0.0f64;
+        let series: Vec<(String, Vec<(f64, f64)>)> = gs
+            .iter()
+            .map(|g| {
+                let pts: Vec<(f64, f64)> = sorted_levels(&g.rows)
+                    .into_iter()
+                    .filter_map(|l| {
+                        g.rows
+                            .iter()
+                            .find(|r| r.damage_level == l)
+                            .map(|r| (100.0 * l, r.di_noise_free))
+                    })
+                    .collect();
+                for &(x, y) in &pts {
+                    ymax = ymax.max(y);
+                    xmax = xmax.max(x);
+                }
+                (g.label.clone(), pts)
+            })
+            .collect();
+        let ymax = if ymax > 0.0 { ymax * 1.05 } else { 1.0 };
+        let xmax = if xmax > 0.0 { xmax } else { 1.0 };
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                "Maximum |W(healthy) − W(damaged)|, noise-free (cf. paper Fig. 7)",
+                (FAMILY, 18),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+            .map_err(s)?;
+        chart
+            .configure_mesh()
+            .x_desc("damage (loss of section depth), %")
+            .y_desc("max coefficient difference")
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        for (k, (label, pts)) in series.into_iter().enumerate() {
+            let c = series_colour(k);
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(s)?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                .map_err(s)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .draw()
+            .map_err(s)
+    })
+}
+
+/// POD vs damage level, one line per noise level with its 95 % Clopper–Pearson band, for one
+/// (speed, location) group.
+fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError> {
+    write_png(path, (900, 600), |root| {
+        let levels = sorted_levels(&g.rows);
+        let xmax = 100.0 * levels.last().copied().unwrap_or(1.0).max(1e-9);
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("Probability of detection ({}, false-alarm rate {alpha})", g.label),
+                (FAMILY, 18),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..xmax, 0.0..1.02)
+            .map_err(s)?;
+        chart
+            .configure_mesh()
+            .x_desc("damage (loss of section depth), %")
+            .y_desc("POD")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, 0.9), (xmax, 0.9)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))
+            .map_err(s)?;
+        for (k, eps) in sorted_noise(&g.rows).into_iter().enumerate() {
+            let c = series_colour(k);
+            let mut rs: Vec<&&ScenarioRow> =
+                g.rows.iter().filter(|r| r.noise_level == eps).collect();
+            rs.sort_by(|a, b| a.damage_level.total_cmp(&b.damage_level));
+            let mut band: Vec<(f64, f64)> =
+                rs.iter().map(|r| (100.0 * r.damage_level, r.pod_ci_high)).collect();
+            band.extend(rs.iter().rev().map(|r| (100.0 * r.damage_level, r.pod_ci_low)));
+            chart
+                .draw_series([Polygon::new(band, c.mix(0.2).filled())])
+                .map_err(s)?;
+            chart
+                .draw_series(LineSeries::new(
+                    rs.iter().map(|r| (100.0 * r.damage_level, r.pod)),
+                    c.stroke_width(2),
+                ))
+                .map_err(s)?
+                .label(format!("noise {:.2} %", 100.0 * eps))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .draw()
+            .map_err(s)
+    })
+}
+
+/// Damage × noise detectability map (colour = POD) for one (speed, location) group.
+fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
+    write_png(path, (1000, 600), |root| {
+        let (main, bar) = root.split_horizontally(880);
+        let levels = sorted_levels(&g.rows);
+        let noise = sorted_noise(&g.rows);
+        let nx = levels.len();
+        let ny = noise.len();
+        let mut chart = ChartBuilder::on(&main)
+            .caption(format!("POD, damage × noise ({})", g.label), (FAMILY, 18))
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+            .map_err(s)?;
+        let lv = levels.clone();
+        let nv = noise.clone();
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("damage (loss of section depth), %")
+            .y_desc("noise level, %")
+            .x_labels(nx.min(16))
+            .y_labels(ny)
+            .x_label_formatter(&move |v| {
+                let k = v.floor() as usize;
+                lv.get(k).map_or(String::new(), |l| format!("{:.0}", 100.0 * l))
+            })
+            .y_label_formatter(&move |v| {
+                let k = v.floor() as usize;
+                nv.get(k).map_or(String::new(), |e| format!("{:.2}", 100.0 * e))
+            })
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        let cells = g.rows.iter().filter_map(|r| {
+            let i = levels.iter().position(|&l| l == r.damage_level)?;
+            let j = noise.iter().position(|&e| e == r.noise_level)?;
+            Some(Rectangle::new(
+                [(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)],
+                sequential(r.pod).filled(),
+            ))
+        });
+        chart.draw_series(cells).map_err(s)?;
+        colour_bar(&bar, 0.0, 1.0, "POD", sequential)
+    })
+}
+
+fn file_stem_for(base: &str, g: &Group, many: bool) -> String {
+    if many {
+        format!("{base}_speed{}_loc{}.png", g.speed_index, g.location_index)
+    } else {
+        format!("{base}.png")
+    }
+}
+
+/// Writes every plot of the study into `dir`; returns the paths written.
+///
+/// # Errors
+/// A drawing or I/O failure, naming the file.
+pub fn write_plots(
+    dir: &Path,
+    study: &Study,
+    results: &StudyResults,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::new();
+    for m in &results.maps {
+        let name = format!(
+            "difference_map_speed{}_loc{}_damage{:.1}pct_noise{:.2}pct.png",
+            m.speed_index,
+            m.location_index,
+            100.0 * m.damage_level,
+            100.0 * m.noise_level
+        );
+        let p = dir.join(name);
+        difference_map_png(&p, m)?;
+        written.push(p);
+    }
+    if results.scenarios.is_empty() {
+        return Ok(written);
+    }
+    let p = dir.join("max_difference_vs_damage.png");
+    max_difference_png(&p, &results.scenarios)?;
+    written.push(p);
+    let gs = groups(&results.scenarios);
+    let many = gs.len() > 1;
+    for g in &gs {
+        let p = dir.join(file_stem_for("pod_vs_damage", g, many));
+        pod_curves_png(&p, g, study.false_alarm_rate)?;
+        written.push(p);
+        let p = dir.join(file_stem_for("detectability_map", g, many));
+        detectability_map_png(&p, g)?;
+        written.push(p);
+    }
+    Ok(written)
+}

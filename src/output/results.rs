@@ -1,0 +1,345 @@
+//! The study dataset: [`crate::study::results::StudyResults`] as Parquet tables, each with
+//! the same key–value metadata (study text and hash, seed, engine version, backend, noise
+//! reference), written atomically into one folder that pyarrow, Polars and DuckDB open as is.
+//!
+//! Files (DESIGN.md §5):
+//! - `detectability.parquet`: a row per scenario ([`detectability_table`]);
+//! - `summary.parquet`: a row per (noise level, speed, location): `d90`, `d90_95`, NaN where
+//!   the grid never reaches POD 0.9 ([`summary_table`]);
+//! - `realisations.parquet` (optional): DI, argmax, hit, detection per realisation;
+//! - `signals.parquet` (optional): the clean front-bogie signals, long form;
+//! - `scalograms.parquet`: the chosen difference maps, long form.
+
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use super::table::{Column, Table};
+use super::OutputError;
+use crate::study::Study;
+use crate::study::results::StudyResults;
+use crate::wavelet::pseudo_frequency_hz;
+
+/// 1 m/s in km/h.
+const KMH_PER_MPS: f64 = 3.6;
+
+/// Lower-case hex SHA-256 of the study text.
+pub fn study_hash(study: &Study) -> String {
+    let digest = Sha256::digest(study.source_text.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The key–value metadata every file of the dataset carries.
+pub fn metadata(study: &Study, results: &StudyResults) -> Vec<(String, String)> {
+    vec![
+        ("driveby.version".into(), crate::VERSION.into()),
+        ("driveby.study_name".into(), study.name.clone()),
+        ("driveby.study".into(), study.source_text.clone()),
+        ("driveby.study_sha256".into(), study_hash(study)),
+        ("driveby.seed".into(), study.seed.to_string()),
+        ("driveby.backend".into(), results.backend.name.clone()),
+        ("driveby.backend_description".into(), results.backend.description.clone()),
+        ("driveby.precision".into(), results.backend.precision.clone()),
+        ("driveby.method".into(), results.method.clone()),
+        ("driveby.noise_reference".into(), study.noise_reference.name().into()),
+        ("driveby.discretisation".into(), study.discretisation.name().into()),
+    ]
+}
+
+fn with_meta(mut t: Table, meta: &[(String, String)]) -> Table {
+    t.metadata = meta.to_vec();
+    t
+}
+
+fn elements(v: &[usize]) -> Vec<i64> {
+    v.iter().map(|&e| e as i64).collect()
+}
+
+/// `detectability.parquet`: one row per scenario.
+pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
+    let rows = &results.scenarios;
+    let f = |g: fn(&crate::study::results::ScenarioRow) -> f64| {
+        Column::F64(rows.iter().map(g).collect())
+    };
+    let i = |g: fn(&crate::study::results::ScenarioRow) -> usize| {
+        Column::I64(rows.iter().map(|r| g(r) as i64).collect())
+    };
+    let n = rows.len();
+    let t = Table::new()
+        .with("scenario", i(|r| r.scenario))
+        .with("speed_index", i(|r| r.speed_index))
+        .with("speed_mps", f(|r| r.speed_mps))
+        .with("speed_kmh", f(|r| r.speed_mps * KMH_PER_MPS))
+        .with("location_index", i(|r| r.location_index))
+        .with(
+            "damage_elements",
+            Column::ListI64(rows.iter().map(|r| elements(&r.damage_elements)).collect()),
+        )
+        .with("damage_x_m", f(|r| r.damage_x_m))
+        .with("damage_level", f(|r| r.damage_level))
+        .with("noise_index", i(|r| r.noise_index))
+        .with("noise_level", f(|r| r.noise_level))
+        .with(
+            "noise_reference",
+            Column::Str(vec![study.noise_reference.name().to_string(); n]),
+        )
+        .with("realisations", i(|r| r.realisations))
+        .with("null_pairs", Column::I64(vec![study.null_pairs as i64; n]))
+        .with(
+            "baseline_passes",
+            Column::I64(vec![study.baseline_passes as i64; n]),
+        )
+        .with(
+            "false_alarm_rate",
+            Column::F64(vec![study.false_alarm_rate; n]),
+        )
+        .with("threshold", f(|r| r.threshold))
+        .with("detections", i(|r| r.detections))
+        .with("pod", f(|r| r.pod))
+        .with("pod_ci_low", f(|r| r.pod_ci_low))
+        .with("pod_ci_high", f(|r| r.pod_ci_high))
+        .with("di_mean", f(|r| r.di_mean))
+        .with("di_std", f(|r| r.di_std))
+        .with("di_p05", f(|r| r.di_p05))
+        .with("di_p50", f(|r| r.di_p50))
+        .with("di_p95", f(|r| r.di_p95))
+        .with("di_min", f(|r| r.di_min))
+        .with("di_max", f(|r| r.di_max))
+        .with("di_noise_free", f(|r| r.di_noise_free))
+        .with("noise_free_x_m", f(|r| r.noise_free_x_m))
+        .with("noise_free_scale", f(|r| r.noise_free_scale))
+        .with(
+            "localisation_tolerance_m",
+            Column::F64(vec![study.localisation_tolerance_m; n]),
+        )
+        .with("loc_hit_rate", f(|r| r.loc_hit_rate))
+        .with("loc_error_mean_m", f(|r| r.loc_error_mean_m))
+        .with("method", Column::Str(vec![results.method.clone(); n]))
+        .with("backend", Column::Str(vec![results.backend.name.clone(); n]));
+    with_meta(t, &metadata(study, results))
+}
+
+/// `summary.parquet`: one row per (noise level, speed, location).
+pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
+    let rows = &results.summary;
+    let n = rows.len();
+    let t = Table::new()
+        .with(
+            "noise_index",
+            Column::I64(rows.iter().map(|r| r.noise_index as i64).collect()),
+        )
+        .with(
+            "noise_level",
+            Column::F64(rows.iter().map(|r| r.noise_level).collect()),
+        )
+        .with(
+            "noise_reference",
+            Column::Str(vec![study.noise_reference.name().to_string(); n]),
+        )
+        .with(
+            "speed_index",
+            Column::I64(rows.iter().map(|r| r.speed_index as i64).collect()),
+        )
+        .with(
+            "speed_kmh",
+            Column::F64(rows.iter().map(|r| r.speed_mps * KMH_PER_MPS).collect()),
+        )
+        .with(
+            "location_index",
+            Column::I64(rows.iter().map(|r| r.location_index as i64).collect()),
+        )
+        .with(
+            "damage_elements",
+            Column::ListI64(rows.iter().map(|r| elements(&r.damage_elements)).collect()),
+        )
+        .with(
+            "damage_x_m",
+            Column::F64(rows.iter().map(|r| r.damage_x_m).collect()),
+        )
+        .with(
+            "false_alarm_rate",
+            Column::F64(vec![study.false_alarm_rate; n]),
+        )
+        .with(
+            "threshold",
+            Column::F64(rows.iter().map(|r| r.threshold).collect()),
+        )
+        .with("d90", Column::F64(rows.iter().map(|r| r.d90).collect()))
+        .with(
+            "d90_95",
+            Column::F64(rows.iter().map(|r| r.d90_95).collect()),
+        )
+        .with("backend", Column::Str(vec![results.backend.name.clone(); n]));
+    with_meta(t, &metadata(study, results))
+}
+
+/// `realisations.parquet`: one row per (scenario, realisation).
+pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
+    let rows = &results.realisations;
+    let t = Table::new()
+        .with(
+            "scenario",
+            Column::I64(rows.iter().map(|r| r.scenario as i64).collect()),
+        )
+        .with(
+            "realisation",
+            Column::I64(rows.iter().map(|r| r.realisation as i64).collect()),
+        )
+        .with("di", Column::F64(rows.iter().map(|r| r.di).collect()))
+        .with(
+            "scale_index",
+            Column::I64(rows.iter().map(|r| r.scale_index as i64).collect()),
+        )
+        .with("scale", Column::F64(rows.iter().map(|r| r.scale).collect()))
+        .with(
+            "pseudo_freq_hz",
+            Column::F64(
+                rows.iter()
+                    .map(|r| pseudo_frequency_hz(r.scale, study.model.simulation.dt_s))
+                    .collect(),
+            ),
+        )
+        .with(
+            "sample",
+            Column::I64(rows.iter().map(|r| r.sample as i64).collect()),
+        )
+        .with("time_s", Column::F64(rows.iter().map(|r| r.time_s).collect()))
+        .with(
+            "x_hat_m",
+            Column::F64(rows.iter().map(|r| r.x_hat_m).collect()),
+        )
+        .with("hit", Column::Bool(rows.iter().map(|r| r.hit).collect()))
+        .with(
+            "detected",
+            Column::Bool(rows.iter().map(|r| r.detected).collect()),
+        );
+    with_meta(t, &metadata(study, results))
+}
+
+/// `signals.parquet`: the clean passes, long form (one row per pass and sample).
+pub fn signals_table(study: &Study, results: &StudyResults) -> Table {
+    let (mut pass, mut speed, mut loc, mut level) = (vec![], vec![], vec![], vec![]);
+    let (mut sample, mut time, mut x, mut acc, mut on) = (vec![], vec![], vec![], vec![], vec![]);
+    for s in &results.signals {
+        for k in 0..s.time_s.len() {
+            pass.push(s.pass as i64);
+            speed.push(s.speed_mps * KMH_PER_MPS);
+            loc.push(s.location_index.map_or(-1, |l| l as i64));
+            level.push(s.damage_level);
+            sample.push(k as i64);
+            time.push(s.time_s[k]);
+            x.push(s.bogie_x_m[k]);
+            acc.push(s.acc_mps2[k]);
+            on.push(s.window.contains(&k));
+        }
+    }
+    let t = Table::new()
+        .with("pass", Column::I64(pass))
+        .with("speed_kmh", Column::F64(speed))
+        .with("location_index", Column::I64(loc))
+        .with("damage_level", Column::F64(level))
+        .with("sample", Column::I64(sample))
+        .with("time_s", Column::F64(time))
+        .with("front_bogie_x_m", Column::F64(x))
+        .with("front_bogie_acc_mps2", Column::F64(acc))
+        .with("in_window", Column::Bool(on));
+    with_meta(t, &metadata(study, results))
+}
+
+/// `scalograms.parquet`: the chosen difference maps, long form.
+pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
+    let mut c: [Vec<f64>; 8] = Default::default();
+    let (mut loc, mut real, mut scale_index, mut sample) = (vec![], vec![], vec![], vec![]);
+    for m in &results.maps {
+        let w = m.window.len();
+        for (si, &s) in m.scales.iter().enumerate() {
+            for j in 0..w {
+                c[0].push(m.speed_mps * KMH_PER_MPS);
+                c[1].push(m.damage_level);
+                c[2].push(m.noise_level);
+                c[3].push(s);
+                c[4].push(pseudo_frequency_hz(s, m.dt_s));
+                c[5].push(m.time_s[j]);
+                c[6].push(m.bogie_x_m[j]);
+                c[7].push(m.values[si * w + j]);
+                loc.push(m.location_index as i64);
+                real.push(m.realisation.map_or(-1, |r| r as i64));
+                scale_index.push(si as i64);
+                sample.push((m.window.start + j) as i64);
+            }
+        }
+    }
+    let [speed, level, noise, scale, freq, time, x, diff] = c;
+    let t = Table::new()
+        .with("speed_kmh", Column::F64(speed))
+        .with("location_index", Column::I64(loc))
+        .with("damage_level", Column::F64(level))
+        .with("noise_level", Column::F64(noise))
+        .with("realisation", Column::I64(real))
+        .with("scale_index", Column::I64(scale_index))
+        .with("scale", Column::F64(scale))
+        .with("pseudo_freq_hz", Column::F64(freq))
+        .with("sample", Column::I64(sample))
+        .with("time_s", Column::F64(time))
+        .with("bogie_x_m", Column::F64(x))
+        .with("coefficient_diff", Column::F64(diff));
+    with_meta(t, &metadata(study, results))
+}
+
+/// Writes every table of the dataset into `dir` (created if missing), each atomically.
+/// Returns the paths written, in order.
+///
+/// # Errors
+/// A folder that cannot be created, or a failed write (naming the file).
+pub fn write_tables(
+    dir: &Path,
+    study: &Study,
+    results: &StudyResults,
+) -> Result<Vec<PathBuf>, OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut written = Vec::new();
+    let mut put = |name: &str, t: Table| -> Result<(), OutputError> {
+        let p = dir.join(name);
+        t.write(&p)?;
+        written.push(p);
+        Ok(())
+    };
+    put("detectability.parquet", detectability_table(study, results))?;
+    put("summary.parquet", summary_table(study, results))?;
+    if study.outputs.realisations {
+        put("realisations.parquet", realisations_table(study, results))?;
+    }
+    if study.outputs.signals {
+        put("signals.parquet", signals_table(study, results))?;
+    }
+    if !results.maps.is_empty() {
+        put("scalograms.parquet", scalograms_table(study, results))?;
+    }
+    Ok(written)
+}
+
+/// Writes the whole dataset into `dir`: the tables, the plots (when the study asks for
+/// them), then `manifest.json` last, so a folder with a manifest is complete. Fills
+/// `results.timings.output_s` (tables and plots). Returns every path written.
+///
+/// # Errors
+/// A folder that cannot be created, or a failed write (naming the file).
+pub fn write_dataset(
+    dir: &Path,
+    study: &Study,
+    results: &mut StudyResults,
+    threads: usize,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let t = std::time::Instant::now();
+    let mut files = write_tables(dir, study, results)?;
+    if study.outputs.plots {
+        files.extend(super::plot::write_plots(dir, study, results)?);
+    }
+    results.timings.output_s = t.elapsed().as_secs_f64();
+    let manifest = super::manifest::write_manifest(dir, study, results, &files, threads)?;
+    files.push(manifest);
+    Ok(files)
+}

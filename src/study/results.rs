@@ -1,0 +1,187 @@
+//! What a study run produces, in memory: one row per scenario, one per (noise level, speed,
+//! location) summary, optional per-realisation rows, the clean signals, the chosen
+//! difference maps, and how long each phase took. [`crate::output`] turns these into files;
+//! nothing here does I/O.
+
+use std::ops::Range;
+
+/// One scenario of the grid (speed × location × damage level × noise level) and its
+/// detectability statistics (DESIGN.md §4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioRow {
+    /// Index into the study's scenario grid.
+    pub scenario: usize,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    /// The damaged elements (1-based) of this location.
+    pub damage_elements: Vec<usize>,
+    /// Centre of the damaged zone from the left support, m.
+    pub damage_x_m: f64,
+    /// Depth loss α (0 = healthy control: its POD is the realised false-alarm rate).
+    pub damage_level: f64,
+    pub noise_index: usize,
+    /// ε (0.01 = 1 %).
+    pub noise_level: f64,
+    /// Monte Carlo realisations (trials of the POD).
+    pub realisations: usize,
+    /// Detection threshold τ(ε): the (1 − α) empirical quantile of the null DIs.
+    pub threshold: f64,
+    /// Realisations with DI > τ.
+    pub detections: usize,
+    pub pod: f64,
+    /// 95 % Clopper–Pearson interval of the POD.
+    pub pod_ci_low: f64,
+    pub pod_ci_high: f64,
+    pub di_mean: f64,
+    pub di_std: f64,
+    pub di_p05: f64,
+    pub di_p50: f64,
+    pub di_p95: f64,
+    pub di_min: f64,
+    pub di_max: f64,
+    /// DI of the clean (ε = 0) healthy vs damaged pair.
+    pub di_noise_free: f64,
+    /// Front bogie position at the noise-free argmax, m.
+    pub noise_free_x_m: f64,
+    /// Scale (samples) of the noise-free argmax.
+    pub noise_free_scale: f64,
+    /// Fraction of realisations with |x̂ − damage_x_m| ≤ tolerance (NaN for level 0).
+    pub loc_hit_rate: f64,
+    /// Mean |x̂ − damage_x_m| over all realisations, m (NaN for level 0).
+    pub loc_error_mean_m: f64,
+}
+
+/// Minimum detectable damage for one noise level, speed and location.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryRow {
+    pub noise_index: usize,
+    pub noise_level: f64,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    pub damage_elements: Vec<usize>,
+    pub damage_x_m: f64,
+    /// τ(ε) at this speed.
+    pub threshold: f64,
+    /// Smallest damage level with POD ≥ 0.9 (linear interpolation between grid levels);
+    /// NaN when no level of the grid reaches it.
+    pub d90: f64,
+    /// The same with the lower 95 % Clopper–Pearson bound in place of the POD (a90/95);
+    /// NaN when not reached.
+    pub d90_95: f64,
+}
+
+/// One Monte Carlo realisation of one scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RealisationRow {
+    pub scenario: usize,
+    pub realisation: usize,
+    pub di: f64,
+    pub scale_index: usize,
+    /// Scale of the argmax, samples.
+    pub scale: f64,
+    /// Sample of the argmax (index into the whole pass).
+    pub sample: usize,
+    pub time_s: f64,
+    /// Front bogie position at the argmax, m.
+    pub x_hat_m: f64,
+    pub hit: bool,
+    pub detected: bool,
+}
+
+/// A clean simulated pass (front bogie signal).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CleanSignal {
+    pub pass: usize,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    /// `None` for the healthy pass.
+    pub location_index: Option<usize>,
+    pub damage_level: f64,
+    pub time_s: Vec<f64>,
+    pub bogie_x_m: Vec<f64>,
+    pub acc_mps2: Vec<f64>,
+    /// The analysis window (front bogie on the bridge).
+    pub window: Range<usize>,
+}
+
+/// A difference map W(baseline) − W(damaged) over the analysis window (the paper's
+/// Figures 5, 6 and 8).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DifferenceMap {
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    pub damage_elements: Vec<usize>,
+    pub damage_x_m: f64,
+    pub damage_level: f64,
+    /// 0 for a noise-free map.
+    pub noise_level: f64,
+    /// The realisation of a noisy map.
+    pub realisation: Option<usize>,
+    /// Scales, samples.
+    pub scales: Vec<f64>,
+    /// Sampling period, s.
+    pub dt_s: f64,
+    /// Pass samples covered by the map's columns.
+    pub window: Range<usize>,
+    /// Time and front bogie position of each column.
+    pub time_s: Vec<f64>,
+    pub bogie_x_m: Vec<f64>,
+    /// S × W, row-major (scale-major).
+    pub values: Vec<f64>,
+    /// max |value| and where (scale index, column index).
+    pub peak_value: f64,
+    pub peak_scale_index: usize,
+    pub peak_column: usize,
+}
+
+/// Wall-clock seconds per phase.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timings {
+    /// The clean passes (Newmark).
+    pub simulation_s: f64,
+    /// Drawing unit noise and forming the signals to transform.
+    pub noise_s: f64,
+    /// Wavelet transforms (clean difference maps, noise maps, null maps).
+    pub cwt_s: f64,
+    /// Indicators, thresholds, POD, localisation, summaries.
+    pub statistics_s: f64,
+    /// Writing files (filled in by the caller that writes them).
+    pub output_s: f64,
+}
+
+/// Which backend ran and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BackendInfo {
+    /// `cpu` or `gpu`.
+    pub name: String,
+    /// The backend's own description (adapter name, threads).
+    pub description: String,
+    /// The selection reason line.
+    pub reason: String,
+    /// `f64` or `f32`.
+    pub precision: String,
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyResults {
+    pub backend: BackendInfo,
+    /// `crn` or `direct`.
+    pub method: String,
+    pub scenarios: Vec<ScenarioRow>,
+    pub summary: Vec<SummaryRow>,
+    /// Empty unless the study asks for `realisations.parquet`.
+    pub realisations: Vec<RealisationRow>,
+    /// Empty unless the study asks for `signals.parquet`.
+    pub signals: Vec<CleanSignal>,
+    /// Noise-free maps of the chosen damage levels, and one noisy map each.
+    pub maps: Vec<DifferenceMap>,
+    /// Clean passes simulated.
+    pub passes_simulated: usize,
+    pub timings: Timings,
+    /// Solver warnings and other non-fatal findings, one line each.
+    pub warnings: Vec<String>,
+}

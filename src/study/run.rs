@@ -1,0 +1,885 @@
+//! The Monte Carlo engine: a validated [`Study`] → [`StudyResults`] (DESIGN.md §4).
+//!
+//! # Algorithm
+//!
+//! 1. **Clean passes** (phase `simulation`). For each speed v: one healthy pass and one
+//!    damaged pass per (location, level > 0) of the grid (plus the levels of
+//!    `outputs.scalogram_damage_levels` not in the grid, for the maps only), simulated in
+//!    parallel (rayon over passes — the one level of parallelism of this phase). The signal y
+//!    is the front-bogie acceleration; the analysis window is the samples with the front
+//!    bogie on the bridge, 0 ≤ x ≤ span ([`PassRecord::front_bogie_on_bridge`]).
+//! 2. **Clean difference maps**. R_d = W(y_h − y_d) over the window (S × W), the signals'
+//!    difference formed in f64 before the transform (CWT_CONVENTIONS: subtracting two nearly
+//!    equal f32 maps loses digits). The noise-free DI is max |R_d|.
+//! 3. **Noise**. y + ε·r(y)·n with r the study's `noise_reference` (std, rms, peak: one
+//!    number per signal; pointwise: |y(t)|) and n unit Gaussian noise from a counter-based
+//!    stream keyed by (seed, [`Purpose::MeasurementNoise`], realisation, slot) — never by
+//!    damage or noise level, so realisation r uses the same noise everywhere in the grid
+//!    (common random numbers). Slots: 0 the tested pass, 1..=K the K baseline passes;
+//!    [`NULL_SLOT`] the null healthy pass and `NULL_SLOT + 1..=K` the null baseline.
+//!    The baseline is the mean of K noisy healthy passes.
+//! 4. **Null and threshold**. DI_null = max |W(baseline) − W(healthy')| of a fresh noisy
+//!    baseline and an independent noisy healthy pass, `null_pairs` times. By linearity
+//!    DI_null(ε) = ε·r_h·max |W(m)|, m = n̄_null − n_null, so one set of null maxima (the
+//!    backend's fused `peaks`) serves every ε. τ(ε) = the (1 − α) empirical quantile of the
+//!    null DIs ([`empirical_quantile`]); with ε = 0 every null DI is 0 and τ = 0.
+//! 5. **Indicators** (common random numbers, the default). W(baseline − damaged) =
+//!    R_d + ε·[r_h·W(n̄_b) − r_d·W(n_d)]. Per realisation the two unit noise signals n̄_b
+//!    and n_d are transformed once (window maps A_r, B_r); for every damage case and noise
+//!    level DI = max |R_d + ε r_h A_r − ε r_d B_r| with its argmax (t*, s*)
+//!    ([`peak_of_combination`]). The direct path ([`Method::Direct`], and always for
+//!    `pointwise` noise) forms every noisy baseline and damaged signal in f64 and transforms
+//!    their difference; both give the same DIs to rounding.
+//! 6. **Statistics** (phase `statistics`). Detected ⇔ DI > τ(ε). POD = detections /
+//!    realisations with a 95 % Clopper–Pearson interval; DI mean, std, quantiles; the
+//!    location estimate x̂ = front bogie position at t*, a hit when |x̂ − x_c| ≤ tolerance
+//!    (x_c the damage centre), hit rate and mean |x̂ − x_c| over all realisations (NaN for the
+//!    level-0 control, which has no damage to locate; its POD is the realised false-alarm
+//!    rate). Per (noise level, speed, location): d90 and d90/95 over the damage levels.
+//!
+//! Realisations run in fixed chunks of [`RunOptions::chunk`] (64): noise and maps of one
+//! chunk at a time, so memory stays bounded as realisations grow; only per-realisation DIs
+//! (and argmax when `realisations.parquet` is asked for) are kept. Within a chunk rayon maps
+//! realisations in parallel and results are collected and reduced serially in index order,
+//! so nothing depends on the thread count, the chunk size or the backend's batching.
+
+use std::ops::Range;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::Study;
+use super::grid::Scenario;
+use super::results::{
+    BackendInfo, CleanSignal, DifferenceMap, RealisationRow, ScenarioRow, StudyResults,
+    SummaryRow, Timings,
+};
+use super::types::Method;
+use crate::detect::indicator::{damage_centre_m, peak_of_combination};
+use crate::detect::stats::{d90, d90_95, empirical_quantile, pod, summarize};
+use crate::model::{Damage, ModelParams};
+use crate::noise::NoiseReference;
+use crate::noise::measurement::noise_scale;
+use crate::noise::stream::{Purpose, unit_noise};
+use crate::solver::{PassRecord, SolverError, simulate_pass};
+use crate::wavelet::{BackendChoice, CwtBackend, CwtError, CwtPlan, Peak, Precision, select_backend};
+
+/// Noise slot of the null healthy pass; the null baseline uses the next K slots. Far above
+/// any baseline slot (1..=K) so the two never overlap.
+pub const NULL_SLOT: u64 = 1 << 32;
+
+/// A placeholder peak for output buffers.
+const PEAK0: Peak = Peak {
+    value: 0.0,
+    scale_index: 0,
+    sample: 0,
+};
+
+/// 1 m/s in km/h.
+const KMH_PER_MPS: f64 = 3.6;
+
+/// POD that defines the minimum detectable damage (MIL-HDBK-1823A a90).
+const POD_TARGET: f64 = 0.9;
+
+/// Engine settings that change nothing in the results.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Realisations per chunk (memory ∝ chunk, not realisations).
+    pub chunk: usize,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self { chunk: 64 }
+    }
+}
+
+/// Progress reporting (a bar on a terminal, log lines otherwise; see `app::run`).
+pub trait Progress: Sync {
+    /// A phase starts with `total` units of work.
+    fn begin(&self, phase: &str, total: u64);
+    /// `n` more units done.
+    fn advance(&self, n: u64);
+    /// The phase ended after `seconds`; `note` summarises it.
+    fn end(&self, phase: &str, seconds: f64, note: &str);
+}
+
+/// Reports nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn begin(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn end(&self, _: &str, _: f64, _: &str) {}
+}
+
+/// A failure while running a study.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(
+        "simulating the pass at {speed_kmh:.2} km/h with damage {level} in elements {elements:?}: {source}"
+    )]
+    Simulation {
+        speed_kmh: f64,
+        level: f64,
+        elements: Vec<usize>,
+        #[source]
+        source: SolverError,
+    },
+    #[error(
+        "the pass at {speed_kmh:.2} km/h with damage {level} has {got} samples, the healthy pass {expected}"
+    )]
+    LengthMismatch {
+        speed_kmh: f64,
+        level: f64,
+        expected: usize,
+        got: usize,
+    },
+    #[error("at {speed_kmh:.2} km/h the front bogie is never on the bridge (span {span_m} m)")]
+    EmptyWindow { speed_kmh: f64, span_m: f64 },
+    #[error("wavelet transform: {0}")]
+    Cwt(#[from] CwtError),
+}
+
+/// One pass to simulate.
+#[derive(Debug, Clone, PartialEq)]
+struct PassSpec {
+    speed_index: usize,
+    /// `None`: healthy.
+    location_index: Option<usize>,
+    level: f64,
+}
+
+/// A damage case of one speed: the healthy control (case 0) or one (location, level > 0).
+struct Case {
+    location_index: Option<usize>,
+    level: f64,
+    /// Index into the passes.
+    pass: usize,
+    /// Noise scale r(y_d) (unused for pointwise noise).
+    r: f64,
+    /// R_d = W(y_h − y_d) over the window, S × W (empty for the healthy control).
+    map: Vec<f64>,
+    /// Noise-free peak (sample index into the pass).
+    peak: Peak,
+    /// Damage centre, m (NaN for the control).
+    x_c: f64,
+    /// Part of the Monte Carlo grid (false: a map-only level).
+    in_grid: bool,
+}
+
+/// Everything about one speed that the Monte Carlo loop reads.
+struct SpeedSetup {
+    speed_mps: f64,
+    n: usize,
+    window: Range<usize>,
+    plan: CwtPlan,
+    healthy: usize,
+    r_h: f64,
+    cases: Vec<Case>,
+}
+
+/// Per (case, noise level) accumulators of one speed.
+#[derive(Default, Clone)]
+struct Cell {
+    di: Vec<f64>,
+    argmax: Vec<(u32, u32)>,
+    hits: usize,
+    err_sum: f64,
+}
+
+fn kmh(v: f64) -> f64 {
+    v * KMH_PER_MPS
+}
+
+fn elapsed(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// The noise scale of signal `y` for the study's reference (1 for pointwise, whose scale is
+/// applied sample by sample).
+fn scale_of(reference: NoiseReference, y: &[f64]) -> f64 {
+    match reference {
+        NoiseReference::Pointwise => 1.0,
+        r => noise_scale(r, y),
+    }
+}
+
+/// Mean of the unit noises of `slots` for `realisation`.
+fn mean_noise(seed: u64, realisation: u64, slots: Range<u64>, len: usize) -> Vec<f64> {
+    let k = (slots.end - slots.start) as f64;
+    let mut acc = vec![0.0; len];
+    for slot in slots {
+        let n = unit_noise(seed, Purpose::MeasurementNoise, realisation, slot, len);
+        for (a, v) in acc.iter_mut().zip(&n) {
+            *a += v;
+        }
+    }
+    for a in &mut acc {
+        *a /= k;
+    }
+    acc
+}
+
+/// What [`StudyResults::backend`] records for `backend`, chosen for `reason`.
+pub fn backend_info(backend: &dyn CwtBackend, reason: &str) -> BackendInfo {
+    BackendInfo {
+        name: backend.name().to_string(),
+        description: backend.description(),
+        reason: reason.to_string(),
+        precision: if backend.name() == "gpu" { "f32" } else { "f64" }.to_string(),
+    }
+}
+
+/// Selects the backend of `choice` and runs the study on it, reporting nothing.
+///
+/// # Errors
+/// No backend for the choice (e.g. `gpu` without an adapter), or as [`run`].
+pub fn run_study(
+    study: &Study,
+    choice: BackendChoice,
+    options: &RunOptions,
+) -> Result<StudyResults, RunError> {
+    let selection = select_backend(choice)?;
+    let info = backend_info(&*selection.backend, &selection.reason);
+    run(study, &*selection.backend, info, options, &NoProgress)
+}
+
+/// Runs the study on `backend`.
+///
+/// # Errors
+/// A failed pass, an inconsistent pass length, a pass whose bogie never reaches the bridge,
+/// a transform failure.
+pub fn run(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    backend_info: BackendInfo,
+    options: &RunOptions,
+    progress: &dyn Progress,
+) -> Result<StudyResults, RunError> {
+    let chunk = options.chunk.max(1);
+    let scenarios: Vec<Scenario> = study.scenarios();
+    let direct =
+        study.method == Method::Direct || study.noise_reference == NoiseReference::Pointwise;
+    let precision = if backend.name() == "gpu" {
+        Precision::F32
+    } else {
+        Precision::F64
+    };
+    let mut timings = Timings::default();
+    let mut warnings = Vec::new();
+    let span_m = study.model.span_m();
+    let element_m = study.model.element_length_m();
+
+    // ---- 1. clean passes ------------------------------------------------------------------
+    let mut map_levels: Vec<f64> = study
+        .outputs
+        .scalogram_damage_levels
+        .iter()
+        .copied()
+        .filter(|&l| l > 0.0)
+        .collect();
+    map_levels.retain(|l| !study.damage_levels.contains(l));
+    let mut specs = Vec::new();
+    for si in 0..study.speeds_mps.len() {
+        specs.push(PassSpec {
+            speed_index: si,
+            location_index: None,
+            level: 0.0,
+        });
+        for li in 0..study.damage_locations.len() {
+            for &level in study.damage_levels.iter().chain(&map_levels) {
+                if level > 0.0 {
+                    specs.push(PassSpec {
+                        speed_index: si,
+                        location_index: Some(li),
+                        level,
+                    });
+                }
+            }
+        }
+    }
+    let t = Instant::now();
+    progress.begin("simulation", specs.len() as u64);
+    let passes: Vec<PassRecord> = specs
+        .par_iter()
+        .map(|spec| {
+            let mut model: ModelParams = study.model.clone();
+            model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
+            let elements = spec
+                .location_index
+                .map(|l| study.damage_locations[l].elements.clone())
+                .unwrap_or_default();
+            let damage = if spec.location_index.is_some() {
+                Damage::single(spec.level, &elements)
+            } else {
+                Damage::none()
+            };
+            let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
+                speed_kmh: kmh(model.simulation.speed_mps),
+                level: spec.level,
+                elements,
+                source,
+            });
+            progress.advance(1);
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    timings.simulation_s = elapsed(t);
+    progress.end(
+        "simulation",
+        timings.simulation_s,
+        &format!("{} clean passes", passes.len()),
+    );
+    for (spec, p) in specs.iter().zip(&passes) {
+        for w in &p.warnings {
+            warnings.push(format!(
+                "pass at {:.2} km/h, damage {} at location {:?}: {w}",
+                kmh(study.speeds_mps[spec.speed_index]),
+                spec.level,
+                spec.location_index
+            ));
+        }
+    }
+
+    // ---- 2. per speed: window, plan, clean difference maps ---------------------------------
+    let t = Instant::now();
+    let mut setups = Vec::new();
+    for (si, &speed_mps) in study.speeds_mps.iter().enumerate() {
+        let healthy = specs
+            .iter()
+            .position(|s| s.speed_index == si && s.location_index.is_none())
+            .expect("a healthy pass per speed");
+        let h = &passes[healthy];
+        let n = h.len();
+        let window = h.front_bogie_on_bridge(span_m);
+        if window.is_empty() {
+            return Err(RunError::EmptyWindow {
+                speed_kmh: kmh(speed_mps),
+                span_m,
+            });
+        }
+        let plan = CwtPlan::try_new(&study.scales, n, study.discretisation, precision)?;
+        let s_count = study.scales.len();
+        let w = window.len();
+        let r_h = scale_of(study.noise_reference, &h.front_bogie_acc_mps2);
+        let mut cases = vec![Case {
+            location_index: None,
+            level: 0.0,
+            pass: healthy,
+            r: r_h,
+            map: Vec::new(),
+            peak: Peak {
+                value: 0.0,
+                scale_index: 0,
+                sample: window.start,
+            },
+            x_c: f64::NAN,
+            in_grid: true,
+        }];
+        let mut diffs = Vec::new();
+        for (pi, spec) in specs.iter().enumerate() {
+            if spec.speed_index != si || spec.location_index.is_none() {
+                continue;
+            }
+            let d = &passes[pi];
+            if d.len() != n {
+                return Err(RunError::LengthMismatch {
+                    speed_kmh: kmh(speed_mps),
+                    level: spec.level,
+                    expected: n,
+                    got: d.len(),
+                });
+            }
+            let li = spec.location_index.expect("damaged");
+            diffs.extend(
+                h.front_bogie_acc_mps2
+                    .iter()
+                    .zip(&d.front_bogie_acc_mps2)
+                    .map(|(a, b)| a - b),
+            );
+            cases.push(Case {
+                location_index: Some(li),
+                level: spec.level,
+                pass: pi,
+                r: scale_of(study.noise_reference, &d.front_bogie_acc_mps2),
+                map: Vec::new(),
+                peak: cases[0].peak,
+                x_c: damage_centre_m(&study.damage_locations[li].elements, element_m),
+                in_grid: study.damage_levels.contains(&spec.level),
+            });
+        }
+        if !diffs.is_empty() {
+            let mut maps = vec![0.0; (cases.len() - 1) * s_count * w];
+            backend.transform(&plan, &diffs, window.clone(), &mut maps)?;
+            for (c, m) in cases[1..].iter_mut().zip(maps.chunks_exact(s_count * w)) {
+                c.map = m.to_vec();
+                let mut p = peak_of_combination(Some(&c.map), &[], s_count, w);
+                p.sample += window.start;
+                c.peak = p;
+            }
+        }
+        setups.push(SpeedSetup {
+            speed_mps,
+            n,
+            window,
+            plan,
+            healthy,
+            r_h,
+            cases,
+        });
+    }
+    timings.cwt_s += elapsed(t);
+
+    // ---- 3–5. null and Monte Carlo, per speed ----------------------------------------------
+    let n_eps = study.noise_levels.len();
+    let k = study.baseline_passes as u64;
+    let seed = study.seed;
+    let reference = study.noise_reference;
+    let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
+    let mc_start = Instant::now();
+    progress.begin("monte carlo", total);
+    let mut thresholds: Vec<Vec<f64>> = Vec::new(); // [speed][eps]
+    let mut cells_per_speed: Vec<Vec<Cell>> = Vec::new(); // [speed][case * n_eps + e]
+    for setup in &setups {
+        let n = setup.n;
+        let w = setup.window.len();
+        let s_count = study.scales.len();
+        let sw = s_count * w;
+        let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
+        // Noise amplitude per sample (pointwise) or one number (std/rms/peak), at ε = 1.
+        let amp = |y: &[f64], r: f64| -> Vec<f64> {
+            match reference {
+                NoiseReference::Pointwise => y.iter().map(|v| v.abs()).collect(),
+                _ => vec![r; y.len()],
+            }
+        };
+        let amp_h = amp(y_h, setup.r_h);
+
+        // Null DIs per noise level.
+        let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); n_eps];
+        for start in (0..study.null_pairs).step_by(chunk) {
+            let rs = start..(start + chunk).min(study.null_pairs);
+            let t = Instant::now();
+            // (n̄_null, n_null) unit noises, one pair per null realisation.
+            let pairs: Vec<(Vec<f64>, Vec<f64>)> = rs
+                .clone()
+                .into_par_iter()
+                .map(|r| {
+                    let r = r as u64;
+                    (
+                        mean_noise(seed, r, NULL_SLOT + 1..NULL_SLOT + 1 + k, n),
+                        unit_noise(seed, Purpose::MeasurementNoise, r, NULL_SLOT, n),
+                    )
+                })
+                .collect();
+            timings.noise_s += elapsed(t);
+            let t = Instant::now();
+            let mut out = vec![PEAK0; pairs.len()];
+            if direct {
+                for (e, &eps) in study.noise_levels.iter().enumerate() {
+                    // (y_h + ε a n̄_null) − (y_h + ε a n_null), formed literally in f64.
+                    let sig: Vec<f64> = pairs
+                        .iter()
+                        .flat_map(|(nb, nh)| {
+                            let amp_h = &amp_h;
+                            (0..n).map(move |i| {
+                                (y_h[i] + eps * amp_h[i] * nb[i]) - (y_h[i] + eps * amp_h[i] * nh[i])
+                            })
+                        })
+                        .collect();
+                    backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                    null_di[e].extend(out.iter().map(|p| p.value));
+                }
+            } else {
+                // m = n̄_null − n_null; DI_null(ε) = ε·r_h·max|W(m)|.
+                let sig: Vec<f64> = pairs
+                    .iter()
+                    .flat_map(|(nb, nh)| nb.iter().zip(nh).map(|(a, b)| a - b))
+                    .collect();
+                backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                for (e, &eps) in study.noise_levels.iter().enumerate() {
+                    null_di[e].extend(out.iter().map(|p| eps * setup.r_h * p.value));
+                }
+            }
+            timings.cwt_s += elapsed(t);
+            progress.advance(rs.len() as u64);
+        }
+        let t = Instant::now();
+        let tau: Vec<f64> = null_di
+            .iter()
+            .map(|d| empirical_quantile(d, 1.0 - study.false_alarm_rate))
+            .collect();
+        timings.statistics_s += elapsed(t);
+
+        // Monte Carlo over realisations.
+        let mc_cases: Vec<usize> = (0..setup.cases.len())
+            .filter(|&c| setup.cases[c].in_grid)
+            .collect();
+        let mut cells = vec![Cell::default(); setup.cases.len() * n_eps];
+        for start in (0..study.realisations).step_by(chunk) {
+            let rs = start..(start + chunk).min(study.realisations);
+            let t = Instant::now();
+            // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
+            let noises: Vec<(Vec<f64>, Vec<f64>)> = rs
+                .clone()
+                .into_par_iter()
+                .map(|r| {
+                    let r = r as u64;
+                    (
+                        mean_noise(seed, r, 1..1 + k, n),
+                        unit_noise(seed, Purpose::MeasurementNoise, r, 0, n),
+                    )
+                })
+                .collect();
+            timings.noise_s += elapsed(t);
+            // peaks[i][c * n_eps + e] for realisation rs.start + i and case mc_cases[c].
+            let peaks: Vec<Vec<Peak>> = if direct {
+                let mut all = Vec::with_capacity(noises.len());
+                for (nb, nd) in &noises {
+                    let t = Instant::now();
+                    let mut sig = Vec::with_capacity(mc_cases.len() * n_eps * n);
+                    for &c in &mc_cases {
+                        let case = &setup.cases[c];
+                        let y_d = &passes[case.pass].front_bogie_acc_mps2;
+                        let amp_d = amp(y_d, case.r);
+                        for &eps in &study.noise_levels {
+                            sig.extend((0..n).map(|i| {
+                                let base = y_h[i] + eps * amp_h[i] * nb[i];
+                                let dam = y_d[i] + eps * amp_d[i] * nd[i];
+                                base - dam
+                            }));
+                        }
+                    }
+                    timings.noise_s += elapsed(t);
+                    let t = Instant::now();
+                    let mut out =
+                        vec![PEAK0; mc_cases.len() * n_eps];
+                    backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                    timings.cwt_s += elapsed(t);
+                    all.push(out);
+                }
+                all
+            } else {
+                let t = Instant::now();
+                let mut sig = Vec::with_capacity(2 * noises.len() * n);
+                for (nb, nd) in &noises {
+                    sig.extend_from_slice(nb);
+                    sig.extend_from_slice(nd);
+                }
+                let mut maps = vec![0.0; 2 * noises.len() * sw];
+                backend.transform(&setup.plan, &sig, setup.window.clone(), &mut maps)?;
+                drop(sig);
+                timings.cwt_s += elapsed(t);
+                let t = Instant::now();
+                let out: Vec<Vec<Peak>> = (0..noises.len())
+                    .into_par_iter()
+                    .map(|i| {
+                        let a = &maps[2 * i * sw..(2 * i + 1) * sw];
+                        let b = &maps[(2 * i + 1) * sw..(2 * i + 2) * sw];
+                        let mut v = Vec::with_capacity(mc_cases.len() * n_eps);
+                        for &c in &mc_cases {
+                            let case = &setup.cases[c];
+                            let reference = (!case.map.is_empty()).then_some(case.map.as_slice());
+                            for &eps in &study.noise_levels {
+                                if eps == 0.0 {
+                                    v.push(case.peak);
+                                    continue;
+                                }
+                                let mut p = peak_of_combination(
+                                    reference,
+                                    &[(eps * setup.r_h, a), (-eps * case.r, b)],
+                                    s_count,
+                                    w,
+                                );
+                                p.sample += setup.window.start;
+                                v.push(p);
+                            }
+                        }
+                        v
+                    })
+                    .collect();
+                timings.statistics_s += elapsed(t);
+                out
+            };
+            let t = Instant::now();
+            let x = &passes[setup.healthy].front_bogie_x_m;
+            for per_r in &peaks {
+                for (ci, &c) in mc_cases.iter().enumerate() {
+                    let case = &setup.cases[c];
+                    for e in 0..n_eps {
+                        let p = per_r[ci * n_eps + e];
+                        let cell = &mut cells[c * n_eps + e];
+                        cell.di.push(p.value);
+                        if study.outputs.realisations {
+                            cell.argmax.push((p.scale_index as u32, p.sample as u32));
+                        }
+                        if case.location_index.is_some() {
+                            let err = (x[p.sample] - case.x_c).abs();
+                            cell.err_sum += err;
+                            if err <= study.localisation_tolerance_m {
+                                cell.hits += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            timings.statistics_s += elapsed(t);
+            progress.advance(rs.len() as u64);
+        }
+        thresholds.push(tau);
+        cells_per_speed.push(cells);
+    }
+    progress.end(
+        "monte carlo",
+        elapsed(mc_start),
+        &format!(
+            "{} realisations and {} null pairs per speed, {} scenarios",
+            study.realisations,
+            study.null_pairs,
+            scenarios.len()
+        ),
+    );
+
+    // ---- 6. statistics ---------------------------------------------------------------------
+    let t = Instant::now();
+    let mut rows = Vec::with_capacity(scenarios.len());
+    let mut realisations = Vec::new();
+    for sc in &scenarios {
+        let setup = &setups[sc.speed_index];
+        let c = if sc.damage_level > 0.0 {
+            setup
+                .cases
+                .iter()
+                .position(|c| {
+                    c.location_index == Some(sc.location_index) && c.level == sc.damage_level
+                })
+                .expect("every grid case was simulated")
+        } else {
+            0
+        };
+        let case = &setup.cases[c];
+        let cell = &cells_per_speed[sc.speed_index][c * n_eps + sc.noise_index];
+        let tau = thresholds[sc.speed_index][sc.noise_index];
+        let detections = cell.di.iter().filter(|&&d| d > tau).count();
+        let p = pod(detections, cell.di.len());
+        let sm = summarize(&cell.di);
+        let trials = cell.di.len() as f64;
+        let located = case.location_index.is_some();
+        let x = &passes[setup.healthy].front_bogie_x_m;
+        let elements = study.damage_locations[sc.location_index].elements.clone();
+        rows.push(ScenarioRow {
+            scenario: sc.index,
+            speed_index: sc.speed_index,
+            speed_mps: sc.speed_mps,
+            location_index: sc.location_index,
+            damage_x_m: damage_centre_m(&elements, element_m),
+            damage_elements: elements,
+            damage_level: sc.damage_level,
+            noise_index: sc.noise_index,
+            noise_level: sc.noise_level,
+            realisations: cell.di.len(),
+            threshold: tau,
+            detections,
+            pod: p.pod,
+            pod_ci_low: p.ci_low,
+            pod_ci_high: p.ci_high,
+            di_mean: sm.mean,
+            di_std: sm.std,
+            di_p05: sm.p05,
+            di_p50: sm.p50,
+            di_p95: sm.p95,
+            di_min: sm.min,
+            di_max: sm.max,
+            di_noise_free: case.peak.value,
+            noise_free_x_m: x[case.peak.sample],
+            noise_free_scale: study.scales[case.peak.scale_index],
+            loc_hit_rate: if located {
+                cell.hits as f64 / trials
+            } else {
+                f64::NAN
+            },
+            loc_error_mean_m: if located {
+                cell.err_sum / trials
+            } else {
+                f64::NAN
+            },
+        });
+        if study.outputs.realisations {
+            let time = &passes[setup.healthy].time_s;
+            for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
+                let xh = x[smp as usize];
+                realisations.push(RealisationRow {
+                    scenario: sc.index,
+                    realisation: r,
+                    di,
+                    scale_index: si as usize,
+                    scale: study.scales[si as usize],
+                    sample: smp as usize,
+                    time_s: time[smp as usize],
+                    x_hat_m: xh,
+                    hit: located && (xh - case.x_c).abs() <= study.localisation_tolerance_m,
+                    detected: di > tau,
+                });
+            }
+        }
+    }
+    let summary = summarise(study, &rows);
+    timings.statistics_s += elapsed(t);
+
+    // ---- maps for the plots (noise-free, and one noisy realisation) ------------------------
+    let t = Instant::now();
+    let mut maps = Vec::new();
+    let plot_eps = noisy_map_level(&study.noise_levels);
+    for (si, setup) in setups.iter().enumerate() {
+        let s_count = study.scales.len();
+        let w = setup.window.len();
+        let h = &passes[setup.healthy];
+        let pick: Vec<&Case> = setup
+            .cases
+            .iter()
+            .filter(|c| {
+                c.location_index.is_some() && study.outputs.scalogram_damage_levels.contains(&c.level)
+            })
+            .collect();
+        let mut noisy = None;
+        if let (Some(eps), false) = (plot_eps, pick.is_empty()) {
+            let mut sig = mean_noise(seed, 0, 1..1 + k, setup.n);
+            sig.extend(unit_noise(seed, Purpose::MeasurementNoise, 0, 0, setup.n));
+            let mut m = vec![0.0; 2 * s_count * w];
+            backend.transform(&setup.plan, &sig, setup.window.clone(), &mut m)?;
+            noisy = Some((eps, m));
+        }
+        for case in pick {
+            let li = case.location_index.expect("damaged");
+            let mut variants = vec![(0.0, None, case.map.clone())];
+            if let Some((eps, m)) = &noisy {
+                let (a, b) = m.split_at(s_count * w);
+                if reference == NoiseReference::Pointwise {
+                    // No single noise scale: transform the literal noisy difference.
+                    let y_d = &passes[case.pass].front_bogie_acc_mps2;
+                    let nb = mean_noise(seed, 0, 1..1 + k, setup.n);
+                    let nd = unit_noise(seed, Purpose::MeasurementNoise, 0, 0, setup.n);
+                    let sig: Vec<f64> = (0..setup.n)
+                        .map(|i| {
+                            let yh = h.front_bogie_acc_mps2[i];
+                            (yh + eps * yh.abs() * nb[i]) - (y_d[i] + eps * y_d[i].abs() * nd[i])
+                        })
+                        .collect();
+                    let mut out = vec![0.0; s_count * w];
+                    backend.transform(&setup.plan, &sig, setup.window.clone(), &mut out)?;
+                    variants.push((*eps, Some(0), out));
+                } else {
+                    let v: Vec<f64> = (0..s_count * w)
+                        .map(|i| case.map[i] + eps * setup.r_h * a[i] - eps * case.r * b[i])
+                        .collect();
+                    variants.push((*eps, Some(0), v));
+                }
+            }
+            for (eps, realisation, values) in variants {
+                let p = peak_of_combination(Some(&values), &[], s_count, w);
+                maps.push(DifferenceMap {
+                    speed_index: si,
+                    speed_mps: setup.speed_mps,
+                    location_index: li,
+                    damage_elements: study.damage_locations[li].elements.clone(),
+                    damage_x_m: case.x_c,
+                    damage_level: case.level,
+                    noise_level: eps,
+                    realisation,
+                    scales: study.scales.clone(),
+                    dt_s: h.dt_s,
+                    window: setup.window.clone(),
+                    time_s: h.time_s[setup.window.clone()].to_vec(),
+                    bogie_x_m: h.front_bogie_x_m[setup.window.clone()].to_vec(),
+                    values,
+                    peak_value: p.value,
+                    peak_scale_index: p.scale_index,
+                    peak_column: p.sample,
+                });
+            }
+        }
+    }
+    timings.cwt_s += elapsed(t);
+
+    let signals = if study.outputs.signals {
+        specs
+            .iter()
+            .zip(&passes)
+            .enumerate()
+            .map(|(i, (spec, p))| CleanSignal {
+                pass: i,
+                speed_index: spec.speed_index,
+                speed_mps: study.speeds_mps[spec.speed_index],
+                location_index: spec.location_index,
+                damage_level: spec.level,
+                time_s: p.time_s.clone(),
+                bogie_x_m: p.front_bogie_x_m.clone(),
+                acc_mps2: p.front_bogie_acc_mps2.clone(),
+                window: setups[spec.speed_index].window.clone(),
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+
+    Ok(StudyResults {
+        backend: backend_info,
+        method: if direct { "direct" } else { "crn" }.to_string(),
+        scenarios: rows,
+        summary,
+        realisations,
+        signals,
+        maps,
+        passes_simulated: passes.len(),
+        timings,
+        warnings,
+    })
+}
+
+/// The noise level of the noisy example map (the paper's Figure 8 uses 1 %): 1 % when the
+/// grid has it, else the smallest non-zero level; `None` without noise.
+fn noisy_map_level(levels: &[f64]) -> Option<f64> {
+    // Bowe et al. 2015, Fig. 8: 1 % noise.
+    if levels.contains(&0.01) {
+        return Some(0.01);
+    }
+    levels
+        .iter()
+        .copied()
+        .filter(|&e| e > 0.0)
+        .min_by(f64::total_cmp)
+}
+
+/// d90 and d90/95 per (noise level, speed, location), over the damage levels of the grid.
+fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> {
+    let mut out = Vec::new();
+    for (e, &eps) in study.noise_levels.iter().enumerate() {
+        for (si, &speed_mps) in study.speeds_mps.iter().enumerate() {
+            for (li, loc) in study.damage_locations.iter().enumerate() {
+                let mut rs: Vec<&ScenarioRow> = rows
+                    .iter()
+                    .filter(|r| r.noise_index == e && r.speed_index == si && r.location_index == li)
+                    .collect();
+                rs.sort_by(|a, b| a.damage_level.total_cmp(&b.damage_level));
+                let levels: Vec<f64> = rs.iter().map(|r| r.damage_level).collect();
+                let pods: Vec<f64> = rs.iter().map(|r| r.pod).collect();
+                let lows: Vec<f64> = rs.iter().map(|r| r.pod_ci_low).collect();
+                out.push(SummaryRow {
+                    noise_index: e,
+                    noise_level: eps,
+                    speed_index: si,
+                    speed_mps,
+                    location_index: li,
+                    damage_elements: loc.elements.clone(),
+                    damage_x_m: rs.first().map_or(f64::NAN, |r| r.damage_x_m),
+                    threshold: rs.first().map_or(f64::NAN, |r| r.threshold),
+                    d90: d90(&levels, &pods, POD_TARGET).unwrap_or(f64::NAN),
+                    d90_95: d90_95(&levels, &lows, POD_TARGET).unwrap_or(f64::NAN),
+                });
+            }
+        }
+    }
+    out
+}
