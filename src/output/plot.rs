@@ -124,7 +124,7 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
         let vmax = map.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let scale = if vmax > 0.0 { vmax } else { 1.0 };
         let noise = if map.noise_level > 0.0 {
-            format!("{:.3} % noise, realisation {}", 100.0 * map.noise_level,
+            format!("{:.2} % noise, realisation {}", 100.0 * map.noise_level,
                 map.realisation.unwrap_or(0))
         } else {
             "0 % noise".to_string()
@@ -199,7 +199,9 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
             .label_font((FAMILY, 14))
             .draw()
             .map_err(s)?;
-        colour_bar(&bar, -scale, scale, "Δ coefficient", |v| diverging(v / scale))
+        colour_bar(&bar, -scale, scale, "Δ coef.", |v| format!("{v:.1e}"), |v| {
+            diverging(v / scale)
+        })
     })
 }
 
@@ -208,10 +210,12 @@ fn colour_bar(
     lo: f64,
     hi: f64,
     desc: &str,
+    label: fn(&f64) -> String,
     colour: impl Fn(f64) -> RGBColor,
 ) -> Result<(), String> {
     let mut chart = ChartBuilder::on(area)
-        .margin_top(40)
+        .caption(desc, (FAMILY, 14))
+        .margin_top(12)
         .margin_bottom(55)
         .margin_right(5)
         .y_label_area_size(70)
@@ -221,8 +225,7 @@ fn colour_bar(
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_desc(desc)
-        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .y_label_formatter(&label)
         .label_style((FAMILY, 12))
         .draw()
         .map_err(s)?;
@@ -435,10 +438,20 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
             .margin(10)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+            .build_cartesian_2d(
+                (0..nx.saturating_sub(1)).into_segmented(),
+                (0..ny.saturating_sub(1)).into_segmented(),
+            )
             .map_err(s)?;
         let lv = levels.clone();
         let nv = noise.clone();
+        let label = |v: &[f64], x: &SegmentValue<usize>| match x {
+            SegmentValue::CenterOf(k) => v.get(*k).map_or(String::new(), |l| {
+                let p = 100.0 * l;
+                if p == p.round() { format!("{p:.0}") } else { format!("{p:.2}") }
+            }),
+            _ => String::new(),
+        };
         chart
             .configure_mesh()
             .disable_mesh()
@@ -446,14 +459,8 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
             .y_desc("noise level, %")
             .x_labels(nx.min(16))
             .y_labels(ny)
-            .x_label_formatter(&move |v| {
-                let k = v.floor() as usize;
-                lv.get(k).map_or(String::new(), |l| format!("{:.0}", 100.0 * l))
-            })
-            .y_label_formatter(&move |v| {
-                let k = v.floor() as usize;
-                nv.get(k).map_or(String::new(), |e| format!("{:.2}", 100.0 * e))
-            })
+            .x_label_formatter(&move |x| label(&lv, x))
+            .y_label_formatter(&move |y| label(&nv, y))
             .label_style((FAMILY, 14))
             .draw()
             .map_err(s)?;
@@ -461,12 +468,15 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
             let i = levels.iter().position(|&l| l == r.damage_level)?;
             let j = noise.iter().position(|&e| e == r.noise_level)?;
             Some(Rectangle::new(
-                [(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)],
+                [
+                    (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                    (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                ],
                 sequential(r.pod).filled(),
             ))
         });
         chart.draw_series(cells).map_err(s)?;
-        colour_bar(&bar, 0.0, 1.0, "POD", sequential)
+        colour_bar(&bar, 0.0, 1.0, "POD", |v| format!("{v:.1}"), sequential)
     })
 }
 
