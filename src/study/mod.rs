@@ -2,6 +2,7 @@
 //! Monte Carlo loop. Also the model-file schema shared by `--model FILE` and a study's model
 //! sections. The only module that touches toml/serde.
 pub mod diag;
+pub mod model_spec;
 pub mod types;
 
 pub use diag::{Diagnostics, Problem, StudyErrors};
