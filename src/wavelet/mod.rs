@@ -12,10 +12,15 @@
 //!   `W[s][n] = Σ_j taps_s[j] · x[n + j − centre_s]` (x = 0 outside the signal).
 //! - [`CwtBackend`]: the seam. Host slices in, host slices out; batched over signals;
 //!   a sample window; fused peak reductions ([`Peak`]).
+pub mod cpu;
+pub mod direct;
+pub mod mexican_hat;
+pub mod peak;
 pub mod scales;
 
 use std::ops::Range;
 
+pub use direct::DirectCwt;
 pub use scales::{ScaleSpec, pseudo_frequency_hz};
 
 /// The Mexican-hat centre frequency used for pseudo-frequencies (MATLAB `centfrq('mexh')`,
@@ -100,6 +105,11 @@ pub enum CwtError {
     InvalidScaleSpec(String),
     #[error("precision {0} must be in 4..=20")]
     InvalidPrecision(u32),
+    #[error(
+        "scale {scale} is too small for the pywt discretisation at precision {precision} \
+         (fewer than two filter taps; PyWavelets rejects it too)"
+    )]
+    ScaleTooSmall { scale: f64, precision: u32 },
     #[error("not supported by the {backend} backend: {what}")]
     Unsupported { backend: &'static str, what: String },
     #[error("no GPU adapter: {0}")]
@@ -123,7 +133,8 @@ impl CwtPlan {
     /// Scales in samples (any positive reals), signals of `len` samples.
     ///
     /// # Errors
-    /// A non-positive or non-finite scale, no scale, `len == 0`, a precision outside 4..=20.
+    /// A non-positive or non-finite scale, no scale, `len == 0`, a precision outside 4..=20,
+    /// a `pywt` scale too small to have two filter taps.
     pub fn try_new(
         scales: &[f64],
         len: usize,
@@ -143,15 +154,24 @@ impl CwtPlan {
         if len == 0 {
             return Err(CwtError::EmptySignal);
         }
-        if let Discretisation::Pywt { precision } = discretisation {
-            if !(4..=20).contains(&precision) {
-                return Err(CwtError::InvalidPrecision(precision));
-            }
+        if let Discretisation::Pywt { precision } = discretisation
+            && !(4..=20).contains(&precision)
+        {
+            return Err(CwtError::InvalidPrecision(precision));
         }
-        let filters = scales
-            .iter()
-            .map(|&a| mexican_hat_filter(a, discretisation))
-            .collect();
+        let filters = match discretisation {
+            Discretisation::Sampled => scales
+                .iter()
+                .map(|&a| mexican_hat::sampled_filter(a))
+                .collect(),
+            Discretisation::Pywt { precision } => {
+                let (integral, step) = mexican_hat::pywt_integrated_wavelet(precision);
+                scales
+                    .iter()
+                    .map(|&a| mexican_hat::pywt_filter_from(a, precision, &integral, step))
+                    .collect::<Result<Vec<_>, _>>()?
+            }
+        };
         Ok(Self {
             scales: scales.to_vec(),
             len,
@@ -191,7 +211,7 @@ impl CwtPlan {
         if signals.is_empty() {
             return Err(CwtError::EmptySignal);
         }
-        if signals.len() % self.len != 0 {
+        if !signals.len().is_multiple_of(self.len) {
             return Err(CwtError::LengthMismatch {
                 what: "signal batch (a multiple of the plan's length)",
                 expected: self.len * (signals.len() / self.len + 1),
@@ -214,11 +234,6 @@ impl CwtPlan {
         }
         Ok(signals.len() / self.len)
     }
-}
-
-/// The filter of one scale (placeholder entry point; the wavelet module fills it in).
-fn mexican_hat_filter(_scale: f64, _discretisation: Discretisation) -> Fir {
-    unimplemented!("mexican_hat filter bank: see src/wavelet/mexican_hat.rs")
 }
 
 /// The CPU/GPU seam. Host slices in, host slices out; device buffers never leave `gpu/`.
