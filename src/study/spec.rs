@@ -1,0 +1,198 @@
+//! Phase 1 of reading a study file: the raw TOML schema ([`RawStudy`]), deserialised with
+//! serde. Every table denies unknown fields, and every value that a rule of phase 2
+//! ([`super::validate`]) checks is wrapped in [`toml::Spanned`], so a problem can name its
+//! line and column. Nothing here is validated or defaulted: `None` means "not written".
+//!
+//! Counts (`realisations`, `count`, …) are read as `i64` rather than `usize` so that a
+//! negative or zero count is reported by phase 2 with the study's own wording instead of a
+//! bare serde "invalid value".
+//!
+//! `RawStudy` never leaves `study/`: everything downstream takes the validated
+//! [`super::Study`].
+
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::de::value::{MapAccessDeserializer, SeqAccessDeserializer};
+use serde::de::{MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer};
+use toml::Spanned;
+
+// Until `study::model_spec` lands on main the model sections are read as plain tables.
+type RawVehicle = toml::Table;
+type RawTrack = toml::Table;
+type RawBridge = toml::Table;
+type RawSimulation = toml::Table;
+
+/// A list of numbers, each with its span.
+pub type SpannedList = Spanned<Vec<Spanned<f64>>>;
+
+/// A list of 1-based elements, each with its span.
+pub type SpannedElements = Spanned<Vec<Spanned<i64>>>;
+
+/// The whole study file.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStudy {
+    pub name: Option<Spanned<String>>,
+    pub seed: Option<Spanned<u64>>,
+    pub realisations: Option<Spanned<i64>>,
+    pub null_pairs: Option<Spanned<i64>>,
+    pub false_alarm_rate: Option<Spanned<f64>>,
+    pub baseline_passes: Option<Spanned<i64>>,
+    pub localisation_tolerance_m: Option<Spanned<f64>>,
+    pub speeds_kmh: Option<SpannedList>,
+    pub speeds_mps: Option<SpannedList>,
+    pub damage: Option<Spanned<RawDamageGrid>>,
+    pub noise: Option<Spanned<RawNoise>>,
+    pub wavelet: Option<Spanned<RawWavelet>>,
+    pub outputs: Option<Spanned<RawOutputs>>,
+    // The model sections share the model-file schema (`study::model_spec`).
+    pub vehicle: Option<RawVehicle>,
+    pub track: Option<RawTrack>,
+    pub bridge: Option<RawBridge>,
+    pub simulation: Option<RawSimulation>,
+}
+
+/// `[damage]`: the damage levels and locations of the grid.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDamageGrid {
+    /// A list of depth losses, or `{ start, end, step }`.
+    pub levels: Option<Spanned<ListOr<RawRange>>>,
+    /// One location: these 1-based elements.
+    pub elements: Option<SpannedElements>,
+    /// Several locations, each a list of 1-based elements.
+    pub locations: Option<Spanned<Vec<SpannedElements>>>,
+    /// Several locations given by their centre, m from the left support.
+    pub positions_m: Option<SpannedList>,
+    /// The damaged length around each of `positions_m`, m.
+    pub length_m: Option<Spanned<f64>>,
+}
+
+/// `{ start, end, step }`: `start, start + step, …` up to and including `end`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRange {
+    pub start: Spanned<f64>,
+    pub end: Spanned<f64>,
+    pub step: Spanned<f64>,
+}
+
+impl Expecting for RawRange {
+    const WHAT: &'static str = "a list of numbers or a table { start, end, step }";
+}
+
+/// `[noise]`: the measurement-noise levels of the grid and their reference.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawNoise {
+    /// Fractions of the reference (0.01 = 1 %).
+    pub levels: Option<Spanned<ListOr<RawRange>>>,
+    /// The same in per cent (1 = 1 %).
+    pub levels_pct: Option<Spanned<ListOr<RawRange>>>,
+    pub reference: Option<Spanned<RawNoiseReference>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawNoiseReference {
+    Std,
+    Rms,
+    Peak,
+    Pointwise,
+}
+
+/// `[wavelet]`: the transform and how the Monte Carlo indicators are computed.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawWavelet {
+    pub scales: Option<Spanned<ListOr<RawScaleTable>>>,
+    pub discretisation: Option<Spanned<RawDiscretisation>>,
+    pub precision: Option<Spanned<i64>>,
+    pub backend: Option<Spanned<RawBackend>>,
+    pub method: Option<Spanned<RawMethod>>,
+}
+
+/// Every key of the three table forms of `wavelet.scales`; phase 2 checks that exactly one
+/// form is complete.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScaleTable {
+    pub start: Option<Spanned<f64>>,
+    pub end: Option<Spanned<f64>>,
+    pub step: Option<Spanned<f64>>,
+    pub log_start: Option<Spanned<f64>>,
+    pub log_end: Option<Spanned<f64>>,
+    pub count: Option<Spanned<i64>>,
+    pub band_hz: Option<SpannedList>,
+}
+
+impl Expecting for RawScaleTable {
+    const WHAT: &'static str = "a list of scales or a table { start, end, step }, \
+         { log_start, log_end, count } or { band_hz = [lo, hi], count }";
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawDiscretisation {
+    Sampled,
+    Pywt,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawBackend {
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawMethod {
+    Crn,
+    Direct,
+}
+
+/// `[outputs]`: the optional outputs.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOutputs {
+    pub realisations: Option<bool>,
+    pub signals: Option<bool>,
+    /// Damage levels whose noise-free scalograms (and difference maps) are written.
+    pub scalograms: Option<SpannedList>,
+    pub plots: Option<bool>,
+}
+
+/// What a [`ListOr`] table form says it expects when the value has the wrong type.
+pub trait Expecting {
+    const WHAT: &'static str;
+}
+
+/// A TOML value that is either an array of numbers or a table `T` (e.g. a range).
+#[derive(Debug)]
+pub enum ListOr<T> {
+    List(Vec<Spanned<f64>>),
+    Table(T),
+}
+
+impl<'de, T: Deserialize<'de> + Expecting> Deserialize<'de> for ListOr<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(PhantomData<T>);
+        impl<'de, T: Deserialize<'de> + Expecting> Visitor<'de> for V<T> {
+            type Value = ListOr<T>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(T::WHAT)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Self::Value, A::Error> {
+                Vec::deserialize(SeqAccessDeserializer::new(seq)).map(ListOr::List)
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Self::Value, A::Error> {
+                T::deserialize(MapAccessDeserializer::new(map)).map(ListOr::Table)
+            }
+        }
+        d.deserialize_any(V(PhantomData))
+    }
+}

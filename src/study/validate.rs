@@ -1,0 +1,1018 @@
+//! Phase 2 of reading a study file: [`RawStudy`] → the validated [`Study`] (ripgrep's
+//! `LowArgs` → `HiArgs`). Every rule is checked and **every** failure is reported at once as
+//! `path:line:col: dotted.field: rule, got value`; every default is filled in with the
+//! paper's value (Bowe, Quirke, Cantero & OBrien 2015; DESIGN.md §4–§5).
+//!
+//! [`load`] is the only function here that touches the file system; it reads the file and
+//! calls [`from_toml_str`], so tests never need a file.
+//!
+//! Resolution rules (also in README "Study files"):
+//! - grid axes (speeds, damage levels, noise levels) are sorted ascending and must be
+//!   distinct; range forms `{ start, end, step }` include `end` (within 1e-9·step) and are
+//!   rounded to 12 decimals so that 0.07 is 0.07, not 0.07000000000000001;
+//! - `damage.positions_m` with `damage.length_m` (default: two elements, the paper's
+//!   0.545 m) selects, for each position x, the elements that overlap
+//!   [x − length/2, x + length/2] by more than 1e-9 of an element length; the interval must
+//!   lie on the bridge;
+//! - the speeds default to the model's `simulation.speed_mps` (120 km/h);
+//! - `wavelet.method` defaults to `crn`, or to `direct` when `noise.reference = "pointwise"`
+//!   (common random numbers need one noise scale per signal);
+//! - `outputs.scalograms` defaults to those of 10 % and 20 % that are damage levels of the
+//!   grid (the paper's Figures 5 and 6).
+
+use std::ops::Range;
+use std::path::Path;
+
+use toml::Spanned;
+
+use super::diag::{Diagnostics, Problem, StudyErrors};
+use super::spec::{
+    ListOr, RawBackend, RawDamageGrid, RawDiscretisation, RawMethod, RawNoise, RawNoiseReference,
+    RawOutputs, RawRange, RawScaleTable, RawStudy, RawWavelet, SpannedElements, SpannedList,
+};
+use super::types::{DamageLocation, Method, Outputs, Study};
+use crate::model::ModelParams;
+use crate::noise::NoiseReference;
+use crate::wavelet::{BackendChoice, CwtError, Discretisation, ScaleSpec};
+
+/// The default study seed **(choice)**: any fixed number; the paper's year.
+pub const DEFAULT_SEED: u64 = 2015;
+/// Monte Carlo realisations per scenario by default **(choice)**: 1000 (issue 4, the
+/// `bowe2015` study); POD's 95 % Clopper–Pearson interval is then at most ±3.1 %.
+pub const DEFAULT_REALISATIONS: usize = 1000;
+/// False-alarm rate α of the detection threshold (DESIGN.md §4): 0.05.
+pub const DEFAULT_FALSE_ALARM_RATE: f64 = 0.05;
+/// Localisation hit tolerance, m (DESIGN.md §4): 1.
+pub const DEFAULT_LOCALISATION_TOLERANCE_M: f64 = 1.0;
+/// Damaged elements (Bowe et al. 2015, §4: elements 22 and 23, 1-based).
+pub const DEFAULT_DAMAGE_ELEMENTS: [usize; 2] = [22, 23];
+/// Noise levels (Bowe et al. 2015, §5: 0, 0.5, 1, 2, 3 and 5 %), as fractions.
+pub const DEFAULT_NOISE_LEVELS: [f64; 6] = [0.0, 0.005, 0.01, 0.02, 0.03, 0.05];
+/// Damage levels (Bowe et al. 2015, §4–5: 0 to 30 % depth loss): 0, 0.01, …, 0.30.
+pub const DEFAULT_DAMAGE_RANGE: (f64, f64, f64) = (0.0, 0.30, 0.01);
+/// CWT scales (Bowe et al. 2015, §3: integer scales 10 to 50).
+pub const DEFAULT_SCALES: (f64, f64, f64) = (10.0, 50.0, 1.0);
+/// PyWavelets' integration precision 2^10 (= MATLAB classic `cwt`; CWT_CONVENTIONS.md).
+pub const DEFAULT_PRECISION: u32 = 10;
+/// The noise-free scalograms written by default (Bowe et al. 2015, Figures 5 and 6).
+pub const DEFAULT_SCALOGRAM_LEVELS: [f64; 2] = [0.10, 0.20];
+
+/// Most values a range form may expand to (a guard against a mistyped step).
+const MAX_RANGE_VALUES: usize = 100_000;
+/// Precision bounds of the `pywt` discretisation (`CwtError::InvalidPrecision`).
+const PRECISION_RANGE: std::ops::RangeInclusive<i64> = 4..=20;
+
+/// Reads and validates the study file at `path`.
+///
+/// # Errors
+/// The file cannot be read, or any problem [`from_toml_str`] reports.
+pub fn load(path: &Path) -> Result<Study, StudyErrors> {
+    let src = std::fs::read_to_string(path).map_err(|e| StudyErrors {
+        problems: vec![Problem {
+            path: path.to_path_buf(),
+            line: 0,
+            col: 0,
+            field: String::new(),
+            rule: format!("cannot read the study file: {e}"),
+            got: String::new(),
+        }],
+    })?;
+    from_toml_str(&src, path)
+}
+
+/// Parses and validates a study from its text; `path` is used in messages, as the default
+/// name (its stem) and as [`Study::source_path`].
+///
+/// # Errors
+/// A TOML syntax error, an unknown field or a wrong type (one problem, toml's own message
+/// with the dotted field in front); otherwise every broken rule at once.
+pub fn from_toml_str(src: &str, path: &Path) -> Result<Study, StudyErrors> {
+    let raw: RawStudy = toml::from_str(src).map_err(|e| parse_error(src, path, &e))?;
+    Study::validate(raw, src, path)
+}
+
+/// A phase-1 (serde) error as one problem: toml's message, its line and column, and the
+/// dotted field it lies in (found from the span in a second, schema-free parse).
+fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
+    let d = Diagnostics::new(path, src);
+    let (line, col, field) = match err.span() {
+        Some(span) => {
+            let (line, col) = d.line_col(span.start);
+            (line, col, field_at(src, span.start))
+        }
+        None => (0, 0, None),
+    };
+    let msg = err.message().trim();
+    let rule = match field {
+        Some(f) => format!("{f}: {msg}"),
+        None => msg.to_string(),
+    };
+    StudyErrors {
+        problems: vec![Problem {
+            path: path.to_path_buf(),
+            line,
+            col,
+            field: String::new(),
+            rule,
+            got: String::new(),
+        }],
+    }
+}
+
+/// The dotted path (`wavelet.scales.start`, `speeds_kmh[2]`) of the innermost key or value
+/// whose span contains byte `offset`, or `None` when the text does not parse.
+fn field_at(src: &str, offset: usize) -> Option<String> {
+    use toml::de::{DeTable, DeValue};
+    fn walk(table: &DeTable<'_>, offset: usize, prefix: &str) -> Option<String> {
+        for (key, value) in table.iter() {
+            let name = if prefix.is_empty() {
+                key.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", key.get_ref())
+            };
+            let in_key = key.span().contains(&offset);
+            let in_value = value.span().contains(&offset);
+            let inner = match value.get_ref() {
+                DeValue::Table(t) => walk(t, offset, &name),
+                DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| {
+                    let item_name = format!("{name}[{i}]");
+                    match item.get_ref() {
+                        DeValue::Table(t) => walk(t, offset, &item_name)
+                            .or_else(|| item.span().contains(&offset).then_some(item_name)),
+                        DeValue::Array(_) if item.span().contains(&offset) => Some(item_name),
+                        _ => item.span().contains(&offset).then_some(item_name),
+                    }
+                }),
+                _ => None,
+            };
+            if inner.is_some() {
+                return inner;
+            }
+            if in_key || in_value {
+                return Some(name);
+            }
+        }
+        None
+    }
+    let doc = DeTable::parse(src).ok()?;
+    walk(doc.get_ref(), offset, "")
+}
+
+/// The source text of a span, shortened for a message.
+fn written(src: &str, span: Range<usize>) -> String {
+    let text = src.get(span).unwrap_or("").trim();
+    let one_line: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    if one_line.chars().count() > 60 {
+        let cut: String = one_line.chars().take(57).collect();
+        format!("{cut}...")
+    } else {
+        one_line
+    }
+}
+
+/// A number as a message shows it: a fraction also in per cent.
+fn fmt_list(values: &[f64]) -> String {
+    let parts: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// Rounds a range-generated value to 12 decimals (see the module docs).
+fn tidy(v: f64) -> f64 {
+    (v * 1e12).round() / 1e12
+}
+
+struct Checker<'a> {
+    d: Diagnostics<'a>,
+    src: &'a str,
+}
+
+impl<'a> Checker<'a> {
+    fn at<T>(&mut self, s: &Spanned<T>, field: &str, rule: &str, got: impl std::fmt::Display) {
+        self.d.at(s.span(), field, rule, got);
+    }
+
+    fn written<T>(&self, s: &Spanned<T>) -> String {
+        written(self.src, s.span())
+    }
+
+    /// A count ≥ `min`; `default` when absent.
+    fn count(
+        &mut self,
+        v: &Option<Spanned<i64>>,
+        field: &str,
+        min: i64,
+        default: usize,
+    ) -> Option<usize> {
+        match v {
+            None => Some(default),
+            Some(s) if *s.get_ref() >= min => Some(*s.get_ref() as usize),
+            Some(s) => {
+                let rule = if min == 1 {
+                    "must be at least 1".to_string()
+                } else {
+                    format!("must be at least {min}")
+                };
+                self.at(s, field, &rule, s.get_ref());
+                None
+            }
+        }
+    }
+
+    /// A number that passes `ok`; `default` when absent.
+    fn number(
+        &mut self,
+        v: &Option<Spanned<f64>>,
+        field: &str,
+        ok: impl Fn(f64) -> bool,
+        rule: &str,
+        default: f64,
+    ) -> Option<f64> {
+        match v {
+            None => Some(default),
+            Some(s) if s.get_ref().is_finite() && ok(*s.get_ref()) => Some(*s.get_ref()),
+            Some(s) => {
+                self.at(s, field, rule, s.get_ref());
+                None
+            }
+        }
+    }
+
+    /// The values of a list-or-range grid axis, each multiplied by `unit`, each checked
+    /// by `ok` (against the value as written), not empty, distinct, sorted ascending.
+    fn axis(
+        &mut self,
+        v: &Spanned<ListOr<RawRange>>,
+        field: &str,
+        unit: f64,
+        ok: &dyn Fn(f64) -> bool,
+        rule: &str,
+    ) -> Option<Vec<f64>> {
+        let values: Vec<(f64, Range<usize>)> = match v.get_ref() {
+            ListOr::List(items) => items.iter().map(|s| (*s.get_ref(), s.span())).collect(),
+            ListOr::Table(r) => self.range(r, field, ok, rule)?,
+        };
+        self.axis_values(values, v.span(), field, unit, ok, rule)
+    }
+
+    /// Like [`Self::axis`] for a plain list.
+    fn list_axis(
+        &mut self,
+        v: &SpannedList,
+        field: &str,
+        unit: f64,
+        ok: &dyn Fn(f64) -> bool,
+        rule: &str,
+    ) -> Option<Vec<f64>> {
+        let values = v
+            .get_ref()
+            .iter()
+            .map(|s| (*s.get_ref(), s.span()))
+            .collect();
+        self.axis_values(values, v.span(), field, unit, ok, rule)
+    }
+
+    fn axis_values(
+        &mut self,
+        values: Vec<(f64, Range<usize>)>,
+        whole: Range<usize>,
+        field: &str,
+        unit: f64,
+        ok: &dyn Fn(f64) -> bool,
+        rule: &str,
+    ) -> Option<Vec<f64>> {
+        if values.is_empty() {
+            self.d.at(
+                whole,
+                field,
+                "must not be empty (the grid needs a value)",
+                "[]",
+            );
+            return None;
+        }
+        let mut good = true;
+        for (x, span) in &values {
+            if !(x.is_finite() && ok(*x)) {
+                self.d.at(span.clone(), field, rule, x);
+                good = false;
+            }
+        }
+        if !good {
+            return None;
+        }
+        let mut sorted: Vec<(f64, Range<usize>)> = values;
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in sorted.windows(2) {
+            if (w[1].0 - w[0].0).abs() <= 1e-12 * w[1].0.abs().max(1.0) {
+                self.d
+                    .at(w[1].1.clone(), field, "values must be distinct", w[1].0);
+                return None;
+            }
+        }
+        Some(sorted.into_iter().map(|(x, _)| tidy(x * unit)).collect())
+    }
+
+    /// `{ start, end, step }` expanded (values as written), each carrying the table's span
+    /// of the value that generated it (start's, for simplicity of messages: the range).
+    fn range(
+        &mut self,
+        r: &RawRange,
+        field: &str,
+        ok: &dyn Fn(f64) -> bool,
+        rule: &str,
+    ) -> Option<Vec<(f64, Range<usize>)>> {
+        let (start, end, step) = (*r.start.get_ref(), *r.end.get_ref(), *r.step.get_ref());
+        let mut good = true;
+        if !(start.is_finite() && ok(start)) {
+            self.at(&r.start, &format!("{field}.start"), rule, start);
+            good = false;
+        }
+        if !(end.is_finite() && ok(end)) {
+            self.at(&r.end, &format!("{field}.end"), rule, end);
+            good = false;
+        }
+        if !(step.is_finite() && step > 0.0) {
+            self.at(&r.step, &format!("{field}.step"), "must be positive", step);
+            good = false;
+        }
+        if good && end < start {
+            self.at(
+                &r.end,
+                &format!("{field}.end"),
+                &format!("must not be below start ({start})"),
+                end,
+            );
+            good = false;
+        }
+        if !good {
+            return None;
+        }
+        let n = ((end - start) / step + 1e-9).floor() as usize + 1;
+        if n > MAX_RANGE_VALUES {
+            self.at(
+                &r.step,
+                &format!("{field}.step"),
+                &format!("gives {n} values (at most {MAX_RANGE_VALUES})"),
+                step,
+            );
+            return None;
+        }
+        Some(
+            (0..n)
+                .map(|i| (tidy(start + i as f64 * step), r.start.span()))
+                .collect(),
+        )
+    }
+}
+
+impl Study {
+    /// Checks every rule of a parsed study and resolves every default (see the module
+    /// docs). `src` and `path` are the text it was parsed from and its origin (for messages,
+    /// the default name and the manifest).
+    ///
+    /// # Errors
+    /// Every problem found, each located at its field.
+    pub(crate) fn validate(raw: RawStudy, src: &str, path: &Path) -> Result<Study, StudyErrors> {
+        let mut c = Checker {
+            d: Diagnostics::new(path, src),
+            src,
+        };
+
+        // The model first: element ranges, positions and scales depend on it.
+        let model = apply_model(&raw, &mut c);
+
+        let name = match &raw.name {
+            Some(s) if valid_name(s.get_ref()) => Some(s.get_ref().clone()),
+            Some(s) => {
+                c.at(
+                    s,
+                    "name",
+                    "must be non-empty and free of path separators and control characters \
+                     (it names the results folder)",
+                    format!("{:?}", s.get_ref()),
+                );
+                None
+            }
+            None => Some(
+                path.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .filter(|s| valid_name(s))
+                    .unwrap_or_else(|| "study".to_string()),
+            ),
+        };
+        let seed = raw.seed.as_ref().map_or(DEFAULT_SEED, |s| *s.get_ref());
+        let realisations = c.count(&raw.realisations, "realisations", 1, DEFAULT_REALISATIONS);
+        let null_pairs = c.count(
+            &raw.null_pairs,
+            "null_pairs",
+            1,
+            realisations.unwrap_or(DEFAULT_REALISATIONS),
+        );
+        let false_alarm_rate = c.number(
+            &raw.false_alarm_rate,
+            "false_alarm_rate",
+            |a| a > 0.0 && a < 1.0,
+            "must be in (0, 1)",
+            DEFAULT_FALSE_ALARM_RATE,
+        );
+        if let (Some(n), Some(alpha)) = (null_pairs, false_alarm_rate) {
+            // With fewer than 1/α null DIs the (1 − α) quantile is the sample maximum and the
+            // false-alarm rate is not controlled.
+            let needed = (1.0 / alpha - 1e-9).ceil() as usize;
+            if n < needed {
+                let (field, span) = match (&raw.null_pairs, &raw.realisations) {
+                    (Some(s), _) => ("null_pairs", s.span()),
+                    (None, Some(s)) => ("realisations", s.span()),
+                    (None, None) => ("null_pairs", 0..0),
+                };
+                c.d.at(
+                    span,
+                    field,
+                    &format!(
+                        "must be at least 1/false_alarm_rate = {needed} null pairs for the \
+                         (1 − α) quantile (hint: raise null_pairs)"
+                    ),
+                    n,
+                );
+            }
+        }
+        let baseline_passes = c.count(&raw.baseline_passes, "baseline_passes", 1, 1);
+        let localisation_tolerance_m = c.number(
+            &raw.localisation_tolerance_m,
+            "localisation_tolerance_m",
+            |t| t > 0.0,
+            "must be positive",
+            DEFAULT_LOCALISATION_TOLERANCE_M,
+        );
+
+        let speeds_mps = speeds(&raw, &model, &mut c);
+        let (damage_levels, damage_locations) = damage(raw.damage.as_ref(), &model, &mut c);
+        let (noise_levels, noise_reference) = noise(raw.noise.as_ref(), &mut c);
+        let wavelet = wavelet(raw.wavelet.as_ref(), &model, noise_reference, &mut c);
+        let outputs = outputs(raw.outputs.as_ref(), damage_levels.as_deref(), &mut c);
+
+        let study = (|| {
+            let (scale_spec, scales, discretisation, backend, method) = wavelet?;
+            Some(Study {
+                name: name?,
+                source_path: path.to_path_buf(),
+                source_text: src.to_string(),
+                model,
+                speeds_mps: speeds_mps?,
+                damage_levels: damage_levels?,
+                damage_locations: damage_locations?,
+                noise_levels: noise_levels?,
+                noise_reference: noise_reference?,
+                realisations: realisations?,
+                null_pairs: null_pairs?,
+                false_alarm_rate: false_alarm_rate?,
+                baseline_passes: baseline_passes?,
+                localisation_tolerance_m: localisation_tolerance_m?,
+                scale_spec,
+                scales,
+                discretisation,
+                backend,
+                method,
+                seed,
+                outputs: outputs?,
+            })
+        })();
+        match (study, c.d.finish(())) {
+            (Some(s), Ok(())) => Ok(s),
+            (_, Err(e)) => Err(e),
+            // Every `None` above records its problem; this is a bug in this module.
+            (None, Ok(())) => Err(StudyErrors {
+                problems: vec![Problem {
+                    path: path.to_path_buf(),
+                    line: 0,
+                    col: 0,
+                    field: String::new(),
+                    rule: "internal error: a field was rejected without a message".into(),
+                    got: String::new(),
+                }],
+            }),
+        }
+    }
+}
+
+fn valid_name(s: &str) -> bool {
+    !s.trim().is_empty()
+        && s != "."
+        && s != ".."
+        && !s
+            .chars()
+            .any(|ch| ch == '/' || ch == '\\' || ch.is_control())
+}
+
+/// The paper's model with the study's `[vehicle]`, `[track]`, `[bridge]`, `[simulation]`
+/// overrides.
+fn apply_model(raw: &RawStudy, c: &mut Checker<'_>) -> ModelParams {
+    // Until `study::model_spec` lands, a model section is rejected rather than ignored.
+    for (name, table) in [
+        ("vehicle", &raw.vehicle),
+        ("track", &raw.track),
+        ("bridge", &raw.bridge),
+        ("simulation", &raw.simulation),
+    ] {
+        if table.is_some() {
+            c.d.whole(
+                name,
+                "model overrides in a study file are not read yet",
+                "a section",
+            );
+        }
+    }
+    ModelParams::default()
+}
+
+fn speeds(raw: &RawStudy, model: &ModelParams, c: &mut Checker<'_>) -> Option<Vec<f64>> {
+    let positive = |v: f64| v > 0.0;
+    match (&raw.speeds_kmh, &raw.speeds_mps) {
+        (Some(_), Some(mps)) => {
+            c.at(
+                mps,
+                "speeds_mps",
+                "give speeds_kmh or speeds_mps, not both",
+                c.written(mps),
+            );
+            None
+        }
+        (Some(kmh), None) => {
+            c.list_axis(kmh, "speeds_kmh", 1.0 / 3.6, &positive, "must be positive")
+        }
+        (None, Some(mps)) => c.list_axis(mps, "speeds_mps", 1.0, &positive, "must be positive"),
+        (None, None) => Some(vec![model.simulation.speed_mps]),
+    }
+}
+
+type DamageAxes = (Option<Vec<f64>>, Option<Vec<DamageLocation>>);
+
+fn damage(
+    raw: Option<&Spanned<RawDamageGrid>>,
+    model: &ModelParams,
+    c: &mut Checker<'_>,
+) -> DamageAxes {
+    let default = RawDamageGrid::default();
+    let g = raw.map_or(&default, |s| s.get_ref());
+    let in_unit = |a: f64| (0.0..1.0).contains(&a);
+    let levels_rule = "must be in [0, 1) (a fraction of the section depth: 0.1 = 10 %)";
+    let levels = match &g.levels {
+        Some(v) => c.axis(v, "damage.levels", 1.0, &in_unit, levels_rule),
+        None => {
+            let (a, b, s) = DEFAULT_DAMAGE_RANGE;
+            let n = ((b - a) / s + 1e-9).floor() as usize + 1;
+            Some((0..n).map(|i| tidy(a + i as f64 * s)).collect())
+        }
+    };
+
+    let n_el = model.bridge.elements;
+    let given: Vec<&str> = [
+        ("elements", g.elements.is_some()),
+        ("locations", g.locations.is_some()),
+        ("positions_m", g.positions_m.is_some()),
+    ]
+    .iter()
+    .filter(|(_, on)| *on)
+    .map(|(n, _)| *n)
+    .collect();
+    let locations = if given.len() > 1 {
+        let span = raw.map_or(0..0, |s| s.span());
+        c.d.at(
+            span,
+            "damage",
+            "give one of elements, locations or positions_m",
+            given.join(" and "),
+        );
+        None
+    } else if let Some(els) = &g.elements {
+        location(els, "damage.elements", n_el, c).map(|l| vec![l])
+    } else if let Some(locs) = &g.locations {
+        if locs.get_ref().is_empty() {
+            c.at(
+                locs,
+                "damage.locations",
+                "must not be empty (the grid needs a location)",
+                "[]",
+            );
+            None
+        } else {
+            let all: Vec<Option<DamageLocation>> = locs
+                .get_ref()
+                .iter()
+                .enumerate()
+                .map(|(i, l)| location(l, &format!("damage.locations[{i}]"), n_el, c))
+                .collect();
+            all.into_iter().collect()
+        }
+    } else if let Some(pos) = &g.positions_m {
+        positions(pos, g.length_m.as_ref(), model, c)
+    } else {
+        Some(vec![DamageLocation {
+            elements: DEFAULT_DAMAGE_ELEMENTS.to_vec(),
+        }])
+    };
+    if let (Some(len), None) = (&g.length_m, &g.positions_m) {
+        c.at(
+            len,
+            "damage.length_m",
+            "only applies with damage.positions_m",
+            len.get_ref(),
+        );
+    }
+    (levels, locations)
+}
+
+/// One location: 1-based elements in 1..=`n_el`, not empty, distinct (sorted).
+fn location(
+    els: &SpannedElements,
+    field: &str,
+    n_el: usize,
+    c: &mut Checker<'_>,
+) -> Option<DamageLocation> {
+    if els.get_ref().is_empty() {
+        c.at(
+            els,
+            field,
+            "must not be empty (a location needs an element)",
+            "[]",
+        );
+        return None;
+    }
+    let rule = format!("must be an element in 1..={n_el} (bridge.elements)");
+    let mut good = true;
+    let mut elements = Vec::new();
+    for e in els.get_ref() {
+        let v = *e.get_ref();
+        if v < 1 || v as u64 > n_el as u64 {
+            c.at(e, field, &rule, v);
+            good = false;
+        } else if elements.contains(&(v as usize)) {
+            c.at(e, field, "elements must be distinct", v);
+            good = false;
+        } else {
+            elements.push(v as usize);
+        }
+    }
+    elements.sort_unstable();
+    good.then_some(DamageLocation { elements })
+}
+
+/// `positions_m` + `length_m` → the elements overlapping [x − len/2, x + len/2] (module
+/// docs).
+fn positions(
+    pos: &SpannedList,
+    length: Option<&Spanned<f64>>,
+    model: &ModelParams,
+    c: &mut Checker<'_>,
+) -> Option<Vec<DamageLocation>> {
+    let le = model.element_length_m();
+    let span = model.span_m();
+    // Default: two elements, the paper's damaged zone (elements 22–23 = 0.545 m).
+    let len = match length {
+        None => 2.0 * le,
+        Some(l) if l.get_ref().is_finite() && *l.get_ref() > 0.0 => *l.get_ref(),
+        Some(l) => {
+            c.at(l, "damage.length_m", "must be positive", l.get_ref());
+            return None;
+        }
+    };
+    if pos.get_ref().is_empty() {
+        c.at(
+            pos,
+            "damage.positions_m",
+            "must not be empty (the grid needs a location)",
+            "[]",
+        );
+        return None;
+    }
+    let tol = 1e-9 * le;
+    let mut out = Vec::new();
+    let mut good = true;
+    for p in pos.get_ref() {
+        let x = *p.get_ref();
+        let (a, b) = (x - len / 2.0, x + len / 2.0);
+        if !x.is_finite() || a < -tol || b > span + tol {
+            c.at(
+                p,
+                "damage.positions_m",
+                &format!(
+                    "the damaged interval [x − {h}, x + {h}] m must lie on the bridge [0, {span}] m",
+                    h = len / 2.0
+                ),
+                x,
+            );
+            good = false;
+            continue;
+        }
+        let first = ((a / le).floor().max(0.0) as usize) + 1;
+        let last = ((b / le).ceil() as usize).min(model.bridge.elements);
+        let elements: Vec<usize> = (first..=last)
+            .filter(|&e| {
+                let (lo, hi) = ((e - 1) as f64 * le, e as f64 * le);
+                b.min(hi) - a.max(lo) > tol
+            })
+            .collect();
+        out.push(DamageLocation { elements });
+    }
+    good.then_some(out)
+}
+
+type NoiseAxes = (Option<Vec<f64>>, Option<NoiseReference>);
+
+fn noise(raw: Option<&Spanned<RawNoise>>, c: &mut Checker<'_>) -> NoiseAxes {
+    let default = RawNoise::default();
+    let n = raw.map_or(&default, |s| s.get_ref());
+    let non_negative = |e: f64| e >= 0.0;
+    let levels = match (&n.levels, &n.levels_pct) {
+        (Some(_), Some(pct)) => {
+            c.at(
+                pct,
+                "noise.levels_pct",
+                "give noise.levels (fractions) or noise.levels_pct (per cent), not both",
+                c.written(pct),
+            );
+            None
+        }
+        (Some(v), None) => c.axis(
+            v,
+            "noise.levels",
+            1.0,
+            &non_negative,
+            "must be non-negative (a fraction of the reference: 0.01 = 1 %)",
+        ),
+        (None, Some(v)) => c.axis(
+            v,
+            "noise.levels_pct",
+            0.01,
+            &non_negative,
+            "must be non-negative (per cent: 1 = 1 %)",
+        ),
+        (None, None) => Some(DEFAULT_NOISE_LEVELS.to_vec()),
+    };
+    let reference = Some(
+        n.reference
+            .as_ref()
+            .map_or(NoiseReference::Std, |r| match r.get_ref() {
+                RawNoiseReference::Std => NoiseReference::Std,
+                RawNoiseReference::Rms => NoiseReference::Rms,
+                RawNoiseReference::Peak => NoiseReference::Peak,
+                RawNoiseReference::Pointwise => NoiseReference::Pointwise,
+            }),
+    );
+    (levels, reference)
+}
+
+type WaveletSettings = (ScaleSpec, Vec<f64>, Discretisation, BackendChoice, Method);
+
+fn wavelet(
+    raw: Option<&Spanned<RawWavelet>>,
+    model: &ModelParams,
+    reference: Option<NoiseReference>,
+    c: &mut Checker<'_>,
+) -> Option<WaveletSettings> {
+    let default = RawWavelet::default();
+    let w = raw.map_or(&default, |s| s.get_ref());
+    let dt = model.simulation.dt_s;
+
+    let scales = match &w.scales {
+        None => {
+            let (start, end, step) = DEFAULT_SCALES;
+            let spec = ScaleSpec::Range { start, end, step };
+            spec.resolve(dt).ok().map(|s| (spec, s))
+        }
+        Some(v) => scale_spec(v, c).and_then(|spec| match spec.resolve(dt) {
+            Ok(s) => Some((spec, s)),
+            Err(e) => {
+                let rule = match e {
+                    CwtError::InvalidScaleSpec(m) => m,
+                    other => other.to_string(),
+                };
+                let rule = format!("{rule} (at the model's dt = {dt} s)");
+                c.at(v, "wavelet.scales", &rule, c.written(v));
+                None
+            }
+        }),
+    };
+
+    let precision = match &w.precision {
+        None => Some(DEFAULT_PRECISION),
+        Some(p) if PRECISION_RANGE.contains(p.get_ref()) => Some(*p.get_ref() as u32),
+        Some(p) => {
+            c.at(
+                p,
+                "wavelet.precision",
+                &format!(
+                    "must be in {}..={} (2^precision points of the integrated wavelet)",
+                    PRECISION_RANGE.start(),
+                    PRECISION_RANGE.end()
+                ),
+                p.get_ref(),
+            );
+            None
+        }
+    };
+    let discretisation = match w.discretisation.as_ref().map(|d| *d.get_ref()) {
+        None | Some(RawDiscretisation::Sampled) => Some(Discretisation::Sampled),
+        Some(RawDiscretisation::Pywt) => {
+            precision.map(|precision| Discretisation::Pywt { precision })
+        }
+    };
+    let backend = match w.backend.as_ref().map(|b| *b.get_ref()) {
+        None | Some(RawBackend::Auto) => BackendChoice::Auto,
+        Some(RawBackend::Gpu) => BackendChoice::Gpu,
+        Some(RawBackend::Cpu) => BackendChoice::Cpu,
+    };
+    let pointwise = reference == Some(NoiseReference::Pointwise);
+    let method = match &w.method {
+        None if pointwise => Some(Method::Direct),
+        None => Some(Method::CommonRandomNumbers),
+        Some(m) => match m.get_ref() {
+            RawMethod::Direct => Some(Method::Direct),
+            RawMethod::Crn if pointwise => {
+                c.at(
+                    m,
+                    "wavelet.method",
+                    "common random numbers need one noise scale per signal, so \
+                     noise.reference = \"pointwise\" needs method = \"direct\"",
+                    "\"crn\"",
+                );
+                None
+            }
+            RawMethod::Crn => Some(Method::CommonRandomNumbers),
+        },
+    };
+    let (spec, scales) = scales?;
+    Some((spec, scales, discretisation?, backend, method?))
+}
+
+/// Which form of `wavelet.scales` was written, with per-key checks.
+fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option<ScaleSpec> {
+    let field = "wavelet.scales";
+    let t = match v.get_ref() {
+        ListOr::List(items) => {
+            if items.is_empty() {
+                c.at(v, field, "must not be empty", "[]");
+                return None;
+            }
+            let mut good = true;
+            for s in items {
+                if !(s.get_ref().is_finite() && *s.get_ref() > 0.0) {
+                    c.at(s, field, "scales must be positive (samples)", s.get_ref());
+                    good = false;
+                }
+            }
+            return good.then(|| ScaleSpec::List(items.iter().map(|s| *s.get_ref()).collect()));
+        }
+        ListOr::Table(t) => t,
+    };
+    let keys: Vec<&str> = [
+        ("start", t.start.is_some()),
+        ("end", t.end.is_some()),
+        ("step", t.step.is_some()),
+        ("log_start", t.log_start.is_some()),
+        ("log_end", t.log_end.is_some()),
+        ("count", t.count.is_some()),
+        ("band_hz", t.band_hz.is_some()),
+    ]
+    .iter()
+    .filter(|(_, on)| *on)
+    .map(|(k, _)| *k)
+    .collect();
+    let forms = "give { start, end[, step = 1] }, { log_start, log_end, count } or \
+                 { band_hz = [lo, hi], count }";
+    let positive = |c: &mut Checker<'_>, s: &Spanned<f64>, name: &str| -> Option<f64> {
+        let x = *s.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Some(x)
+        } else {
+            c.at(s, &format!("{field}.{name}"), "must be positive", x);
+            None
+        }
+    };
+    let count = |c: &mut Checker<'_>, s: &Spanned<i64>| -> Option<usize> {
+        if *s.get_ref() >= 1 {
+            Some(*s.get_ref() as usize)
+        } else {
+            c.at(
+                s,
+                &format!("{field}.count"),
+                "must be at least 1",
+                s.get_ref(),
+            );
+            None
+        }
+    };
+    let bad_form = |c: &mut Checker<'_>| {
+        c.at(v, field, forms, format!("keys {}", keys.join(", ")));
+        None
+    };
+    match keys.as_slice() {
+        ["start", "end"] | ["start", "end", "step"] => {
+            let start = positive(c, t.start.as_ref()?, "start");
+            let end = positive(c, t.end.as_ref()?, "end");
+            let step = match &t.step {
+                Some(s) => positive(c, s, "step"),
+                None => Some(1.0),
+            };
+            Some(ScaleSpec::Range {
+                start: start?,
+                end: end?,
+                step: step?,
+            })
+        }
+        ["log_start", "log_end", "count"] => {
+            let start = positive(c, t.log_start.as_ref()?, "log_start");
+            let end = positive(c, t.log_end.as_ref()?, "log_end");
+            let n = count(c, t.count.as_ref()?);
+            Some(ScaleSpec::LogSpaced {
+                start: start?,
+                end: end?,
+                count: n?,
+            })
+        }
+        ["count", "band_hz"] => {
+            let band = t.band_hz.as_ref()?;
+            let n = count(c, t.count.as_ref()?);
+            let lo_hi = match band.get_ref().as_slice() {
+                [lo, hi] => {
+                    let lo_v = positive(c, lo, "band_hz");
+                    let hi_v = positive(c, hi, "band_hz");
+                    match (lo_v, hi_v) {
+                        (Some(l), Some(h)) if h >= l => Some((l, h)),
+                        (Some(_), Some(h)) => {
+                            c.at(hi, &format!("{field}.band_hz"), "needs lo ≤ hi", h);
+                            None
+                        }
+                        _ => None,
+                    }
+                }
+                _ => {
+                    c.at(
+                        band,
+                        &format!("{field}.band_hz"),
+                        "must be two frequencies [lo, hi] in Hz",
+                        c.written(band),
+                    );
+                    None
+                }
+            };
+            let (low_hz, high_hz) = lo_hi?;
+            Some(ScaleSpec::BandHz {
+                low_hz,
+                high_hz,
+                count: n?,
+            })
+        }
+        _ => bad_form(c),
+    }
+}
+
+fn outputs(
+    raw: Option<&Spanned<RawOutputs>>,
+    damage_levels: Option<&[f64]>,
+    c: &mut Checker<'_>,
+) -> Option<Outputs> {
+    let default = RawOutputs::default();
+    let o = raw.map_or(&default, |s| s.get_ref());
+    let base = Outputs::default();
+    let scalogram_damage_levels = match (&o.scalograms, damage_levels) {
+        (None, Some(levels)) => DEFAULT_SCALOGRAM_LEVELS
+            .iter()
+            .filter_map(|d| levels.iter().copied().find(|l| (l - d).abs() < 1e-9))
+            .collect(),
+        // The damage levels are wrong; their problem is reported already.
+        (_, None) => Vec::new(),
+        (Some(list), Some(levels)) => {
+            let mut chosen = Vec::new();
+            let mut good = true;
+            for s in list.get_ref() {
+                let x = *s.get_ref();
+                match levels.iter().copied().find(|l| (l - x).abs() < 1e-9) {
+                    Some(l) if chosen.contains(&l) => {
+                        c.at(s, "outputs.scalograms", "values must be distinct", x);
+                        good = false;
+                    }
+                    Some(l) => chosen.push(l),
+                    None => {
+                        c.at(
+                            s,
+                            "outputs.scalograms",
+                            &format!("must be one of the damage levels {}", fmt_list(levels)),
+                            x,
+                        );
+                        good = false;
+                    }
+                }
+            }
+            if !good {
+                return None;
+            }
+            chosen
+        }
+    };
+    Some(Outputs {
+        realisations: o.realisations.unwrap_or(base.realisations),
+        signals: o.signals.unwrap_or(base.signals),
+        scalogram_damage_levels,
+        plots: o.plots.unwrap_or(base.plots),
+    })
+}
