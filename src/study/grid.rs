@@ -187,3 +187,83 @@ fn tidy_pct(v: f64) -> f64 {
 fn tidy3(v: f64) -> f64 {
     (v * 1e3).round() / 1e3
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::study::from_toml_str;
+
+    fn study(src: &str) -> Study {
+        from_toml_str(src, Path::new("g.toml")).unwrap()
+    }
+
+    #[test]
+    fn grid_is_speed_location_damage_noise_outermost_first() {
+        let s = study(
+            "speeds_kmh = [80, 120]\n[damage]\nlevels = [0, 0.1, 0.2]\n\
+             locations = [[10, 11], [22, 23]]\n[noise]\nlevels = [0, 0.02]\n",
+        );
+        let grid = s.scenarios();
+        assert_eq!(grid.len(), 2 * 2 * 3 * 2);
+        assert_eq!(s.scenario_count(), grid.len());
+        // The order written out as nested loops, independently of `scenarios`.
+        let mut i = 0;
+        for (si, kmh) in [80.0, 120.0].into_iter().enumerate() {
+            for li in 0..2 {
+                for (di, d) in [0.0, 0.1, 0.2].into_iter().enumerate() {
+                    for (ni, n) in [0.0, 0.02].into_iter().enumerate() {
+                        let g = grid[i];
+                        assert_eq!(g.index, i);
+                        assert_eq!(
+                            (
+                                g.speed_index,
+                                g.location_index,
+                                g.damage_index,
+                                g.noise_index
+                            ),
+                            (si, li, di, ni),
+                            "scenario {i}"
+                        );
+                        assert!((g.speed_mps - kmh / 3.6).abs() < 1e-12, "scenario {i}");
+                        assert_eq!((g.damage_level, g.noise_level), (d, n), "scenario {i}");
+                        i += 1;
+                    }
+                }
+            }
+        }
+        // Per speed: one healthy pass + 2 locations × 2 non-zero levels.
+        assert_eq!(s.clean_passes(), 2 * (1 + 2 * 2));
+    }
+
+    #[test]
+    fn location_centre_and_description() {
+        let l = DamageLocation {
+            elements: vec![22, 23],
+        };
+        // Elements 22–23 cover [5.7225, 6.2675] m: centre 5.995 m.
+        assert!((l.centre_m(0.2725) - 5.995).abs() < 1e-12);
+        assert_eq!(l.describe(), "elements 22–23");
+        let l = DamageLocation {
+            elements: vec![3, 7],
+        };
+        assert_eq!(l.describe(), "elements 3, 7");
+    }
+
+    #[test]
+    fn summary_names_the_grid_and_effort() {
+        let s =
+            study("realisations = 100\n[damage]\nlevels = [0, 0.1]\n[noise]\nlevels = [0.01]\n");
+        let text = s.summary();
+        for part in [
+            "2 scenarios = 1 speed (120 km/h)",
+            "2 clean passes",
+            "100 realisations per scenario and 100 null pairs",
+            "41 scales (10–50 samples, 20–4 Hz)",
+            "backend auto",
+        ] {
+            assert!(text.contains(part), "missing {part:?} in {text}");
+        }
+    }
+}

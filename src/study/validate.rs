@@ -123,36 +123,29 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
 /// whose span contains byte `offset`, or `None` when the text does not parse.
 fn field_at(src: &str, offset: usize) -> Option<String> {
     use toml::de::{DeTable, DeValue};
+    /// The innermost name inside `value` (named `name`) that contains `offset`.
+    fn inside(value: &DeValue<'_>, offset: usize, name: &str) -> Option<String> {
+        match value {
+            DeValue::Table(t) => walk(t, offset, name),
+            DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| {
+                let item_name = format!("{name}[{i}]");
+                inside(item.get_ref(), offset, &item_name)
+                    .or_else(|| item.span().contains(&offset).then_some(item_name))
+            }),
+            _ => None,
+        }
+    }
     fn walk(table: &DeTable<'_>, offset: usize, prefix: &str) -> Option<String> {
-        for (key, value) in table.iter() {
+        table.iter().find_map(|(key, value)| {
             let name = if prefix.is_empty() {
                 key.get_ref().to_string()
             } else {
                 format!("{prefix}.{}", key.get_ref())
             };
-            let in_key = key.span().contains(&offset);
-            let in_value = value.span().contains(&offset);
-            let inner = match value.get_ref() {
-                DeValue::Table(t) => walk(t, offset, &name),
-                DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| {
-                    let item_name = format!("{name}[{i}]");
-                    match item.get_ref() {
-                        DeValue::Table(t) => walk(t, offset, &item_name)
-                            .or_else(|| item.span().contains(&offset).then_some(item_name)),
-                        DeValue::Array(_) if item.span().contains(&offset) => Some(item_name),
-                        _ => item.span().contains(&offset).then_some(item_name),
-                    }
-                }),
-                _ => None,
-            };
-            if inner.is_some() {
-                return inner;
-            }
-            if in_key || in_value {
-                return Some(name);
-            }
-        }
-        None
+            inside(value.get_ref(), offset, &name).or_else(|| {
+                (key.span().contains(&offset) || value.span().contains(&offset)).then_some(name)
+            })
+        })
     }
     let doc = DeTable::parse(src).ok()?;
     walk(doc.get_ref(), offset, "")
@@ -174,6 +167,18 @@ fn written(src: &str, span: Range<usize>) -> String {
 fn fmt_list(values: &[f64]) -> String {
     let parts: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
     format!("[{}]", parts.join(", "))
+}
+
+fn same(x: f64) -> f64 {
+    x
+}
+
+fn kmh_to_mps(v: f64) -> f64 {
+    v / 3.6
+}
+
+fn pct_to_fraction(p: f64) -> f64 {
+    tidy(p / 100.0)
 }
 
 /// Rounds a range-generated value to 12 decimals (see the module docs).
@@ -237,13 +242,13 @@ impl<'a> Checker<'a> {
         }
     }
 
-    /// The values of a list-or-range grid axis, each multiplied by `unit`, each checked
+    /// The values of a list-or-range grid axis, each converted by `unit`, each checked
     /// by `ok` (against the value as written), not empty, distinct, sorted ascending.
     fn axis(
         &mut self,
         v: &Spanned<ListOr<RawRange>>,
         field: &str,
-        unit: f64,
+        unit: fn(f64) -> f64,
         ok: &dyn Fn(f64) -> bool,
         rule: &str,
     ) -> Option<Vec<f64>> {
@@ -259,7 +264,7 @@ impl<'a> Checker<'a> {
         &mut self,
         v: &SpannedList,
         field: &str,
-        unit: f64,
+        unit: fn(f64) -> f64,
         ok: &dyn Fn(f64) -> bool,
         rule: &str,
     ) -> Option<Vec<f64>> {
@@ -276,7 +281,7 @@ impl<'a> Checker<'a> {
         values: Vec<(f64, Range<usize>)>,
         whole: Range<usize>,
         field: &str,
-        unit: f64,
+        unit: fn(f64) -> f64,
         ok: &dyn Fn(f64) -> bool,
         rule: &str,
     ) -> Option<Vec<f64>> {
@@ -308,7 +313,7 @@ impl<'a> Checker<'a> {
                 return None;
             }
         }
-        Some(sorted.into_iter().map(|(x, _)| tidy(x * unit)).collect())
+        Some(sorted.into_iter().map(|(x, _)| unit(x)).collect())
     }
 
     /// `{ start, end, step }` expanded (values as written), each carrying the table's span
@@ -476,11 +481,14 @@ impl Study {
                 outputs: outputs?,
             })
         })();
-        match (study, c.d.finish(())) {
-            (Some(s), Ok(())) => Ok(s),
-            (_, Err(e)) => Err(e),
+        // Report in the order of the file (problems without a location first).
+        let mut problems = c.d.into_problems();
+        problems.sort_by_key(|p| (p.line, p.col));
+        match (study, problems.is_empty()) {
+            (Some(s), true) => Ok(s),
+            (_, false) => Err(StudyErrors { problems }),
             // Every `None` above records its problem; this is a bug in this module.
-            (None, Ok(())) => Err(StudyErrors {
+            (None, true) => Err(StudyErrors {
                 problems: vec![Problem {
                     path: path.to_path_buf(),
                     line: 0,
@@ -537,9 +545,9 @@ fn speeds(raw: &RawStudy, model: &ModelParams, c: &mut Checker<'_>) -> Option<Ve
             None
         }
         (Some(kmh), None) => {
-            c.list_axis(kmh, "speeds_kmh", 1.0 / 3.6, &positive, "must be positive")
+            c.list_axis(kmh, "speeds_kmh", kmh_to_mps, &positive, "must be positive")
         }
-        (None, Some(mps)) => c.list_axis(mps, "speeds_mps", 1.0, &positive, "must be positive"),
+        (None, Some(mps)) => c.list_axis(mps, "speeds_mps", same, &positive, "must be positive"),
         (None, None) => Some(vec![model.simulation.speed_mps]),
     }
 }
@@ -556,7 +564,7 @@ fn damage(
     let in_unit = |a: f64| (0.0..1.0).contains(&a);
     let levels_rule = "must be in [0, 1) (a fraction of the section depth: 0.1 = 10 %)";
     let levels = match &g.levels {
-        Some(v) => c.axis(v, "damage.levels", 1.0, &in_unit, levels_rule),
+        Some(v) => c.axis(v, "damage.levels", same, &in_unit, levels_rule),
         None => {
             let (a, b, s) = DEFAULT_DAMAGE_RANGE;
             let n = ((b - a) / s + 1e-9).floor() as usize + 1;
@@ -696,7 +704,8 @@ fn positions(
                 "damage.positions_m",
                 &format!(
                     "the damaged interval [x − {h}, x + {h}] m must lie on the bridge [0, {span}] m",
-                    h = len / 2.0
+                    h = tidy(len / 2.0),
+                    span = tidy(span),
                 ),
                 x,
             );
@@ -735,14 +744,14 @@ fn noise(raw: Option<&Spanned<RawNoise>>, c: &mut Checker<'_>) -> NoiseAxes {
         (Some(v), None) => c.axis(
             v,
             "noise.levels",
-            1.0,
+            same,
             &non_negative,
             "must be non-negative (a fraction of the reference: 0.01 = 1 %)",
         ),
         (None, Some(v)) => c.axis(
             v,
             "noise.levels_pct",
-            0.01,
+            pct_to_fraction,
             &non_negative,
             "must be non-negative (per cent: 1 = 1 %)",
         ),
@@ -1015,4 +1024,250 @@ fn outputs(
         scalogram_damage_levels,
         plots: o.plots.unwrap_or(base.plots),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn study(src: &str) -> Study {
+        from_toml_str(src, Path::new("t.toml")).unwrap_or_else(|e| panic!("{e}\n--- in:\n{src}"))
+    }
+
+    fn problems(src: &str) -> Vec<String> {
+        match from_toml_str(src, Path::new("t.toml")) {
+            Ok(_) => panic!("expected problems in:\n{src}"),
+            Err(e) => e.problems.iter().map(|p| p.to_string()).collect(),
+        }
+    }
+
+    fn assert_close(actual: &[f64], expected: &[f64], tol: f64) {
+        assert_eq!(actual.len(), expected.len(), "{actual:?} vs {expected:?}");
+        for (i, (a, e)) in actual.iter().zip(expected).enumerate() {
+            assert!(
+                (a - e).abs() <= tol,
+                "index {i}: actual {a}, expected {e}, tolerance {tol}"
+            );
+        }
+    }
+
+    #[test]
+    fn empty_study_gives_the_papers_values() {
+        let s = study("");
+        assert_eq!(s.name, "t");
+        assert_eq!(s.seed, 2015);
+        assert_eq!((s.realisations, s.null_pairs), (1000, 1000));
+        assert_eq!(s.false_alarm_rate, 0.05);
+        assert_eq!(s.baseline_passes, 1);
+        assert_eq!(s.localisation_tolerance_m, 1.0);
+        assert_close(&s.speeds_mps, &[120.0 / 3.6], 1e-12);
+        // 0, 1, …, 30 % written out by hand.
+        let levels: Vec<f64> = (0..=30).map(|i| i as f64 / 100.0).collect();
+        assert_close(&s.damage_levels, &levels, 1e-15);
+        assert_eq!(s.damage_levels[10], 0.1);
+        assert_eq!(s.damage_levels[7], 0.07);
+        assert_eq!(
+            s.damage_locations,
+            vec![DamageLocation {
+                elements: vec![22, 23]
+            }]
+        );
+        assert_close(&s.noise_levels, &[0.0, 0.005, 0.01, 0.02, 0.03, 0.05], 0.0);
+        assert_eq!(s.noise_reference, NoiseReference::Std);
+        let scales: Vec<f64> = (10..=50).map(f64::from).collect();
+        assert_close(&s.scales, &scales, 0.0);
+        assert_eq!(s.discretisation, Discretisation::Sampled);
+        assert_eq!(s.backend, BackendChoice::Auto);
+        assert_eq!(s.method, Method::CommonRandomNumbers);
+        assert_eq!(s.model, ModelParams::default());
+        let o = &s.outputs;
+        assert!(!o.realisations && o.signals && o.plots);
+        assert_close(&o.scalogram_damage_levels, &[0.1, 0.2], 0.0);
+    }
+
+    #[test]
+    fn shipped_studies_validate() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+        for (file, scenarios) in [
+            ("bowe2015.toml", 31 * 6),
+            ("quick.toml", 4 * 3),
+            ("robustness.toml", 3 * 3 * 16 * 4),
+        ] {
+            let s = load(&dir.join(file)).unwrap_or_else(|e| panic!("{file}:\n{e}"));
+            assert_eq!(s.scenarios().len(), scenarios, "{file}");
+        }
+    }
+
+    #[test]
+    fn bowe2015_study_is_the_default_written_out() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/bowe2015.toml");
+        let mut written = load(&path).unwrap();
+        let default = from_toml_str("", Path::new("bowe2015.toml")).unwrap();
+        written.source_path = default.source_path.clone();
+        written.source_text = default.source_text.clone();
+        assert_eq!(written, default);
+    }
+
+    #[test]
+    fn range_forms_include_their_end() {
+        let s = study("[damage]\nlevels = { start = 0.0, end = 0.30, step = 0.02 }\n");
+        let expected: Vec<f64> = (0..=15).map(|i| i as f64 * 2.0 / 100.0).collect();
+        assert_close(&s.damage_levels, &expected, 1e-15);
+        assert_eq!(s.damage_levels[15], 0.3);
+
+        let s = study("[noise]\nlevels_pct = { start = 0, end = 3, step = 0.5 }\n");
+        assert_close(
+            &s.noise_levels,
+            &[0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03],
+            1e-15,
+        );
+        let s = study("[noise]\nlevels_pct = [5, 0, 0.5]\n");
+        assert_close(&s.noise_levels, &[0.0, 0.005, 0.05], 1e-15);
+    }
+
+    #[test]
+    fn scale_forms_resolve_at_the_models_dt() {
+        let s = study("[wavelet]\nscales = { start = 10, end = 20 }\n");
+        assert_close(
+            &s.scales,
+            &(10..=20).map(f64::from).collect::<Vec<_>>(),
+            0.0,
+        );
+        let s = study("[wavelet]\nscales = [12, 24.5]\n");
+        assert_close(&s.scales, &[12.0, 24.5], 0.0);
+        // Log-spaced 10..40 × 3: 10, 20, 40.
+        let s = study("[wavelet]\nscales = { log_start = 10, log_end = 40, count = 3 }\n");
+        assert_close(&s.scales, &[10.0, 20.0, 40.0], 1e-9);
+        // F = 0.25 / (s·dt): 20 Hz ↔ 10 and 4 Hz ↔ 50 samples at dt = 1.25 ms.
+        let s = study("[wavelet]\nscales = { band_hz = [4, 20], count = 2 }\n");
+        assert_close(&s.scales, &[10.0, 50.0], 1e-9);
+        assert_eq!(
+            s.scale_spec,
+            ScaleSpec::BandHz {
+                low_hz: 4.0,
+                high_hz: 20.0,
+                count: 2
+            }
+        );
+    }
+
+    #[test]
+    fn positions_select_the_elements_covering_the_interval() {
+        // Elements are 0.2725 m: element e covers [(e − 1)·0.2725, e·0.2725].
+        let cases: [(&str, Vec<Vec<usize>>); 5] = [
+            // 5.995 ± 0.2725 = [5.7225, 6.2675]: exactly elements 22–23 (the paper's zone).
+            ("positions_m = [5.995]", vec![vec![22, 23]]),
+            (
+                "positions_m = [5.995]\nlength_m = 0.545",
+                vec![vec![22, 23]],
+            ),
+            // [6.05, 6.15] lies inside element 23.
+            ("positions_m = [6.1]\nlength_m = 0.1", vec![vec![23]]),
+            // [0, 0.2] is in element 1; [19.9325, 20.1325] in element 74 ([19.8925, 20.165]);
+            // [19.7925, 19.9925] straddles 73 ([19.62, 19.8925]) and 74.
+            (
+                "positions_m = [0.1, 20.0325, 19.8925]\nlength_m = 0.2",
+                vec![vec![1], vec![74], vec![73, 74]],
+            ),
+            // [9.0, 10.0]: 9.0 / 0.2725 = 33.03 → elements 34..=37 (37 ends at 10.0825).
+            (
+                "positions_m = [9.5]\nlength_m = 1.0",
+                vec![vec![34, 35, 36, 37]],
+            ),
+        ];
+        for (body, expected) in cases {
+            let s = study(&format!("[damage]\n{body}\n"));
+            let got: Vec<Vec<usize>> = s
+                .damage_locations
+                .iter()
+                .map(|l| l.elements.clone())
+                .collect();
+            assert_eq!(got, expected, "{body}");
+        }
+    }
+
+    #[test]
+    fn locations_and_speeds() {
+        let s = study("speeds_kmh = [160, 80]\n[damage]\nlocations = [[23, 22], [40]]\n");
+        assert_close(&s.speeds_mps, &[80.0 / 3.6, 160.0 / 3.6], 1e-12);
+        assert_eq!(s.damage_locations[0].elements, vec![22, 23]);
+        assert_eq!(s.damage_locations[1].elements, vec![40]);
+        let s = study("speeds_mps = [30]\n");
+        assert_close(&s.speeds_mps, &[30.0], 0.0);
+    }
+
+    #[test]
+    fn pointwise_noise_defaults_to_the_direct_method() {
+        let s = study("[noise]\nreference = \"pointwise\"\n");
+        assert_eq!(s.method, Method::Direct);
+        let p = problems("[noise]\nreference = \"pointwise\"\n[wavelet]\nmethod = \"crn\"\n");
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert!(p[0].starts_with("t.toml:4:10: wavelet.method: "), "{p:?}");
+    }
+
+    #[test]
+    fn scalograms_default_to_the_grids_10_and_20_percent() {
+        let s = study("[damage]\nlevels = [0, 0.05]\n");
+        assert!(s.outputs.scalogram_damage_levels.is_empty());
+        let s = study("[damage]\nlevels = [0, 0.1]\n");
+        assert_close(&s.outputs.scalogram_damage_levels, &[0.1], 0.0);
+        let p = problems("[damage]\nlevels = [0, 0.1]\n[outputs]\nscalograms = [0.2]\n");
+        assert_eq!(
+            p,
+            vec![
+                "t.toml:4:15: outputs.scalograms: must be one of the damage levels [0, 0.1], \
+                 got 0.2"
+            ]
+        );
+    }
+
+    #[test]
+    fn too_few_null_pairs_for_the_false_alarm_rate() {
+        let p = problems("realisations = 10\n");
+        assert_eq!(
+            p,
+            vec![
+                "t.toml:1:16: realisations: must be at least 1/false_alarm_rate = 20 null \
+                 pairs for the (1 − α) quantile (hint: raise null_pairs), got 10"
+            ]
+        );
+        let s = study("realisations = 10\nnull_pairs = 20\n");
+        assert_eq!((s.realisations, s.null_pairs), (10, 20));
+    }
+
+    #[test]
+    fn conflicting_forms_are_rejected() {
+        let p = problems("speeds_kmh = [1]\nspeeds_mps = [1]\n");
+        assert!(
+            p[0].contains("speeds_mps: give speeds_kmh or speeds_mps, not both"),
+            "{p:?}"
+        );
+        let p = problems("[damage]\nelements = [1]\nlocations = [[2]]\n");
+        assert!(p[0].contains("damage: give one of elements, locations or positions_m"));
+        let p = problems("[wavelet]\nscales = { start = 1, count = 3 }\n");
+        assert!(
+            p[0].starts_with("t.toml:2:10: wavelet.scales: give "),
+            "{p:?}"
+        );
+        let p = problems("[noise]\nlevels = [0]\nlevels_pct = [0]\n");
+        assert!(
+            p[0].contains("noise.levels_pct: give noise.levels"),
+            "{p:?}"
+        );
+        let p = problems("[damage]\nlevels = [0.1, 0.1]\n");
+        assert_eq!(
+            p,
+            vec!["t.toml:2:16: damage.levels: values must be distinct, got 0.1"]
+        );
+    }
+
+    #[test]
+    fn phase_one_errors_name_the_field() {
+        let p = problems("[damage]\nlocations = [[22, \"x\"]]\n");
+        assert_eq!(p.len(), 1);
+        assert!(
+            p[0].starts_with("t.toml:2:19: damage.locations[0][1]: invalid type: string"),
+            "{p:?}"
+        );
+    }
 }
