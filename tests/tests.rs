@@ -2,3 +2,4 @@
 
 mod common;
 mod wavelet_cpu;
+mod study_run;

@@ -1,0 +1,380 @@
+//! `driveby run` and the Monte Carlo engine, end to end, on tiny studies written inline.
+//!
+//! Oracles: the binomial distribution of false alarms (pmf summed in the test), the damage
+//! position of the paper (elements 22–23 of 74 × 0.2725 m), the direct path as the reference
+//! of the common-random-numbers path, and equality across thread counts and chunk sizes.
+
+use std::path::Path;
+
+use arrow_array::{Array, Float64Array, Int64Array, RecordBatch};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use driveby::study::results::{RealisationRow, ScenarioRow, StudyResults};
+use driveby::study::run::{RunOptions, run_study};
+use driveby::study::{Study, from_toml_str};
+use driveby::wavelet::BackendChoice;
+
+use crate::common::driveby;
+
+/// A tiny study on the paper's model: one speed, elements 22–23, coarse scales.
+fn toml(levels: &str, noise: &str, realisations: usize, null_pairs: usize, extra: &str) -> String {
+    format!(
+        r#"
+name = "tiny"
+seed = 11
+realisations = {realisations}
+null_pairs = {null_pairs}
+speeds_kmh = [120]
+
+[damage]
+levels = {levels}
+elements = [22, 23]
+
+[noise]
+levels = {noise}
+reference = "std"
+
+[wavelet]
+scales = [10, 20, 30, 40, 50]
+backend = "cpu"
+{extra}
+
+[outputs]
+realisations = true
+signals = false
+scalograms = []
+plots = false
+"#
+    )
+}
+
+fn study(src: &str) -> Study {
+    from_toml_str(src, Path::new("inline.toml")).unwrap_or_else(|e| panic!("{e}\n{src}"))
+}
+
+fn run_in_pool(s: &Study, threads: usize, chunk: usize) -> StudyResults {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| run_study(s, s.backend, &RunOptions { chunk }))
+        .unwrap()
+}
+
+/// Bitwise equality of every float (NaN == NaN), so the comparison is exact.
+fn row_bits(r: &ScenarioRow) -> Vec<u64> {
+    [
+        r.speed_mps,
+        r.damage_x_m,
+        r.damage_level,
+        r.noise_level,
+        r.threshold,
+        r.pod,
+        r.pod_ci_low,
+        r.pod_ci_high,
+        r.di_mean,
+        r.di_std,
+        r.di_p05,
+        r.di_p50,
+        r.di_p95,
+        r.di_min,
+        r.di_max,
+        r.di_noise_free,
+        r.noise_free_x_m,
+        r.noise_free_scale,
+        r.loc_hit_rate,
+        r.loc_error_mean_m,
+    ]
+    .iter()
+    .map(|v| v.to_bits())
+    .chain([r.scenario as u64, r.detections as u64, r.realisations as u64])
+    .collect()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        (a - b).abs() / a.abs().max(b.abs())
+    }
+}
+
+#[test]
+fn same_study_and_seed_give_identical_rows_at_1_and_4_threads() {
+    let s = study(&toml("[0.0, 0.05, 0.2]", "[0.0, 0.01, 0.02]", 70, 90, ""));
+    let a = run_in_pool(&s, 1, 64);
+    let b = run_in_pool(&s, 4, 9);
+    assert_eq!(a.scenarios.len(), 9);
+    for (i, (x, y)) in a.scenarios.iter().zip(&b.scenarios).enumerate() {
+        assert_eq!(row_bits(x), row_bits(y), "row {i}: {x:?} vs {y:?}");
+    }
+    assert_eq!(a.realisations, b.realisations);
+    assert_eq!(a.summary.len(), b.summary.len());
+    for (x, y) in a.summary.iter().zip(&b.summary) {
+        assert_eq!(
+            (x.d90.to_bits(), x.d90_95.to_bits()),
+            (y.d90.to_bits(), y.d90_95.to_bits())
+        );
+    }
+}
+
+#[test]
+fn common_random_numbers_and_direct_path_give_the_same_statistics() {
+    let levels = "[0.0, 0.05, 0.1]";
+    let noise = "[0.0, 0.01, 0.03]";
+    let crn = run_in_pool(&study(&toml(levels, noise, 40, 60, "method = \"crn\"")), 2, 16);
+    let dir = run_in_pool(&study(&toml(levels, noise, 40, 60, "method = \"direct\"")), 2, 16);
+    assert_eq!((crn.method.as_str(), dir.method.as_str()), ("crn", "direct"));
+    let tol = 1e-9;
+    for (a, b) in crn.scenarios.iter().zip(&dir.scenarios) {
+        let r = rel(a.threshold, b.threshold);
+        assert!(r <= tol, "scenario {}: threshold {} vs {} (rel {r:e}, tol {tol:e})",
+            a.scenario, a.threshold, b.threshold);
+    }
+    let by_key = |v: &[RealisationRow]| -> Vec<(usize, usize, f64, bool)> {
+        v.iter().map(|r| (r.scenario, r.realisation, r.di, r.detected)).collect()
+    };
+    let (x, y) = (by_key(&crn.realisations), by_key(&dir.realisations));
+    assert_eq!(x.len(), 9 * 40);
+    for (p, q) in x.iter().zip(&y) {
+        assert_eq!((p.0, p.1), (q.0, q.1));
+        let r = rel(p.2, q.2);
+        assert!(r <= tol, "scenario {} realisation {}: DI {} vs {} (rel {r:e}, tol {tol:e})",
+            p.0, p.1, p.2, q.2);
+        if p.3 != q.3 {
+            let tau = crn.scenarios[p.0].threshold;
+            assert!(rel(p.2, tau) <= tol, "scenario {} realisation {}: decisions differ with DI {} \
+                far from τ {tau}", p.0, p.1, p.2);
+        }
+    }
+    for (a, b) in crn.scenarios.iter().zip(&dir.scenarios) {
+        let near = crn
+            .realisations
+            .iter()
+            .filter(|r| r.scenario == a.scenario && rel(r.di, a.threshold) <= tol)
+            .count();
+        assert!(a.detections.abs_diff(b.detections) <= near, "scenario {}: {} vs {} detections",
+            a.scenario, a.detections, b.detections);
+    }
+}
+
+/// P(X = k) for X ~ Binomial(n, p), by the log-gamma-free recurrence.
+fn binomial_pmf(n: usize, p: f64) -> Vec<f64> {
+    let mut pmf = vec![0.0; n + 1];
+    pmf[0] = (1.0 - p).powi(n as i32);
+    for k in 1..=n {
+        pmf[k] = pmf[k - 1] * (n - k + 1) as f64 / k as f64 * p / (1.0 - p);
+    }
+    pmf
+}
+
+#[test]
+fn realised_false_alarm_rate_of_healthy_pairs_lies_in_its_binomial_interval() {
+    let (n, alpha) = (1000, 0.05);
+    let s = study(&toml("[0.0]", "[0.0, 0.01, 0.03]", n, 4000, ""));
+    let r = run_in_pool(&s, 2, 64);
+    // ε = 0: every DI is 0, τ = 0, nothing is detected.
+    let quiet = &r.scenarios[0];
+    assert_eq!((quiet.threshold, quiet.di_max, quiet.detections), (0.0, 0.0, 0));
+    // The central 95 % interval of Binomial(n, α) counts, from the pmf.
+    let pmf = binomial_pmf(n, alpha);
+    let (mut lo, mut acc) = (0, 0.0);
+    while acc + pmf[lo] < 0.025 {
+        acc += pmf[lo];
+        lo += 1;
+    }
+    let (mut hi, mut acc) = (n, 0.0);
+    while acc + pmf[hi] < 0.025 {
+        acc += pmf[hi];
+        hi -= 1;
+    }
+    for row in &r.scenarios[1..] {
+        assert!(row.threshold > 0.0);
+        assert!(
+            (lo..=hi).contains(&row.detections),
+            "noise {}: {} false alarms in {n} healthy pairs, binomial 95 % interval {lo}..={hi} \
+             (α = {alpha})",
+            row.noise_level,
+            row.detections
+        );
+    }
+    // The threshold scales with ε under CRN (one set of null maxima serves every level).
+    let ratio = r.scenarios[2].threshold / r.scenarios[1].threshold;
+    assert!((ratio - 3.0).abs() < 1e-12, "τ(3 %)/τ(1 %) = {ratio}");
+}
+
+#[test]
+fn pod_is_non_decreasing_in_damage_level_under_common_random_numbers() {
+    let levels = "[0.0, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15]";
+    let noise = "[0.005, 0.01, 0.02]";
+    let s = study(&toml(levels, noise, 150, 150, ""));
+    let r = run_in_pool(&s, 2, 64);
+    for e in 0..3 {
+        let pods: Vec<(f64, f64)> = r
+            .scenarios
+            .iter()
+            .filter(|x| x.noise_index == e)
+            .map(|x| (x.damage_level, x.pod))
+            .collect();
+        for w in pods.windows(2) {
+            assert!(w[1].1 >= w[0].1, "noise index {e}: POD {} at {} < {} at {}",
+                w[1].1, w[1].0, w[0].1, w[0].0);
+        }
+    }
+}
+
+#[test]
+fn noise_free_10_and_20_percent_damage_is_located_within_1m_of_elements_22_23() {
+    // Paper model and scales 10..50; the maximum of the noise-free difference map.
+    let src = toml("[0.1, 0.2]", "[0.0]", 1, 20, "")
+        .replace("scales = [10, 20, 30, 40, 50]", "scales = { start = 10, end = 50, step = 1 }");
+    let r = run_in_pool(&study(&src), 2, 64);
+    // Elements 22–23 (1-based) of 0.2725 m: 21 × 0.2725 to 23 × 0.2725 m.
+    let (x0, x1) = (21.0 * 0.2725, 23.0 * 0.2725);
+    for row in &r.scenarios {
+        let d = if row.noise_free_x_m < x0 {
+            x0 - row.noise_free_x_m
+        } else {
+            (row.noise_free_x_m - x1).max(0.0)
+        };
+        assert!(d <= 1.0, "damage {}: max at x = {} m, {d} m from [{x0}, {x1}] (tol 1 m)",
+            row.damage_level, row.noise_free_x_m);
+        assert_eq!(row.loc_hit_rate, 1.0, "damage {}", row.damage_level);
+    }
+    assert!(r.scenarios[1].di_noise_free > r.scenarios[0].di_noise_free);
+}
+
+#[test]
+fn cpu_and_gpu_backends_give_the_same_detections() {
+    let src = toml("[0.0, 0.05, 0.1]", "[0.0, 0.01, 0.02]", 60, 100, "");
+    let cpu_study = study(&src);
+    let gpu_study = study(&src.replace("backend = \"cpu\"", "backend = \"gpu\""));
+    let gpu = match driveby::wavelet::select_backend(BackendChoice::Gpu) {
+        Ok(_) => run_in_pool(&gpu_study, 2, 64),
+        Err(e) => {
+            if std::env::var("DRIVEBY_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("DRIVEBY_REQUIRE_GPU=1 but no GPU backend: {e}");
+            }
+            eprintln!("skipping cpu_and_gpu_backends_give_the_same_detections: {e}");
+            return;
+        }
+    };
+    let cpu = run_in_pool(&cpu_study, 2, 64);
+    assert_eq!(gpu.backend.name, "gpu");
+    let tol = 1e-5;
+    for (a, b) in cpu.realisations.iter().zip(&gpu.realisations) {
+        let tau = cpu.scenarios[a.scenario].threshold;
+        if a.detected != b.detected {
+            assert!(
+                rel(a.di, tau) <= tol,
+                "scenario {} realisation {}: cpu DI {} ({}) vs gpu DI {} ({}), τ {tau}, tol {tol:e}",
+                a.scenario, a.realisation, a.di, a.detected, b.di, b.detected
+            );
+        }
+    }
+}
+
+fn column_f64(b: &RecordBatch, name: &str) -> Vec<f64> {
+    let c = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}"));
+    c.as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec()
+}
+
+#[test]
+fn run_writes_every_output_and_the_tables_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = toml("[0.0, 0.1, 0.2]", "[0.0, 0.01]", 30, 40, "")
+        .replace("signals = false", "signals = true")
+        .replace("scalograms = []", "scalograms = [0.1]")
+        .replace("plots = false", "plots = true");
+    let path = dir.path().join("tiny.toml");
+    std::fs::write(&path, &src).unwrap();
+    let out = dir.path().join("out");
+    let o = driveby()
+        .args(["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args(["--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.stderr.is_empty(), "--quiet printed: {}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "detectability.parquet",
+        "summary.parquet",
+        "realisations.parquet",
+        "signals.parquet",
+        "scalograms.parquet",
+        "manifest.json",
+        "max_difference_vs_damage.png",
+        "pod_vs_damage.png",
+        "detectability_map.png",
+        "difference_map_speed0_loc0_damage10.0pct_noise0.00pct.png",
+        "difference_map_speed0_loc0_damage10.0pct_noise1.00pct.png",
+    ] {
+        let p = out.join(f);
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 0, "{} missing or empty", p.display());
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".driveby-partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+
+    // The same study through the library gives the same rows as the file holds.
+    let s = from_toml_str(&src, &path).unwrap();
+    let r = run_in_pool(&s, 2, 64);
+    let bytes = std::fs::read(out.join("detectability.parquet")).unwrap();
+    let reader = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes)).unwrap();
+    let kv = reader.metadata().file_metadata().key_value_metadata().unwrap().clone();
+    let meta = |k: &str| kv.iter().find(|e| e.key == k).and_then(|e| e.value.clone());
+    assert_eq!(meta("driveby.seed").as_deref(), Some("11"));
+    assert_eq!(meta("driveby.study").as_deref(), Some(src.as_str()));
+    assert_eq!(meta("driveby.version").as_deref(), Some(driveby::VERSION));
+    assert_eq!(meta("driveby.backend").as_deref(), Some("cpu"));
+    assert_eq!(meta("driveby.noise_reference").as_deref(), Some("std"));
+    let b = reader.build().unwrap().next().unwrap().unwrap();
+    assert_eq!(b.num_rows(), r.scenarios.len());
+    let pod = column_f64(&b, "pod");
+    let thr = column_f64(&b, "threshold");
+    for (i, row) in r.scenarios.iter().enumerate() {
+        assert_eq!((pod[i], thr[i]), (row.pod, row.threshold), "row {i}");
+    }
+    let elements = b.column_by_name("damage_elements").unwrap();
+    let list = elements.as_any().downcast_ref::<arrow_array::ListArray>().unwrap();
+    let first = list.value(0);
+    let first = first.as_any().downcast_ref::<Int64Array>().unwrap();
+    assert_eq!(first.values(), &[22, 23]);
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["scenarios"], 6);
+    assert_eq!(manifest["seed"], 11);
+    assert!(manifest["timings_s"]["simulation"].as_f64().unwrap() >= 0.0);
+}
+
+#[test]
+fn bad_study_files_give_their_message_and_write_nothing() {
+    let good = toml("[0.0, 0.1]", "[0.0, 0.01]", 10, 10, "");
+    let cases: [(&str, String, &str); 7] = [
+        ("unknown field", good.replace("seed = 11", "seed = 11\nbogus = 3"), "bogus"),
+        ("wrong type", good.replace("realisations = 10", "realisations = \"ten\""), "realisations"),
+        ("damage >= 1", good.replace("levels = [0.0, 0.1]", "levels = [0.0, 1.0]"), "damage"),
+        ("negative noise", good.replace("levels = [0.0, 0.01]", "levels = [-0.01]"), "noise"),
+        ("empty grid", good.replace("levels = [0.0, 0.1]", "levels = []"), "damage"),
+        ("element out of range", good.replace("[22, 23]", "[22, 75]"), "elements"),
+        ("zero realisations", good.replace("realisations = 10", "realisations = 0"), "realisations"),
+    ];
+    for (what, src, needle) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.toml");
+        std::fs::write(&path, &src).unwrap();
+        let out = dir.path().join("out");
+        let o = driveby()
+            .args(["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{what}: exit code, stderr: {err}");
+        assert!(err.contains("bad.toml") && err.contains(needle), "{what}: stderr {err}");
+        assert!(!out.exists(), "{what}: {} was created", out.display());
+    }
+}
