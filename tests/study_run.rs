@@ -87,7 +87,11 @@ fn row_bits(r: &ScenarioRow) -> Vec<u64> {
     ]
     .iter()
     .map(|v| v.to_bits())
-    .chain([r.scenario as u64, r.detections as u64, r.realisations as u64])
+    .chain([
+        r.scenario as u64,
+        r.detections as u64,
+        r.realisations as u64,
+    ])
     .collect()
 }
 
@@ -122,29 +126,59 @@ fn same_study_and_seed_give_identical_rows_at_1_and_4_threads() {
 fn common_random_numbers_and_direct_path_give_the_same_statistics() {
     let levels = "[0.0, 0.05, 0.1]";
     let noise = "[0.0, 0.01, 0.03]";
-    let crn = run_in_pool(&study(&toml(levels, noise, 40, 60, "method = \"crn\"")), 2, 16);
-    let dir = run_in_pool(&study(&toml(levels, noise, 40, 60, "method = \"direct\"")), 2, 16);
-    assert_eq!((crn.method.as_str(), dir.method.as_str()), ("crn", "direct"));
+    let crn = run_in_pool(
+        &study(&toml(levels, noise, 40, 60, "method = \"crn\"")),
+        2,
+        16,
+    );
+    let dir = run_in_pool(
+        &study(&toml(levels, noise, 40, 60, "method = \"direct\"")),
+        2,
+        16,
+    );
+    assert_eq!(
+        (crn.method.as_str(), dir.method.as_str()),
+        ("crn", "direct")
+    );
     let tol = 1e-9;
     for (a, b) in crn.scenarios.iter().zip(&dir.scenarios) {
         let r = rel(a.threshold, b.threshold);
-        assert!(r <= tol, "scenario {}: threshold {} vs {} (rel {r:e}, tol {tol:e})",
-            a.scenario, a.threshold, b.threshold);
+        assert!(
+            r <= tol,
+            "scenario {}: threshold {} vs {} (rel {r:e}, tol {tol:e})",
+            a.scenario,
+            a.threshold,
+            b.threshold
+        );
     }
     let by_key = |v: &[RealisationRow]| -> Vec<(usize, usize, f64, bool)> {
-        v.iter().map(|r| (r.scenario, r.realisation, r.di, r.detected)).collect()
+        v.iter()
+            .map(|r| (r.scenario, r.realisation, r.di, r.detected))
+            .collect()
     };
     let (x, y) = (by_key(&crn.realisations), by_key(&dir.realisations));
     assert_eq!(x.len(), 9 * 40);
     for (p, q) in x.iter().zip(&y) {
         assert_eq!((p.0, p.1), (q.0, q.1));
         let r = rel(p.2, q.2);
-        assert!(r <= tol, "scenario {} realisation {}: DI {} vs {} (rel {r:e}, tol {tol:e})",
-            p.0, p.1, p.2, q.2);
+        assert!(
+            r <= tol,
+            "scenario {} realisation {}: DI {} vs {} (rel {r:e}, tol {tol:e})",
+            p.0,
+            p.1,
+            p.2,
+            q.2
+        );
         if p.3 != q.3 {
             let tau = crn.scenarios[p.0].threshold;
-            assert!(rel(p.2, tau) <= tol, "scenario {} realisation {}: decisions differ with DI {} \
-                far from τ {tau}", p.0, p.1, p.2);
+            assert!(
+                rel(p.2, tau) <= tol,
+                "scenario {} realisation {}: decisions differ with DI {} \
+                far from τ {tau}",
+                p.0,
+                p.1,
+                p.2
+            );
         }
     }
     for (a, b) in crn.scenarios.iter().zip(&dir.scenarios) {
@@ -153,8 +187,13 @@ fn common_random_numbers_and_direct_path_give_the_same_statistics() {
             .iter()
             .filter(|r| r.scenario == a.scenario && rel(r.di, a.threshold) <= tol)
             .count();
-        assert!(a.detections.abs_diff(b.detections) <= near, "scenario {}: {} vs {} detections",
-            a.scenario, a.detections, b.detections);
+        assert!(
+            a.detections.abs_diff(b.detections) <= near,
+            "scenario {}: {} vs {} detections",
+            a.scenario,
+            a.detections,
+            b.detections
+        );
     }
 }
 
@@ -175,7 +214,10 @@ fn realised_false_alarm_rate_of_healthy_pairs_lies_in_its_binomial_interval() {
     let r = run_in_pool(&s, 2, 64);
     // ε = 0: every DI is 0, τ = 0, nothing is detected.
     let quiet = &r.scenarios[0];
-    assert_eq!((quiet.threshold, quiet.di_max, quiet.detections), (0.0, 0.0, 0));
+    assert_eq!(
+        (quiet.threshold, quiet.di_max, quiet.detections),
+        (0.0, 0.0, 0)
+    );
     // The central 95 % interval of Binomial(n, α) counts, from the pmf.
     let pmf = binomial_pmf(n, alpha);
     let (mut lo, mut acc) = (0, 0.0);
@@ -217,8 +259,14 @@ fn pod_is_non_decreasing_in_damage_level_under_common_random_numbers() {
             .map(|x| (x.damage_level, x.pod))
             .collect();
         for w in pods.windows(2) {
-            assert!(w[1].1 >= w[0].1, "noise index {e}: POD {} at {} < {} at {}",
-                w[1].1, w[1].0, w[0].1, w[0].0);
+            assert!(
+                w[1].1 >= w[0].1,
+                "noise index {e}: POD {} at {} < {} at {}",
+                w[1].1,
+                w[1].0,
+                w[0].1,
+                w[0].0
+            );
         }
     }
 }
@@ -226,8 +274,10 @@ fn pod_is_non_decreasing_in_damage_level_under_common_random_numbers() {
 #[test]
 fn noise_free_10_and_20_percent_damage_is_located_within_1m_of_elements_22_23() {
     // Paper model and scales 10..50; the maximum of the noise-free difference map.
-    let src = toml("[0.1, 0.2]", "[0.0]", 1, 20, "")
-        .replace("scales = [10, 20, 30, 40, 50]", "scales = { start = 10, end = 50, step = 1 }");
+    let src = toml("[0.1, 0.2]", "[0.0]", 1, 20, "").replace(
+        "scales = [10, 20, 30, 40, 50]",
+        "scales = { start = 10, end = 50, step = 1 }",
+    );
     let r = run_in_pool(&study(&src), 2, 64);
     // Elements 22–23 (1-based) of 0.2725 m: 21 × 0.2725 to 23 × 0.2725 m.
     let (x0, x1) = (21.0 * 0.2725, 23.0 * 0.2725);
@@ -237,8 +287,12 @@ fn noise_free_10_and_20_percent_damage_is_located_within_1m_of_elements_22_23() 
         } else {
             (row.noise_free_x_m - x1).max(0.0)
         };
-        assert!(d <= 1.0, "damage {}: max at x = {} m, {d} m from [{x0}, {x1}] (tol 1 m)",
-            row.damage_level, row.noise_free_x_m);
+        assert!(
+            d <= 1.0,
+            "damage {}: max at x = {} m, {d} m from [{x0}, {x1}] (tol 1 m)",
+            row.damage_level,
+            row.noise_free_x_m
+        );
         assert_eq!(row.loc_hit_rate, 1.0, "damage {}", row.damage_level);
     }
     assert!(r.scenarios[1].di_noise_free > r.scenarios[0].di_noise_free);
@@ -268,15 +322,26 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
             assert!(
                 rel(a.di, tau) <= tol,
                 "scenario {} realisation {}: cpu DI {} ({}) vs gpu DI {} ({}), τ {tau}, tol {tol:e}",
-                a.scenario, a.realisation, a.di, a.detected, b.di, b.detected
+                a.scenario,
+                a.realisation,
+                a.di,
+                a.detected,
+                b.di,
+                b.detected
             );
         }
     }
 }
 
 fn column_f64(b: &RecordBatch, name: &str) -> Vec<f64> {
-    let c = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}"));
-    c.as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec()
+    let c = b
+        .column_by_name(name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    c.as_any()
+        .downcast_ref::<Float64Array>()
+        .unwrap()
+        .values()
+        .to_vec()
 }
 
 #[test]
@@ -290,12 +355,22 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     std::fs::write(&path, &src).unwrap();
     let out = dir.path().join("out");
     let o = driveby()
-        .args(["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args([
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
         .args(["--threads", "2"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(o.stderr.is_empty(), "--quiet printed: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.stderr.is_empty(),
+        "--quiet printed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     for f in [
         "detectability.parquet",
         "summary.parquet",
@@ -316,7 +391,11 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with(".driveby-partial"))
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".driveby-partial")
+        })
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 
@@ -325,7 +404,12 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     let r = run_in_pool(&s, 2, 64);
     let bytes = std::fs::read(out.join("detectability.parquet")).unwrap();
     let reader = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes)).unwrap();
-    let kv = reader.metadata().file_metadata().key_value_metadata().unwrap().clone();
+    let kv = reader
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .unwrap()
+        .clone();
     let meta = |k: &str| kv.iter().find(|e| e.key == k).and_then(|e| e.value.clone());
     assert_eq!(meta("driveby.seed").as_deref(), Some("11"));
     assert_eq!(meta("driveby.study").as_deref(), Some(src.as_str()));
@@ -340,7 +424,10 @@ fn run_writes_every_output_and_the_tables_round_trip() {
         assert_eq!((pod[i], thr[i]), (row.pod, row.threshold), "row {i}");
     }
     let elements = b.column_by_name("damage_elements").unwrap();
-    let list = elements.as_any().downcast_ref::<arrow_array::ListArray>().unwrap();
+    let list = elements
+        .as_any()
+        .downcast_ref::<arrow_array::ListArray>()
+        .unwrap();
     let first = list.value(0);
     let first = first.as_any().downcast_ref::<Int64Array>().unwrap();
     assert_eq!(first.values(), &[22, 23]);
@@ -355,13 +442,41 @@ fn run_writes_every_output_and_the_tables_round_trip() {
 fn bad_study_files_give_their_message_and_write_nothing() {
     let good = toml("[0.0, 0.1]", "[0.0, 0.01]", 10, 10, "");
     let cases: [(&str, String, &str); 7] = [
-        ("unknown field", good.replace("seed = 11", "seed = 11\nbogus = 3"), "bogus"),
-        ("wrong type", good.replace("realisations = 10", "realisations = \"ten\""), "realisations"),
-        ("damage >= 1", good.replace("levels = [0.0, 0.1]", "levels = [0.0, 1.0]"), "damage"),
-        ("negative noise", good.replace("levels = [0.0, 0.01]", "levels = [-0.01]"), "noise"),
-        ("empty grid", good.replace("levels = [0.0, 0.1]", "levels = []"), "damage"),
-        ("element out of range", good.replace("[22, 23]", "[22, 75]"), "elements"),
-        ("zero realisations", good.replace("realisations = 10", "realisations = 0"), "realisations"),
+        (
+            "unknown field",
+            good.replace("seed = 11", "seed = 11\nbogus = 3"),
+            "bogus",
+        ),
+        (
+            "wrong type",
+            good.replace("realisations = 10", "realisations = \"ten\""),
+            "realisations",
+        ),
+        (
+            "damage >= 1",
+            good.replace("levels = [0.0, 0.1]", "levels = [0.0, 1.0]"),
+            "damage",
+        ),
+        (
+            "negative noise",
+            good.replace("levels = [0.0, 0.01]", "levels = [-0.01]"),
+            "noise",
+        ),
+        (
+            "empty grid",
+            good.replace("levels = [0.0, 0.1]", "levels = []"),
+            "damage",
+        ),
+        (
+            "element out of range",
+            good.replace("[22, 23]", "[22, 75]"),
+            "elements",
+        ),
+        (
+            "zero realisations",
+            good.replace("realisations = 10", "realisations = 0"),
+            "realisations",
+        ),
     ];
     for (what, src, needle) in cases {
         let dir = tempfile::tempdir().unwrap();
@@ -369,12 +484,20 @@ fn bad_study_files_give_their_message_and_write_nothing() {
         std::fs::write(&path, &src).unwrap();
         let out = dir.path().join("out");
         let o = driveby()
-            .args(["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args([
+                "run",
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{what}: exit code, stderr: {err}");
-        assert!(err.contains("bad.toml") && err.contains(needle), "{what}: stderr {err}");
+        assert!(
+            err.contains("bad.toml") && err.contains(needle),
+            "{what}: stderr {err}"
+        );
         assert!(!out.exists(), "{what}: {} was created", out.display());
     }
 }

@@ -1,5 +1,5 @@
 //! The integration tests: one binary, one module per area.
 
 mod common;
-mod wavelet_cpu;
 mod study_run;
+mod wavelet_cpu;

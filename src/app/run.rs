@@ -40,9 +40,9 @@ impl Progress for Reporter {
             return;
         }
         let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-        if let Ok(style) =
-            ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} {elapsed} (eta {eta})")
-        {
+        if let Ok(style) = ProgressStyle::with_template(
+            "{prefix:>12} [{bar:40}] {pos}/{len} {elapsed} (eta {eta})",
+        ) {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_prefix(phase.to_string());
@@ -95,8 +95,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .context("building the worker pool")?;
     let threads = pool.current_num_threads();
     pool.install(|| -> anyhow::Result<ExitCode> {
-        let selection = driveby::wavelet::select_backend(study.backend)
-            .context("selecting the CWT backend")?;
+        let selection =
+            driveby::wavelet::select_backend(study.backend).context("selecting the CWT backend")?;
         if mode != Mode::Quiet {
             eprintln!("backend: {}", selection.reason);
         }

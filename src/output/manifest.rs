@@ -5,9 +5,9 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use super::OutputError;
 use super::results::study_hash;
 use super::table::write_atomically;
-use super::OutputError;
 use crate::study::Study;
 use crate::study::results::StudyResults;
 

@@ -124,8 +124,11 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
         let vmax = map.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let scale = if vmax > 0.0 { vmax } else { 1.0 };
         let noise = if map.noise_level > 0.0 {
-            format!("{:.2} % noise, realisation {}", 100.0 * map.noise_level,
-                map.realisation.unwrap_or(0))
+            format!(
+                "{:.2} % noise, realisation {}",
+                100.0 * map.noise_level,
+                map.realisation.unwrap_or(0)
+            )
         } else {
             "0 % noise".to_string()
         };
@@ -165,7 +168,10 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
             let ye = &ye;
             (0..w).map(move |j| {
                 let v = map.values[si * w + j] / scale;
-                Rectangle::new([(xe[j], ye[si]), (xe[j + 1], ye[si + 1])], diverging(v).filled())
+                Rectangle::new(
+                    [(xe[j], ye[si]), (xe[j + 1], ye[si + 1])],
+                    diverging(v).filled(),
+                )
             })
         });
         chart.draw_series(cells).map_err(s)?;
@@ -199,9 +205,14 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
             .label_font((FAMILY, 14))
             .draw()
             .map_err(s)?;
-        colour_bar(&bar, -scale, scale, "Δ coef.", |v| format!("{v:.1e}"), |v| {
-            diverging(v / scale)
-        })
+        colour_bar(
+            &bar,
+            -scale,
+            scale,
+            "Δ coef.",
+            |v| format!("{v:.1e}"),
+            |v| diverging(v / scale),
+        )
     })
 }
 
@@ -373,7 +384,10 @@ fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError>
         let xmax = 100.0 * levels.last().copied().unwrap_or(1.0).max(1e-9);
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!("Probability of detection ({}, false-alarm rate {alpha})", g.label),
+                format!(
+                    "Probability of detection ({}, false-alarm rate {alpha})",
+                    g.label
+                ),
                 (FAMILY, 18),
             )
             .margin(15)
@@ -399,9 +413,15 @@ fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError>
             let mut rs: Vec<&&ScenarioRow> =
                 g.rows.iter().filter(|r| r.noise_level == eps).collect();
             rs.sort_by(|a, b| a.damage_level.total_cmp(&b.damage_level));
-            let mut band: Vec<(f64, f64)> =
-                rs.iter().map(|r| (100.0 * r.damage_level, r.pod_ci_high)).collect();
-            band.extend(rs.iter().rev().map(|r| (100.0 * r.damage_level, r.pod_ci_low)));
+            let mut band: Vec<(f64, f64)> = rs
+                .iter()
+                .map(|r| (100.0 * r.damage_level, r.pod_ci_high))
+                .collect();
+            band.extend(
+                rs.iter()
+                    .rev()
+                    .map(|r| (100.0 * r.damage_level, r.pod_ci_low)),
+            );
             chart
                 .draw_series([Polygon::new(band, c.mix(0.2).filled())])
                 .map_err(s)?;
@@ -448,7 +468,11 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
         let label = |v: &[f64], x: &SegmentValue<usize>| match x {
             SegmentValue::CenterOf(k) => v.get(*k).map_or(String::new(), |l| {
                 let p = 100.0 * l;
-                if p == p.round() { format!("{p:.0}") } else { format!("{p:.2}") }
+                if p == p.round() {
+                    format!("{p:.0}")
+                } else {
+                    format!("{p:.2}")
+                }
             }),
             _ => String::new(),
         };

@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
-use super::table::{Column, Table};
 use super::OutputError;
+use super::table::{Column, Table};
 use crate::study::Study;
 use crate::study::results::StudyResults;
 use crate::wavelet::pseudo_frequency_hz;
@@ -38,11 +38,23 @@ pub fn metadata(study: &Study, results: &StudyResults) -> Vec<(String, String)> 
         ("driveby.study_sha256".into(), study_hash(study)),
         ("driveby.seed".into(), study.seed.to_string()),
         ("driveby.backend".into(), results.backend.name.clone()),
-        ("driveby.backend_description".into(), results.backend.description.clone()),
-        ("driveby.precision".into(), results.backend.precision.clone()),
+        (
+            "driveby.backend_description".into(),
+            results.backend.description.clone(),
+        ),
+        (
+            "driveby.precision".into(),
+            results.backend.precision.clone(),
+        ),
         ("driveby.method".into(), results.method.clone()),
-        ("driveby.noise_reference".into(), study.noise_reference.name().into()),
-        ("driveby.discretisation".into(), study.discretisation.name().into()),
+        (
+            "driveby.noise_reference".into(),
+            study.noise_reference.name().into(),
+        ),
+        (
+            "driveby.discretisation".into(),
+            study.discretisation.name().into(),
+        ),
     ]
 }
 
@@ -115,7 +127,10 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
         .with("loc_hit_rate", f(|r| r.loc_hit_rate))
         .with("loc_error_mean_m", f(|r| r.loc_error_mean_m))
         .with("method", Column::Str(vec![results.method.clone(); n]))
-        .with("backend", Column::Str(vec![results.backend.name.clone(); n]));
+        .with(
+            "backend",
+            Column::Str(vec![results.backend.name.clone(); n]),
+        );
     with_meta(t, &metadata(study, results))
 }
 
@@ -169,7 +184,10 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
             "d90_95",
             Column::F64(rows.iter().map(|r| r.d90_95).collect()),
         )
-        .with("backend", Column::Str(vec![results.backend.name.clone(); n]));
+        .with(
+            "backend",
+            Column::Str(vec![results.backend.name.clone(); n]),
+        );
     with_meta(t, &metadata(study, results))
 }
 
@@ -203,7 +221,10 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
             "sample",
             Column::I64(rows.iter().map(|r| r.sample as i64).collect()),
         )
-        .with("time_s", Column::F64(rows.iter().map(|r| r.time_s).collect()))
+        .with(
+            "time_s",
+            Column::F64(rows.iter().map(|r| r.time_s).collect()),
+        )
         .with(
             "x_hat_m",
             Column::F64(rows.iter().map(|r| r.x_hat_m).collect()),

@@ -51,8 +51,8 @@ use rayon::prelude::*;
 use super::Study;
 use super::grid::Scenario;
 use super::results::{
-    BackendInfo, CleanSignal, DifferenceMap, RealisationRow, ScenarioRow, StudyResults,
-    SummaryRow, Timings,
+    BackendInfo, CleanSignal, DifferenceMap, RealisationRow, ScenarioRow, StudyResults, SummaryRow,
+    Timings,
 };
 use super::types::Method;
 use crate::detect::indicator::{damage_centre_m, peak_of_combination};
@@ -62,7 +62,9 @@ use crate::noise::NoiseReference;
 use crate::noise::measurement::noise_scale;
 use crate::noise::stream::{Purpose, unit_noise};
 use crate::solver::{PassRecord, SolverError, simulate_pass};
-use crate::wavelet::{BackendChoice, CwtBackend, CwtError, CwtPlan, Peak, Precision, select_backend};
+use crate::wavelet::{
+    BackendChoice, CwtBackend, CwtError, CwtPlan, Peak, Precision, select_backend,
+};
 
 /// Noise slot of the null healthy pass; the null baseline uses the next K slots. Far above
 /// any baseline slot (1..=K) so the two never overlap.
@@ -228,7 +230,12 @@ pub fn backend_info(backend: &dyn CwtBackend, reason: &str) -> BackendInfo {
         name: backend.name().to_string(),
         description: backend.description(),
         reason: reason.to_string(),
-        precision: if backend.name() == "gpu" { "f32" } else { "f64" }.to_string(),
+        precision: if backend.name() == "gpu" {
+            "f32"
+        } else {
+            "f64"
+        }
+        .to_string(),
     }
 }
 
@@ -485,11 +492,19 @@ pub fn run(
                         .flat_map(|(nb, nh)| {
                             let amp_h = &amp_h;
                             (0..n).map(move |i| {
-                                (y_h[i] + eps * amp_h[i] * nb[i]) - (y_h[i] + eps * amp_h[i] * nh[i])
+                                (y_h[i] + eps * amp_h[i] * nb[i])
+                                    - (y_h[i] + eps * amp_h[i] * nh[i])
                             })
                         })
                         .collect();
-                    backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                    backend.peaks(
+                        &setup.plan,
+                        &sig,
+                        setup.window.clone(),
+                        None,
+                        &[1.0],
+                        &mut out,
+                    )?;
                     null_di[e].extend(out.iter().map(|p| p.value));
                 }
             } else {
@@ -498,7 +513,14 @@ pub fn run(
                     .iter()
                     .flat_map(|(nb, nh)| nb.iter().zip(nh).map(|(a, b)| a - b))
                     .collect();
-                backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                backend.peaks(
+                    &setup.plan,
+                    &sig,
+                    setup.window.clone(),
+                    None,
+                    &[1.0],
+                    &mut out,
+                )?;
                 for (e, &eps) in study.noise_levels.iter().enumerate() {
                     null_di[e].extend(out.iter().map(|p| eps * setup.r_h * p.value));
                 }
@@ -554,9 +576,15 @@ pub fn run(
                     }
                     timings.noise_s += elapsed(t);
                     let t = Instant::now();
-                    let mut out =
-                        vec![PEAK0; mc_cases.len() * n_eps];
-                    backend.peaks(&setup.plan, &sig, setup.window.clone(), None, &[1.0], &mut out)?;
+                    let mut out = vec![PEAK0; mc_cases.len() * n_eps];
+                    backend.peaks(
+                        &setup.plan,
+                        &sig,
+                        setup.window.clone(),
+                        None,
+                        &[1.0],
+                        &mut out,
+                    )?;
                     timings.cwt_s += elapsed(t);
                     all.push(out);
                 }
@@ -740,7 +768,8 @@ pub fn run(
             .cases
             .iter()
             .filter(|c| {
-                c.location_index.is_some() && study.outputs.scalogram_damage_levels.contains(&c.level)
+                c.location_index.is_some()
+                    && study.outputs.scalogram_damage_levels.contains(&c.level)
             })
             .collect();
         let mut noisy = None;
