@@ -1,2 +1,15 @@
 //! Damage indicators and detection statistics: null thresholds, POD with Clopper–Pearson
 //! intervals, minimum detectable damage, localisation. Pure functions of arrays.
+//!
+//! - [`indicator`]: the fused peak of a linear combination of window-restricted CWT maps
+//!   (DI = max |Y_a − Y_b|, paper Eq. 7, and its common-random-numbers form), and
+//!   localisation (the bogie position at the argmax, hit rate, mean error).
+//! - [`stats`]: the conformal (1 − α) null threshold, POD with its Clopper–Pearson interval,
+//!   d90 and d90/95, and per-scenario summaries.
+pub mod indicator;
+pub mod stats;
+
+pub use indicator::{damage_centre_m, localisation, locate, peak_of_combination};
+pub use stats::{
+    Pod, Summary, clopper_pearson, d90, d90_95, empirical_quantile, pod, summarize, threshold,
+};

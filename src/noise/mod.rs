@@ -1,5 +1,11 @@
 //! Every random input: counter-based streams keyed by (study seed, purpose, realisation) and
 //! the measurement-noise models.
+//!
+//! - [`stream`]: the ChaCha8 stream of one (seed, [`Purpose`], realisation, slot) and our own
+//!   Box–Muller standard normals (values pinned by a golden test).
+//! - [`measurement`]: y + ε·r(y)·n for the noise references `std | rms | peak | pointwise`.
 pub mod measurement;
+pub mod stream;
 
-pub use measurement::NoiseReference;
+pub use measurement::{NoiseReference, add_noise, noise_scale};
+pub use stream::{Purpose, fill_unit_noise, slot_stream, standard_normals, unit_noise};

@@ -1,0 +1,342 @@
+//! Counter-based random streams and the standard normal generator (STYLE.md §F, §I.1).
+//!
+//! Every random number of a study comes from a ChaCha8 stream addressed by
+//!
+//! - **key** = (study seed, [`Purpose`], slot): 32 key bytes, little-endian,
+//!   `seed ‖ purpose ‖ slot ‖ 0`;
+//! - **stream** (the ChaCha nonce) = the realisation index;
+//! - **word position** = the draw counter inside that stream.
+//!
+//! Realisation k's draws therefore depend only on (seed, purpose, slot, k): not on the thread
+//! count, the batch size, the run order or which other realisations ran. Different keys are
+//! different ChaCha permutations, so different (purpose, slot) pairs never share a draw; the
+//! 2⁶⁴ streams of one key never overlap (each has its own 2⁶⁴-block counter).
+//!
+//! Standard normals are drawn by our own Box–Muller transform ([`standard_normals`]), so the
+//! values are pinned by this file and `rand_chacha`, not by a `rand_distr` version:
+//!
+//! ```text
+//! u₁ = (⌊w₁ / 2¹¹⌋ + 1) · 2⁻⁵³ ∈ (0, 1],   u₂ = ⌊w₂ / 2¹¹⌋ · 2⁻⁵³ ∈ [0, 1)
+//! n₀ = √(−2 ln u₁) · cos(2π u₂),           n₁ = √(−2 ln u₁) · sin(2π u₂)
+//! ```
+//!
+//! (Box & Muller 1958, Ann. Math. Statist. 29, 610), with w₁, w₂ two consecutive 64-bit
+//! words. Normal j of a fill uses words 2⌊j/2⌋ and 2⌊j/2⌋ + 1 from the rng's position at the
+//! start of the fill: a fill of `len` values consumes 2⌈len/2⌉ words (the sine of the last
+//! pair is dropped when `len` is odd). A golden test (`tests/data/golden/noise_first_draws.json`)
+//! fixes the first words and normals of every purpose for seed 1, realisation 0.
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{RngCore, SeedableRng};
+
+/// What a stream of random numbers is for. Part of the stream key.
+///
+/// **Append-only, explicit discriminants**: renumbering or reusing a value would silently
+/// change the draws of every earlier study. Add new purposes at the end with the next number.
+#[repr(u64)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Purpose {
+    /// Noise on the healthy baseline pass(es) of a detection test (slot = baseline pass index).
+    BaselineNoise = 1,
+    /// Noise on the damaged pass of a detection test.
+    DamagedNoise = 2,
+    /// Noise on the first ("baseline") healthy pass of a null (healthy-vs-healthy) pair.
+    NullBaselineNoise = 3,
+    /// Noise on the second healthy pass of a null pair.
+    NullHealthyNoise = 4,
+    /// Track irregularity profiles drawn per pass (robustness studies).
+    TrackIrregularity = 5,
+    /// Speed jitter drawn per pass (robustness studies).
+    SpeedJitter = 6,
+    /// Vehicle parameters (e.g. mass) drawn per pass (robustness studies).
+    VehicleParams = 7,
+    /// Bridge stiffness (e.g. a temperature effect) drawn per pass (robustness studies).
+    BridgeStiffness = 8,
+}
+
+impl Purpose {
+    /// Every purpose, in discriminant order.
+    pub const ALL: [Purpose; 8] = [
+        Purpose::BaselineNoise,
+        Purpose::DamagedNoise,
+        Purpose::NullBaselineNoise,
+        Purpose::NullHealthyNoise,
+        Purpose::TrackIrregularity,
+        Purpose::SpeedJitter,
+        Purpose::VehicleParams,
+        Purpose::BridgeStiffness,
+    ];
+
+    /// The name used in outputs and logs (snake case).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::BaselineNoise => "baseline_noise",
+            Self::DamagedNoise => "damaged_noise",
+            Self::NullBaselineNoise => "null_baseline_noise",
+            Self::NullHealthyNoise => "null_healthy_noise",
+            Self::TrackIrregularity => "track_irregularity",
+            Self::SpeedJitter => "speed_jitter",
+            Self::VehicleParams => "vehicle_params",
+            Self::BridgeStiffness => "bridge_stiffness",
+        }
+    }
+
+    /// The discriminant that goes into the stream key.
+    pub fn id(&self) -> u64 {
+        *self as u64
+    }
+}
+
+/// The stream of realisation `realisation` for `purpose` in a study seeded `study_seed`
+/// (slot 0; see [`slot_stream`]), positioned at word 0.
+///
+/// ```
+/// use driveby::noise::stream::{stream, Purpose};
+/// use rand_chacha::rand_core::RngCore;
+/// let mut a = stream(1, Purpose::DamagedNoise, 7);
+/// let mut b = stream(1, Purpose::DamagedNoise, 7);
+/// assert_eq!(a.next_u64(), b.next_u64()); // same address → same draws
+/// ```
+pub fn stream(study_seed: u64, purpose: Purpose, realisation: u64) -> ChaCha8Rng {
+    slot_stream(study_seed, purpose, realisation, 0)
+}
+
+/// The stream of realisation `realisation`, `slot` `slot`, for `purpose`: key bytes
+/// `seed ‖ purpose ‖ slot ‖ 0` (each u64 little-endian), ChaCha stream = `realisation`.
+///
+/// `slot` separates several signals drawn for one realisation (e.g. the K baseline passes of
+/// a detection test: slot = pass index 0..K) with no overlap, because each slot is a
+/// different key. Slot 0 is exactly [`stream`].
+pub fn slot_stream(study_seed: u64, purpose: Purpose, realisation: u64, slot: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&study_seed.to_le_bytes());
+    key[8..16].copy_from_slice(&purpose.id().to_le_bytes());
+    key[16..24].copy_from_slice(&slot.to_le_bytes());
+    let mut rng = ChaCha8Rng::from_seed(key);
+    rng.set_stream(realisation);
+    rng
+}
+
+/// 2⁻⁵³: turns the top 53 bits of a word into a multiple of the f64 spacing on [0, 1).
+const TWO_POW_M53: f64 = 1.0 / (1u64 << 53) as f64;
+
+/// Fills `out` with independent standard normal draws N(0, 1) from `rng` by the Box–Muller
+/// transform described in the module docs (2⌈len/2⌉ words consumed).
+///
+/// Dimensionless. The values depend on the rng position at entry, so two fills of 3 do
+/// not equal one fill of 6 (the odd tail drops a sine); draw a signal in one call.
+pub fn standard_normals(rng: &mut ChaCha8Rng, out: &mut [f64]) {
+    let mut pairs = out.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        let (n0, n1) = box_muller(rng.next_u64(), rng.next_u64());
+        pair[0] = n0;
+        pair[1] = n1;
+    }
+    if let [last] = pairs.into_remainder() {
+        *last = box_muller(rng.next_u64(), rng.next_u64()).0;
+    }
+}
+
+/// One Box–Muller pair from two 64-bit words (module docs).
+#[inline]
+fn box_muller(w1: u64, w2: u64) -> (f64, f64) {
+    // u1 ∈ (0, 1] so that ln u1 is finite; u2 ∈ [0, 1).
+    let u1 = ((w1 >> 11) + 1) as f64 * TWO_POW_M53;
+    let u2 = (w2 >> 11) as f64 * TWO_POW_M53;
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+    (r * c, r * s)
+}
+
+/// `len` unit-variance normal draws for (seed, purpose, realisation, slot): the start of
+/// [`slot_stream`]`(study_seed, purpose, realisation, slot)` through [`standard_normals`].
+///
+/// `slot` separates several signals of one realisation (e.g. K baseline passes) without
+/// overlap; use 0 when a realisation draws one signal for this purpose.
+pub fn unit_noise(
+    study_seed: u64,
+    purpose: Purpose,
+    realisation: u64,
+    slot: u64,
+    len: usize,
+) -> Vec<f64> {
+    let mut out = vec![0.0; len];
+    fill_unit_noise(study_seed, purpose, realisation, slot, &mut out);
+    out
+}
+
+/// [`unit_noise`] into a caller's buffer (no allocation): `out.len()` draws.
+pub fn fill_unit_noise(
+    study_seed: u64,
+    purpose: Purpose,
+    realisation: u64,
+    slot: u64,
+    out: &mut [f64],
+) {
+    let mut rng = slot_stream(study_seed, purpose, realisation, slot);
+    standard_normals(&mut rng, out);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Standard normal CDF Φ(x) = ½ erfc(−x/√2) (statrs' erfc, an independent implementation).
+    fn normal_cdf(x: f64) -> f64 {
+        0.5 * statrs::function::erf::erfc(-x / std::f64::consts::SQRT_2)
+    }
+
+    #[test]
+    fn purposes_are_append_only_numbered() {
+        // The frozen numbering: changing any of these changes every earlier study.
+        let expected = [1u64, 2, 3, 4, 5, 6, 7, 8];
+        for (i, (p, e)) in Purpose::ALL.iter().zip(expected).enumerate() {
+            assert_eq!(
+                p.id(),
+                e,
+                "purpose {i} ({}) has id {}, expected {e}",
+                p.name(),
+                p.id()
+            );
+        }
+    }
+
+    #[test]
+    fn slot_zero_is_the_plain_stream_and_addresses_differ() {
+        let mut a = stream(9, Purpose::BaselineNoise, 3);
+        let mut b = slot_stream(9, Purpose::BaselineNoise, 3, 0);
+        for i in 0..100 {
+            assert_eq!(a.next_u64(), b.next_u64(), "word {i}");
+        }
+        // Changing any one coordinate changes the first words.
+        let first = |s: u64, p: Purpose, r: u64, slot: u64| {
+            let mut g = slot_stream(s, p, r, slot);
+            [g.next_u64(), g.next_u64()]
+        };
+        let base = first(9, Purpose::BaselineNoise, 3, 0);
+        assert_ne!(base, first(10, Purpose::BaselineNoise, 3, 0));
+        assert_ne!(base, first(9, Purpose::DamagedNoise, 3, 0));
+        assert_ne!(base, first(9, Purpose::BaselineNoise, 4, 0));
+        assert_ne!(base, first(9, Purpose::BaselineNoise, 3, 1));
+    }
+
+    #[test]
+    fn realisation_draws_do_not_depend_on_order() {
+        // Drawing realisation 5 after 0..5, or alone, gives the same numbers.
+        let alone = unit_noise(3, Purpose::DamagedNoise, 5, 0, 17);
+        let mut after = Vec::new();
+        for r in 0..=5 {
+            after = unit_noise(3, Purpose::DamagedNoise, r, 0, 17);
+        }
+        assert_eq!(alone, after);
+        // A longer fill starts with the shorter one when the shorter length is even.
+        let long = unit_noise(3, Purpose::DamagedNoise, 5, 0, 40);
+        assert_eq!(&long[..16], &alone[..16]);
+    }
+
+    #[test]
+    fn odd_fill_drops_the_last_sine() {
+        let mut rng = stream(1, Purpose::BaselineNoise, 0);
+        let mut three = [0.0; 3];
+        standard_normals(&mut rng, &mut three);
+        assert_eq!(rng.get_word_pos(), 2 * 2 * 2, "4 words of 2 × u32 consumed");
+        let four = unit_noise(1, Purpose::BaselineNoise, 0, 0, 4);
+        assert_eq!(&three[..], &four[..3]);
+    }
+
+    #[test]
+    fn box_muller_extremes_are_finite() {
+        // w1 = u64::MAX → u1 = 1 → r = 0; w1 = 0 → u1 = 2⁻⁵³ → r = √(2·53 ln 2) ≈ 8.57.
+        assert_eq!(box_muller(u64::MAX, 0), (0.0, 0.0));
+        let (n0, n1) = box_muller(0, 0);
+        let r_max = (2.0 * 53.0 * std::f64::consts::LN_2).sqrt();
+        assert!(
+            (n0 - r_max).abs() < 1e-12 && n1 == 0.0,
+            "got ({n0}, {n1}), expected ({r_max}, 0)"
+        );
+    }
+
+    /// Moments of 10⁶ draws against N(0, 1): each within 5 standard errors.
+    /// Standard errors for n i.i.d. normals: mean 1/√n, variance √(2/n), excess kurtosis √(24/n)
+    /// (Kendall & Stuart, The Advanced Theory of Statistics, vol. 1, §10.5).
+    #[test]
+    fn moments_match_the_standard_normal() {
+        let n = 1_000_000usize;
+        let x = unit_noise(2026, Purpose::DamagedNoise, 0, 0, n);
+        let nf = n as f64;
+        let mean = x.iter().sum::<f64>() / nf;
+        let m2 = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / nf;
+        let m4 = x.iter().map(|v| (v - mean).powi(4)).sum::<f64>() / nf;
+        let skew = x.iter().map(|v| (v - mean).powi(3)).sum::<f64>() / nf / m2.powf(1.5);
+        let excess = m4 / (m2 * m2) - 3.0;
+        let checks = [
+            ("mean", mean, 0.0, 1.0 / nf.sqrt()),
+            ("variance", m2, 1.0, (2.0 / nf).sqrt()),
+            ("skewness", skew, 0.0, (6.0 / nf).sqrt()),
+            ("excess kurtosis", excess, 0.0, (24.0 / nf).sqrt()),
+        ];
+        for (name, got, want, se) in checks {
+            assert!(
+                (got - want).abs() < 5.0 * se,
+                "{name}: got {got}, expected {want}, tolerance 5·SE = {}",
+                5.0 * se
+            );
+        }
+    }
+
+    /// Kolmogorov–Smirnov statistic of 10⁶ draws below its 1 % critical value
+    /// 1.6276/√n (asymptotic Kolmogorov distribution, K⁻¹(0.99) = 1.62762; Smirnov 1948,
+    /// Ann. Math. Statist. 19, 279, Table 1).
+    #[test]
+    fn kolmogorov_smirnov_below_one_percent_critical_value() {
+        let n = 1_000_000usize;
+        let mut x = unit_noise(77, Purpose::NullHealthyNoise, 12, 0, n);
+        x.sort_by(f64::total_cmp);
+        let nf = n as f64;
+        let d = x
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let f = normal_cdf(v);
+                (f - i as f64 / nf).max((i + 1) as f64 / nf - f)
+            })
+            .fold(0.0, f64::max);
+        let critical = 1.62762 / nf.sqrt();
+        assert!(d < critical, "KS D = {d}, 1 % critical value {critical}");
+    }
+
+    /// Different purposes, realisations and slots are uncorrelated: |ρ| < 5/√n for every pair
+    /// (ρ of independent samples has standard error 1/√n).
+    #[test]
+    fn different_streams_are_uncorrelated() {
+        let n = 200_000usize;
+        let signals = [
+            unit_noise(1, Purpose::BaselineNoise, 0, 0, n),
+            unit_noise(1, Purpose::BaselineNoise, 0, 1, n),
+            unit_noise(1, Purpose::BaselineNoise, 1, 0, n),
+            unit_noise(1, Purpose::DamagedNoise, 0, 0, n),
+            unit_noise(2, Purpose::BaselineNoise, 0, 0, n),
+        ];
+        let corr = |a: &[f64], b: &[f64]| {
+            let m = a.len() as f64;
+            let (ma, mb) = (a.iter().sum::<f64>() / m, b.iter().sum::<f64>() / m);
+            let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+            let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+            let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+            cov / (va * vb).sqrt()
+        };
+        let tol = 5.0 / (n as f64).sqrt();
+        for i in 0..signals.len() {
+            for j in i + 1..signals.len() {
+                let r = corr(&signals[i], &signals[j]);
+                assert!(r.abs() < tol, "streams {i}, {j}: ρ = {r}, tolerance {tol}");
+            }
+        }
+        // Lag-1 autocorrelation within a stream, which also checks the cos/sin pairing.
+        let a = &signals[0];
+        let r1 = corr(&a[..n - 1], &a[1..]);
+        assert!(
+            r1.abs() < tol,
+            "lag-1 autocorrelation {r1}, tolerance {tol}"
+        );
+    }
+}
