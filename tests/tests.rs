@@ -2,3 +2,4 @@
 
 mod common;
 mod stats;
+mod wavelet_cpu;
