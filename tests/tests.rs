@@ -1,5 +1,6 @@
 //! The integration tests: one binary, one module per area.
 
 mod common;
+mod stats;
 mod study_run;
 mod wavelet_cpu;
