@@ -13,16 +13,18 @@
 //!    equal f32 maps loses digits). The noise-free DI is max |R_d|.
 //! 3. **Noise**. y + ε·r(y)·n with r the study's `noise_reference` (std, rms, peak: one
 //!    number per signal; pointwise: |y(t)|) and n unit Gaussian noise from a counter-based
-//!    stream keyed by (seed, [`Purpose::MeasurementNoise`], realisation, slot) — never by
-//!    damage or noise level, so realisation r uses the same noise everywhere in the grid
-//!    (common random numbers). Slots: 0 the tested pass, 1..=K the K baseline passes;
-//!    [`NULL_SLOT`] the null healthy pass and `NULL_SLOT + 1..=K` the null baseline.
-//!    The baseline is the mean of K noisy healthy passes.
+//!    stream keyed by (seed, purpose, realisation, slot) — never by damage or noise level,
+//!    so realisation r uses the same noise everywhere in the grid (common random numbers):
+//!    [`Purpose::BaselineNoise`] slots 0..K for the K baseline passes,
+//!    [`Purpose::DamagedNoise`] slot 0 for the tested pass, [`Purpose::NullBaselineNoise`]
+//!    slots 0..K and [`Purpose::NullHealthyNoise`] slot 0 for the null pairs (realisation =
+//!    null pair index). The baseline is the mean of K noisy healthy passes.
 //! 4. **Null and threshold**. DI_null = max |W(baseline) − W(healthy')| of a fresh noisy
 //!    baseline and an independent noisy healthy pass, `null_pairs` times. By linearity
 //!    DI_null(ε) = ε·r_h·max |W(m)|, m = n̄_null − n_null, so one set of null maxima (the
 //!    backend's fused `peaks`) serves every ε. τ(ε) = the (1 − α) empirical quantile of the
-//!    null DIs ([`empirical_quantile`]); with ε = 0 every null DI is 0 and τ = 0.
+//!    null DIs ([`threshold`], conformal rank ⌈(1 − α)(n + 1)⌉); with ε = 0 every null DI
+//!    is 0 and τ = 0.
 //! 5. **Indicators** (common random numbers, the default). W(baseline − damaged) =
 //!    R_d + ε·[r_h·W(n̄_b) − r_d·W(n_d)]. Per realisation the two unit noise signals n̄_b
 //!    and n_d are transformed once (window maps A_r, B_r); for every damage case and noise
@@ -55,8 +57,8 @@ use super::results::{
     Timings,
 };
 use super::types::Method;
-use crate::detect::indicator::{damage_centre_m, peak_of_combination};
-use crate::detect::stats::{d90, d90_95, empirical_quantile, pod, summarize};
+use crate::detect::indicator::{damage_centre_m, is_hit, locate, peak_of_combination};
+use crate::detect::stats::{Pod, d90, d90_95, is_detected, summarize, threshold};
 use crate::model::{Damage, ModelParams};
 use crate::noise::NoiseReference;
 use crate::noise::measurement::noise_scale;
@@ -65,10 +67,6 @@ use crate::solver::{PassRecord, SolverError, simulate_pass};
 use crate::wavelet::{
     BackendChoice, CwtBackend, CwtError, CwtPlan, Peak, Precision, select_backend,
 };
-
-/// Noise slot of the null healthy pass; the null baseline uses the next K slots. Far above
-/// any baseline slot (1..=K) so the two never overlap.
-pub const NULL_SLOT: u64 = 1 << 32;
 
 /// A placeholder peak for output buffers.
 const PEAK0: Peak = Peak {
@@ -79,9 +77,6 @@ const PEAK0: Peak = Peak {
 
 /// 1 m/s in km/h.
 const KMH_PER_MPS: f64 = 3.6;
-
-/// POD that defines the minimum detectable damage (MIL-HDBK-1823A a90).
-const POD_TARGET: f64 = 0.9;
 
 /// Engine settings that change nothing in the results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -208,18 +203,17 @@ fn scale_of(reference: NoiseReference, y: &[f64]) -> f64 {
     }
 }
 
-/// Mean of the unit noises of `slots` for `realisation`.
-fn mean_noise(seed: u64, realisation: u64, slots: Range<u64>, len: usize) -> Vec<f64> {
-    let k = (slots.end - slots.start) as f64;
+/// Mean of the unit noises of slots 0..k of `purpose` for `realisation`.
+fn mean_noise(seed: u64, purpose: Purpose, realisation: u64, k: u64, len: usize) -> Vec<f64> {
     let mut acc = vec![0.0; len];
-    for slot in slots {
-        let n = unit_noise(seed, Purpose::MeasurementNoise, realisation, slot, len);
+    for slot in 0..k {
+        let n = unit_noise(seed, purpose, realisation, slot, len);
         for (a, v) in acc.iter_mut().zip(&n) {
             *a += v;
         }
     }
     for a in &mut acc {
-        *a /= k;
+        *a /= k as f64;
     }
     acc
 }
@@ -476,8 +470,8 @@ pub fn run(
                 .map(|r| {
                     let r = r as u64;
                     (
-                        mean_noise(seed, r, NULL_SLOT + 1..NULL_SLOT + 1 + k, n),
-                        unit_noise(seed, Purpose::MeasurementNoise, r, NULL_SLOT, n),
+                        mean_noise(seed, Purpose::NullBaselineNoise, r, k, n),
+                        unit_noise(seed, Purpose::NullHealthyNoise, r, 0, n),
                     )
                 })
                 .collect();
@@ -531,7 +525,7 @@ pub fn run(
         let t = Instant::now();
         let tau: Vec<f64> = null_di
             .iter()
-            .map(|d| empirical_quantile(d, 1.0 - study.false_alarm_rate))
+            .map(|d| threshold(d, study.false_alarm_rate))
             .collect();
         timings.statistics_s += elapsed(t);
 
@@ -550,8 +544,8 @@ pub fn run(
                 .map(|r| {
                     let r = r as u64;
                     (
-                        mean_noise(seed, r, 1..1 + k, n),
-                        unit_noise(seed, Purpose::MeasurementNoise, r, 0, n),
+                        mean_noise(seed, Purpose::BaselineNoise, r, k, n),
+                        unit_noise(seed, Purpose::DamagedNoise, r, 0, n),
                     )
                 })
                 .collect();
@@ -644,9 +638,9 @@ pub fn run(
                             cell.argmax.push((p.scale_index as u32, p.sample as u32));
                         }
                         if case.location_index.is_some() {
-                            let err = (x[p.sample] - case.x_c).abs();
-                            cell.err_sum += err;
-                            if err <= study.localisation_tolerance_m {
+                            let x_hat = locate(x, p.sample);
+                            cell.err_sum += (x_hat - case.x_c).abs();
+                            if is_hit(x_hat, case.x_c, study.localisation_tolerance_m) {
                                 cell.hits += 1;
                             }
                         }
@@ -690,8 +684,8 @@ pub fn run(
         let case = &setup.cases[c];
         let cell = &cells_per_speed[sc.speed_index][c * n_eps + sc.noise_index];
         let tau = thresholds[sc.speed_index][sc.noise_index];
-        let detections = cell.di.iter().filter(|&&d| d > tau).count();
-        let p = pod(detections, cell.di.len());
+        let detections = cell.di.iter().filter(|&&d| is_detected(d, tau)).count();
+        let p = Pod::from_counts(detections as u64, cell.di.len() as u64);
         let sm = summarize(&cell.di);
         let trials = cell.di.len() as f64;
         let located = case.location_index.is_some();
@@ -747,8 +741,8 @@ pub fn run(
                     sample: smp as usize,
                     time_s: time[smp as usize],
                     x_hat_m: xh,
-                    hit: located && (xh - case.x_c).abs() <= study.localisation_tolerance_m,
-                    detected: di > tau,
+                    hit: located && is_hit(xh, case.x_c, study.localisation_tolerance_m),
+                    detected: is_detected(di, tau),
                 });
             }
         }
@@ -774,8 +768,8 @@ pub fn run(
             .collect();
         let mut noisy = None;
         if let (Some(eps), false) = (plot_eps, pick.is_empty()) {
-            let mut sig = mean_noise(seed, 0, 1..1 + k, setup.n);
-            sig.extend(unit_noise(seed, Purpose::MeasurementNoise, 0, 0, setup.n));
+            let mut sig = mean_noise(seed, Purpose::BaselineNoise, 0, k, setup.n);
+            sig.extend(unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n));
             let mut m = vec![0.0; 2 * s_count * w];
             backend.transform(&setup.plan, &sig, setup.window.clone(), &mut m)?;
             noisy = Some((eps, m));
@@ -788,8 +782,8 @@ pub fn run(
                 if reference == NoiseReference::Pointwise {
                     // No single noise scale: transform the literal noisy difference.
                     let y_d = &passes[case.pass].front_bogie_acc_mps2;
-                    let nb = mean_noise(seed, 0, 1..1 + k, setup.n);
-                    let nd = unit_noise(seed, Purpose::MeasurementNoise, 0, 0, setup.n);
+                    let nb = mean_noise(seed, Purpose::BaselineNoise, 0, k, setup.n);
+                    let nd = unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n);
                     let sig: Vec<f64> = (0..setup.n)
                         .map(|i| {
                             let yh = h.front_bogie_acc_mps2[i];
@@ -904,8 +898,8 @@ fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> {
                     damage_elements: loc.elements.clone(),
                     damage_x_m: rs.first().map_or(f64::NAN, |r| r.damage_x_m),
                     threshold: rs.first().map_or(f64::NAN, |r| r.threshold),
-                    d90: d90(&levels, &pods, POD_TARGET).unwrap_or(f64::NAN),
-                    d90_95: d90_95(&levels, &lows, POD_TARGET).unwrap_or(f64::NAN),
+                    d90: d90(&levels, &pods).unwrap_or(f64::NAN),
+                    d90_95: d90_95(&levels, &lows).unwrap_or(f64::NAN),
                 });
             }
         }
