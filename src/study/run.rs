@@ -3,11 +3,10 @@
 //! # Algorithm
 //!
 //! 1. **Clean passes** (phase `simulation`). For each speed v: one healthy pass and one
-//!    damaged pass per (location, level > 0) of the grid (plus the levels of
-//!    `outputs.scalogram_damage_levels` not in the grid, for the maps only), simulated in
-//!    parallel (rayon over passes — the one level of parallelism of this phase). The signal y
-//!    is the front-bogie acceleration; the analysis window is the samples with the front
-//!    bogie on the bridge, 0 ≤ x ≤ span ([`PassRecord::front_bogie_on_bridge`]).
+//!    damaged pass per (location, level > 0) of the grid, simulated in parallel (rayon
+//!    over passes — the one level of parallelism of this phase). The signal y is the
+//!    front-bogie acceleration; the analysis window is the samples with the front bogie on
+//!    the bridge, 0 ≤ x ≤ span ([`PassRecord::front_bogie_on_bridge`]).
 //! 2. **Clean difference maps**. R_d = W(y_h − y_d) over the window (S × W), the signals'
 //!    difference formed in f64 before the transform (CWT_CONVENTIONS: subtracting two nearly
 //!    equal f32 maps loses digits). The noise-free DI is max |R_d|.
@@ -139,85 +138,6 @@ pub enum RunError {
     Cwt(#[from] CwtError),
 }
 
-/// One pass to simulate.
-#[derive(Debug, Clone, PartialEq)]
-struct PassSpec {
-    speed_index: usize,
-    /// `None`: healthy.
-    location_index: Option<usize>,
-    level: f64,
-}
-
-/// A damage case of one speed: the healthy control (case 0) or one (location, level > 0).
-struct Case {
-    location_index: Option<usize>,
-    level: f64,
-    /// Index into the passes.
-    pass: usize,
-    /// Noise scale r(y_d) (unused for pointwise noise).
-    r: f64,
-    /// R_d = W(y_h − y_d) over the window, S × W (empty for the healthy control).
-    map: Vec<f64>,
-    /// Noise-free peak (sample index into the pass).
-    peak: Peak,
-    /// Damage centre, m (NaN for the control).
-    x_c: f64,
-    /// Part of the Monte Carlo grid (false: a map-only level).
-    in_grid: bool,
-}
-
-/// Everything about one speed that the Monte Carlo loop reads.
-struct SpeedSetup {
-    speed_mps: f64,
-    n: usize,
-    window: Range<usize>,
-    plan: CwtPlan,
-    healthy: usize,
-    r_h: f64,
-    cases: Vec<Case>,
-}
-
-/// Per (case, noise level) accumulators of one speed.
-#[derive(Default, Clone)]
-struct Cell {
-    di: Vec<f64>,
-    argmax: Vec<(u32, u32)>,
-    hits: usize,
-    err_sum: f64,
-}
-
-fn kmh(v: f64) -> f64 {
-    v * KMH_PER_MPS
-}
-
-fn elapsed(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64()
-}
-
-/// The noise scale of signal `y` for the study's reference (1 for pointwise, whose scale is
-/// applied sample by sample).
-fn scale_of(reference: NoiseReference, y: &[f64]) -> f64 {
-    match reference {
-        NoiseReference::Pointwise => 1.0,
-        r => noise_scale(r, y),
-    }
-}
-
-/// Mean of the unit noises of slots 0..k of `purpose` for `realisation`.
-fn mean_noise(seed: u64, purpose: Purpose, realisation: u64, k: u64, len: usize) -> Vec<f64> {
-    let mut acc = vec![0.0; len];
-    for slot in 0..k {
-        let n = unit_noise(seed, purpose, realisation, slot, len);
-        for (a, v) in acc.iter_mut().zip(&n) {
-            *a += v;
-        }
-    }
-    for a in &mut acc {
-        *a /= k as f64;
-    }
-    acc
-}
-
 /// What [`StudyResults::backend`] records for `backend`, chosen for `reason`.
 pub fn backend_info(backend: &dyn CwtBackend, reason: &str) -> BackendInfo {
     BackendInfo {
@@ -247,7 +167,7 @@ pub fn run_study(
     run(study, &*selection.backend, info, options, &NoProgress)
 }
 
-/// Runs the study on `backend`.
+/// Runs the study on `backend`: the algorithm of the module docs.
 ///
 /// # Errors
 /// A failed pass, an inconsistent pass length, a pass whose bogie never reaches the bridge,
@@ -259,29 +179,176 @@ pub fn run(
     options: &RunOptions,
     progress: &dyn Progress,
 ) -> Result<StudyResults, RunError> {
-    let chunk = options.chunk.max(1);
-    let scenarios: Vec<Scenario> = study.scenarios();
-    let direct =
-        study.method == Method::Direct || study.noise_reference == NoiseReference::Pointwise;
-    let precision = if backend.name() == "gpu" {
-        Precision::F32
-    } else {
-        Precision::F64
+    let mut e = Engine {
+        study,
+        backend,
+        progress,
+        chunk: options.chunk.max(1),
+        direct: study.method == Method::Direct
+            || study.noise_reference == NoiseReference::Pointwise,
+        timings: Timings::default(),
     };
-    let mut timings = Timings::default();
-    let mut warnings = Vec::new();
-    let span_m = study.model.span_m();
-    let element_m = study.model.element_length_m();
+    let specs = pass_specs(study);
+    let passes = e.simulate(&specs)?;
+    let warnings = pass_warnings(study, &specs, &passes);
+    let t = Instant::now();
+    let setups = (0..study.speeds_mps.len())
+        .map(|si| e.prepare_speed(si, &specs, &passes))
+        .collect::<Result<Vec<_>, _>>()?;
+    e.timings.cwt_s += elapsed(t);
 
-    // ---- 1. clean passes ------------------------------------------------------------------
-    let mut map_levels: Vec<f64> = study
-        .outputs
-        .scalogram_damage_levels
-        .iter()
-        .copied()
-        .filter(|&l| l > 0.0)
-        .collect();
-    map_levels.retain(|l| !study.damage_levels.contains(l));
+    let mc_start = Instant::now();
+    let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
+    progress.begin("monte carlo", total);
+    let mut outcomes = Vec::with_capacity(setups.len());
+    for setup in &setups {
+        let tau = e.thresholds(setup, &passes)?;
+        let cells = e.monte_carlo(setup, &passes)?;
+        outcomes.push(SpeedOutcome { tau, cells });
+    }
+    let scenarios = study.scenarios();
+    progress.end(
+        "monte carlo",
+        elapsed(mc_start),
+        &format!(
+            "{} realisations and {} null pairs per speed, {} scenarios",
+            study.realisations,
+            study.null_pairs,
+            scenarios.len()
+        ),
+    );
+
+    let t = Instant::now();
+    let (rows, realisations) = scenario_rows(study, &scenarios, &setups, &passes, &outcomes);
+    let summary = summarise(study, &rows);
+    e.timings.statistics_s += elapsed(t);
+
+    let t = Instant::now();
+    let maps = e.difference_maps(&setups, &passes)?;
+    e.timings.cwt_s += elapsed(t);
+
+    let signals = if study.outputs.signals {
+        clean_signals(study, &specs, &passes, &setups)
+    } else {
+        Vec::new()
+    };
+    Ok(StudyResults {
+        backend: backend_info,
+        method: if e.direct { "direct" } else { "crn" }.to_string(),
+        scenarios: rows,
+        summary,
+        realisations,
+        signals,
+        maps,
+        passes_simulated: passes.len(),
+        timings: e.timings,
+        warnings,
+    })
+}
+
+/// One pass to simulate.
+#[derive(Debug, Clone, PartialEq)]
+struct PassSpec {
+    speed_index: usize,
+    /// `None`: healthy.
+    location_index: Option<usize>,
+    level: f64,
+}
+
+/// A damage case of one speed: the healthy control (case 0) or one (location, level > 0).
+struct Case {
+    location_index: Option<usize>,
+    level: f64,
+    /// Index into the passes.
+    pass: usize,
+    /// Noise scale r(y_d) (1 for pointwise noise).
+    r: f64,
+    /// R_d = W(y_h − y_d) over the window, S × W (empty for the healthy control).
+    map: Vec<f64>,
+    /// Noise-free peak (sample index into the pass).
+    peak: Peak,
+    /// Damage centre, m (NaN for the control).
+    x_c: f64,
+}
+
+/// Everything about one speed that the Monte Carlo loop reads.
+struct SpeedSetup {
+    speed_mps: f64,
+    n: usize,
+    window: Range<usize>,
+    plan: CwtPlan,
+    /// Index of the healthy pass.
+    healthy: usize,
+    /// Noise scale r(y_h).
+    r_h: f64,
+    cases: Vec<Case>,
+}
+
+/// Per (case, noise level) accumulators of one speed, in realisation order.
+#[derive(Default, Clone)]
+struct Cell {
+    di: Vec<f64>,
+    /// (scale index, sample) per realisation, kept only for `realisations.parquet`.
+    argmax: Vec<(u32, u32)>,
+    hits: usize,
+    err_sum: f64,
+}
+
+/// Thresholds τ(ε) and cells `[case · E + e]` of one speed.
+struct SpeedOutcome {
+    tau: Vec<f64>,
+    cells: Vec<Cell>,
+}
+
+struct Engine<'a> {
+    study: &'a Study,
+    backend: &'a dyn CwtBackend,
+    progress: &'a dyn Progress,
+    chunk: usize,
+    direct: bool,
+    timings: Timings,
+}
+
+fn kmh(v: f64) -> f64 {
+    v * KMH_PER_MPS
+}
+
+fn elapsed(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// The noise scale of signal `y` for the study's reference (1 for pointwise, whose scale is
+/// applied sample by sample).
+fn scale_of(reference: NoiseReference, y: &[f64]) -> f64 {
+    noise_scale(reference, y)
+}
+
+/// The noise amplitude of each sample at ε = 1: `r` everywhere (std, rms, peak) or |y(t)|
+/// (pointwise).
+fn amplitude(reference: NoiseReference, y: &[f64], r: f64) -> Vec<f64> {
+    match reference {
+        NoiseReference::Pointwise => y.iter().map(|v| v.abs()).collect(),
+        _ => vec![r; y.len()],
+    }
+}
+
+/// Mean of the unit noises of slots 0..k of `purpose` for `realisation`.
+fn mean_noise(seed: u64, purpose: Purpose, realisation: u64, k: u64, len: usize) -> Vec<f64> {
+    let mut acc = vec![0.0; len];
+    for slot in 0..k {
+        let n = unit_noise(seed, purpose, realisation, slot, len);
+        for (a, v) in acc.iter_mut().zip(&n) {
+            *a += v;
+        }
+    }
+    for a in &mut acc {
+        *a /= k as f64;
+    }
+    acc
+}
+
+/// The clean passes: per speed the healthy one, then (location, level > 0) in grid order.
+fn pass_specs(study: &Study) -> Vec<PassSpec> {
     let mut specs = Vec::new();
     for si in 0..study.speeds_mps.len() {
         specs.push(PassSpec {
@@ -290,52 +357,23 @@ pub fn run(
             level: 0.0,
         });
         for li in 0..study.damage_locations.len() {
-            for &level in study.damage_levels.iter().chain(&map_levels) {
-                if level > 0.0 {
-                    specs.push(PassSpec {
-                        speed_index: si,
-                        location_index: Some(li),
-                        level,
-                    });
-                }
+            for &level in study.damage_levels.iter().filter(|&&l| l > 0.0) {
+                specs.push(PassSpec {
+                    speed_index: si,
+                    location_index: Some(li),
+                    level,
+                });
             }
         }
     }
-    let t = Instant::now();
-    progress.begin("simulation", specs.len() as u64);
-    let passes: Vec<PassRecord> = specs
-        .par_iter()
-        .map(|spec| {
-            let mut model: ModelParams = study.model.clone();
-            model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
-            let elements = spec
-                .location_index
-                .map(|l| study.damage_locations[l].elements.clone())
-                .unwrap_or_default();
-            let damage = if spec.location_index.is_some() {
-                Damage::single(spec.level, &elements)
-            } else {
-                Damage::none()
-            };
-            let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
-                speed_kmh: kmh(model.simulation.speed_mps),
-                level: spec.level,
-                elements,
-                source,
-            });
-            progress.advance(1);
-            r
-        })
-        .collect::<Result<_, _>>()?;
-    timings.simulation_s = elapsed(t);
-    progress.end(
-        "simulation",
-        timings.simulation_s,
-        &format!("{} clean passes", passes.len()),
-    );
-    for (spec, p) in specs.iter().zip(&passes) {
+    specs
+}
+
+fn pass_warnings(study: &Study, specs: &[PassSpec], passes: &[PassRecord]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (spec, p) in specs.iter().zip(passes) {
         for w in &p.warnings {
-            warnings.push(format!(
+            out.push(format!(
                 "pass at {:.2} km/h, damage {} at location {:?}: {w}",
                 kmh(study.speeds_mps[spec.speed_index]),
                 spec.level,
@@ -343,11 +381,65 @@ pub fn run(
             ));
         }
     }
+    out
+}
 
-    // ---- 2. per speed: window, plan, clean difference maps ---------------------------------
-    let t = Instant::now();
-    let mut setups = Vec::new();
-    for (si, &speed_mps) in study.speeds_mps.iter().enumerate() {
+impl Engine<'_> {
+    /// Phase 1: every clean pass, in parallel over passes.
+    fn simulate(&mut self, specs: &[PassSpec]) -> Result<Vec<PassRecord>, RunError> {
+        let study = self.study;
+        let progress = self.progress;
+        let t = Instant::now();
+        progress.begin("simulation", specs.len() as u64);
+        let passes: Vec<PassRecord> = specs
+            .par_iter()
+            .map(|spec| {
+                let mut model: ModelParams = study.model.clone();
+                model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
+                let elements = spec
+                    .location_index
+                    .map(|l| study.damage_locations[l].elements.clone())
+                    .unwrap_or_default();
+                let damage = if spec.location_index.is_some() {
+                    Damage::single(spec.level, &elements)
+                } else {
+                    Damage::none()
+                };
+                let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
+                    speed_kmh: kmh(model.simulation.speed_mps),
+                    level: spec.level,
+                    elements,
+                    source,
+                });
+                progress.advance(1);
+                r
+            })
+            .collect::<Result<_, _>>()?;
+        self.timings.simulation_s = elapsed(t);
+        progress.end(
+            "simulation",
+            self.timings.simulation_s,
+            &format!("{} clean passes", passes.len()),
+        );
+        Ok(passes)
+    }
+
+    /// Phase 2 for speed `si`: window, plan, noise scales and the clean difference maps.
+    fn prepare_speed(
+        &self,
+        si: usize,
+        specs: &[PassSpec],
+        passes: &[PassRecord],
+    ) -> Result<SpeedSetup, RunError> {
+        let study = self.study;
+        let speed_mps = study.speeds_mps[si];
+        let span_m = study.model.span_m();
+        let element_m = study.model.element_length_m();
+        let precision = if self.backend.name() == "gpu" {
+            Precision::F32
+        } else {
+            Precision::F64
+        };
         let healthy = specs
             .iter()
             .position(|s| s.speed_index == si && s.location_index.is_none())
@@ -362,8 +454,7 @@ pub fn run(
             });
         }
         let plan = CwtPlan::try_new(&study.scales, n, study.discretisation, precision)?;
-        let s_count = study.scales.len();
-        let w = window.len();
+        let sw = study.scales.len() * window.len();
         let r_h = scale_of(study.noise_reference, &h.front_bogie_acc_mps2);
         let mut cases = vec![Case {
             location_index: None,
@@ -377,13 +468,12 @@ pub fn run(
                 sample: window.start,
             },
             x_c: f64::NAN,
-            in_grid: true,
         }];
         let mut diffs = Vec::new();
         for (pi, spec) in specs.iter().enumerate() {
-            if spec.speed_index != si || spec.location_index.is_none() {
+            let Some(li) = spec.location_index.filter(|_| spec.speed_index == si) else {
                 continue;
-            }
+            };
             let d = &passes[pi];
             if d.len() != n {
                 return Err(RunError::LengthMismatch {
@@ -393,7 +483,7 @@ pub fn run(
                     got: d.len(),
                 });
             }
-            let li = spec.location_index.expect("damaged");
+            // The difference of the signals, in f64, before the transform.
             diffs.extend(
                 h.front_bogie_acc_mps2
                     .iter()
@@ -408,20 +498,21 @@ pub fn run(
                 map: Vec::new(),
                 peak: cases[0].peak,
                 x_c: damage_centre_m(&study.damage_locations[li].elements, element_m),
-                in_grid: study.damage_levels.contains(&spec.level),
             });
         }
         if !diffs.is_empty() {
-            let mut maps = vec![0.0; (cases.len() - 1) * s_count * w];
-            backend.transform(&plan, &diffs, window.clone(), &mut maps)?;
-            for (c, m) in cases[1..].iter_mut().zip(maps.chunks_exact(s_count * w)) {
+            let mut maps = vec![0.0; (cases.len() - 1) * sw];
+            self.backend
+                .transform(&plan, &diffs, window.clone(), &mut maps)?;
+            for (c, m) in cases[1..].iter_mut().zip(maps.chunks_exact(sw)) {
                 c.map = m.to_vec();
-                let mut p = peak_of_combination(Some(&c.map), &[], s_count, w);
+                let mut p =
+                    peak_of_combination(Some(&c.map), &[], study.scales.len(), window.len());
                 p.sample += window.start;
                 c.peak = p;
             }
         }
-        setups.push(SpeedSetup {
+        Ok(SpeedSetup {
             speed_mps,
             n,
             window,
@@ -429,39 +520,23 @@ pub fn run(
             healthy,
             r_h,
             cases,
-        });
+        })
     }
-    timings.cwt_s += elapsed(t);
 
-    // ---- 3–5. null and Monte Carlo, per speed ----------------------------------------------
-    let n_eps = study.noise_levels.len();
-    let k = study.baseline_passes as u64;
-    let seed = study.seed;
-    let reference = study.noise_reference;
-    let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
-    let mc_start = Instant::now();
-    progress.begin("monte carlo", total);
-    let mut thresholds: Vec<Vec<f64>> = Vec::new(); // [speed][eps]
-    let mut cells_per_speed: Vec<Vec<Cell>> = Vec::new(); // [speed][case * n_eps + e]
-    for setup in &setups {
-        let n = setup.n;
-        let w = setup.window.len();
-        let s_count = study.scales.len();
-        let sw = s_count * w;
+    /// Phase 4: the null DIs of `null_pairs` healthy pairs and τ(ε) per noise level.
+    fn thresholds(
+        &mut self,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+    ) -> Result<Vec<f64>, RunError> {
+        let study = self.study;
+        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
         let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
-        // Noise amplitude per sample (pointwise) or one number (std/rms/peak), at ε = 1.
-        let amp = |y: &[f64], r: f64| -> Vec<f64> {
-            match reference {
-                NoiseReference::Pointwise => y.iter().map(|v| v.abs()).collect(),
-                _ => vec![r; y.len()],
-            }
-        };
-        let amp_h = amp(y_h, setup.r_h);
-
-        // Null DIs per noise level.
-        let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); n_eps];
-        for start in (0..study.null_pairs).step_by(chunk) {
-            let rs = start..(start + chunk).min(study.null_pairs);
+        let amp_h = amplitude(study.noise_reference, y_h, setup.r_h);
+        let mut null_di: Vec<Vec<f64>> =
+            vec![Vec::with_capacity(study.null_pairs); study.noise_levels.len()];
+        for start in (0..study.null_pairs).step_by(self.chunk) {
+            let rs = start..(start + self.chunk).min(study.null_pairs);
             let t = Instant::now();
             // (n̄_null, n_null) unit noises, one pair per null realisation.
             let pairs: Vec<(Vec<f64>, Vec<f64>)> = rs
@@ -475,10 +550,10 @@ pub fn run(
                     )
                 })
                 .collect();
-            timings.noise_s += elapsed(t);
+            self.timings.noise_s += elapsed(t);
             let t = Instant::now();
             let mut out = vec![PEAK0; pairs.len()];
-            if direct {
+            if self.direct {
                 for (e, &eps) in study.noise_levels.iter().enumerate() {
                     // (y_h + ε a n̄_null) − (y_h + ε a n_null), formed literally in f64.
                     let sig: Vec<f64> = pairs
@@ -491,7 +566,7 @@ pub fn run(
                             })
                         })
                         .collect();
-                    backend.peaks(
+                    self.backend.peaks(
                         &setup.plan,
                         &sig,
                         setup.window.clone(),
@@ -507,7 +582,7 @@ pub fn run(
                     .iter()
                     .flat_map(|(nb, nh)| nb.iter().zip(nh).map(|(a, b)| a - b))
                     .collect();
-                backend.peaks(
+                self.backend.peaks(
                     &setup.plan,
                     &sig,
                     setup.window.clone(),
@@ -519,23 +594,32 @@ pub fn run(
                     null_di[e].extend(out.iter().map(|p| eps * setup.r_h * p.value));
                 }
             }
-            timings.cwt_s += elapsed(t);
-            progress.advance(rs.len() as u64);
+            self.timings.cwt_s += elapsed(t);
+            self.progress.advance(rs.len() as u64);
         }
         let t = Instant::now();
-        let tau: Vec<f64> = null_di
+        let tau = null_di
             .iter()
             .map(|d| threshold(d, study.false_alarm_rate))
             .collect();
-        timings.statistics_s += elapsed(t);
+        self.timings.statistics_s += elapsed(t);
+        Ok(tau)
+    }
 
-        // Monte Carlo over realisations.
-        let mc_cases: Vec<usize> = (0..setup.cases.len())
-            .filter(|&c| setup.cases[c].in_grid)
-            .collect();
+    /// Phase 5: the DIs of every realisation, case and noise level of one speed, chunk by
+    /// chunk.
+    fn monte_carlo(
+        &mut self,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+    ) -> Result<Vec<Cell>, RunError> {
+        let study = self.study;
+        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
+        let n_eps = study.noise_levels.len();
+        let x = &passes[setup.healthy].front_bogie_x_m;
         let mut cells = vec![Cell::default(); setup.cases.len() * n_eps];
-        for start in (0..study.realisations).step_by(chunk) {
-            let rs = start..(start + chunk).min(study.realisations);
+        for start in (0..study.realisations).step_by(self.chunk) {
+            let rs = start..(start + self.chunk).min(study.realisations);
             let t = Instant::now();
             // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
             let noises: Vec<(Vec<f64>, Vec<f64>)> = rs
@@ -549,89 +633,18 @@ pub fn run(
                     )
                 })
                 .collect();
-            timings.noise_s += elapsed(t);
-            // peaks[i][c * n_eps + e] for realisation rs.start + i and case mc_cases[c].
-            let peaks: Vec<Vec<Peak>> = if direct {
-                let mut all = Vec::with_capacity(noises.len());
-                for (nb, nd) in &noises {
-                    let t = Instant::now();
-                    let mut sig = Vec::with_capacity(mc_cases.len() * n_eps * n);
-                    for &c in &mc_cases {
-                        let case = &setup.cases[c];
-                        let y_d = &passes[case.pass].front_bogie_acc_mps2;
-                        let amp_d = amp(y_d, case.r);
-                        for &eps in &study.noise_levels {
-                            sig.extend((0..n).map(|i| {
-                                let base = y_h[i] + eps * amp_h[i] * nb[i];
-                                let dam = y_d[i] + eps * amp_d[i] * nd[i];
-                                base - dam
-                            }));
-                        }
-                    }
-                    timings.noise_s += elapsed(t);
-                    let t = Instant::now();
-                    let mut out = vec![PEAK0; mc_cases.len() * n_eps];
-                    backend.peaks(
-                        &setup.plan,
-                        &sig,
-                        setup.window.clone(),
-                        None,
-                        &[1.0],
-                        &mut out,
-                    )?;
-                    timings.cwt_s += elapsed(t);
-                    all.push(out);
-                }
-                all
+            self.timings.noise_s += elapsed(t);
+            // peaks[i][c · E + e] for realisation rs.start + i.
+            let peaks = if self.direct {
+                self.direct_peaks(setup, passes, &noises)?
             } else {
-                let t = Instant::now();
-                let mut sig = Vec::with_capacity(2 * noises.len() * n);
-                for (nb, nd) in &noises {
-                    sig.extend_from_slice(nb);
-                    sig.extend_from_slice(nd);
-                }
-                let mut maps = vec![0.0; 2 * noises.len() * sw];
-                backend.transform(&setup.plan, &sig, setup.window.clone(), &mut maps)?;
-                drop(sig);
-                timings.cwt_s += elapsed(t);
-                let t = Instant::now();
-                let out: Vec<Vec<Peak>> = (0..noises.len())
-                    .into_par_iter()
-                    .map(|i| {
-                        let a = &maps[2 * i * sw..(2 * i + 1) * sw];
-                        let b = &maps[(2 * i + 1) * sw..(2 * i + 2) * sw];
-                        let mut v = Vec::with_capacity(mc_cases.len() * n_eps);
-                        for &c in &mc_cases {
-                            let case = &setup.cases[c];
-                            let reference = (!case.map.is_empty()).then_some(case.map.as_slice());
-                            for &eps in &study.noise_levels {
-                                if eps == 0.0 {
-                                    v.push(case.peak);
-                                    continue;
-                                }
-                                let mut p = peak_of_combination(
-                                    reference,
-                                    &[(eps * setup.r_h, a), (-eps * case.r, b)],
-                                    s_count,
-                                    w,
-                                );
-                                p.sample += setup.window.start;
-                                v.push(p);
-                            }
-                        }
-                        v
-                    })
-                    .collect();
-                timings.statistics_s += elapsed(t);
-                out
+                self.crn_peaks(setup, &noises)?
             };
             let t = Instant::now();
-            let x = &passes[setup.healthy].front_bogie_x_m;
             for per_r in &peaks {
-                for (ci, &c) in mc_cases.iter().enumerate() {
-                    let case = &setup.cases[c];
+                for (c, case) in setup.cases.iter().enumerate() {
                     for e in 0..n_eps {
-                        let p = per_r[ci * n_eps + e];
+                        let p = per_r[c * n_eps + e];
                         let cell = &mut cells[c * n_eps + e];
                         cell.di.push(p.value);
                         if study.outputs.realisations {
@@ -647,28 +660,203 @@ pub fn run(
                     }
                 }
             }
-            timings.statistics_s += elapsed(t);
-            progress.advance(rs.len() as u64);
+            self.timings.statistics_s += elapsed(t);
+            self.progress.advance(rs.len() as u64);
         }
-        thresholds.push(tau);
-        cells_per_speed.push(cells);
+        Ok(cells)
     }
-    progress.end(
-        "monte carlo",
-        elapsed(mc_start),
-        &format!(
-            "{} realisations and {} null pairs per speed, {} scenarios",
-            study.realisations,
-            study.null_pairs,
-            scenarios.len()
-        ),
-    );
 
-    // ---- 6. statistics ---------------------------------------------------------------------
-    let t = Instant::now();
+    /// Common random numbers: transform (n̄_b, n_d) of each realisation once, then
+    /// DI = max |R_d + ε r_h A − ε r_d B| for every case and noise level.
+    fn crn_peaks(
+        &mut self,
+        setup: &SpeedSetup,
+        noises: &[(Vec<f64>, Vec<f64>)],
+    ) -> Result<Vec<Vec<Peak>>, RunError> {
+        let study = self.study;
+        let (s_count, w) = (study.scales.len(), setup.window.len());
+        let sw = s_count * w;
+        let t = Instant::now();
+        let mut sig = Vec::with_capacity(2 * noises.len() * setup.n);
+        for (nb, nd) in noises {
+            sig.extend_from_slice(nb);
+            sig.extend_from_slice(nd);
+        }
+        let mut maps = vec![0.0; 2 * noises.len() * sw];
+        self.backend
+            .transform(&setup.plan, &sig, setup.window.clone(), &mut maps)?;
+        drop(sig);
+        self.timings.cwt_s += elapsed(t);
+        let t = Instant::now();
+        let out = (0..noises.len())
+            .into_par_iter()
+            .map(|i| {
+                let a = &maps[2 * i * sw..(2 * i + 1) * sw];
+                let b = &maps[(2 * i + 1) * sw..(2 * i + 2) * sw];
+                let mut v = Vec::with_capacity(setup.cases.len() * study.noise_levels.len());
+                for case in &setup.cases {
+                    let reference = (!case.map.is_empty()).then_some(case.map.as_slice());
+                    for &eps in &study.noise_levels {
+                        if eps == 0.0 {
+                            v.push(case.peak);
+                            continue;
+                        }
+                        let mut p = peak_of_combination(
+                            reference,
+                            &[(eps * setup.r_h, a), (-eps * case.r, b)],
+                            s_count,
+                            w,
+                        );
+                        p.sample += setup.window.start;
+                        v.push(p);
+                    }
+                }
+                v
+            })
+            .collect();
+        self.timings.statistics_s += elapsed(t);
+        Ok(out)
+    }
+
+    /// The direct path: form baseline − damaged for every case and noise level in f64 and
+    /// take the peak of its transform (the backend's fused reduction).
+    fn direct_peaks(
+        &mut self,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+        noises: &[(Vec<f64>, Vec<f64>)],
+    ) -> Result<Vec<Vec<Peak>>, RunError> {
+        let study = self.study;
+        let n = setup.n;
+        let reference = study.noise_reference;
+        let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
+        let amp_h = amplitude(reference, y_h, setup.r_h);
+        let amps: Vec<Vec<f64>> = setup
+            .cases
+            .iter()
+            .map(|c| amplitude(reference, &passes[c.pass].front_bogie_acc_mps2, c.r))
+            .collect();
+        let mut all = Vec::with_capacity(noises.len());
+        for (nb, nd) in noises {
+            let t = Instant::now();
+            let mut sig = Vec::with_capacity(setup.cases.len() * study.noise_levels.len() * n);
+            for (case, amp_d) in setup.cases.iter().zip(&amps) {
+                let y_d = &passes[case.pass].front_bogie_acc_mps2;
+                for &eps in &study.noise_levels {
+                    sig.extend((0..n).map(|i| {
+                        let base = y_h[i] + eps * amp_h[i] * nb[i];
+                        let dam = y_d[i] + eps * amp_d[i] * nd[i];
+                        base - dam
+                    }));
+                }
+            }
+            self.timings.noise_s += elapsed(t);
+            let t = Instant::now();
+            let mut out = vec![PEAK0; setup.cases.len() * study.noise_levels.len()];
+            self.backend.peaks(
+                &setup.plan,
+                &sig,
+                setup.window.clone(),
+                None,
+                &[1.0],
+                &mut out,
+            )?;
+            self.timings.cwt_s += elapsed(t);
+            all.push(out);
+        }
+        Ok(all)
+    }
+
+    /// The difference maps of `outputs.scalogram_damage_levels`: noise-free, and realisation
+    /// 0 at the noise level of [`noisy_map_level`] (the paper's Figure 8).
+    fn difference_maps(
+        &self,
+        setups: &[SpeedSetup],
+        passes: &[PassRecord],
+    ) -> Result<Vec<DifferenceMap>, RunError> {
+        let study = self.study;
+        let (seed, k) = (study.seed, study.baseline_passes as u64);
+        let reference = study.noise_reference;
+        let plot_eps = noisy_map_level(&study.noise_levels);
+        let mut maps = Vec::new();
+        for (si, setup) in setups.iter().enumerate() {
+            let (s_count, w) = (study.scales.len(), setup.window.len());
+            let sw = s_count * w;
+            let h = &passes[setup.healthy];
+            let pick: Vec<&Case> = setup
+                .cases
+                .iter()
+                .filter(|c| {
+                    c.location_index.is_some()
+                        && study.outputs.scalogram_damage_levels.contains(&c.level)
+                })
+                .collect();
+            if pick.is_empty() {
+                continue;
+            }
+            let nb = mean_noise(seed, Purpose::BaselineNoise, 0, k, setup.n);
+            let nd = unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n);
+            let amp_h = amplitude(reference, &h.front_bogie_acc_mps2, setup.r_h);
+            for case in pick {
+                let li = case.location_index.expect("damaged");
+                let mut variants = vec![(0.0, None, case.map.clone())];
+                if let Some(eps) = plot_eps {
+                    // The literal noisy difference, as the direct path forms it.
+                    let y_d = &passes[case.pass].front_bogie_acc_mps2;
+                    let amp_d = amplitude(reference, y_d, case.r);
+                    let sig: Vec<f64> = (0..setup.n)
+                        .map(|i| {
+                            let yh = h.front_bogie_acc_mps2[i];
+                            (yh + eps * amp_h[i] * nb[i]) - (y_d[i] + eps * amp_d[i] * nd[i])
+                        })
+                        .collect();
+                    let mut out = vec![0.0; sw];
+                    self.backend
+                        .transform(&setup.plan, &sig, setup.window.clone(), &mut out)?;
+                    variants.push((eps, Some(0), out));
+                }
+                for (eps, realisation, values) in variants {
+                    let p = peak_of_combination(Some(&values), &[], s_count, w);
+                    maps.push(DifferenceMap {
+                        speed_index: si,
+                        speed_mps: setup.speed_mps,
+                        location_index: li,
+                        damage_elements: study.damage_locations[li].elements.clone(),
+                        damage_x_m: case.x_c,
+                        damage_level: case.level,
+                        noise_level: eps,
+                        realisation,
+                        scales: study.scales.clone(),
+                        dt_s: h.dt_s,
+                        window: setup.window.clone(),
+                        time_s: h.time_s[setup.window.clone()].to_vec(),
+                        bogie_x_m: h.front_bogie_x_m[setup.window.clone()].to_vec(),
+                        values,
+                        peak_value: p.value,
+                        peak_scale_index: p.scale_index,
+                        peak_column: p.sample,
+                    });
+                }
+            }
+        }
+        Ok(maps)
+    }
+}
+
+/// Phase 6: a row per scenario (and per realisation when asked for).
+fn scenario_rows(
+    study: &Study,
+    scenarios: &[Scenario],
+    setups: &[SpeedSetup],
+    passes: &[PassRecord],
+    outcomes: &[SpeedOutcome],
+) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
+    let n_eps = study.noise_levels.len();
+    let element_m = study.model.element_length_m();
+    let tol = study.localisation_tolerance_m;
     let mut rows = Vec::with_capacity(scenarios.len());
     let mut realisations = Vec::new();
-    for sc in &scenarios {
+    for sc in scenarios {
         let setup = &setups[sc.speed_index];
         let c = if sc.damage_level > 0.0 {
             setup
@@ -682,8 +870,8 @@ pub fn run(
             0
         };
         let case = &setup.cases[c];
-        let cell = &cells_per_speed[sc.speed_index][c * n_eps + sc.noise_index];
-        let tau = thresholds[sc.speed_index][sc.noise_index];
+        let cell = &outcomes[sc.speed_index].cells[c * n_eps + sc.noise_index];
+        let tau = outcomes[sc.speed_index].tau[sc.noise_index];
         let detections = cell.di.iter().filter(|&&d| is_detected(d, tau)).count();
         let p = Pod::from_counts(detections as u64, cell.di.len() as u64);
         let sm = summarize(&cell.di);
@@ -731,7 +919,7 @@ pub fn run(
         if study.outputs.realisations {
             let time = &passes[setup.healthy].time_s;
             for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
-                let xh = x[smp as usize];
+                let x_hat = locate(x, smp as usize);
                 realisations.push(RealisationRow {
                     scenario: sc.index,
                     realisation: r,
@@ -740,125 +928,38 @@ pub fn run(
                     scale: study.scales[si as usize],
                     sample: smp as usize,
                     time_s: time[smp as usize],
-                    x_hat_m: xh,
-                    hit: located && is_hit(xh, case.x_c, study.localisation_tolerance_m),
+                    x_hat_m: x_hat,
+                    hit: located && is_hit(x_hat, case.x_c, tol),
                     detected: is_detected(di, tau),
                 });
             }
         }
     }
-    let summary = summarise(study, &rows);
-    timings.statistics_s += elapsed(t);
+    (rows, realisations)
+}
 
-    // ---- maps for the plots (noise-free, and one noisy realisation) ------------------------
-    let t = Instant::now();
-    let mut maps = Vec::new();
-    let plot_eps = noisy_map_level(&study.noise_levels);
-    for (si, setup) in setups.iter().enumerate() {
-        let s_count = study.scales.len();
-        let w = setup.window.len();
-        let h = &passes[setup.healthy];
-        let pick: Vec<&Case> = setup
-            .cases
-            .iter()
-            .filter(|c| {
-                c.location_index.is_some()
-                    && study.outputs.scalogram_damage_levels.contains(&c.level)
-            })
-            .collect();
-        let mut noisy = None;
-        if let (Some(eps), false) = (plot_eps, pick.is_empty()) {
-            let mut sig = mean_noise(seed, Purpose::BaselineNoise, 0, k, setup.n);
-            sig.extend(unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n));
-            let mut m = vec![0.0; 2 * s_count * w];
-            backend.transform(&setup.plan, &sig, setup.window.clone(), &mut m)?;
-            noisy = Some((eps, m));
-        }
-        for case in pick {
-            let li = case.location_index.expect("damaged");
-            let mut variants = vec![(0.0, None, case.map.clone())];
-            if let Some((eps, m)) = &noisy {
-                let (a, b) = m.split_at(s_count * w);
-                if reference == NoiseReference::Pointwise {
-                    // No single noise scale: transform the literal noisy difference.
-                    let y_d = &passes[case.pass].front_bogie_acc_mps2;
-                    let nb = mean_noise(seed, Purpose::BaselineNoise, 0, k, setup.n);
-                    let nd = unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n);
-                    let sig: Vec<f64> = (0..setup.n)
-                        .map(|i| {
-                            let yh = h.front_bogie_acc_mps2[i];
-                            (yh + eps * yh.abs() * nb[i]) - (y_d[i] + eps * y_d[i].abs() * nd[i])
-                        })
-                        .collect();
-                    let mut out = vec![0.0; s_count * w];
-                    backend.transform(&setup.plan, &sig, setup.window.clone(), &mut out)?;
-                    variants.push((*eps, Some(0), out));
-                } else {
-                    let v: Vec<f64> = (0..s_count * w)
-                        .map(|i| case.map[i] + eps * setup.r_h * a[i] - eps * case.r * b[i])
-                        .collect();
-                    variants.push((*eps, Some(0), v));
-                }
-            }
-            for (eps, realisation, values) in variants {
-                let p = peak_of_combination(Some(&values), &[], s_count, w);
-                maps.push(DifferenceMap {
-                    speed_index: si,
-                    speed_mps: setup.speed_mps,
-                    location_index: li,
-                    damage_elements: study.damage_locations[li].elements.clone(),
-                    damage_x_m: case.x_c,
-                    damage_level: case.level,
-                    noise_level: eps,
-                    realisation,
-                    scales: study.scales.clone(),
-                    dt_s: h.dt_s,
-                    window: setup.window.clone(),
-                    time_s: h.time_s[setup.window.clone()].to_vec(),
-                    bogie_x_m: h.front_bogie_x_m[setup.window.clone()].to_vec(),
-                    values,
-                    peak_value: p.value,
-                    peak_scale_index: p.scale_index,
-                    peak_column: p.sample,
-                });
-            }
-        }
-    }
-    timings.cwt_s += elapsed(t);
-
-    let signals = if study.outputs.signals {
-        specs
-            .iter()
-            .zip(&passes)
-            .enumerate()
-            .map(|(i, (spec, p))| CleanSignal {
-                pass: i,
-                speed_index: spec.speed_index,
-                speed_mps: study.speeds_mps[spec.speed_index],
-                location_index: spec.location_index,
-                damage_level: spec.level,
-                time_s: p.time_s.clone(),
-                bogie_x_m: p.front_bogie_x_m.clone(),
-                acc_mps2: p.front_bogie_acc_mps2.clone(),
-                window: setups[spec.speed_index].window.clone(),
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-
-    Ok(StudyResults {
-        backend: backend_info,
-        method: if direct { "direct" } else { "crn" }.to_string(),
-        scenarios: rows,
-        summary,
-        realisations,
-        signals,
-        maps,
-        passes_simulated: passes.len(),
-        timings,
-        warnings,
-    })
+fn clean_signals(
+    study: &Study,
+    specs: &[PassSpec],
+    passes: &[PassRecord],
+    setups: &[SpeedSetup],
+) -> Vec<CleanSignal> {
+    specs
+        .iter()
+        .zip(passes)
+        .enumerate()
+        .map(|(i, (spec, p))| CleanSignal {
+            pass: i,
+            speed_index: spec.speed_index,
+            speed_mps: study.speeds_mps[spec.speed_index],
+            location_index: spec.location_index,
+            damage_level: spec.level,
+            time_s: p.time_s.clone(),
+            bogie_x_m: p.front_bogie_x_m.clone(),
+            acc_mps2: p.front_bogie_acc_mps2.clone(),
+            window: setups[spec.speed_index].window.clone(),
+        })
+        .collect()
 }
 
 /// The noise level of the noisy example map (the paper's Figure 8 uses 1 %): 1 % when the
