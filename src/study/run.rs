@@ -347,6 +347,27 @@ fn mean_noise(seed: u64, purpose: Purpose, realisation: u64, k: u64, len: usize)
     acc
 }
 
+/// (mean of K unit noises of `baseline`, unit noise of `other`) for each realisation of
+/// `rs`, in parallel over realisations, returned in index order.
+fn noise_pairs(
+    seed: u64,
+    k: u64,
+    len: usize,
+    rs: Range<usize>,
+    baseline: Purpose,
+    other: Purpose,
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    rs.into_par_iter()
+        .map(|r| {
+            let r = r as u64;
+            (
+                mean_noise(seed, baseline, r, k, len),
+                unit_noise(seed, other, r, 0, len),
+            )
+        })
+        .collect()
+}
+
 /// The clean passes: per speed the healthy one, then (location, level > 0) in grid order.
 fn pass_specs(study: &Study) -> Vec<PassSpec> {
     let mut specs = Vec::new();
@@ -539,17 +560,14 @@ impl Engine<'_> {
             let rs = start..(start + self.chunk).min(study.null_pairs);
             let t = Instant::now();
             // (n̄_null, n_null) unit noises, one pair per null realisation.
-            let pairs: Vec<(Vec<f64>, Vec<f64>)> = rs
-                .clone()
-                .into_par_iter()
-                .map(|r| {
-                    let r = r as u64;
-                    (
-                        mean_noise(seed, Purpose::NullBaselineNoise, r, k, n),
-                        unit_noise(seed, Purpose::NullHealthyNoise, r, 0, n),
-                    )
-                })
-                .collect();
+            let pairs = noise_pairs(
+                seed,
+                k,
+                n,
+                rs.clone(),
+                Purpose::NullBaselineNoise,
+                Purpose::NullHealthyNoise,
+            );
             self.timings.noise_s += elapsed(t);
             let t = Instant::now();
             let mut out = vec![PEAK0; pairs.len()];
@@ -622,17 +640,14 @@ impl Engine<'_> {
             let rs = start..(start + self.chunk).min(study.realisations);
             let t = Instant::now();
             // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
-            let noises: Vec<(Vec<f64>, Vec<f64>)> = rs
-                .clone()
-                .into_par_iter()
-                .map(|r| {
-                    let r = r as u64;
-                    (
-                        mean_noise(seed, Purpose::BaselineNoise, r, k, n),
-                        unit_noise(seed, Purpose::DamagedNoise, r, 0, n),
-                    )
-                })
-                .collect();
+            let noises = noise_pairs(
+                seed,
+                k,
+                n,
+                rs.clone(),
+                Purpose::BaselineNoise,
+                Purpose::DamagedNoise,
+            );
             self.timings.noise_s += elapsed(t);
             // peaks[i][c · E + e] for realisation rs.start + i.
             let peaks = if self.direct {
