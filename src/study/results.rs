@@ -42,9 +42,9 @@ pub struct ScenarioRow {
     pub di_max: f64,
     /// DI of the clean (ε = 0) healthy vs damaged pair.
     pub di_noise_free: f64,
-    /// Front bogie position at the noise-free argmax, m.
+    /// Front bogie position at the noise-free argmax, m (NaN for level 0).
     pub noise_free_x_m: f64,
-    /// Scale (samples) of the noise-free argmax.
+    /// Scale (samples) of the noise-free argmax (NaN for level 0).
     pub noise_free_scale: f64,
     /// Fraction of realisations with |x̂ − damage_x_m| ≤ tolerance (NaN for level 0).
     pub loc_hit_rate: f64,

@@ -918,8 +918,16 @@ fn scenario_rows(
             di_min: sm.min,
             di_max: sm.max,
             di_noise_free: case.peak.value,
-            noise_free_x_m: x[case.peak.sample],
-            noise_free_scale: study.scales[case.peak.scale_index],
+            noise_free_x_m: if located {
+                x[case.peak.sample]
+            } else {
+                f64::NAN
+            },
+            noise_free_scale: if located {
+                study.scales[case.peak.scale_index]
+            } else {
+                f64::NAN
+            },
             loc_hit_rate: if located {
                 cell.hits as f64 / trials
             } else {
