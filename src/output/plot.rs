@@ -200,19 +200,15 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
             .legend(|(x, y)| Cross::new((x + 10, y), 6, GREEN.stroke_width(3)));
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.7))
             .border_style(BLACK)
             .label_font((FAMILY, 14))
             .draw()
             .map_err(s)?;
-        colour_bar(
-            &bar,
-            -scale,
-            scale,
-            "Δ coef.",
-            |v| format!("{v:.1e}"),
-            |v| diverging(v / scale),
-        )
+        colour_bar(&bar, -scale, scale, "Δ coef.", zero_or_sci, |v| {
+            diverging(v / scale)
+        })
     })
 }
 
@@ -249,6 +245,15 @@ fn colour_bar(
         }))
         .map_err(s)?;
     Ok(())
+}
+
+/// `0` for a value within rounding of zero (the colour bar's midpoint), else `1.2e-3`.
+fn zero_or_sci(v: &f64) -> String {
+    if v.abs() < 1e-12 {
+        "0".to_string()
+    } else {
+        format!("{v:.1e}")
+    }
 }
 
 /// Distinct colours for series (plotters' palette).
