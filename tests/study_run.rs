@@ -387,6 +387,12 @@ fn run_writes_every_output_and_the_tables_round_trip() {
         let p = out.join(f);
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
         assert!(len > 0, "{} missing or empty", p.display());
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o644, "{}: mode {mode:o}", p.display());
+        }
     }
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()

@@ -70,6 +70,7 @@ where
         draw(&root).map_err(fmt)?;
         root.present().map_err(|e| fmt(e.to_string()))?;
     }
+    super::table::publish_permissions(tmp.as_file()).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
 }

@@ -219,7 +219,21 @@ where
         .map_err(io)?;
     fill(tmp.as_file_mut())?;
     tmp.as_file_mut().sync_all().map_err(io)?;
+    publish_permissions(tmp.as_file()).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+/// Temporary files are created owner-only (0600); a finished output file is readable by all
+/// (0644, as `File::create` under the usual umask would make it).
+pub(crate) fn publish_permissions(file: &std::fs::File) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        file.set_permissions(std::fs::Permissions::from_mode(0o644))?;
+    }
+    #[cfg(not(unix))]
+    let _ = file;
     Ok(())
 }
 
