@@ -474,7 +474,7 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
         let label = |v: &[f64], x: &SegmentValue<usize>| match x {
             SegmentValue::CenterOf(k) => v.get(*k).map_or(String::new(), |l| {
                 let p = 100.0 * l;
-                if p == p.round() {
+                if (p - p.round()).abs() < 1e-9 {
                     format!("{p:.0}")
                 } else {
                     format!("{p:.2}")
