@@ -316,7 +316,20 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
     let cpu = run_in_pool(&cpu_study, 2, 64);
     assert_eq!(gpu.backend.name, "gpu");
     let tol = 1e-5;
+    // f32 maps on the GPU: the DIs themselves agree to f32 rounding of the map sums.
+    let di_tol = 1e-4;
+    assert_eq!(cpu.realisations.len(), gpu.realisations.len());
     for (a, b) in cpu.realisations.iter().zip(&gpu.realisations) {
+        let r = rel(a.di, b.di);
+        assert!(
+            r <= di_tol,
+            "scenario {} realisation {}: cpu DI {} vs gpu DI {} (rel {r:e}, \
+            tol {di_tol:e})",
+            a.scenario,
+            a.realisation,
+            a.di,
+            b.di
+        );
         let tau = cpu.scenarios[a.scenario].threshold;
         if a.detected != b.detected {
             assert!(
