@@ -1,7 +1,13 @@
 //! The train–track–bridge model: *what* the structure is (no time stepping here).
 //!
 //! - [`params`]: every parameter with the paper's defaults.
+//! - [`element`]: the Euler–Bernoulli element and Hermite shape functions.
+//! - [`track`]: track + bridge DOF numbering and banded assembly; the bare beam.
+//! - [`vehicle`]: the 10-DOF vehicle's body/bogie block and wheel attachments.
+pub mod element;
 pub mod params;
+pub mod track;
+pub mod vehicle;
 
 pub use params::{
     BridgeParams, Damage, DamageZone, ModelParams, SimulationParams, TrackParams, VehicleParams,

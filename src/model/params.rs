@@ -133,7 +133,7 @@ impl Default for TrackParams {
             beam_pad_stiffness_npm: 77.5e6,
             beam_pad_damping_nspm: 90e3,
             margin_before_m: 40.0,
-            margin_after_m: 40.0,
+            margin_after_m: 60.0,
         }
     }
 }

@@ -1,7 +1,19 @@
 //! *How* the model evolves: banded SPD factorisation, Newmark-β time stepping with the
 //! moving wheel contact, and modal analysis. Pure numerics: no files, no printing.
+//!
+//! - [`banded`]: symmetric banded storage and LDLᵀ.
+//! - [`newmark`]: Newmark-β constants and the constant-matrix integrator.
+//! - [`coupling`]: the moving wheel coupling as a bordered (Woodbury) update.
+//! - [`pass`]: one vehicle pass ([`simulate_pass`]) and the moving-force run.
+//! - [`modes`]: natural frequencies of the beam and of the track + bridge.
+pub mod banded;
+pub mod coupling;
+pub mod modes;
+pub mod newmark;
+pub mod pass;
 pub mod record;
 
+pub use pass::{simulate_moving_force, simulate_pass};
 pub use record::{PassRecord, SolverWarning};
 
 /// A failure of a solve.

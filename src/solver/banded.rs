@@ -1,0 +1,308 @@
+//! Symmetric banded matrices: storage, matrix–vector product and an in-place LDLᵀ
+//! factorisation with forward/backward substitution.
+//!
+//! Storage: the lower band, row-major. Row `i` holds `A[i][i−kd] … A[i][i]` in
+//! `data[i·(kd+1) .. (i+1)·(kd+1)]`, so entry `A[i][j]` (j ≤ i, i − j ≤ kd) lives at
+//! `data[i·(kd+1) + kd − (i − j)]`; slots before column 0 in the first rows stay zero.
+//!
+//! Factorisation (Golub & Van Loan, *Matrix Computations*, 4th ed., Alg. 4.1.2 restricted to
+//! the band; no pivoting, so the matrix must be symmetric positive definite):
+//! `A = L·D·Lᵀ`, `L` unit lower triangular with the same band, `D` diagonal,
+//!
+//! ```text
+//! L[i][j] = (A[i][j] − Σ_{k<j} L[i][k]·D[k]·L[j][k]) / D[j],   D[i] = A[i][i] − Σ_{k<i} L[i][k]²·D[k].
+//! ```
+//!
+//! After `factor_in_place` the strictly lower band holds `L` and the diagonal slot holds
+//! `1/D[i]` (stored inverted so that a solve multiplies instead of divides). A solve costs
+//! `2·n·kd` multiply–adds plus `n` multiplies.
+
+// Index loops mirror the matrix formulas in the docs; iterator rewrites would obscure them.
+#![allow(clippy::needless_range_loop)]
+
+use super::SolverError;
+
+/// A symmetric matrix of order `n` with half-bandwidth `kd`, lower band stored row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandedSym {
+    n: usize,
+    kd: usize,
+    data: Vec<f64>,
+    factored: bool,
+}
+
+impl BandedSym {
+    /// A zero matrix of order `n` and half-bandwidth `kd`.
+    pub fn zeros(n: usize, kd: usize) -> Self {
+        Self {
+            n,
+            kd,
+            data: vec![0.0; n * (kd + 1)],
+            factored: false,
+        }
+    }
+
+    /// Order of the matrix.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Half-bandwidth.
+    pub fn kd(&self) -> usize {
+        self.kd
+    }
+
+    /// Whether [`Self::factor_in_place`] has run.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+
+    #[inline]
+    fn idx(&self, i: usize, j: usize) -> usize {
+        debug_assert!(j <= i && i - j <= self.kd && i < self.n);
+        i * (self.kd + 1) + self.kd - (i - j)
+    }
+
+    /// Entry `A[i][j]` (either triangle; zero outside the band).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        if i - j > self.kd {
+            0.0
+        } else {
+            self.data[self.idx(i, j)]
+        }
+    }
+
+    /// Adds `v` to `A[i][j]` and (by symmetry) `A[j][i]`.
+    ///
+    /// # Panics
+    /// If `|i − j| > kd` or an index is out of range (a numbering bug in the caller).
+    pub fn add(&mut self, i: usize, j: usize, v: f64) {
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        assert!(
+            i < self.n && i - j <= self.kd,
+            "entry ({i}, {j}) outside band kd = {} of order {}",
+            self.kd,
+            self.n
+        );
+        let k = self.idx(i, j);
+        self.data[k] += v;
+    }
+
+    /// `self += s·other` (same order and bandwidth).
+    ///
+    /// # Panics
+    /// If the shapes differ.
+    pub fn add_scaled(&mut self, s: f64, other: &BandedSym) {
+        assert_eq!((self.n, self.kd), (other.n, other.kd), "band shapes differ");
+        for (a, b) in self.data.iter_mut().zip(&other.data) {
+            *a += s * b;
+        }
+    }
+
+    /// `y = A·x` (unfactored matrix).
+    ///
+    /// # Panics
+    /// If the lengths differ from `n` or the matrix is factored.
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        assert!(!self.factored, "mul_vec on a factored matrix");
+        assert_eq!(x.len(), self.n);
+        assert_eq!(y.len(), self.n);
+        let w = self.kd + 1;
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..self.n {
+            let row = &self.data[i * w..(i + 1) * w];
+            let j0 = i.saturating_sub(self.kd);
+            let off = self.kd - (i - j0);
+            let mut acc = row[self.kd] * x[i];
+            let xi = x[i];
+            for (t, j) in (j0..i).enumerate() {
+                let a = row[off + t];
+                acc += a * x[j];
+                y[j] += a * xi;
+            }
+            y[i] += acc;
+        }
+    }
+
+    /// Factors `A = L·D·Lᵀ` in place (see the module docs).
+    ///
+    /// # Errors
+    /// [`SolverError::NotPositiveDefinite`] when a pivot `D[i]` is not positive (relative to
+    /// the diagonal entry it came from) or not finite.
+    pub fn factor_in_place(&mut self) -> Result<(), SolverError> {
+        assert!(!self.factored, "matrix already factored");
+        let n = self.n;
+        let kd = self.kd;
+        let w = kd + 1;
+        // d[i] = D[i] (kept separately while factoring; stored inverted at the end).
+        let mut d = vec![0.0; n];
+        let mut ld = vec![0.0; kd]; // L[i][k]·D[k] for the current row
+        for i in 0..n {
+            let j0 = i.saturating_sub(kd);
+            let off_i = kd - (i - j0);
+            for j in j0..i {
+                // L[i][j] = (A[i][j] − Σ_{k=max(j0, j−kd)}^{j−1} L[i][k]·D[k]·L[j][k]) / D[j]
+                let k0 = j0.max(j.saturating_sub(kd));
+                let mut s = self.data[i * w + off_i + (j - j0)];
+                let off_j = kd - (j - k0);
+                for k in k0..j {
+                    s -= ld[k - j0] * self.data[j * w + off_j + (k - k0)];
+                }
+                ld[j - j0] = s; // L[i][j]·D[j]
+                self.data[i * w + off_i + (j - j0)] = s / d[j];
+            }
+            let mut dii = self.data[i * w + kd];
+            let a_ii = dii;
+            for j in j0..i {
+                dii -= ld[j - j0] * self.data[i * w + off_i + (j - j0)];
+            }
+            if !(dii.is_finite() && dii > a_ii.abs() * 1e-14 && dii > 0.0) {
+                return Err(SolverError::NotPositiveDefinite {
+                    pivot: i,
+                    value: dii,
+                });
+            }
+            d[i] = dii;
+            self.data[i * w + kd] = 1.0 / dii;
+        }
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Solves `A·x = b` in place (`b` becomes `x`) with the factors.
+    ///
+    /// # Panics
+    /// If the matrix is not factored or `b.len() != n`.
+    pub fn solve_in_place(&self, b: &mut [f64]) {
+        assert!(self.factored, "solve_in_place before factor_in_place");
+        assert_eq!(b.len(), self.n);
+        let n = self.n;
+        let kd = self.kd;
+        let w = kd + 1;
+        // Forward: L·y = b.
+        for i in 0..n {
+            let j0 = i.saturating_sub(kd);
+            let off = kd - (i - j0);
+            let row = &self.data[i * w + off..i * w + kd];
+            let mut s = b[i];
+            for (l, y) in row.iter().zip(&b[j0..i]) {
+                s -= l * y;
+            }
+            b[i] = s;
+        }
+        // Diagonal: z = D⁻¹·y.
+        for i in 0..n {
+            b[i] *= self.data[i * w + kd];
+        }
+        // Backward: Lᵀ·x = z, column-oriented over the stored rows.
+        for i in (0..n).rev() {
+            let xi = b[i];
+            let j0 = i.saturating_sub(kd);
+            let off = kd - (i - j0);
+            let row = &self.data[i * w + off..i * w + kd];
+            for (l, x) in row.iter().zip(&mut b[j0..i]) {
+                *x -= l * xi;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A seeded random symmetric banded matrix made SPD by diagonal dominance.
+    pub(crate) fn random_spd(n: usize, kd: usize, seed: u64) -> (BandedSym, DMatrix<f64>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut b = BandedSym::zeros(n, kd);
+        let mut dense = DMatrix::zeros(n, n);
+        for i in 0..n {
+            for j in i.saturating_sub(kd)..i {
+                let v: f64 = rng.random_range(-1.0..1.0);
+                b.add(i, j, v);
+                dense[(i, j)] = v;
+                dense[(j, i)] = v;
+            }
+        }
+        for i in 0..n {
+            let row_sum: f64 = (0..n).map(|j| dense[(i, j)].abs()).sum();
+            let v = row_sum + rng.random_range(0.1..2.0);
+            b.add(i, i, v);
+            dense[(i, i)] = v;
+        }
+        (b, dense)
+    }
+
+    #[test]
+    fn banded_ldlt_matches_dense_lu() {
+        for (case, &(n, kd)) in [
+            (1usize, 0usize),
+            (5, 1),
+            (40, 3),
+            (200, 9),
+            (700, 12),
+            (13, 20),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let kd = kd.min(n.saturating_sub(1));
+            let (mut b, dense) = random_spd(n, kd, 100 + case as u64);
+            let mut rng = ChaCha8Rng::seed_from_u64(7 + case as u64);
+            let rhs: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            // Matrix–vector product against dense.
+            let mut y = vec![0.0; n];
+            b.mul_vec(&rhs, &mut y);
+            let yd = &dense * DVector::from_vec(rhs.clone());
+            let scale = dense.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for i in 0..n {
+                let tol = f64::EPSILON * 8.0 * (kd as f64 + 1.0) * scale;
+                assert!(
+                    (y[i] - yd[i]).abs() <= tol,
+                    "n={n} kd={kd} mul_vec[{i}]: got {} expected {} tol {tol:e}",
+                    y[i],
+                    yd[i]
+                );
+            }
+            let expected = dense
+                .clone()
+                .lu()
+                .solve(&DVector::from_vec(rhs.clone()))
+                .unwrap();
+            b.factor_in_place().unwrap();
+            let mut x = rhs.clone();
+            b.solve_in_place(&mut x);
+            let xnorm = expected.amax();
+            for i in 0..n {
+                let tol = f64::EPSILON * 16.0 * n as f64 * xnorm;
+                assert!(
+                    (x[i] - expected[i]).abs() <= tol,
+                    "n={n} kd={kd} x[{i}]: got {} expected {} diff {:e} tol {tol:e}",
+                    x[i],
+                    expected[i],
+                    (x[i] - expected[i]).abs()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn indefinite_matrix_is_rejected_with_its_pivot() {
+        let mut b = BandedSym::zeros(3, 1);
+        b.add(0, 0, 1.0);
+        b.add(1, 0, 2.0);
+        b.add(1, 1, 1.0); // D[1] = 1 − 4 = −3
+        b.add(2, 2, 1.0);
+        match b.factor_in_place() {
+            Err(SolverError::NotPositiveDefinite { pivot, value }) => {
+                assert_eq!(pivot, 1);
+                assert!((value + 3.0).abs() < 1e-12, "value {value}");
+            }
+            other => panic!("expected NotPositiveDefinite, got {other:?}"),
+        }
+    }
+}
