@@ -52,6 +52,11 @@ impl BandedSym {
         self.kd
     }
 
+    /// The raw lower-band storage (module docs; after factoring: `L` and `1/D`).
+    pub fn raw(&self) -> &[f64] {
+        &self.data
+    }
+
     /// Whether [`Self::factor_in_place`] has run.
     pub fn is_factored(&self) -> bool {
         self.factored
@@ -208,6 +213,157 @@ impl BandedSym {
     }
 }
 
+impl BandedSym {
+    /// `B⁻¹·e_j` for every `j` in `dofs`, returned column after column (`dofs.len()·n`).
+    ///
+    /// Four right-hand sides are solved together, interleaved row by row, so that the
+    /// substitutions run four independent chains (SIMD-friendly) instead of one
+    /// latency-bound chain; the forward sweep starts at the first non-zero row.
+    ///
+    /// # Panics
+    /// If the matrix is not factored or a DOF is out of range.
+    pub fn inverse_columns(&self, dofs: &[usize]) -> Vec<f64> {
+        assert!(self.factored, "inverse_columns before factor_in_place");
+        const W: usize = 4;
+        let n = self.n;
+        let kd = self.kd;
+        let w = kd + 1;
+        let mut out = vec![0.0; dofs.len() * n];
+        let mut y = vec![[0.0f64; W]; n];
+        for (g, group) in dofs.chunks(W).enumerate() {
+            y.iter_mut().for_each(|r| *r = [0.0; W]);
+            for (c, &d) in group.iter().enumerate() {
+                assert!(d < n, "DOF {d} out of range {n}");
+                y[d][c] = 1.0;
+            }
+            let start = group.iter().copied().min().unwrap_or(0);
+            for i in start..n {
+                let j0 = i.saturating_sub(kd);
+                let off = kd - (i - j0);
+                let row = &self.data[i * w + off..i * w + kd];
+                let mut s = y[i];
+                for (l, yj) in row.iter().zip(&y[j0..i]) {
+                    for c in 0..W {
+                        s[c] -= l * yj[c];
+                    }
+                }
+                y[i] = s;
+            }
+            for i in 0..n {
+                let dinv = self.data[i * w + kd];
+                for c in 0..W {
+                    y[i][c] *= dinv;
+                }
+            }
+            for i in (0..n).rev() {
+                let xi = y[i];
+                let j0 = i.saturating_sub(kd);
+                let off = kd - (i - j0);
+                let row = &self.data[i * w + off..i * w + kd];
+                for (l, yj) in row.iter().zip(y[j0..i].iter_mut()) {
+                    for c in 0..W {
+                        yj[c] -= l * xi[c];
+                    }
+                }
+            }
+            for c in 0..group.len() {
+                let col = &mut out[(g * W + c) * n..(g * W + c + 1) * n];
+                for (o, r) in col.iter_mut().zip(&y) {
+                    *o = r[c];
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Two symmetric banded matrices of the same shape (a mass and a damping matrix) stored as
+/// compressed rows over the union of their non-zeros (both triangles), for the fused product
+/// `y = M·x_m + C·x_c` of a Newmark right-hand side.
+///
+/// Measured (perf, paper pass): the track + bridge band (kd = 6) is about half empty, and a
+/// row-compressed product with two accumulators beats both the symmetric band product (whose
+/// scatter serialises) and diagonal (DIA) storage (13 sweeps through memory). Each `y[i]` sums
+/// its terms in a fixed order, so the result is deterministic.
+///
+/// The inputs are *padded*: `kd` zeros, the `n` values, `kd` zeros ([`Self::padded_len`]);
+/// stored column indices point into the padded vector.
+#[derive(Debug, Clone)]
+pub struct BandPair {
+    n: usize,
+    kd: usize,
+    row_start: Vec<u32>,
+    col: Vec<u32>,
+    m: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl BandPair {
+    /// Copies the non-zeros of `m` and `c` (same order and half-bandwidth).
+    ///
+    /// # Panics
+    /// If the shapes differ or a matrix is factored.
+    pub fn new(m: &BandedSym, c: &BandedSym) -> Self {
+        assert_eq!((m.n, m.kd), (c.n, c.kd), "band shapes differ");
+        assert!(
+            !m.factored && !c.factored,
+            "BandPair from a factored matrix"
+        );
+        let (n, kd) = (m.n, m.kd);
+        let mut row_start = Vec::with_capacity(n + 1);
+        let (mut col, mut vm, mut vc) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            row_start.push(col.len() as u32);
+            for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
+                let (a, b) = (m.get(i, j), c.get(i, j));
+                if a != 0.0 || b != 0.0 {
+                    col.push((j + kd) as u32);
+                    vm.push(a);
+                    vc.push(b);
+                }
+            }
+        }
+        row_start.push(col.len() as u32);
+        Self {
+            n,
+            kd,
+            row_start,
+            col,
+            m: vm,
+            c: vc,
+        }
+    }
+
+    /// Length of a padded input vector: `n + 2·kd`.
+    pub fn padded_len(&self) -> usize {
+        self.n + 2 * self.kd
+    }
+
+    /// Offset of entry 0 inside a padded vector: `kd`.
+    pub fn pad(&self) -> usize {
+        self.kd
+    }
+
+    /// `y = M·x_m + C·x_c` with padded `x_m`, `x_c` (docs of [`BandPair`]).
+    ///
+    /// # Panics
+    /// If the lengths are wrong.
+    pub fn mul_add(&self, xm: &[f64], xc: &[f64], y: &mut [f64]) {
+        assert_eq!(xm.len(), self.padded_len());
+        assert_eq!(xc.len(), self.padded_len());
+        assert_eq!(y.len(), self.n);
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+            let (mut sm, mut sc) = (0.0, 0.0);
+            for ((&j, &m), &c) in self.col[a..b].iter().zip(&self.m[a..b]).zip(&self.c[a..b]) {
+                sm += m * xm[j as usize];
+                sc += c * xc[j as usize];
+            }
+            *yi = sm + sc;
+        }
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -286,6 +442,52 @@ pub(crate) mod tests {
                     expected[i],
                     (x[i] - expected[i]).abs()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn inverse_columns_and_band_pair_match_dense() {
+        for (case, &(n, kd)) in [(9usize, 2usize), (131, 6), (400, 8)].iter().enumerate() {
+            let (m, dm) = random_spd(n, kd, 300 + case as u64);
+            let (c, dc) = random_spd(n, kd, 400 + case as u64);
+            let pair = BandPair::new(&m, &c);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let xm: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let xc: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let pad = |x: &[f64]| {
+                let mut p = vec![0.0; pair.padded_len()];
+                p[pair.pad()..pair.pad() + n].copy_from_slice(x);
+                p
+            };
+            let mut y = vec![0.0; n];
+            pair.mul_add(&pad(&xm), &pad(&xc), &mut y);
+            let yd = &dm * DVector::from_vec(xm) + &dc * DVector::from_vec(xc);
+            for i in 0..n {
+                let tol = 1e-12 * (1.0 + yd[i].abs()) * (kd as f64 + 1.0);
+                assert!(
+                    (y[i] - yd[i]).abs() <= tol,
+                    "n={n} y[{i}] {} vs {}",
+                    y[i],
+                    yd[i]
+                );
+            }
+            let inv = dm.clone().try_inverse().expect("SPD inverts");
+            let mut f = m.clone();
+            f.factor_in_place().unwrap();
+            let dofs: Vec<usize> = (0..n).rev().step_by(3).collect();
+            let cols = f.inverse_columns(&dofs);
+            let amax = inv.amax();
+            for (k, &d) in dofs.iter().enumerate() {
+                for i in 0..n {
+                    let tol = f64::EPSILON * 16.0 * n as f64 * amax;
+                    let got = cols[k * n + i];
+                    assert!(
+                        (got - inv[(i, d)]).abs() <= tol,
+                        "n={n} column {d} row {i}: got {got} expected {} tol {tol:e}",
+                        inv[(i, d)]
+                    );
+                }
             }
         }
     }

@@ -69,12 +69,7 @@ impl InverseColumns {
                 order.push(d);
             }
         }
-        let mut data = vec![0.0; order.len() * n];
-        for (s, &d) in order.iter().enumerate() {
-            let col = &mut data[s * n..(s + 1) * n];
-            col[d] = 1.0;
-            b.solve_in_place(col);
-        }
+        let data = b.inverse_columns(&order);
         Self { n, slot, data }
     }
 

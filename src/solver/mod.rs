@@ -2,6 +2,7 @@
 //! moving wheel contact, and modal analysis. Pure numerics: no files, no printing.
 //!
 //! - [`banded`]: symmetric banded storage and LDLᵀ.
+//! - [`twochain`]: the same solve as two interleaved substitution chains (the hot path).
 //! - [`newmark`]: Newmark-β constants and the constant-matrix integrator.
 //! - [`coupling`]: the moving wheel coupling as a bordered (Woodbury) update.
 //! - [`pass`]: one vehicle pass ([`simulate_pass`]) and the moving-force run.
@@ -12,6 +13,7 @@ pub mod modes;
 pub mod newmark;
 pub mod pass;
 pub mod record;
+pub mod twochain;
 
 pub use pass::{simulate_moving_force, simulate_pass};
 pub use record::{PassRecord, SolverWarning};
