@@ -110,7 +110,10 @@ pub struct TrackParams {
     /// whole vehicle starts on track (the leading wheel starts `approach_m` before the bridge)
     /// and doubling it changes the bogie signal by < 1 %.
     pub margin_before_m: f64,
-    /// Rail modelled after the bridge's right support, m **(choice)**, same rule.
+    /// Rail modelled after the bridge's right support, m **(choice)**, same rule. The vehicle
+    /// keeps moving during the free vibration, so this must also hold the leading wheel's
+    /// final position (≈ 48 m past the support for the paper pass; more at higher speed or
+    /// longer free vibration — the solver says how much is needed when it is too short).
     pub margin_after_m: f64,
 }
 
@@ -132,7 +135,9 @@ impl Default for TrackParams {
             subballast_damping_nspm: 3.115e4,
             beam_pad_stiffness_npm: 77.5e6,
             beam_pad_damping_nspm: 90e3,
-            margin_before_m: 40.0,
+            // Measured (solver::pass margin probe, paper pass): 40/60 → 80/120 m changes the
+            // front-bogie signal by 0.002 % of its peak, 30/55 m by 0.04 %.
+            margin_before_m: 30.0,
             margin_after_m: 60.0,
         }
     }

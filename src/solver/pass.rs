@@ -137,6 +137,7 @@ pub(crate) struct Coupled {
     pm: Vec<f64>,
     pc: Vec<f64>,
     rhs: Vec<f64>,
+    scratch: Vec<f64>,
 }
 
 impl Coupled {
@@ -301,6 +302,7 @@ impl Coupled {
             pm: vec![0.0; padded],
             pc: vec![0.0; padded],
             rhs: vec![0.0; n],
+            scratch: Vec::with_capacity(n),
             tb,
             veh,
         })
@@ -365,7 +367,8 @@ impl Coupled {
                 rq[k] -= cp * veh.attach[i][k] * npc;
             }
         }
-        self.keff.solve_in_place(&mut self.rhs);
+        self.keff
+            .solve_in_place_with(&mut self.rhs, &mut self.scratch);
         let q_new = bordered_solve(
             &contacts,
             &self.coef,
@@ -890,6 +893,42 @@ mod timing {
                 ms(c2, c3),
                 ms(c3, c4),
                 ms(c4, c5)
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod margin_probe {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn margin_probe() {
+        let base = ModelParams::default();
+        let r0 = simulate_pass(&base, &Damage::none()).unwrap();
+        for (b, a) in [(80.0, 120.0), (30.0, 55.0), (60.0, 60.0)] {
+            let mut m = base.clone();
+            m.track.margin_before_m = b;
+            m.track.margin_after_m = a;
+            let r = simulate_pass(&m, &Damage::none()).unwrap();
+            let peak = r0
+                .front_bogie_acc_mps2
+                .iter()
+                .fold(0.0f64, |x, v| x.max(v.abs()));
+            let d = r0
+                .front_bogie_acc_mps2
+                .iter()
+                .zip(&r.front_bogie_acc_mps2)
+                .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()));
+            let w = r0.front_bogie_on_bridge(base.span_m());
+            let dw = r0.front_bogie_acc_mps2[w.clone()]
+                .iter()
+                .zip(&r.front_bogie_acc_mps2[w])
+                .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()));
+            eprintln!(
+                "margins {b}/{a}: max diff {d:e} ({:.4} % of peak {peak:.4}), on-bridge {:.4} %",
+                100.0 * d / peak,
+                100.0 * dw / peak
             );
         }
     }

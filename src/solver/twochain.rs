@@ -165,14 +165,26 @@ impl TwoChain {
     /// # Panics
     /// If `b.len() != n`.
     pub fn solve_in_place(&self, b: &mut [f64]) {
+        let mut scratch = Vec::new();
+        self.solve_in_place_with(b, &mut scratch);
+    }
+
+    /// [`Self::solve_in_place`] with a caller-kept scratch buffer (no allocation once warm):
+    /// `B` is copied into it in its reversed numbering so both chains run on contiguous rows.
+    ///
+    /// # Panics
+    /// If `b.len() != n`.
+    pub fn solve_in_place_with(&self, b: &mut [f64], scratch: &mut Vec<f64>) {
         assert_eq!(b.len(), self.n);
-        let (n, kd, m, nb) = (self.n, self.kd, self.m, self.nb);
+        let (kd, m, nb) = (self.kd, self.m, self.nb);
         let w = kd + 1;
         let da = self.la.raw();
         let db = self.lb.raw();
         let (head, rest) = b.split_at_mut(m);
         let (sep, tail) = rest.split_at_mut(kd);
-        // B position p ↔ tail[nb − 1 − p].
+        scratch.clear();
+        scratch.extend(tail.iter().rev());
+        let yb = &mut scratch[..];
         let top = m.max(nb);
         // Forward sweeps, interleaved.
         for p in 0..top {
@@ -188,11 +200,11 @@ impl TwoChain {
             }
             if p < nb {
                 let row = &db[p * w + off..p * w + kd];
-                let mut s = tail[nb - 1 - p];
-                for (t, l) in row.iter().enumerate() {
-                    s -= l * tail[nb - 1 - (j0 + t)];
+                let mut s = yb[p];
+                for (l, y) in row.iter().zip(&yb[j0..p]) {
+                    s -= l * y;
                 }
-                tail[nb - 1 - p] = s;
+                yb[p] = s;
             }
         }
         // Separator: y_S = L_S⁻¹·(b_S − L_SA·y_A − L_SB·y_B).
@@ -200,7 +212,7 @@ impl TwoChain {
             let mut v = sep[s];
             for t in 0..kd {
                 v -= self.lsa[s * kd + t] * head[m - kd + t];
-                v -= self.lsb[s * kd + t] * tail[nb - 1 - (nb - kd + t)];
+                v -= self.lsb[s * kd + t] * yb[nb - kd + t];
             }
             for q in 0..s {
                 v -= self.ls[s * kd + q] * sep[q];
@@ -212,7 +224,7 @@ impl TwoChain {
             head[p] *= da[p * w + kd];
         }
         for p in 0..nb {
-            tail[nb - 1 - p] *= db[p * w + kd];
+            yb[p] *= db[p * w + kd];
         }
         for s in 0..kd {
             sep[s] *= self.ls[s * kd + s];
@@ -228,7 +240,7 @@ impl TwoChain {
             let xs = sep[s];
             for t in 0..kd {
                 head[m - kd + t] -= self.lsa[s * kd + t] * xs;
-                tail[kd - 1 - t] -= self.lsb[s * kd + t] * xs;
+                yb[nb - kd + t] -= self.lsb[s * kd + t] * xs;
             }
         }
         // Backward sweeps, interleaved.
@@ -243,14 +255,16 @@ impl TwoChain {
                 }
             }
             if p < nb {
-                let xi = tail[nb - 1 - p];
+                let xi = yb[p];
                 let row = &db[p * w + off..p * w + kd];
-                for (t, l) in row.iter().enumerate() {
-                    tail[nb - 1 - (j0 + t)] -= l * xi;
+                for (l, x) in row.iter().zip(&mut yb[j0..p]) {
+                    *x -= l * xi;
                 }
             }
         }
-        debug_assert_eq!(head.len() + sep.len() + tail.len(), n);
+        for (t, y) in tail.iter_mut().zip(yb.iter().rev()) {
+            *t = *y;
+        }
     }
 }
 
