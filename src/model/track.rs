@@ -12,7 +12,7 @@
 //!
 //! **Numbering.** DOFs are numbered station by station along x: at each rail node
 //! `[rail w, rail θ, sleeper, ballast | beam w, beam θ]` (those present), which keeps the
-//! half-bandwidth at 8 on the bridge and 5 off it.
+//! half-bandwidth at 6 (rail w at a sleeper station to rail θ of the next node, on the bridge).
 //!
 //! **Matrices.** Rail and beam: consistent Euler–Bernoulli elements ([`super::element`]).
 //! Beam element `e` (1-based) has `EI·Damage::stiffness_factor(e)`; its mass is unchanged.
@@ -407,7 +407,7 @@ mod tests {
     fn track_bridge_numbering_is_banded_and_masses_add_up() {
         let model = ModelParams::default();
         let tb = TrackBridge::assemble(&model, &Damage::none(), 10.0, 12.0, (0.0, 0.0));
-        assert!(tb.kd <= 8, "half-bandwidth {}", tb.kd);
+        assert_eq!(tb.kd, 6, "half-bandwidth");
         // Total vertical mass: rigid unit translation of every w DOF (rail, sleeper, ballast,
         // beam), uᵀMu over free DOFs equals the sum of the masses minus the clamped/supported
         // ends' shares: check against gravity instead, which uses the same consistent loads:

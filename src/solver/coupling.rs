@@ -20,11 +20,16 @@
 //! [ −E·Q̂ᵀZ       V  ] [q] = [ r_q + E·Q̂ᵀu₀   ]
 //! ```
 //!
-//! **Choice of the fast path (measured, see `benches/results/newmark.md`).** `nᵢ` combines the
-//! four rail unit vectors of its element, so `Z` and the entries `WᵀZ`, `Q̂ᵀZ` are gathers from
-//! the columns `B⁻¹e_j` of the rail DOFs the wheels visit. Those columns are computed once per
-//! pass ([`InverseColumns`]); each step is then one banded solve for `u₀`, a gather of ≤ 16×16
-//! entries, a 10×10 LU and ≤ 16 column AXPYs — no extra banded solve per step.
+//! **Choice of the fast path.** `nᵢ` combines the four rail unit vectors of its element, so
+//! `Z` and the entries `WᵀZ`, `Q̂ᵀZ` are gathers from the columns `B⁻¹e_j` of the rail DOFs the
+//! wheels visit. Those columns (≈ 680 for the paper pass) are computed once per pass
+//! ([`InverseColumns`], four right-hand sides at a time); each step is then one banded solve for
+//! `u₀` ([`super::twochain`]), a gather of ≤ 16×16 entries, a 10×10 LU and ≤ 16 column AXPYs —
+//! no extra banded solve per step. Rejected: a second banded solve per step for `Z·s` (a
+//! latency-bound sweep, slower than 16 vectorised AXPYs) and a Woodbury update with
+//! `Z = B⁻¹N` solved per step (4 extra solves). Measured split of a paper pass (perf, loaded
+//! 2-core machine): banded solve 35 %, `M`/`C` product 19 %, this update 16–18 %, setup
+//! (columns, factorisations, static state) ≈ 15 %.
 
 // Index loops mirror the matrix formulas in the docs; iterator rewrites would obscure them.
 #![allow(clippy::needless_range_loop)]

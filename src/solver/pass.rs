@@ -20,7 +20,9 @@
 //! **Time stepping.** Newmark-β on the whole system ([`super::newmark`]) with the matrices at
 //! `t_{n+1}`. The effective matrix splits into the constant banded `B = K + a₀M + a₁C` of the
 //! track + bridge (factored once per pass), the constant vehicle block `V`, and the moving
-//! coupling handled by the bordered update of [`super::coupling`].
+//! coupling handled by the bordered update of [`super::coupling`]. Per step: predictors, one
+//! fused `M·p_m + C·p_c` product ([`super::banded::BandPair`]), the moving-contact terms on
+//! ≤ 16 rail DOFs, one two-chain banded solve ([`super::twochain`]), the bordered update.
 //!
 //! **Initial state.** The static solution `K₀·U₀ = F` (gravity on every mass, the vehicle at
 //! rest at its start, so without the convective terms), zero velocity and acceleration: the
@@ -855,81 +857,38 @@ mod moving_force_tests {
 }
 
 #[cfg(test)]
-mod timing {
+mod failure_tests {
     use super::*;
-    /// On-CPU time of this thread, ns (Linux schedstat), to time under a loaded machine.
-    fn cpu_ns() -> u64 {
-        std::fs::read_to_string("/proc/thread-self/schedstat")
-            .ok()
-            .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-            .unwrap_or(0)
-    }
+
+    /// Newmark with β = 0.05, γ = ½ is only conditionally stable (ω·Δt ≤ 1/√(γ/2 − β) ≈ 2.2;
+    /// Bathe §9.4); the track's stiff rotational DOFs are far beyond that at Δt = 1.25 ms, so
+    /// the state overflows and the pass must stop with the step and time.
     #[test]
-    #[ignore]
-    fn timing_breakdown() {
-        let model = ModelParams::default();
-        let s = &model.simulation;
-        for _ in 0..3 {
-            let c0 = cpu_ns();
-            let r = rayleigh_coefficients(&model, &Damage::none()).unwrap();
-            let c1 = cpu_ns();
-            let tb = TrackBridge::assemble(&model, &Damage::none(), 40.0, 60.0, r);
-            let c2 = cpu_ns();
-            let mut sys = Coupled::new(&model, &Damage::none(), -10.0, 68.0, s.speed_mps).unwrap();
-            let c3 = cpu_ns();
-            for _ in 0..1870 {
-                sys.step().unwrap();
+    fn unstable_integration_reports_the_non_finite_step_and_time() {
+        let mut model = ModelParams::default();
+        model.simulation.newmark_beta = 0.05;
+        match simulate_pass(&model, &Damage::none()) {
+            Err(SolverError::NonFinite { step, time_s }) => {
+                assert!(step > 0);
+                let expected = step as f64 * model.simulation.dt_s;
+                assert!(
+                    (time_s - expected).abs() < 1e-12,
+                    "t {time_s} vs {expected}"
+                );
             }
-            let c4 = cpu_ns();
-            let _ = simulate_pass(&model, &Damage::none()).unwrap();
-            let c5 = cpu_ns();
-            let ms = |a: u64, b: u64| (b - a) as f64 * 1e-6;
-            eprintln!(
-                "n {} kd {} cpu ms: rayleigh {:.2} assemble {:.2} new {:.2} steps {:.2} full pass {:.2}",
-                tb.n,
-                tb.kd,
-                ms(c0, c1),
-                ms(c1, c2),
-                ms(c2, c3),
-                ms(c3, c4),
-                ms(c4, c5)
-            );
+            other => panic!("expected NonFinite, got {:?}", other.map(|r| r.len())),
         }
     }
-}
 
-#[cfg(test)]
-mod margin_probe {
-    use super::*;
     #[test]
-    #[ignore]
-    fn margin_probe() {
-        let base = ModelParams::default();
-        let r0 = simulate_pass(&base, &Damage::none()).unwrap();
-        for (b, a) in [(80.0, 120.0), (30.0, 55.0), (60.0, 60.0)] {
-            let mut m = base.clone();
-            m.track.margin_before_m = b;
-            m.track.margin_after_m = a;
-            let r = simulate_pass(&m, &Damage::none()).unwrap();
-            let peak = r0
-                .front_bogie_acc_mps2
-                .iter()
-                .fold(0.0f64, |x, v| x.max(v.abs()));
-            let d = r0
-                .front_bogie_acc_mps2
-                .iter()
-                .zip(&r.front_bogie_acc_mps2)
-                .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()));
-            let w = r0.front_bogie_on_bridge(base.span_m());
-            let dw = r0.front_bogie_acc_mps2[w.clone()]
-                .iter()
-                .zip(&r.front_bogie_acc_mps2[w])
-                .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()));
-            eprintln!(
-                "margins {b}/{a}: max diff {d:e} ({:.4} % of peak {peak:.4}), on-bridge {:.4} %",
-                100.0 * d / peak,
-                100.0 * dw / peak
-            );
+    fn too_short_track_after_the_bridge_is_a_clear_error() {
+        let mut model = ModelParams::default();
+        model.track.margin_after_m = 30.0;
+        match simulate_pass(&model, &Damage::none()) {
+            Err(SolverError::InvalidModel(msg)) => {
+                assert!(msg.contains("track.margin_after_m"), "{msg}");
+            }
+            other => panic!("expected InvalidModel, got {:?}", other.map(|r| r.len())),
         }
     }
 }
