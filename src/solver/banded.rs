@@ -277,12 +277,12 @@ impl BandedSym {
     }
 }
 
-/// Two symmetric banded matrices of the same shape (a mass and a damping matrix) stored as
-/// compressed rows over the union of their non-zeros (both triangles), for the fused product
+/// Two symmetric banded matrices of the same shape (a mass and a damping matrix), each stored
+/// as compressed rows of its own non-zeros (both triangles), for the fused product
 /// `y = M·x_m + C·x_c` of a Newmark right-hand side.
 ///
 /// Measured (perf, paper pass): the track + bridge band (kd = 6) is about half empty, and a
-/// row-compressed product with two accumulators beats both the symmetric band product (whose
+/// row-compressed product beats both the symmetric band product (whose
 /// scatter serialises) and diagonal (DIA) storage (13 sweeps through memory). Each `y[i]` sums
 /// its terms in a fixed order, so the result is deterministic.
 ///
@@ -292,10 +292,50 @@ impl BandedSym {
 pub struct BandPair {
     n: usize,
     kd: usize,
+    m: Csr,
+    c: Csr,
+}
+
+/// Compressed rows of one matrix; column indices point into a padded vector.
+#[derive(Debug, Clone)]
+struct Csr {
     row_start: Vec<u32>,
     col: Vec<u32>,
-    m: Vec<f64>,
-    c: Vec<f64>,
+    val: Vec<f64>,
+}
+
+impl Csr {
+    fn new(a: &BandedSym) -> Self {
+        let (n, kd) = (a.n, a.kd);
+        let mut row_start = Vec::with_capacity(n + 1);
+        let (mut col, mut val) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            row_start.push(col.len() as u32);
+            for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
+                let v = a.get(i, j);
+                if v != 0.0 {
+                    col.push((j + kd) as u32);
+                    val.push(v);
+                }
+            }
+        }
+        row_start.push(col.len() as u32);
+        Self {
+            row_start,
+            col,
+            val,
+        }
+    }
+
+    #[inline]
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+        let mut s = 0.0;
+        for (&j, &v) in self.col[a..b].iter().zip(&self.val[a..b]) {
+            s += v * x[j as usize];
+        }
+        s
+    }
 }
 
 impl BandPair {
@@ -309,28 +349,11 @@ impl BandPair {
             !m.factored && !c.factored,
             "BandPair from a factored matrix"
         );
-        let (n, kd) = (m.n, m.kd);
-        let mut row_start = Vec::with_capacity(n + 1);
-        let (mut col, mut vm, mut vc) = (Vec::new(), Vec::new(), Vec::new());
-        for i in 0..n {
-            row_start.push(col.len() as u32);
-            for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
-                let (a, b) = (m.get(i, j), c.get(i, j));
-                if a != 0.0 || b != 0.0 {
-                    col.push((j + kd) as u32);
-                    vm.push(a);
-                    vc.push(b);
-                }
-            }
-        }
-        row_start.push(col.len() as u32);
         Self {
-            n,
-            kd,
-            row_start,
-            col,
-            m: vm,
-            c: vc,
+            n: m.n,
+            kd: m.kd,
+            m: Csr::new(m),
+            c: Csr::new(c),
         }
     }
 
@@ -353,13 +376,7 @@ impl BandPair {
         assert_eq!(xc.len(), self.padded_len());
         assert_eq!(y.len(), self.n);
         for (i, yi) in y.iter_mut().enumerate() {
-            let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
-            let (mut sm, mut sc) = (0.0, 0.0);
-            for ((&j, &m), &c) in self.col[a..b].iter().zip(&self.m[a..b]).zip(&self.c[a..b]) {
-                sm += m * xm[j as usize];
-                sc += c * xc[j as usize];
-            }
-            *yi = sm + sc;
+            *yi = self.m.row_dot(i, xm) + self.c.row_dot(i, xc);
         }
     }
 }

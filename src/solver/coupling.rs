@@ -181,17 +181,41 @@ pub fn bordered_solve(
         a[4 + k][4..(NQ + 4)].copy_from_slice(&vmat[k][..NQ]);
         rhs[4 + k] = rq[k] + (0..4).map(|i| attach[i][k] * qu0[i]).sum::<f64>();
     }
+    // A body/bogie DOF with no stiffness, damping, mass or coupling at all (the pitch of a
+    // vehicle whose axles or bogies coincide, e.g. a 1-DOF-like sprung mass in a static solve)
+    // has an all-zero row and column and no load: it stays at zero.
+    for k in 4..S {
+        if a[k].iter().all(|&v| v == 0.0) && rhs[k] == 0.0 && (0..S).all(|r| a[r][k] == 0.0) {
+            a[k][k] = 1.0;
+        }
+    }
     let x = lu_solve(a, rhs);
+    // u += Σⱼ sⱼ·Zⱼ = Σⱼ Σ_b sⱼ·nⱼ[b]·B⁻¹e_b, four columns per sweep over u.
+    let mut terms: [(f64, &[f64]); 16] = [(0.0, &[]); 16];
+    let mut count = 0;
     for j in 0..4 {
-        let sj = x[j];
         for b in 0..4 {
             let Some(db) = sp[j].dofs[b] else { continue };
-            let c = sj * sp[j].n[b];
-            if c == 0.0 {
-                continue;
+            let c = x[j] * sp[j].n[b];
+            if c != 0.0 {
+                terms[count] = (c, cols.col(db));
+                count += 1;
             }
-            for (ui, gi) in u.iter_mut().zip(cols.col(db)) {
-                *ui += c * gi;
+        }
+    }
+    for group in terms[..count].chunks(4) {
+        match *group {
+            [(c0, g0), (c1, g1), (c2, g2), (c3, g3)] => {
+                for (k, ui) in u.iter_mut().enumerate() {
+                    *ui += c0 * g0[k] + c1 * g1[k] + c2 * g2[k] + c3 * g3[k];
+                }
+            }
+            _ => {
+                for &(c, g) in group {
+                    for (ui, gi) in u.iter_mut().zip(g) {
+                        *ui += c * gi;
+                    }
+                }
             }
         }
     }

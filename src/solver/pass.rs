@@ -892,3 +892,42 @@ mod failure_tests {
         }
     }
 }
+
+#[cfg(test)]
+mod sprung_mass_tests {
+    use super::*;
+
+    /// A 1-DOF-like vehicle (all axles at one point, negligible wheel and bogie masses, stiff
+    /// primary suspension) as the sprung-mass verification needs: the pass runs, and its
+    /// static state has the body sagging by m·g/k_total on its suspension (in series with the
+    /// stiff primary springs), relative to the wheel.
+    #[test]
+    fn one_dof_like_vehicle_runs_and_sags_by_mg_over_k() {
+        let mut model = ModelParams::default();
+        let v = &mut model.vehicle;
+        v.bogie_spacing_m = 0.0;
+        v.axle_spacing_m = 0.0;
+        v.wheel_mass_kg = 1e-3;
+        v.bogie_mass_kg = 1e-3;
+        v.bogie_inertia_kgm2 = 1e-3;
+        v.body_mass_kg = 5750.0;
+        v.primary_stiffness_npm = 1e12;
+        v.primary_damping_nspm = 0.0;
+        v.secondary_stiffness_npm = 1.595e6 / 2.0;
+        v.secondary_damping_nspm = 0.0;
+        model.simulation.free_vibration_s = 0.1;
+        let x1 = -model.simulation.approach_m;
+        let sys = Coupled::new(&model, &Damage::none(), x1, x1, 25.0).unwrap();
+        let contacts = sys.contacts(0.0).unwrap();
+        let zw = sys.wheel_state(&contacts, 0, false)[0];
+        let m = model.vehicle.total_mass_kg();
+        let sag = sys.q[0] - zw;
+        let expected = -5750.0 * 9.81 / 1.595e6 - (m - 4e-3) * 9.81 / 4e12;
+        assert!(
+            (sag - expected).abs() < 1e-6 * expected.abs(),
+            "body sag {sag} m, expected {expected} m"
+        );
+        let rec = simulate_pass(&model, &Damage::none()).unwrap();
+        assert!(rec.body_acc_mps2.iter().all(|a| a.is_finite()));
+    }
+}
