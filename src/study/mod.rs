@@ -3,6 +3,7 @@
 //! sections. The only module that touches toml/serde.
 pub mod diag;
 pub mod grid;
+pub mod model_spec;
 pub mod spec;
 pub mod types;
 pub mod validate;

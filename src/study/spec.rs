@@ -18,11 +18,7 @@ use serde::de::{MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
-// Until `study::model_spec` lands on main the model sections are read as plain tables.
-type RawVehicle = toml::Table;
-type RawTrack = toml::Table;
-type RawBridge = toml::Table;
-type RawSimulation = toml::Table;
+use super::model_spec::{RawBridge, RawSimulation, RawTrack, RawVehicle};
 
 /// A list of numbers, each with its span.
 pub type SpannedList = Spanned<Vec<Spanned<f64>>>;

@@ -26,6 +26,7 @@ use std::path::Path;
 use toml::Spanned;
 
 use super::diag::{Diagnostics, Problem, StudyErrors};
+use super::model_spec::{RawModel, check_model_shape};
 use super::spec::{
     ListOr, RawBackend, RawDamageGrid, RawDiscretisation, RawMethod, RawNoise, RawNoiseReference,
     RawOutputs, RawRange, RawScaleTable, RawStudy, RawWavelet, SpannedElements, SpannedList,
@@ -84,9 +85,23 @@ pub fn load(path: &Path) -> Result<Study, StudyErrors> {
 /// name (its stem) and as [`Study::source_path`].
 ///
 /// # Errors
-/// A TOML syntax error, an unknown field or a wrong type (one problem, toml's own message
-/// with the dotted field in front); otherwise every broken rule at once.
+/// A TOML syntax error; every unknown field or wrong type of the model sections; the first
+/// unknown field or wrong type elsewhere (toml's own message with the dotted field in
+/// front); otherwise every broken rule at once.
 pub fn from_toml_str(src: &str, path: &Path) -> Result<Study, StudyErrors> {
+    // The model sections' shape (unknown fields, wrong types) is checked first, all
+    // problems at once, by the model-file schema; serde then stops at its first problem.
+    let root = toml::de::DeTable::parse(src).map_err(|e| parse_error(src, path, &e))?;
+    // A study's `[damage]` is its own grid section, not the model file's `[damage]`.
+    let mut model_sections = toml::de::DeTable::new();
+    for (key, value) in root.get_ref().iter() {
+        if key.get_ref() != "damage" {
+            model_sections.insert(key.clone(), value.clone());
+        }
+    }
+    let mut shape = Diagnostics::new(path, src);
+    check_model_shape(&model_sections, src, &mut shape, false);
+    shape.finish(())?;
     let raw: RawStudy = toml::from_str(src).map_err(|e| parse_error(src, path, &e))?;
     Study::validate(raw, src, path)
 }
@@ -376,14 +391,18 @@ impl Study {
     ///
     /// # Errors
     /// Every problem found, each located at its field.
-    pub(crate) fn validate(raw: RawStudy, src: &str, path: &Path) -> Result<Study, StudyErrors> {
+    pub(crate) fn validate(
+        mut raw: RawStudy,
+        src: &str,
+        path: &Path,
+    ) -> Result<Study, StudyErrors> {
         let mut c = Checker {
             d: Diagnostics::new(path, src),
             src,
         };
 
         // The model first: element ranges, positions and scales depend on it.
-        let model = apply_model(&raw, &mut c);
+        let model = apply_model(&mut raw, &mut c);
 
         let name = match &raw.name {
             Some(s) if valid_name(s.get_ref()) => Some(s.get_ref().clone()),
@@ -512,24 +531,17 @@ fn valid_name(s: &str) -> bool {
 }
 
 /// The paper's model with the study's `[vehicle]`, `[track]`, `[bridge]`, `[simulation]`
-/// overrides.
-fn apply_model(raw: &RawStudy, c: &mut Checker<'_>) -> ModelParams {
-    // Until `study::model_spec` lands, a model section is rejected rather than ignored.
-    for (name, table) in [
-        ("vehicle", &raw.vehicle),
-        ("track", &raw.track),
-        ("bridge", &raw.bridge),
-        ("simulation", &raw.simulation),
-    ] {
-        if table.is_some() {
-            c.d.whole(
-                name,
-                "model overrides in a study file are not read yet",
-                "a section",
-            );
-        }
-    }
-    ModelParams::default()
+/// overrides (the model-file schema and its rules, `study::model_spec`).
+fn apply_model(raw: &mut RawStudy, c: &mut Checker<'_>) -> ModelParams {
+    let sections = RawModel {
+        vehicle: raw.vehicle.take(),
+        track: raw.track.take(),
+        bridge: raw.bridge.take(),
+        simulation: raw.simulation.take(),
+        // A study's damage is its own `[damage]` grid section, not the model file's.
+        damage: None,
+    };
+    sections.apply(ModelParams::default(), &mut c.d).0
 }
 
 fn speeds(raw: &RawStudy, model: &ModelParams, c: &mut Checker<'_>) -> Option<Vec<f64>> {
@@ -613,6 +625,16 @@ fn damage(
         }
     } else if let Some(pos) = &g.positions_m {
         positions(pos, g.length_m.as_ref(), model, c)
+    } else if let Some(&e) = DEFAULT_DAMAGE_ELEMENTS.iter().find(|&&e| e > n_el) {
+        c.d.whole(
+            "damage.elements",
+            &format!(
+                "must be an element in 1..={n_el} (bridge.elements); the default is the \
+                 paper's {DEFAULT_DAMAGE_ELEMENTS:?} (hint: set damage.elements for this bridge)"
+            ),
+            e,
+        );
+        None
     } else {
         Some(vec![DamageLocation {
             elements: DEFAULT_DAMAGE_ELEMENTS.to_vec(),
