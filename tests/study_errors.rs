@@ -1,0 +1,218 @@
+//! Bad study files (`tests/data/bad_studies/*.toml`): each gives its expected messages —
+//! file, line:column, dotted field and rule — through the library and through
+//! `driveby validate` (exit code 1, messages on stderr, nothing on stdout); the shipped
+//! studies validate (exit code 0).
+
+use std::path::PathBuf;
+
+use crate::common::{data, driveby};
+
+/// (file, the problems it must report in order, each as substrings of its message:
+/// `file:line:col: field: rule`, then the value). Lines and columns are counted by hand in
+/// the files.
+const CASES: &[(&str, &[&[&str]])] = &[
+    (
+        "unknown_field.toml",
+        &[&["unknown_field.toml:3:1: realisation: unknown field `realisation`, expected one of"]],
+    ),
+    (
+        "wrong_type.toml",
+        &[&["wrong_type.toml:3:10: noise.levels: invalid type: string \"1 %\", expected a list"]],
+    ),
+    (
+        "damage_too_large.toml",
+        &[&[
+            "damage_too_large.toml:3:21: damage.levels: must be in [0, 1)",
+            ", got 1",
+        ]],
+    ),
+    (
+        "negative_noise.toml",
+        &[&[
+            "negative_noise.toml:2:16: noise.levels: must be non-negative",
+            "got -0.01",
+        ]],
+    ),
+    (
+        "empty_damage_levels.toml",
+        &[&["empty_damage_levels.toml:3:10: damage.levels: must not be empty"]],
+    ),
+    (
+        "empty_noise_levels.toml",
+        &[&["empty_noise_levels.toml:2:14: noise.levels_pct: must not be empty"]],
+    ),
+    (
+        "empty_speeds.toml",
+        &[&["empty_speeds.toml:1:14: speeds_kmh: must not be empty"]],
+    ),
+    (
+        "element_out_of_range.toml",
+        &[&[
+            "element_out_of_range.toml:3:29: damage.locations[1]: must be an element in \
+             1..=74 (bridge.elements), got 75",
+        ]],
+    ),
+    (
+        "zero_realisations.toml",
+        &[&["zero_realisations.toml:1:16: realisations: must be at least 1, got 0"]],
+    ),
+    (
+        "pointwise_with_crn.toml",
+        &[&[
+            "pointwise_with_crn.toml:6:10: wavelet.method: ",
+            "needs method = \"direct\"",
+        ]],
+    ),
+    (
+        "scalogram_not_a_level.toml",
+        &[&[
+            "scalogram_not_a_level.toml:5:20: outputs.scalograms: must be one of the damage \
+             levels [0, 0.05, 0.1], got 0.2",
+        ]],
+    ),
+    (
+        "scales_above_nyquist.toml",
+        &[&[
+            "scales_above_nyquist.toml:3:10: wavelet.scales: ",
+            "Nyquist frequency 400 Hz",
+        ]],
+    ),
+    (
+        "unknown_variant.toml",
+        &[&["unknown_variant.toml:2:11: wavelet.backend: unknown variant `cuda`"]],
+    ),
+    (
+        "syntax_error.toml",
+        &[&["syntax_error.toml:2:1: missing comma between array elements"]],
+    ),
+    (
+        "model_section_problems.toml",
+        &[
+            &[
+                "model_section_problems.toml:3:1: bridge.elemnts: unknown field (did you mean \
+             `elements`?)",
+            ],
+            &["model_section_problems.toml:6:16: vehicle.body_mass_kg: must be a number"],
+        ],
+    ),
+    (
+        "several_problems.toml",
+        &[
+            &["several_problems.toml:2:16: realisations: must be at least 1, got 0"],
+            &["several_problems.toml:3:20: false_alarm_rate: must be in (0, 1), got 1.5"],
+            &["several_problems.toml:4:19: baseline_passes: must be at least 1, got 0"],
+            &["several_problems.toml:5:28: localisation_tolerance_m: must be positive, got -1"],
+            &["several_problems.toml:6:14: speeds_kmh: must not be empty"],
+            &["several_problems.toml:9:31: damage.levels.end: must be in [0, 1)"],
+            &["several_problems.toml:10:13: damage.elements: must be an element in 1..=74"],
+            &["several_problems.toml:13:16: noise.levels: must be non-negative"],
+            &["several_problems.toml:16:10: wavelet.scales: range end 10 is below its start 50"],
+            &["several_problems.toml:17:13: wavelet.precision: must be in 4..=20"],
+            &["several_problems.toml:20:17: bridge.damping_ratio: must be in [0, 1), got 1.5"],
+        ],
+    ),
+];
+
+fn bad(file: &str) -> PathBuf {
+    data(&format!("bad_studies/{file}"))
+}
+
+/// Each expected message is one reported problem, in order, and nothing else is reported.
+#[test]
+fn bad_studies_report_every_expected_problem() {
+    for (file, expected) in CASES {
+        let errors = match driveby::study::load(&bad(file)) {
+            Ok(_) => panic!("{file}: validated, expected {expected:?}"),
+            Err(e) => e,
+        };
+        let got: Vec<String> = errors.problems.iter().map(|p| p.to_string()).collect();
+        assert_eq!(
+            got.len(),
+            expected.len(),
+            "{file}: got {got:#?}, expected {expected:#?}"
+        );
+        for (i, (line, parts)) in got.iter().zip(expected.iter()).enumerate() {
+            for want in *parts {
+                assert!(
+                    line.contains(want),
+                    "{file}, problem {i}: got {line:?}, expected it to contain {want:?}"
+                );
+            }
+        }
+    }
+}
+
+/// Every file in the folder has a case, so a new bad study cannot go untested.
+#[test]
+fn every_bad_study_file_has_a_case() {
+    let dir = data("bad_studies");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    files.sort();
+    let mut cases: Vec<String> = CASES.iter().map(|(f, _)| f.to_string()).collect();
+    cases.sort();
+    assert_eq!(files, cases);
+}
+
+#[test]
+fn cli_validate_exits_1_with_the_messages_on_stderr() {
+    for (file, expected) in CASES {
+        let out = driveby().arg("validate").arg(bad(file)).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{file}: stderr {stderr}");
+        assert!(
+            out.stdout.is_empty(),
+            "{file}: stdout {:?}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        for want in expected.iter().flat_map(|parts| parts.iter()) {
+            assert!(
+                stderr.contains(want),
+                "{file}: stderr {stderr:?} lacks {want:?}"
+            );
+        }
+        assert_eq!(stderr.lines().count(), expected.len(), "{file}: {stderr}");
+    }
+}
+
+#[test]
+fn cli_validate_accepts_the_shipped_studies() {
+    let studies = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+    for (file, scenarios) in [
+        ("bowe2015.toml", "186 scenarios"),
+        ("quick.toml", "12 scenarios"),
+        ("robustness.toml", "576 scenarios"),
+    ] {
+        let out = driveby()
+            .arg("validate")
+            .arg(studies.join(file))
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{file}: stderr {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(stdout.contains(scenarios), "{file}: {stdout}");
+    }
+}
+
+#[test]
+fn cli_validate_names_a_missing_file() {
+    let out = driveby()
+        .arg("validate")
+        .arg(bad("no_such_study.toml"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("no_such_study.toml: cannot read the study file"),
+        "{stderr}"
+    );
+}
