@@ -178,7 +178,7 @@ fn written(src: &str, span: Range<usize>) -> String {
     }
 }
 
-/// A number as a message shows it: a fraction also in per cent.
+/// `[a, b, c]` for a message.
 fn fmt_list(values: &[f64]) -> String {
     let parts: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
     format!("[{}]", parts.join(", "))
@@ -227,12 +227,7 @@ impl<'a> Checker<'a> {
             None => Some(default),
             Some(s) if *s.get_ref() >= min => Some(*s.get_ref() as usize),
             Some(s) => {
-                let rule = if min == 1 {
-                    "must be at least 1".to_string()
-                } else {
-                    format!("must be at least {min}")
-                };
-                self.at(s, field, &rule, s.get_ref());
+                self.at(s, field, &format!("must be at least {min}"), s.get_ref());
                 None
             }
         }
@@ -331,8 +326,9 @@ impl<'a> Checker<'a> {
         Some(sorted.into_iter().map(|(x, _)| unit(x)).collect())
     }
 
-    /// `{ start, end, step }` expanded (values as written), each carrying the table's span
-    /// of the value that generated it (start's, for simplicity of messages: the range).
+    /// `{ start, end, step }` expanded (values as written, end included within 1e-9·step),
+    /// each carrying the span of `start`. `start` and `end` are checked by `ok`, so every
+    /// value between them passes an interval rule too.
     fn range(
         &mut self,
         r: &RawRange,
@@ -443,19 +439,24 @@ impl Study {
             // false-alarm rate is not controlled.
             let needed = (1.0 / alpha - 1e-9).ceil() as usize;
             if n < needed {
-                let (field, span) = match (&raw.null_pairs, &raw.realisations) {
+                // Located at what was written: null_pairs, else the rate, else realisations
+                // (the defaults, 1000 pairs at α = 0.05, pass).
+                let (field, span) = match (&raw.null_pairs, &raw.false_alarm_rate) {
                     (Some(s), _) => ("null_pairs", s.span()),
-                    (None, Some(s)) => ("realisations", s.span()),
-                    (None, None) => ("null_pairs", 0..0),
+                    (None, Some(s)) => ("false_alarm_rate", s.span()),
+                    (None, None) => (
+                        "realisations",
+                        raw.realisations.as_ref().map_or(0..0, |s| s.span()),
+                    ),
                 };
                 c.d.at(
                     span,
                     field,
                     &format!(
-                        "must be at least 1/false_alarm_rate = {needed} null pairs for the \
-                         (1 − α) quantile (hint: raise null_pairs)"
+                        "needs null_pairs ≥ 1/false_alarm_rate = {needed} for the (1 − α) \
+                         quantile of the null distribution (hint: raise null_pairs)"
                     ),
-                    n,
+                    format!("null_pairs = {n}"),
                 );
             }
         }
@@ -533,6 +534,29 @@ fn valid_name(s: &str) -> bool {
 /// The paper's model with the study's `[vehicle]`, `[track]`, `[bridge]`, `[simulation]`
 /// overrides (the model-file schema and its rules, `study::model_spec`).
 fn apply_model(raw: &mut RawStudy, c: &mut Checker<'_>) -> ModelParams {
+    // A study's speeds are its grid axis; a model speed beside them would be silently unused.
+    if raw.speeds_kmh.is_some() || raw.speeds_mps.is_some() {
+        let sim = raw.simulation.as_ref();
+        for (name, v) in [
+            (
+                "simulation.speed_kmh",
+                sim.and_then(|s| s.speed_kmh.as_ref()),
+            ),
+            (
+                "simulation.speed_mps",
+                sim.and_then(|s| s.speed_mps.as_ref()),
+            ),
+        ] {
+            if let Some(v) = v {
+                c.at(
+                    v,
+                    name,
+                    "the study's speeds_kmh / speeds_mps set the speeds; give one or the other",
+                    v.get_ref(),
+                );
+            }
+        }
+    }
     let sections = RawModel {
         vehicle: raw.vehicle.take(),
         track: raw.track.take(),
@@ -1216,6 +1240,15 @@ mod tests {
         assert_eq!(s.damage_locations[1].elements, vec![40]);
         let s = study("speeds_mps = [30]\n");
         assert_close(&s.speeds_mps, &[30.0], 0.0);
+        // Without a grid axis the model's speed is the only speed.
+        let s = study("[simulation]\nspeed_kmh = 90\n");
+        assert_close(&s.speeds_mps, &[25.0], 1e-12);
+        let p = problems("speeds_kmh = [80]\n[simulation]\nspeed_kmh = 90\n");
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert!(
+            p[0].starts_with("t.toml:3:13: simulation.speed_kmh: "),
+            "{p:?}"
+        );
     }
 
     #[test]
@@ -1249,9 +1282,17 @@ mod tests {
         assert_eq!(
             p,
             vec![
-                "t.toml:1:16: realisations: must be at least 1/false_alarm_rate = 20 null \
-                 pairs for the (1 − α) quantile (hint: raise null_pairs), got 10"
+                "t.toml:1:16: realisations: needs null_pairs ≥ 1/false_alarm_rate = 20 for \
+                 the (1 − α) quantile of the null distribution (hint: raise null_pairs), got \
+                 null_pairs = 10"
             ]
+        );
+        let p = problems("false_alarm_rate = 0.0001\n");
+        assert!(
+            p[0].starts_with(
+                "t.toml:1:20: false_alarm_rate: needs null_pairs ≥ 1/false_alarm_rate = 10000"
+            ),
+            "{p:?}"
         );
         let s = study("realisations = 10\nnull_pairs = 20\n");
         assert_eq!((s.realisations, s.null_pairs), (10, 20));
