@@ -32,6 +32,7 @@ use super::spec::{
     RawOutputs, RawRange, RawScaleTable, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
 use super::types::{DamageLocation, Method, Outputs, Study};
+use crate::detect::stats::min_null_samples;
 use crate::model::ModelParams;
 use crate::noise::NoiseReference;
 use crate::wavelet::{BackendChoice, CwtError, Discretisation, ScaleSpec};
@@ -435,9 +436,9 @@ impl Study {
             DEFAULT_FALSE_ALARM_RATE,
         );
         if let (Some(n), Some(alpha)) = (null_pairs, false_alarm_rate) {
-            // With fewer than 1/α null DIs the (1 − α) quantile is the sample maximum and the
-            // false-alarm rate is not controlled.
-            let needed = (1.0 / alpha - 1e-9).ceil() as usize;
+            // With fewer null DIs than this the conformal (1 − α) threshold is +∞ and nothing
+            // is ever detected (detect::stats: k = ⌈(1 − α)(n + 1)⌉ > n).
+            let needed = min_null_samples(alpha);
             if n < needed {
                 // Located at what was written: null_pairs, else the rate, else realisations
                 // (the defaults, 1000 pairs at α = 0.05, pass).
@@ -453,8 +454,8 @@ impl Study {
                     span,
                     field,
                     &format!(
-                        "needs null_pairs ≥ 1/false_alarm_rate = {needed} for the (1 − α) \
-                         quantile of the null distribution (hint: raise null_pairs)"
+                        "needs null_pairs ≥ {needed} for a finite (1 − α) threshold at \
+                         false_alarm_rate = {alpha} (hint: raise null_pairs)"
                     ),
                     format!("null_pairs = {n}"),
                 );
@@ -1282,20 +1283,20 @@ mod tests {
         assert_eq!(
             p,
             vec![
-                "t.toml:1:16: realisations: needs null_pairs ≥ 1/false_alarm_rate = 20 for \
-                 the (1 − α) quantile of the null distribution (hint: raise null_pairs), got \
+                "t.toml:1:16: realisations: needs null_pairs ≥ 19 for a finite (1 − α) \
+                 threshold at false_alarm_rate = 0.05 (hint: raise null_pairs), got \
                  null_pairs = 10"
             ]
         );
         let p = problems("false_alarm_rate = 0.0001\n");
         assert!(
-            p[0].starts_with(
-                "t.toml:1:20: false_alarm_rate: needs null_pairs ≥ 1/false_alarm_rate = 10000"
-            ),
+            p[0].starts_with("t.toml:1:20: false_alarm_rate: needs null_pairs ≥ 9999 "),
             "{p:?}"
         );
-        let s = study("realisations = 10\nnull_pairs = 20\n");
-        assert_eq!((s.realisations, s.null_pairs), (10, 20));
+        // 19 is the smallest n with ⌈0.95 (n + 1)⌉ ≤ n.
+        let s = study("realisations = 10\nnull_pairs = 19\n");
+        assert_eq!((s.realisations, s.null_pairs), (10, 19));
+        assert_eq!(problems("null_pairs = 18\n").len(), 1);
     }
 
     #[test]
