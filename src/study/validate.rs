@@ -6,6 +6,12 @@
 //! [`load`] is the only function here that touches the file system; it reads the file and
 //! calls [`from_toml_str`], so tests never need a file.
 //!
+//! Order of checks: TOML syntax; the shape of the model sections (`[vehicle]`, `[track]`,
+//! `[bridge]`, `[simulation]`: every unknown field and wrong type, by `study::model_spec`);
+//! serde into [`RawStudy`] (its first unknown field or wrong type, with the dotted field
+//! found from the error's span); then every rule below and of the model sections at once,
+//! sorted by line.
+//!
 //! Resolution rules (also in README "Study files"):
 //! - grid axes (speeds, damage levels, noise levels) are sorted ascending and must be
 //!   distinct; range forms `{ start, end, step }` include `end` (within 1e-9·step) and are
@@ -14,7 +20,10 @@
 //!   0.545 m) selects, for each position x, the elements that overlap
 //!   [x − length/2, x + length/2] by more than 1e-9 of an element length; the interval must
 //!   lie on the bridge;
-//! - the speeds default to the model's `simulation.speed_mps` (120 km/h);
+//! - the speeds default to the model's `simulation.speed_mps` (120 km/h); a model speed
+//!   beside `speeds_kmh` / `speeds_mps` is an error (it would be silently unused);
+//! - `null_pairs` must give a finite conformal threshold (`detect::stats::min_null_samples`:
+//!   19 at α = 0.05);
 //! - `wavelet.method` defaults to `crn`, or to `direct` when `noise.reference = "pointwise"`
 //!   (common random numbers need one noise scale per signal);
 //! - `outputs.scalograms` defaults to those of 10 % and 20 % that are damage levels of the
