@@ -6,7 +6,8 @@
 //! (Golub & Van Loan, *Matrix Computations*, §8.7.2).
 //!
 //! The bridge's Rayleigh damping `C = a·M + b·K` takes ζ on the bare (possibly damaged) beam's
-//! first two modes: `a = 2ζ·ω₁ω₂/(ω₁ + ω₂)`, `b = 2ζ/(ω₁ + ω₂)` (Chopra, *Dynamics of
+//! first two modes (found per pass by Sturm-sequence bisection on the banded beam, not by a
+//! dense eigen-solution): `a = 2ζ·ω₁ω₂/(ω₁ + ω₂)`, `b = 2ζ/(ω₁ + ω₂)` (Chopra, *Dynamics of
 //! Structures*, Eq. 11.4.9 with ζ₁ = ζ₂ = ζ).
 //!
 //! **(choice)** [`coupled_modes`] analyses the track + bridge with the track margins capped at
@@ -120,13 +121,83 @@ pub fn rayleigh_coefficients(
     model: &ModelParams,
     damage: &Damage,
 ) -> Result<(f64, f64), SolverError> {
-    let f = beam_frequencies_hz(model, damage, 2)?;
-    let (w1, w2) = (
-        2.0 * std::f64::consts::PI * f[0],
-        2.0 * std::f64::consts::PI * f[1],
-    );
+    let beam = BareBeam::assemble(model, damage);
+    if beam.n < 2 {
+        return Err(SolverError::InvalidModel(format!(
+            "the beam has {} DOFs, Rayleigh damping needs two modes",
+            beam.n
+        )));
+    }
+    let w1 = lowest_eigenvalue_by_bisection(&beam.m, &beam.k, 1)?.sqrt();
+    let w2 = lowest_eigenvalue_by_bisection(&beam.m, &beam.k, 2)?.sqrt();
     let z = model.bridge.damping_ratio;
     Ok((2.0 * z * w1 * w2 / (w1 + w2), 2.0 * z / (w1 + w2)))
+}
+
+/// Number of eigenvalues of `K·φ = λ·M·φ` below `sigma`: the number of negative pivots of the
+/// LDLᵀ of `K − σ·M` (Sylvester's law of inertia; Bathe, *Finite Element Procedures*, §11.4.3,
+/// the Sturm sequence check). Unpivoted banded LDLᵀ; an exactly zero pivot is nudged negative.
+fn count_below(m: &BandedSym, k: &BandedSym, sigma: f64) -> usize {
+    let (n, kd) = (k.n(), k.kd());
+    let mut l = vec![0.0; n * (kd + 1)]; // row i: L[i][i−kd..i], then D[i]
+    let mut d = vec![0.0; n];
+    let mut neg = 0;
+    for i in 0..n {
+        let j0 = i.saturating_sub(kd);
+        for j in j0..i {
+            let mut v = k.get(i, j) - sigma * m.get(i, j);
+            for q in j0.max(j.saturating_sub(kd))..j {
+                v -= l[i * (kd + 1) + (q + kd - i)] * d[q] * l[j * (kd + 1) + (q + kd - j)];
+            }
+            l[i * (kd + 1) + (j + kd - i)] = v / d[j];
+        }
+        let mut v = k.get(i, i) - sigma * m.get(i, i);
+        for q in j0..i {
+            v -= l[i * (kd + 1) + (q + kd - i)].powi(2) * d[q];
+        }
+        if v == 0.0 {
+            v = -f64::MIN_POSITIVE;
+        }
+        if v < 0.0 {
+            neg += 1;
+        }
+        d[i] = v;
+    }
+    neg
+}
+
+/// The `index`-th (1-based) smallest eigenvalue of `K·φ = λ·M·φ` (both SPD banded) by
+/// bisection on the Sturm count [`count_below`], to relative precision 1e-15. A few dozen
+/// banded factorisations: far cheaper per pass than a dense eigen-solution.
+fn lowest_eigenvalue_by_bisection(
+    m: &BandedSym,
+    k: &BandedSym,
+    index: usize,
+) -> Result<f64, SolverError> {
+    let mut hi = 1.0;
+    let mut tries = 0;
+    while count_below(m, k, hi) < index {
+        hi *= 4.0;
+        tries += 1;
+        if tries > 200 {
+            return Err(SolverError::InvalidModel(
+                "no beam eigenvalue found below 4^200".into(),
+            ));
+        }
+    }
+    let mut lo = 0.0;
+    while hi - lo > 1e-15 * hi {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if count_below(m, k, mid) >= index {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(0.5 * (lo + hi))
 }
 
 /// The first `count` modes of the track + bridge system without the vehicle (margins capped
@@ -234,7 +305,12 @@ mod tests {
         for fi in f {
             let w = 2.0 * std::f64::consts::PI * fi;
             let z = a / (2.0 * w) + b * w / 2.0;
-            assert!((z - 0.01).abs() < 1e-12, "zeta at {fi} Hz = {z}");
+            // The coefficients come from Sturm bisection, the frequencies here from the dense
+            // eigen-solution: both resolve λ₁ to ≈ ε·λ_max/λ₁ ≈ 1e-9 relative.
+            assert!(
+                (z - 0.01).abs() < 1e-7 * 0.01,
+                "zeta at {fi} Hz = {z}, expected 0.01"
+            );
         }
     }
 
