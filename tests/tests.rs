@@ -2,5 +2,6 @@
 
 mod common;
 mod stats;
+mod study_errors;
 mod study_run;
 mod wavelet_cpu;

@@ -6,6 +6,12 @@
 //! [`load`] is the only function here that touches the file system; it reads the file and
 //! calls [`from_toml_str`], so tests never need a file.
 //!
+//! Order of checks: TOML syntax; the shape of the model sections (`[vehicle]`, `[track]`,
+//! `[bridge]`, `[simulation]`: every unknown field and wrong type, by `study::model_spec`);
+//! serde into [`RawStudy`] (its first unknown field or wrong type, with the dotted field
+//! found from the error's span); then every rule below and of the model sections at once,
+//! sorted by line.
+//!
 //! Resolution rules (also in README "Study files"):
 //! - grid axes (speeds, damage levels, noise levels) are sorted ascending and must be
 //!   distinct; range forms `{ start, end, step }` include `end` (within 1e-9·step) and are
@@ -14,7 +20,10 @@
 //!   0.545 m) selects, for each position x, the elements that overlap
 //!   [x − length/2, x + length/2] by more than 1e-9 of an element length; the interval must
 //!   lie on the bridge;
-//! - the speeds default to the model's `simulation.speed_mps` (120 km/h);
+//! - the speeds default to the model's `simulation.speed_mps` (120 km/h); a model speed
+//!   beside `speeds_kmh` / `speeds_mps` is an error (it would be silently unused);
+//! - `null_pairs` must give a finite conformal threshold (`detect::stats::min_null_samples`:
+//!   19 at α = 0.05);
 //! - `wavelet.method` defaults to `crn`, or to `direct` when `noise.reference = "pointwise"`
 //!   (common random numbers need one noise scale per signal);
 //! - `outputs.scalograms` defaults to those of 10 % and 20 % that are damage levels of the
@@ -26,11 +35,13 @@ use std::path::Path;
 use toml::Spanned;
 
 use super::diag::{Diagnostics, Problem, StudyErrors};
+use super::model_spec::{RawModel, check_model_shape};
 use super::spec::{
     ListOr, RawBackend, RawDamageGrid, RawDiscretisation, RawMethod, RawNoise, RawNoiseReference,
     RawOutputs, RawRange, RawScaleTable, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
 use super::types::{DamageLocation, Method, Outputs, Study};
+use crate::detect::stats::min_null_samples;
 use crate::model::ModelParams;
 use crate::noise::NoiseReference;
 use crate::wavelet::{BackendChoice, CwtError, Discretisation, ScaleSpec};
@@ -84,9 +95,23 @@ pub fn load(path: &Path) -> Result<Study, StudyErrors> {
 /// name (its stem) and as [`Study::source_path`].
 ///
 /// # Errors
-/// A TOML syntax error, an unknown field or a wrong type (one problem, toml's own message
-/// with the dotted field in front); otherwise every broken rule at once.
+/// A TOML syntax error; every unknown field or wrong type of the model sections; the first
+/// unknown field or wrong type elsewhere (toml's own message with the dotted field in
+/// front); otherwise every broken rule at once.
 pub fn from_toml_str(src: &str, path: &Path) -> Result<Study, StudyErrors> {
+    // The model sections' shape (unknown fields, wrong types) is checked first, all
+    // problems at once, by the model-file schema; serde then stops at its first problem.
+    let root = toml::de::DeTable::parse(src).map_err(|e| parse_error(src, path, &e))?;
+    // A study's `[damage]` is its own grid section, not the model file's `[damage]`.
+    let mut model_sections = toml::de::DeTable::new();
+    for (key, value) in root.get_ref().iter() {
+        if key.get_ref() != "damage" {
+            model_sections.insert(key.clone(), value.clone());
+        }
+    }
+    let mut shape = Diagnostics::new(path, src);
+    check_model_shape(&model_sections, src, &mut shape, false);
+    shape.finish(())?;
     let raw: RawStudy = toml::from_str(src).map_err(|e| parse_error(src, path, &e))?;
     Study::validate(raw, src, path)
 }
@@ -163,7 +188,7 @@ fn written(src: &str, span: Range<usize>) -> String {
     }
 }
 
-/// A number as a message shows it: a fraction also in per cent.
+/// `[a, b, c]` for a message.
 fn fmt_list(values: &[f64]) -> String {
     let parts: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
     format!("[{}]", parts.join(", "))
@@ -212,12 +237,7 @@ impl<'a> Checker<'a> {
             None => Some(default),
             Some(s) if *s.get_ref() >= min => Some(*s.get_ref() as usize),
             Some(s) => {
-                let rule = if min == 1 {
-                    "must be at least 1".to_string()
-                } else {
-                    format!("must be at least {min}")
-                };
-                self.at(s, field, &rule, s.get_ref());
+                self.at(s, field, &format!("must be at least {min}"), s.get_ref());
                 None
             }
         }
@@ -316,8 +336,9 @@ impl<'a> Checker<'a> {
         Some(sorted.into_iter().map(|(x, _)| unit(x)).collect())
     }
 
-    /// `{ start, end, step }` expanded (values as written), each carrying the table's span
-    /// of the value that generated it (start's, for simplicity of messages: the range).
+    /// `{ start, end, step }` expanded (values as written, end included within 1e-9·step),
+    /// each carrying the span of `start`. `start` and `end` are checked by `ok`, so every
+    /// value between them passes an interval rule too.
     fn range(
         &mut self,
         r: &RawRange,
@@ -376,14 +397,18 @@ impl Study {
     ///
     /// # Errors
     /// Every problem found, each located at its field.
-    pub(crate) fn validate(raw: RawStudy, src: &str, path: &Path) -> Result<Study, StudyErrors> {
+    pub(crate) fn validate(
+        mut raw: RawStudy,
+        src: &str,
+        path: &Path,
+    ) -> Result<Study, StudyErrors> {
         let mut c = Checker {
             d: Diagnostics::new(path, src),
             src,
         };
 
         // The model first: element ranges, positions and scales depend on it.
-        let model = apply_model(&raw, &mut c);
+        let model = apply_model(&mut raw, &mut c);
 
         let name = match &raw.name {
             Some(s) if valid_name(s.get_ref()) => Some(s.get_ref().clone()),
@@ -420,23 +445,28 @@ impl Study {
             DEFAULT_FALSE_ALARM_RATE,
         );
         if let (Some(n), Some(alpha)) = (null_pairs, false_alarm_rate) {
-            // With fewer than 1/α null DIs the (1 − α) quantile is the sample maximum and the
-            // false-alarm rate is not controlled.
-            let needed = (1.0 / alpha - 1e-9).ceil() as usize;
+            // With fewer null DIs than this the conformal (1 − α) threshold is +∞ and nothing
+            // is ever detected (detect::stats: k = ⌈(1 − α)(n + 1)⌉ > n).
+            let needed = min_null_samples(alpha);
             if n < needed {
-                let (field, span) = match (&raw.null_pairs, &raw.realisations) {
+                // Located at what was written: null_pairs, else the rate, else realisations
+                // (the defaults, 1000 pairs at α = 0.05, pass).
+                let (field, span) = match (&raw.null_pairs, &raw.false_alarm_rate) {
                     (Some(s), _) => ("null_pairs", s.span()),
-                    (None, Some(s)) => ("realisations", s.span()),
-                    (None, None) => ("null_pairs", 0..0),
+                    (None, Some(s)) => ("false_alarm_rate", s.span()),
+                    (None, None) => (
+                        "realisations",
+                        raw.realisations.as_ref().map_or(0..0, |s| s.span()),
+                    ),
                 };
                 c.d.at(
                     span,
                     field,
                     &format!(
-                        "must be at least 1/false_alarm_rate = {needed} null pairs for the \
-                         (1 − α) quantile (hint: raise null_pairs)"
+                        "needs null_pairs ≥ {needed} for a finite (1 − α) threshold at \
+                         false_alarm_rate = {alpha} (hint: raise null_pairs)"
                     ),
-                    n,
+                    format!("null_pairs = {n}"),
                 );
             }
         }
@@ -512,24 +542,40 @@ fn valid_name(s: &str) -> bool {
 }
 
 /// The paper's model with the study's `[vehicle]`, `[track]`, `[bridge]`, `[simulation]`
-/// overrides.
-fn apply_model(raw: &RawStudy, c: &mut Checker<'_>) -> ModelParams {
-    // Until `study::model_spec` lands, a model section is rejected rather than ignored.
-    for (name, table) in [
-        ("vehicle", &raw.vehicle),
-        ("track", &raw.track),
-        ("bridge", &raw.bridge),
-        ("simulation", &raw.simulation),
-    ] {
-        if table.is_some() {
-            c.d.whole(
-                name,
-                "model overrides in a study file are not read yet",
-                "a section",
-            );
+/// overrides (the model-file schema and its rules, `study::model_spec`).
+fn apply_model(raw: &mut RawStudy, c: &mut Checker<'_>) -> ModelParams {
+    // A study's speeds are its grid axis; a model speed beside them would be silently unused.
+    if raw.speeds_kmh.is_some() || raw.speeds_mps.is_some() {
+        let sim = raw.simulation.as_ref();
+        for (name, v) in [
+            (
+                "simulation.speed_kmh",
+                sim.and_then(|s| s.speed_kmh.as_ref()),
+            ),
+            (
+                "simulation.speed_mps",
+                sim.and_then(|s| s.speed_mps.as_ref()),
+            ),
+        ] {
+            if let Some(v) = v {
+                c.at(
+                    v,
+                    name,
+                    "the study's speeds_kmh / speeds_mps set the speeds; give one or the other",
+                    v.get_ref(),
+                );
+            }
         }
     }
-    ModelParams::default()
+    let sections = RawModel {
+        vehicle: raw.vehicle.take(),
+        track: raw.track.take(),
+        bridge: raw.bridge.take(),
+        simulation: raw.simulation.take(),
+        // A study's damage is its own `[damage]` grid section, not the model file's.
+        damage: None,
+    };
+    sections.apply(ModelParams::default(), &mut c.d).0
 }
 
 fn speeds(raw: &RawStudy, model: &ModelParams, c: &mut Checker<'_>) -> Option<Vec<f64>> {
@@ -613,6 +659,16 @@ fn damage(
         }
     } else if let Some(pos) = &g.positions_m {
         positions(pos, g.length_m.as_ref(), model, c)
+    } else if let Some(&e) = DEFAULT_DAMAGE_ELEMENTS.iter().find(|&&e| e > n_el) {
+        c.d.whole(
+            "damage.elements",
+            &format!(
+                "must be an element in 1..={n_el} (bridge.elements); the default is the \
+                 paper's {DEFAULT_DAMAGE_ELEMENTS:?} (hint: set damage.elements for this bridge)"
+            ),
+            e,
+        );
+        None
     } else {
         Some(vec![DamageLocation {
             elements: DEFAULT_DAMAGE_ELEMENTS.to_vec(),
@@ -1194,6 +1250,15 @@ mod tests {
         assert_eq!(s.damage_locations[1].elements, vec![40]);
         let s = study("speeds_mps = [30]\n");
         assert_close(&s.speeds_mps, &[30.0], 0.0);
+        // Without a grid axis the model's speed is the only speed.
+        let s = study("[simulation]\nspeed_kmh = 90\n");
+        assert_close(&s.speeds_mps, &[25.0], 1e-12);
+        let p = problems("speeds_kmh = [80]\n[simulation]\nspeed_kmh = 90\n");
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert!(
+            p[0].starts_with("t.toml:3:13: simulation.speed_kmh: "),
+            "{p:?}"
+        );
     }
 
     #[test]
@@ -1227,12 +1292,20 @@ mod tests {
         assert_eq!(
             p,
             vec![
-                "t.toml:1:16: realisations: must be at least 1/false_alarm_rate = 20 null \
-                 pairs for the (1 − α) quantile (hint: raise null_pairs), got 10"
+                "t.toml:1:16: realisations: needs null_pairs ≥ 19 for a finite (1 − α) \
+                 threshold at false_alarm_rate = 0.05 (hint: raise null_pairs), got \
+                 null_pairs = 10"
             ]
         );
-        let s = study("realisations = 10\nnull_pairs = 20\n");
-        assert_eq!((s.realisations, s.null_pairs), (10, 20));
+        let p = problems("false_alarm_rate = 0.0001\n");
+        assert!(
+            p[0].starts_with("t.toml:1:20: false_alarm_rate: needs null_pairs ≥ 9999 "),
+            "{p:?}"
+        );
+        // 19 is the smallest n with ⌈0.95 (n + 1)⌉ ≤ n.
+        let s = study("realisations = 10\nnull_pairs = 19\n");
+        assert_eq!((s.realisations, s.null_pairs), (10, 19));
+        assert_eq!(problems("null_pairs = 18\n").len(), 1);
     }
 
     #[test]
