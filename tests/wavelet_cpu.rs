@@ -4,7 +4,8 @@
 
 use std::f64::consts::PI;
 
-use driveby::wavelet::{CwtBackend, CwtPlan, DirectCwt, Discretisation, Precision};
+use driveby::wavelet::cpu::ForceMethod;
+use driveby::wavelet::{CpuCwt, CwtBackend, CwtPlan, DirectCwt, Discretisation, Peak, Precision};
 
 /// ψ(t) = C (1 − t²) e^(−t²/2), C = 2/(√3 π^¼), written out here (CWT_CONVENTIONS.md).
 fn psi(t: f64) -> f64 {
@@ -195,5 +196,334 @@ fn direct_pywt_matches_pywavelets_golden() {
         .unwrap();
         let got = transform_all(&DirectCwt, &plan, &x);
         assert_close(&format!("golden p {p}, scale {a}"), &got, &want, 1e-12);
+    }
+}
+
+/// A seeded pseudo-random signal in [−1, 1) (SplitMix64, written out here).
+fn random_signal(n: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed;
+    (0..n)
+        .map(|_| {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        })
+        .collect()
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn cpu_sampled_f64_matches_direct_sum() {
+    // Lengths with and without a fast FFT size, scales from tiny (direct path) to long
+    // filters (FFT path), a batch of three signals.
+    for &n in &[97usize, 1000, 4096] {
+        let signals: Vec<f64> = (0..3).flat_map(|b| random_signal(n, 11 + b)).collect();
+        let scales = [0.7, 1.0, 3.0, 10.0, 17.25, 50.0, 120.0];
+        let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+        let got = transform_all(&CpuCwt::new(), &plan, &signals);
+        for b in 0..3 {
+            for (s, &a) in scales.iter().enumerate() {
+                let want = sampled_by_definition(&signals[b * n..(b + 1) * n], a);
+                let off = (b * scales.len() + s) * n;
+                assert_close(
+                    &format!("N {n}, signal {b}, scale {a}"),
+                    &got[off..off + n],
+                    &want,
+                    1e-10,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn cpu_fft_path_matches_direct_path() {
+    for disc in [
+        Discretisation::Sampled,
+        Discretisation::Pywt { precision: 10 },
+    ] {
+        for &n in &[64usize, 777, 2048] {
+            let signals: Vec<f64> = (0..2).flat_map(|b| random_signal(n, 5 + b)).collect();
+            let scales = [1.0, 2.5, 10.0, 25.5, 50.0, 80.0, 200.0];
+            let plan = CwtPlan::try_new(&scales, n, disc, Precision::F64).unwrap();
+            let cpu = CpuCwt::new();
+            let mut fft = vec![f64::NAN; 2 * scales.len() * n];
+            let mut direct = fft.clone();
+            cpu.transform_with(&plan, ForceMethod::Fft, &signals, 0..n, &mut fft)
+                .unwrap();
+            cpu.transform_with(&plan, ForceMethod::Direct, &signals, 0..n, &mut direct)
+                .unwrap();
+            assert_close(&format!("{disc:?}, N {n}"), &fft, &direct, 1e-10);
+        }
+    }
+}
+
+#[test]
+fn cpu_pywt_f64_matches_step_by_step_and_golden() {
+    let x = golden_signal(500);
+    for p in [10, 12] {
+        let scales = [1.0, 3.7, 10.0, 25.5, 50.0, 100.0];
+        let plan = CwtPlan::try_new(
+            &scales,
+            500,
+            Discretisation::Pywt { precision: p },
+            Precision::F64,
+        )
+        .unwrap();
+        let got = transform_all(&CpuCwt::new(), &plan, &x);
+        for (s, &a) in scales.iter().enumerate() {
+            let want = pywt_step_by_step(&x, a, p);
+            assert_close(
+                &format!("p {p}, scale {a}"),
+                &got[s * 500..(s + 1) * 500],
+                &want,
+                1e-12,
+            );
+        }
+    }
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/golden/pywt_mexh.json"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let n = doc["len"].as_u64().unwrap() as usize;
+    let x = golden_signal(n);
+    for case in doc["cases"].as_array().unwrap() {
+        let p = case["precision"].as_u64().unwrap() as u32;
+        let a = case["scale"].as_f64().unwrap();
+        let want: Vec<f64> = case["coefficients"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let plan = CwtPlan::try_new(
+            &[a],
+            n,
+            Discretisation::Pywt { precision: p },
+            Precision::F64,
+        )
+        .unwrap();
+        let got = transform_all(&CpuCwt::new(), &plan, &x);
+        assert_close(&format!("golden p {p}, scale {a}"), &got, &want, 1e-12);
+    }
+}
+
+#[test]
+fn cpu_f32_matches_f64() {
+    for disc in [
+        Discretisation::Sampled,
+        Discretisation::Pywt { precision: 12 },
+    ] {
+        let n = 3000;
+        let signals: Vec<f64> = (0..3).flat_map(|b| random_signal(n, 40 + b)).collect();
+        let scales: Vec<f64> = (0..24)
+            .map(|i| 1.0 + 199.0 * (i as f64 / 23.0).powi(2))
+            .collect();
+        let p64 = CwtPlan::try_new(&scales, n, disc, Precision::F64).unwrap();
+        let p32 = CwtPlan::try_new(&scales, n, disc, Precision::F32).unwrap();
+        let cpu = CpuCwt::new();
+        let want = transform_all(&cpu, &p64, &signals);
+        let got = transform_all(&cpu, &p32, &signals);
+        // per signal and scale, so that no row hides behind a larger one
+        for (i, (g, w)) in got.chunks(n).zip(want.chunks(n)).enumerate() {
+            assert_close(
+                &format!(
+                    "{disc:?}, row {i} (signal {}, scale {})",
+                    i / 24,
+                    scales[i % 24]
+                ),
+                g,
+                w,
+                1e-5,
+            );
+        }
+    }
+}
+
+#[test]
+fn cpu_window_is_the_slice_of_the_whole_transform() {
+    let n = 1500;
+    let signals: Vec<f64> = (0..2).flat_map(|b| random_signal(n, 70 + b)).collect();
+    let scales = [1.5, 12.0, 40.0];
+    let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+    let whole = transform_all(&DirectCwt, &plan, &signals);
+    let window = 300..1111;
+    let w = window.len();
+    let mut got = vec![f64::NAN; 2 * 3 * w];
+    CpuCwt::new()
+        .transform(&plan, &signals, window.clone(), &mut got)
+        .unwrap();
+    for r in 0..6 {
+        let want = &whole[r * n + window.start..r * n + window.end];
+        assert_close(&format!("row {r}"), &got[r * w..(r + 1) * w], want, 1e-10);
+    }
+}
+
+/// The peak of |reference + w·W| over a whole map, reduced plainly: first maximum in
+/// (scale, sample) order.
+fn reduce_plainly(
+    map: &[f64],
+    reference: Option<&[f64]>,
+    weight: f64,
+    s: usize,
+    w: usize,
+    start: usize,
+) -> Peak {
+    let mut best = Peak {
+        value: -1.0,
+        scale_index: 0,
+        sample: 0,
+    };
+    for si in 0..s {
+        for i in 0..w {
+            let v = (reference.map_or(0.0, |r| r[si * w + i]) + weight * map[si * w + i]).abs();
+            if v > best.value {
+                best = Peak {
+                    value: v,
+                    scale_index: si,
+                    sample: start + i,
+                };
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn fused_peaks_match_whole_map_then_reduce() {
+    let n = 2000;
+    let b = 5;
+    let signals: Vec<f64> = (0..b)
+        .flat_map(|i| random_signal(n, 90 + i as u64))
+        .collect();
+    let scales: Vec<f64> = (10..=50).step_by(4).map(|s| s as f64).collect();
+    let s = scales.len();
+    let window = 250..1750;
+    let w = window.len();
+    let reference: Vec<f64> = random_signal(s * w, 3).iter().map(|v| 5.0 * v).collect();
+    let weights = [1.0, -0.5, 3.0];
+    for prec in [Precision::F64, Precision::F32] {
+        let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, prec).unwrap();
+        let backends: [&dyn CwtBackend; 2] = [&CpuCwt::new(), &DirectCwt];
+        for backend in backends {
+            let mut maps = vec![0.0; b * s * w];
+            backend
+                .transform(&plan, &signals, window.clone(), &mut maps)
+                .unwrap();
+            for reference in [None, Some(&reference[..])] {
+                let mut peaks = vec![
+                    Peak {
+                        value: f64::NAN,
+                        scale_index: 9,
+                        sample: 9
+                    };
+                    b * 3
+                ];
+                backend
+                    .peaks(
+                        &plan,
+                        &signals,
+                        window.clone(),
+                        reference,
+                        &weights,
+                        &mut peaks,
+                    )
+                    .unwrap();
+                for bi in 0..b {
+                    for (k, &wk) in weights.iter().enumerate() {
+                        let want = reduce_plainly(
+                            &maps[bi * s * w..(bi + 1) * s * w],
+                            reference,
+                            wk,
+                            s,
+                            w,
+                            window.start,
+                        );
+                        assert_eq!(
+                            peaks[bi * 3 + k],
+                            want,
+                            "{} {prec:?}, signal {bi}, weight {wk}, reference {}",
+                            backend.name(),
+                            reference.is_some()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn peaks_ties_go_to_the_first_scale_and_sample() {
+    // A zero signal: every |coefficient| is 0, the first element (scale 0, window start) wins.
+    let n = 400;
+    let plan = CwtPlan::try_new(&[5.0, 20.0], n, Discretisation::Sampled, Precision::F32).unwrap();
+    let mut peaks = vec![
+        Peak {
+            value: f64::NAN,
+            scale_index: 9,
+            sample: 9
+        };
+        1
+    ];
+    CpuCwt::new()
+        .peaks(&plan, &vec![0.0; n], 17..300, None, &[1.0], &mut peaks)
+        .unwrap();
+    assert_eq!(
+        peaks[0],
+        Peak {
+            value: 0.0,
+            scale_index: 0,
+            sample: 17
+        }
+    );
+}
+
+#[test]
+fn cpu_results_do_not_depend_on_thread_count() {
+    let n = 2500;
+    let b = 9;
+    let signals: Vec<f64> = (0..b)
+        .flat_map(|i| random_signal(n, 200 + i as u64))
+        .collect();
+    let scales: Vec<f64> = (0..30).map(|i| 2.0 + 3.0 * i as f64).collect();
+    for prec in [Precision::F32, Precision::F64] {
+        let plan =
+            CwtPlan::try_new(&scales, n, Discretisation::Pywt { precision: 10 }, prec).unwrap();
+        let run = |threads: usize| {
+            pool(threads).install(|| {
+                let cpu = CpuCwt::new();
+                let map = transform_all(&cpu, &plan, &signals);
+                let mut peaks = vec![
+                    Peak {
+                        value: 0.0,
+                        scale_index: 0,
+                        sample: 0
+                    };
+                    b
+                ];
+                cpu.peaks(&plan, &signals, 100..2400, None, &[1.0], &mut peaks)
+                    .unwrap();
+                (map, peaks)
+            })
+        };
+        let (m1, p1) = run(1);
+        let (m4, p4) = run(4);
+        assert!(
+            m1.iter().zip(&m4).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{prec:?}: maps differ between 1 and 4 threads"
+        );
+        assert_eq!(p1, p4, "{prec:?}: peaks differ between 1 and 4 threads");
     }
 }

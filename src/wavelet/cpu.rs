@@ -1,1 +1,668 @@
-//! CPU backend (being built).
+//! [`CpuCwt`]: the CPU backend. rayon over the signals of a batch (the only level of
+//! parallelism; the caller's rayon pool decides the thread count), f32 or f64 per
+//! [`CwtPlan::precision`], each scale evaluated either by FFT or by the direct sum,
+//! whichever the cost model below says is cheaper.
+//!
+//! **FFT path (linear, not circular).** With `h[m] = taps[centre − m]` the plan's FIR is the
+//! convolution `W[n] = Σ_i x[i] h[n − i]`, h supported on `m ∈ [centre − T + 1, centre]`.
+//! The circular convolution of length P of the zero-padded signal with h (placed at
+//! `m mod P`) equals it for every n ∈ [0, N) as soon as no lag `n − i ∈ [−(N−1), N−1]`
+//! aliases onto the support, i.e.
+//!
+//!   `P ≥ N + max(centre, T − 1 − centre)`,
+//!
+//! about N + T/2 rather than N + T − 1 because the filter is centred. Each scale takes the
+//! smallest even `2^a·3^b·5^c` at least that; scales with the same P share one forward
+//! transform of the signal. Kernel spectra (scaled by 1/P) are computed once per plan in
+//! f64 and rounded to the plan's precision; FFT plans come from `realfft` once per size.
+//!
+//! **Direct path.** `W[n] = Σ_j taps[j] · xpad[n + j − centre]` over a zero-padded copy of
+//! the signal, vectorised along n (AVX2 when the CPU has it, detected at run time).
+//!
+//! **Cost model** (per scale, in units of one multiply-add of the direct sum per output
+//! sample): direct `T · W`; FFT `FFT_COST · P log₂ P + MUL_COST · P` plus the forward
+//! transform when it is the only scale of its size. The constants were measured on the
+//! development machine (see `benches/results/cwt.md`).
+//!
+//! Preparation (filters → spectra, FFT plans) happens once per plan and is cached inside
+//! the backend (a few plans, most recent first); [`CpuCwt::prepare`] does it ahead of time.
+//! Results do not depend on the number of threads: every signal is computed by the same
+//! sequential code.
+
+use std::ops::Range;
+use std::sync::{Arc, Mutex};
+
+use rayon::prelude::*;
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftNum, FftPlanner};
+
+use super::peak::{check_peaks_args, check_transform_out, empty_peak, fold_row};
+use super::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
+
+/// Cost of one FFT butterfly-point (`P log₂ P` term) relative to one direct multiply-add
+/// per output sample; measured with `benches/cwt.rs` (`cwt_crossover`) on the 2-core
+/// development machine (AVX2), see `benches/results/cwt.md`.
+const FFT_COST: f64 = 0.25;
+/// Cost per spectrum bin of the pointwise product and the copy out, same units.
+const MUL_COST: f64 = 1.0;
+/// Plans kept prepared at once.
+const CACHE_PLANS: usize = 8;
+
+/// The CPU backend (rayon over signals; FFT or direct per scale).
+#[derive(Default)]
+pub struct CpuCwt {
+    cache: Mutex<Vec<Arc<Prepared>>>,
+}
+
+impl std::fmt::Debug for CpuCwt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CpuCwt").finish_non_exhaustive()
+    }
+}
+
+/// What identifies a plan's prepared state (the filters follow from these).
+#[derive(Debug, Clone, PartialEq)]
+struct PlanKey {
+    scales: Vec<f64>,
+    len: usize,
+    discretisation: Discretisation,
+    precision: Precision,
+}
+
+impl PlanKey {
+    fn of(plan: &CwtPlan) -> Self {
+        Self {
+            scales: plan.scales().to_vec(),
+            len: plan.len(),
+            discretisation: plan.discretisation(),
+            precision: plan.precision(),
+        }
+    }
+    fn matches(&self, plan: &CwtPlan) -> bool {
+        self.len == plan.len()
+            && self.discretisation == plan.discretisation()
+            && self.precision == plan.precision()
+            && self.scales == plan.scales()
+    }
+}
+
+struct Prepared {
+    key: PlanKey,
+    engine: EngineKind,
+}
+
+enum EngineKind {
+    F32(Engine<f32>),
+    F64(Engine<f64>),
+}
+
+/// How one scale is evaluated, as chosen by the cost model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The direct sum.
+    Direct,
+    /// FFT of this length (even, 2^a·3^b·5^c).
+    Fft(usize),
+}
+
+impl CpuCwt {
+    /// A CPU backend that runs on the current rayon pool (wrap calls in
+    /// `ThreadPool::install` to choose the threads).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Builds (or finds) the prepared state of `plan`: kernel spectra, FFT plans, the
+    /// per-scale choice of method. Transforms prepare on first use; call this to do it
+    /// ahead of time.
+    pub fn prepare(&self, plan: &CwtPlan) {
+        self.prepared(plan);
+    }
+
+    /// The method the cost model picks for each scale of `plan`.
+    pub fn methods(&self, plan: &CwtPlan) -> Vec<Method> {
+        match &self.prepared(plan).engine {
+            EngineKind::F32(e) => e.methods(),
+            EngineKind::F64(e) => e.methods(),
+        }
+    }
+
+    fn prepared(&self, plan: &CwtPlan) -> Arc<Prepared> {
+        let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(i) = cache.iter().position(|p| p.key.matches(plan)) {
+            let p = cache.remove(i);
+            cache.insert(0, p.clone());
+            return p;
+        }
+        let engine = match plan.precision() {
+            Precision::F32 => EngineKind::F32(Engine::new(plan, None)),
+            Precision::F64 => EngineKind::F64(Engine::new(plan, None)),
+        };
+        let p = Arc::new(Prepared {
+            key: PlanKey::of(plan),
+            engine,
+        });
+        cache.insert(0, p.clone());
+        cache.truncate(CACHE_PLANS);
+        p
+    }
+
+    /// Transforms with every scale forced to `method` (tests compare the FFT and direct
+    /// paths with it); uncached.
+    ///
+    /// # Errors
+    /// As [`CwtBackend::transform`].
+    pub fn transform_with(
+        &self,
+        plan: &CwtPlan,
+        force: ForceMethod,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), CwtError> {
+        let b = plan.check_batch(signals, &window)?;
+        check_transform_out(plan, b, &window, out)?;
+        match plan.precision() {
+            Precision::F32 => {
+                Engine::<f32>::new(plan, Some(force)).transform(plan, signals, window, out)
+            }
+            Precision::F64 => {
+                Engine::<f64>::new(plan, Some(force)).transform(plan, signals, window, out)
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A forced choice of method for [`CpuCwt::transform_with`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForceMethod {
+    Direct,
+    Fft,
+}
+
+impl CwtBackend for CpuCwt {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn description(&self) -> String {
+        format!(
+            "cpu (rayon, {} threads; FFT/direct per scale)",
+            rayon::current_num_threads()
+        )
+    }
+
+    fn transform(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), CwtError> {
+        let b = plan.check_batch(signals, &window)?;
+        check_transform_out(plan, b, &window, out)?;
+        match &self.prepared(plan).engine {
+            EngineKind::F32(e) => e.transform(plan, signals, window, out),
+            EngineKind::F64(e) => e.transform(plan, signals, window, out),
+        }
+        Ok(())
+    }
+
+    fn peaks(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        check_peaks_args(plan, signals, &window, reference, weights, out)?;
+        match &self.prepared(plan).engine {
+            EngineKind::F32(e) => e.peaks(plan, signals, window, reference, weights, out),
+            EngineKind::F64(e) => e.peaks(plan, signals, window, reference, weights, out),
+        }
+        Ok(())
+    }
+}
+
+/// The numeric type of an engine: f32 or f64.
+trait Real: FftNum + Into<f64> + Default {
+    fn round_from(v: f64) -> Self;
+}
+impl Real for f32 {
+    fn round_from(v: f64) -> Self {
+        v as f32
+    }
+}
+impl Real for f64 {
+    fn round_from(v: f64) -> Self {
+        v
+    }
+}
+
+enum Kernel<T> {
+    Direct {
+        taps: Vec<T>,
+        centre: usize,
+    },
+    /// The first scale of an FFT pair: `spectrum = (H_s + i·H_t)/P` over all P bins, one
+    /// complex inverse transform giving scale s in the real part and scale `second` (if
+    /// any) in the imaginary part.
+    FftPair {
+        group: usize,
+        spectrum: Vec<Complex<T>>,
+        second: Option<usize>,
+    },
+    /// The second scale of a pair: already computed with its first.
+    FftSecond,
+}
+
+struct FftGroup<T> {
+    size: usize,
+    forward: Arc<dyn Fft<T>>,
+    inverse: Arc<dyn Fft<T>>,
+}
+
+/// A plan prepared in one precision.
+struct Engine<T> {
+    len: usize,
+    kernels: Vec<Kernel<T>>,
+    groups: Vec<FftGroup<T>>,
+    /// Zero padding either side of the signal in the direct path's buffer.
+    pad: usize,
+    fft_scratch_len: usize,
+}
+
+/// Per-thread working memory.
+struct Scratch<T> {
+    xpad: Vec<T>,
+    spectra: Vec<Vec<Complex<T>>>,
+    work: Vec<Complex<T>>,
+    fft_scratch: Vec<Complex<T>>,
+    row: Vec<T>,
+    /// Rows of second scales computed before their turn (scale order is kept).
+    stash: Vec<Vec<T>>,
+}
+
+/// The smallest even `2^a·3^b·5^c` ≥ `n`.
+pub fn fast_fft_len(n: usize) -> usize {
+    let n = n.max(2);
+    let mut best = usize::MAX;
+    let mut p5 = 1usize;
+    while p5 < best {
+        let mut p35 = p5;
+        while p35 < best {
+            let mut v = p35 * 2;
+            while v < n {
+                v *= 2;
+            }
+            best = best.min(v);
+            p35 *= 3;
+        }
+        p5 *= 5;
+    }
+    best
+}
+
+/// The least FFT length for which circular convolution of a length-`n` signal with `fir`
+/// is linear on samples 0..n (module docs).
+fn min_fft_len(n: usize, fir: &Fir) -> usize {
+    n + fir.centre.max(fir.taps.len() - 1 - fir.centre)
+}
+
+/// Cost of a complex FFT of length p (cost-model units, module docs).
+fn fft_cost(p: usize) -> f64 {
+    let p = p as f64;
+    FFT_COST * p * p.log2() + MUL_COST * p
+}
+
+impl<T: Real> Engine<T> {
+    fn new(plan: &CwtPlan, force: Option<ForceMethod>) -> Self {
+        let n = plan.len();
+        let filters = plan.filters();
+        let sizes: Vec<usize> = filters
+            .iter()
+            .map(|f| fast_fft_len(min_fft_len(n, f)))
+            .collect();
+        // A scale's share of an FFT pair is half a complex transform of its size.
+        let use_fft: Vec<bool> = filters
+            .iter()
+            .zip(&sizes)
+            .map(|(f, &p)| match force {
+                Some(ForceMethod::Direct) => false,
+                Some(ForceMethod::Fft) => true,
+                None => 0.5 * fft_cost(p) < (f.taps.len() * n) as f64,
+            })
+            .collect();
+        let mut planner = FftPlanner::<T>::new();
+        let mut planner64 = FftPlanner::<f64>::new();
+        let mut groups: Vec<FftGroup<T>> = Vec::new();
+        let mut group_of = vec![usize::MAX; filters.len()];
+        for s in (0..filters.len()).filter(|&s| use_fft[s]) {
+            let p = sizes[s];
+            group_of[s] = match groups.iter().position(|g| g.size == p) {
+                Some(g) => g,
+                None => {
+                    groups.push(FftGroup {
+                        size: p,
+                        forward: planner.plan_fft_forward(p),
+                        inverse: planner.plan_fft_inverse(p),
+                    });
+                    groups.len() - 1
+                }
+            };
+        }
+        // Pair the FFT scales of each group in scale order.
+        let mut partner: Vec<Option<usize>> = vec![None; filters.len()];
+        let mut is_second = vec![false; filters.len()];
+        let mut open: Vec<Option<usize>> = vec![None; groups.len()];
+        for s in (0..filters.len()).filter(|&s| use_fft[s]) {
+            let g = group_of[s];
+            match open[g].take() {
+                Some(first) => {
+                    partner[first] = Some(s);
+                    is_second[s] = true;
+                }
+                None => open[g] = Some(s),
+            }
+        }
+        let mut pad = 0;
+        let kernels = (0..filters.len())
+            .map(|s| {
+                let fir = &filters[s];
+                if !use_fft[s] {
+                    pad = pad.max(fir.centre.max(fir.taps.len() - 1 - fir.centre));
+                    Kernel::Direct {
+                        taps: fir.taps.iter().map(|&t| T::round_from(t)).collect(),
+                        centre: fir.centre,
+                    }
+                } else if is_second[s] {
+                    Kernel::FftSecond
+                } else {
+                    let g = group_of[s];
+                    let second = partner[s];
+                    let spectrum = pair_spectrum(
+                        fir,
+                        second.map(|t| &filters[t]),
+                        groups[g].size,
+                        &mut planner64,
+                    )
+                    .into_iter()
+                    .map(|c| Complex::new(T::round_from(c.re), T::round_from(c.im)))
+                    .collect();
+                    Kernel::FftPair {
+                        group: g,
+                        spectrum,
+                        second,
+                    }
+                }
+            })
+            .collect();
+        let fft_scratch_len = groups
+            .iter()
+            .map(|g| {
+                g.forward
+                    .get_inplace_scratch_len()
+                    .max(g.inverse.get_inplace_scratch_len())
+            })
+            .max()
+            .unwrap_or(0);
+        Self {
+            len: n,
+            kernels,
+            groups,
+            pad,
+            fft_scratch_len,
+        }
+    }
+
+    fn methods(&self) -> Vec<Method> {
+        let mut out: Vec<Method> = vec![Method::Direct; self.kernels.len()];
+        for (s, k) in self.kernels.iter().enumerate() {
+            if let Kernel::FftPair { group, second, .. } = k {
+                out[s] = Method::Fft(self.groups[*group].size);
+                if let Some(t) = second {
+                    out[*t] = out[s];
+                }
+            }
+        }
+        out
+    }
+
+    fn scratch(&self, window_len: usize) -> Scratch<T> {
+        let max_p = self.groups.iter().map(|g| g.size).max().unwrap_or(0);
+        Scratch {
+            xpad: if self
+                .kernels
+                .iter()
+                .any(|k| matches!(k, Kernel::Direct { .. }))
+            {
+                vec![T::zero(); self.len + 2 * self.pad]
+            } else {
+                Vec::new()
+            },
+            spectra: self
+                .groups
+                .iter()
+                .map(|g| vec![Complex::default(); g.size])
+                .collect(),
+            work: vec![Complex::default(); max_p],
+            fft_scratch: vec![Complex::default(); self.fft_scratch_len],
+            row: vec![T::zero(); window_len],
+            stash: vec![Vec::new(); self.kernels.len()],
+        }
+    }
+
+    /// Computes every scale of one signal over `window`, calling `emit(s, row)` in scale
+    /// order.
+    fn signal(
+        &self,
+        x: &[f64],
+        window: &Range<usize>,
+        sc: &mut Scratch<T>,
+        mut emit: impl FnMut(usize, &[T]),
+    ) {
+        if !sc.xpad.is_empty() {
+            for (d, &v) in sc.xpad[self.pad..self.pad + self.len].iter_mut().zip(x) {
+                *d = T::round_from(v);
+            }
+        }
+        for (g, group) in self.groups.iter().enumerate() {
+            let buf = &mut sc.spectra[g];
+            for (d, &v) in buf.iter_mut().zip(x) {
+                *d = Complex::new(T::round_from(v), T::zero());
+            }
+            buf[self.len..].fill(Complex::default());
+            group.forward.process_with_scratch(buf, &mut sc.fft_scratch);
+        }
+        for (s, kernel) in self.kernels.iter().enumerate() {
+            match kernel {
+                Kernel::Direct { taps, centre } => {
+                    let start = self.pad + window.start - centre;
+                    direct_row(taps, &sc.xpad[start..], &mut sc.row);
+                    emit(s, &sc.row);
+                }
+                Kernel::FftPair {
+                    group,
+                    spectrum,
+                    second,
+                } => {
+                    let g = &self.groups[*group];
+                    let work = &mut sc.work[..g.size];
+                    multiply(work, &sc.spectra[*group], spectrum);
+                    g.inverse.process_with_scratch(work, &mut sc.fft_scratch);
+                    let out = &work[window.clone()];
+                    for (d, c) in sc.row.iter_mut().zip(out) {
+                        *d = c.re;
+                    }
+                    if let Some(t) = second {
+                        let stash = &mut sc.stash[*t];
+                        stash.clear();
+                        stash.extend(out.iter().map(|c| c.im));
+                    }
+                    emit(s, &sc.row);
+                }
+                Kernel::FftSecond => emit(s, &sc.stash[s]),
+            }
+        }
+    }
+    fn transform(&self, plan: &CwtPlan, signals: &[f64], window: Range<usize>, out: &mut [f64]) {
+        let w = window.len();
+        let per_signal = plan.scales().len() * w;
+        signals
+            .par_chunks_exact(self.len)
+            .zip(out.par_chunks_exact_mut(per_signal))
+            .for_each_init(
+                || self.scratch(w),
+                |sc, (x, o)| {
+                    self.signal(x, &window, sc, |s, row| {
+                        for (d, &v) in o[s * w..(s + 1) * w].iter_mut().zip(row) {
+                            *d = v.into();
+                        }
+                    })
+                },
+            );
+    }
+
+    fn peaks(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [Peak],
+    ) {
+        let w = window.len();
+        let _ = plan;
+        signals
+            .par_chunks_exact(self.len)
+            .zip(out.par_chunks_exact_mut(weights.len()))
+            .for_each_init(
+                || self.scratch(w),
+                |sc, (x, peaks)| {
+                    peaks.fill(empty_peak());
+                    self.signal(x, &window, sc, |s, row| {
+                        let r = reference.map(|r| &r[s * w..(s + 1) * w]);
+                        fold_row(peaks, weights, r, row, s, window.start);
+                    })
+                },
+            );
+    }
+}
+
+/// `(H_a + i·H_b)/p` over all p bins, with `H` the spectrum of a FIR as a circular
+/// convolution kernel of length p (`h[m] = taps[centre − m]` placed at `m mod p`).
+fn pair_spectrum(
+    a: &Fir,
+    b: Option<&Fir>,
+    p: usize,
+    planner: &mut FftPlanner<f64>,
+) -> Vec<Complex<f64>> {
+    let mut h = vec![Complex::new(0.0, 0.0); p];
+    let scale = 1.0 / p as f64;
+    let mut place = |fir: &Fir, imag: bool| {
+        for (j, &t) in fir.taps.iter().enumerate() {
+            let m = (fir.centre as isize - j as isize).rem_euclid(p as isize) as usize;
+            if imag {
+                h[m].im += t * scale;
+            } else {
+                h[m].re += t * scale;
+            }
+        }
+    };
+    place(a, false);
+    if let Some(b) = b {
+        place(b, true);
+    }
+    planner.plan_fft_forward(p).process(&mut h);
+    h
+}
+
+/// `row[n] = Σ_j taps[j] · x[n + j]` for n in 0..row.len() (x long enough).
+fn direct_row<T: Real>(taps: &[T], x: &[T], row: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { direct_row_avx2(taps, x, row) };
+            return;
+        }
+    }
+    direct_row_plain(taps, x, row);
+}
+
+#[inline(always)]
+fn direct_row_plain<T: Real>(taps: &[T], x: &[T], row: &mut [T]) {
+    let w = row.len();
+    row.fill(T::zero());
+    for (j, &t) in taps.iter().enumerate() {
+        let xs = &x[j..j + w];
+        for (o, &v) in row.iter_mut().zip(xs) {
+            *o = *o + t * v;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn direct_row_avx2<T: Real>(taps: &[T], x: &[T], row: &mut [T]) {
+    direct_row_plain(taps, x, row);
+}
+
+/// `out = a · b` elementwise (complex).
+fn multiply<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { multiply_avx2(out, a, b) };
+            return;
+        }
+    }
+    multiply_plain(out, a, b);
+}
+
+#[inline(always)]
+fn multiply_plain<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
+    for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
+        *o = Complex::new(x.re * y.re - x.im * y.im, x.re * y.im + x.im * y.re);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn multiply_avx2<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
+    multiply_plain(out, a, b);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_fast(q: usize) -> bool {
+        let mut r = q;
+        for f in [2, 3, 5] {
+            while r.is_multiple_of(f) {
+                r /= f;
+            }
+        }
+        r == 1 && q.is_multiple_of(2)
+    }
+
+    #[test]
+    fn fast_lengths_are_smooth_even_and_minimal() {
+        assert_eq!(fast_fft_len(4096), 4096);
+        assert_eq!(fast_fft_len(4097), 4320);
+        assert_eq!(fast_fft_len(4496), 4500);
+        assert_eq!(fast_fft_len(7), 8);
+        assert_eq!(fast_fft_len(1), 2);
+        for n in 1..2000 {
+            let p = fast_fft_len(n);
+            assert!(p >= n && is_fast(p), "n {n}: {p}");
+            assert!((n.max(2)..p).all(|q| !is_fast(q)), "n {n}: {p} not minimal");
+        }
+    }
+}

@@ -20,6 +20,7 @@ pub mod scales;
 
 use std::ops::Range;
 
+pub use cpu::CpuCwt;
 pub use direct::DirectCwt;
 pub use scales::{ScaleSpec, pseudo_frequency_hz};
 
