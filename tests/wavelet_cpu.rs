@@ -527,3 +527,47 @@ fn cpu_results_do_not_depend_on_thread_count() {
         assert_eq!(p1, p4, "{prec:?}: peaks differ between 1 and 4 threads");
     }
 }
+
+#[test]
+fn cpu_large_batch_streaming_writes_equal_per_signal_results() {
+    // Outputs above 16 MiB take the non-temporal store path; an odd window length and an
+    // odd start exercise its unaligned head and tail. Each signal alone (a small output)
+    // takes the plain path, itself checked against the direct sum above.
+    let n = 4096;
+    let b = 13;
+    let window = 3..4000;
+    let w = window.len();
+    let signals: Vec<f64> = (0..b)
+        .flat_map(|i| random_signal(n, 300 + i as u64))
+        .collect();
+    let scales: Vec<f64> = [1.0, 2.0]
+        .into_iter()
+        .chain((10..=50).map(f64::from))
+        .collect();
+    let s = scales.len();
+    assert!(b * s * w * 8 > 16 << 20);
+    for prec in [Precision::F32, Precision::F64] {
+        let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, prec).unwrap();
+        let cpu = CpuCwt::new();
+        let mut all = vec![f64::NAN; b * s * w];
+        cpu.transform(&plan, &signals, window.clone(), &mut all)
+            .unwrap();
+        let mut one = vec![f64::NAN; s * w];
+        for i in 0..b {
+            cpu.transform(
+                &plan,
+                &signals[i * n..(i + 1) * n],
+                window.clone(),
+                &mut one,
+            )
+            .unwrap();
+            let got = &all[i * s * w..(i + 1) * s * w];
+            if let Some(k) = (0..s * w).find(|&k| got[k].to_bits() != one[k].to_bits()) {
+                panic!(
+                    "{prec:?}: signal {i}, index {k}: batch {} vs alone {}",
+                    got[k], one[k]
+                );
+            }
+        }
+    }
+}

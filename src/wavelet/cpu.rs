@@ -45,6 +45,9 @@ use super::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision}
 const FFT_COST: f64 = 0.25;
 /// Cost per spectrum bin of the pointwise product and the copy out, same units.
 const MUL_COST: f64 = 1.0;
+/// Output size (bytes) above which transforms write with non-temporal stores: larger than
+/// the last-level cache of common CPUs (8–32 MiB), so the output would not stay cached.
+const STREAMING_BYTES: usize = 16 << 20;
 /// Plans kept prepared at once.
 const CACHE_PLANS: usize = 8;
 
@@ -230,15 +233,146 @@ impl CwtBackend for CpuCwt {
 /// The numeric type of an engine: f32 or f64.
 trait Real: FftNum + Into<f64> + Default {
     fn round_from(v: f64) -> Self;
+    /// [`write_row`] with non-temporal stores (AVX2), for outputs larger than the caches.
+    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>);
 }
 impl Real for f32 {
     fn round_from(v: f64) -> Self {
         v as f32
     }
+    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { stream::f32_row(dst, row) };
+                return;
+            }
+        }
+        write_row(dst, row);
+    }
 }
 impl Real for f64 {
     fn round_from(v: f64) -> Self {
         v
+    }
+    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { stream::f64_row(dst, row) };
+                return;
+            }
+        }
+        write_row(dst, row);
+    }
+}
+
+/// Widening row copies with AVX2 non-temporal stores: the output of a large batch goes
+/// straight to memory instead of being read into the cache first.
+#[cfg(target_arch = "x86_64")]
+mod stream {
+    use std::arch::x86_64::*;
+
+    use super::{Row, write_row_plain};
+    use rustfft::num_complex::Complex;
+
+    fn pick<T>(im: bool, v: &[Complex<T>]) -> Row<'_, T> {
+        if im { Row::Im(v) } else { Row::Re(v) }
+    }
+
+    /// Elements before `dst` reaches 32-byte alignment (done with plain stores).
+    fn head(dst: &[f64]) -> usize {
+        let misalign = (dst.as_ptr() as usize) % 32;
+        if misalign == 0 {
+            0
+        } else {
+            ((32 - misalign) / 8).min(dst.len())
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn f32_row(dst: &mut [f64], row: Row<'_, f32>) {
+        let n = dst.len();
+        let h = head(dst);
+        let (dh, dt) = dst.split_at_mut(h);
+        let body = (n - h) / 4 * 4;
+        match row {
+            Row::Plain(v) => {
+                write_row_plain(dh, Row::Plain(&v[..h]));
+                for i in (0..body).step_by(4) {
+                    // SAFETY: i + 4 ≤ body ≤ len of both; dt[i] is 32-byte aligned.
+                    unsafe {
+                        let x = _mm_loadu_ps(v.as_ptr().add(h + i));
+                        _mm256_stream_pd(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(x));
+                    }
+                }
+                write_row_plain(&mut dt[body..], Row::Plain(&v[h + body..n]));
+            }
+            Row::Re(v) | Row::Im(v) => {
+                let im = matches!(row, Row::Im(_));
+                write_row_plain(dh, pick(im, &v[..h]));
+                // SAFETY: plain AVX2 constant.
+                let idx = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+                for i in (0..body).step_by(4) {
+                    // SAFETY: complex i..i+4 (8 floats) lie within v; dt[i] is aligned.
+                    unsafe {
+                        let x = _mm256_loadu_ps(v.as_ptr().add(h + i) as *const f32);
+                        let p = _mm256_permutevar8x32_ps(x, idx);
+                        let part = if im {
+                            _mm256_extractf128_ps(p, 1)
+                        } else {
+                            _mm256_castps256_ps128(p)
+                        };
+                        _mm256_stream_pd(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(part));
+                    }
+                }
+                write_row_plain(&mut dt[body..], pick(im, &v[h + body..n]));
+            }
+        }
+        _mm_sfence();
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn f64_row(dst: &mut [f64], row: Row<'_, f64>) {
+        let n = dst.len();
+        let h = head(dst);
+        let (dh, dt) = dst.split_at_mut(h);
+        let body = (n - h) / 4 * 4;
+        match row {
+            Row::Plain(v) => {
+                write_row_plain(dh, Row::Plain(&v[..h]));
+                for i in (0..body).step_by(4) {
+                    // SAFETY: i + 4 ≤ body; dt[i] is 32-byte aligned.
+                    unsafe {
+                        let x = _mm256_loadu_pd(v.as_ptr().add(h + i));
+                        _mm256_stream_pd(dt.as_mut_ptr().add(i), x);
+                    }
+                }
+                write_row_plain(&mut dt[body..], Row::Plain(&v[h + body..n]));
+            }
+            Row::Re(v) | Row::Im(v) => {
+                let im = matches!(row, Row::Im(_));
+                write_row_plain(dh, pick(im, &v[..h]));
+                for i in (0..body).step_by(4) {
+                    // SAFETY: complex i..i+4 (8 doubles) lie within v; dt[i] is aligned.
+                    unsafe {
+                        let a = _mm256_loadu_pd(v.as_ptr().add(h + i) as *const f64);
+                        let b = _mm256_loadu_pd(v.as_ptr().add(h + i + 2) as *const f64);
+                        let m = if im {
+                            _mm256_unpackhi_pd(a, b)
+                        } else {
+                            _mm256_unpacklo_pd(a, b)
+                        };
+                        let m = _mm256_permute4x64_pd(m, 0b11_01_10_00);
+                        _mm256_stream_pd(dt.as_mut_ptr().add(i), m);
+                    }
+                }
+                write_row_plain(&mut dt[body..], pick(im, &v[h + body..n]));
+            }
+        }
+        _mm_sfence();
     }
 }
 
@@ -455,14 +589,16 @@ impl<T: Real> Engine<T> {
         }
     }
 
-    /// Computes every scale of one signal over `window`, calling `emit(s, row)` in scale
-    /// order.
+    /// Computes every scale of one signal over `window`, calling `emit(s, row)` once per
+    /// scale: in scale order when `ordered`, else as soon as a row is ready (the second
+    /// scale of an FFT pair right after its first).
     fn signal(
         &self,
         x: &[f64],
         window: &Range<usize>,
         sc: &mut Scratch<T>,
-        mut emit: impl FnMut(usize, &[T]),
+        ordered: bool,
+        mut emit: impl FnMut(usize, Row<'_, T>),
     ) {
         if !sc.xpad.is_empty() {
             for (d, &v) in sc.xpad[self.pad..self.pad + self.len].iter_mut().zip(x) {
@@ -482,7 +618,7 @@ impl<T: Real> Engine<T> {
                 Kernel::Direct { taps, centre } => {
                     let start = self.pad + window.start - centre;
                     direct_row(taps, &sc.xpad[start..], &mut sc.row);
-                    emit(s, &sc.row);
+                    emit(s, Row::Plain(&sc.row));
                 }
                 Kernel::FftPair {
                     group,
@@ -494,32 +630,43 @@ impl<T: Real> Engine<T> {
                     multiply(work, &sc.spectra[*group], spectrum);
                     g.inverse.process_with_scratch(work, &mut sc.fft_scratch);
                     let out = &work[window.clone()];
-                    for (d, c) in sc.row.iter_mut().zip(out) {
-                        *d = c.re;
+                    emit(s, Row::Re(out));
+                    if let Some(t) = *second {
+                        if ordered {
+                            let stash = &mut sc.stash[t];
+                            stash.clear();
+                            stash.extend(out.iter().map(|c| c.im));
+                        } else {
+                            emit(t, Row::Im(out));
+                        }
                     }
-                    if let Some(t) = second {
-                        let stash = &mut sc.stash[*t];
-                        stash.clear();
-                        stash.extend(out.iter().map(|c| c.im));
-                    }
-                    emit(s, &sc.row);
                 }
-                Kernel::FftSecond => emit(s, &sc.stash[s]),
+                Kernel::FftSecond => {
+                    if ordered {
+                        emit(s, Row::Plain(&sc.stash[s]));
+                    }
+                }
             }
         }
     }
+
     fn transform(&self, plan: &CwtPlan, signals: &[f64], window: Range<usize>, out: &mut [f64]) {
         let w = window.len();
         let per_signal = plan.scales().len() * w;
+        // Outputs beyond the last-level cache go to memory with non-temporal stores.
+        let streaming = out.len() * 8 > STREAMING_BYTES;
         signals
             .par_chunks_exact(self.len)
             .zip(out.par_chunks_exact_mut(per_signal))
             .for_each_init(
                 || self.scratch(w),
                 |sc, (x, o)| {
-                    self.signal(x, &window, sc, |s, row| {
-                        for (d, &v) in o[s * w..(s + 1) * w].iter_mut().zip(row) {
-                            *d = v.into();
+                    self.signal(x, &window, sc, false, |s, row| {
+                        let dst = &mut o[s * w..(s + 1) * w];
+                        if streaming {
+                            T::write_row_streaming(dst, row)
+                        } else {
+                            write_row(dst, row)
                         }
                     })
                 },
@@ -541,12 +688,18 @@ impl<T: Real> Engine<T> {
             .par_chunks_exact(self.len)
             .zip(out.par_chunks_exact_mut(weights.len()))
             .for_each_init(
-                || self.scratch(w),
-                |sc, (x, peaks)| {
+                || (self.scratch(w), vec![0.0; w]),
+                |(sc, buf), (x, peaks)| {
                     peaks.fill(empty_peak());
-                    self.signal(x, &window, sc, |s, row| {
+                    self.signal(x, &window, sc, true, |s, row| {
                         let r = reference.map(|r| &r[s * w..(s + 1) * w]);
-                        fold_row(peaks, weights, r, row, s, window.start);
+                        match row {
+                            Row::Plain(v) => fold_row(peaks, weights, r, v, s, window.start),
+                            other => {
+                                write_row(buf, other);
+                                fold_row(peaks, weights, r, buf, s, window.start);
+                            }
+                        }
                     })
                 },
             );
@@ -579,6 +732,43 @@ fn pair_spectrum(
     }
     planner.plan_fft_forward(p).process(&mut h);
     h
+}
+
+/// One scale's coefficients over the window, as the engine has them.
+enum Row<'a, T> {
+    Plain(&'a [T]),
+    /// The real parts (first scale of an FFT pair).
+    Re(&'a [Complex<T>]),
+    /// The imaginary parts (second scale of an FFT pair).
+    Im(&'a [Complex<T>]),
+}
+
+/// Widens a row to f64 into `dst`.
+fn write_row<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { write_row_avx2(dst, row) };
+            return;
+        }
+    }
+    write_row_plain(dst, row);
+}
+
+#[inline(always)]
+fn write_row_plain<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
+    match row {
+        Row::Plain(v) => dst.iter_mut().zip(v).for_each(|(d, &v)| *d = v.into()),
+        Row::Re(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = c.re.into()),
+        Row::Im(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = c.im.into()),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn write_row_avx2<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
+    write_row_plain(dst, row);
 }
 
 /// `row[n] = Σ_j taps[j] · x[n + j]` for n in 0..row.len() (x long enough).
