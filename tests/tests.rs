@@ -1,4 +1,5 @@
 //! The integration tests: one binary, one module per area.
 
+mod cli_cwt;
 mod common;
 mod wavelet_cpu;

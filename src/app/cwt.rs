@@ -1,7 +1,254 @@
-//! `driveby cwt`.
+//! `driveby cwt`: the Mexican-hat CWT of one column of a signal file, written in long form
+//! (`scale`, `pseudo_freq_hz`, `sample`, `time_s`, `coefficient`) to Parquet with key–value
+//! metadata (discretisation, precision, precision_bits, backend, adapter, …).
+//!
+//! Every argument is checked before anything is computed; a bad one is an [`InputError`]
+//! naming it (exit code 1) and no file is written. Δ comes from `--dt`, else from the file's
+//! `time_s` column; `time_s` of the output is `t₀ + n·Δ` with t₀ the file's first time (0
+//! without a `time_s` column).
 
 use std::process::ExitCode;
 
-pub fn run(_args: crate::cli::CwtArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`driveby cwt` is being built")
+use anyhow::Context;
+use driveby::output::signal_file::{Signal, read_signal};
+use driveby::output::{Column, Table};
+use driveby::wavelet::{
+    BackendChoice, CwtPlan, Discretisation, Precision, ScaleSpec, pseudo_frequency_hz,
+};
+
+use super::InputError;
+use crate::cli::{BackendArg, CwtArgs, DiscretisationArg};
+
+fn input(msg: impl Into<String>) -> anyhow::Error {
+    InputError(msg.into()).into()
+}
+
+/// Parses `A:B[:STEP]` (step 1 by default).
+fn parse_range(text: &str) -> Result<ScaleSpec, anyhow::Error> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let num = |s: &str| -> Result<f64, anyhow::Error> {
+        s.trim().parse::<f64>().map_err(|_| {
+            input(format!(
+                "--scales {text}: `{s}` is not a number (use A:B[:STEP])"
+            ))
+        })
+    };
+    match parts.as_slice() {
+        [a, b] => Ok(ScaleSpec::Range {
+            start: num(a)?,
+            end: num(b)?,
+            step: 1.0,
+        }),
+        [a, b, s] => Ok(ScaleSpec::Range {
+            start: num(a)?,
+            end: num(b)?,
+            step: num(s)?,
+        }),
+        _ => Err(input(format!("--scales {text}: expected A:B or A:B:STEP"))),
+    }
+}
+
+/// Parses `LO:HI` (Hz).
+fn parse_band(text: &str, count: Option<usize>) -> Result<ScaleSpec, anyhow::Error> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let [lo, hi] = parts.as_slice() else {
+        return Err(input(format!("--band-hz {text}: expected LO:HI in Hz")));
+    };
+    let num = |s: &str| -> Result<f64, anyhow::Error> {
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| input(format!("--band-hz {text}: `{s}` is not a number")))
+    };
+    let count = count.ok_or_else(|| input("--band-hz needs --scale-count K"))?;
+    Ok(ScaleSpec::BandHz {
+        low_hz: num(lo)?,
+        high_hz: num(hi)?,
+        count,
+    })
+}
+
+/// The scale specification and the name of the argument it came from.
+fn scale_spec(args: &CwtArgs) -> Result<(ScaleSpec, &'static str), anyhow::Error> {
+    if let Some(text) = &args.scales {
+        return Ok((parse_range(text)?, "--scales"));
+    }
+    if let Some(list) = &args.scales_list {
+        return Ok((ScaleSpec::List(list.clone()), "--scales-list"));
+    }
+    if let Some(text) = &args.band_hz {
+        return Ok((parse_band(text, args.scale_count)?, "--band-hz"));
+    }
+    Err(input(
+        "no scales: give one of --scales A:B[:STEP], --scales-list a,b,c or --band-hz LO:HI \
+         with --scale-count K",
+    ))
+}
+
+/// What [`driveby::wavelet::select_backend`] returns (CPU-only stand-in, see
+/// [`select_backend_cpu_only`]).
+struct Selection {
+    backend: Box<dyn driveby::wavelet::CwtBackend>,
+    reason: String,
+}
+
+/// TEMPORARY stand-in for `driveby::wavelet::select_backend` (being written on the `gpu`
+/// branch): the CPU backend for `cpu` and `auto`, an error for `gpu`. Replace the call in
+/// [`run`] with `driveby::wavelet::select_backend(choice)` once it is on main.
+fn select_backend_cpu_only(choice: BackendChoice) -> Result<Selection, driveby::wavelet::CwtError> {
+    match choice {
+        BackendChoice::Gpu => Err(driveby::wavelet::CwtError::NoAdapter(
+            "this build selects the CPU only (GPU selection not yet merged)".into(),
+        )),
+        BackendChoice::Cpu | BackendChoice::Auto => {
+            let backend: Box<dyn driveby::wavelet::CwtBackend> =
+                Box::new(driveby::wavelet::CpuCwt::new());
+            let reason = format!(
+                "{}: {}",
+                if choice == BackendChoice::Cpu {
+                    "cpu backend requested"
+                } else {
+                    "auto: no GPU selection in this build"
+                },
+                backend.description()
+            );
+            Ok(Selection { backend, reason })
+        }
+    }
+}
+
+pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
+    // Arguments first, then the file, then the plan: nothing is computed or written
+    // before everything checks out.
+    let (spec, spec_arg) = scale_spec(&args)?;
+    if let Some(dt) = args.dt
+        && !(dt.is_finite() && dt > 0.0)
+    {
+        return Err(input(format!(
+            "--dt {dt}: the sampling period must be positive"
+        )));
+    }
+    let bits = match (args.backend, args.precision_bits) {
+        (_, Some(b)) if b != 32 && b != 64 => {
+            return Err(input(format!("--precision-bits {b}: use 32 or 64")));
+        }
+        (BackendArg::Gpu, Some(64)) => {
+            return Err(input(
+                "--precision-bits 64 with --backend gpu: the GPU computes in 32 bits",
+            ));
+        }
+        (BackendArg::Gpu, _) => 32,
+        (_, Some(b)) => b,
+        (_, None) => 64,
+    };
+    let precision = if bits == 32 {
+        Precision::F32
+    } else {
+        Precision::F64
+    };
+    let discretisation = match args.discretisation {
+        DiscretisationArg::Sampled => Discretisation::Sampled,
+        DiscretisationArg::Pywt => {
+            if !(4..=20).contains(&args.precision) {
+                return Err(input(format!(
+                    "--precision {}: must be in 4..=20",
+                    args.precision
+                )));
+            }
+            Discretisation::Pywt {
+                precision: args.precision,
+            }
+        }
+    };
+    match args.out.extension().and_then(|e| e.to_str()) {
+        Some("parquet") | Some("csv") => {}
+        _ => {
+            return Err(input(format!(
+                "--out {}: use a .parquet (or .csv) file",
+                args.out.display()
+            )));
+        }
+    }
+
+    let Signal {
+        values,
+        dt_s: file_dt,
+        t0_s,
+    } = read_signal(&args.input, &args.column).map_err(|e| input(format!("--input: {e}")))?;
+    let dt = match (args.dt, file_dt) {
+        (Some(dt), _) => dt,
+        (None, Some(dt)) => dt,
+        (None, None) => {
+            return Err(input(format!(
+                "--dt: {} has no `time_s` column to infer the sampling period from; give --dt",
+                args.input.display()
+            )));
+        }
+    };
+    let scales = spec
+        .resolve(dt)
+        .map_err(|e| input(format!("{spec_arg}: {e}")))?;
+    let n = values.len();
+    let plan = CwtPlan::try_new(&scales, n, discretisation, precision)
+        .map_err(|e| input(format!("{spec_arg}: {e}")))?;
+
+    let choice = match args.backend {
+        BackendArg::Auto if bits == 64 => BackendChoice::Cpu,
+        BackendArg::Auto => BackendChoice::Auto,
+        BackendArg::Gpu => BackendChoice::Gpu,
+        BackendArg::Cpu => BackendChoice::Cpu,
+    };
+    let selection = select_backend_cpu_only(choice).context("--backend")?;
+    if args.backend == BackendArg::Auto && bits == 64 {
+        eprintln!("backend: cpu (64-bit precision requested; the GPU computes in 32 bits)");
+    } else {
+        eprintln!("backend: {}", selection.reason);
+    }
+    let backend = selection.backend;
+
+    let s = scales.len();
+    let mut coef = vec![0.0; s * n];
+    backend
+        .transform(&plan, &values, 0..n, &mut coef)
+        .context("the transform failed")?;
+
+    let mut scale_col = Vec::with_capacity(s * n);
+    let mut freq_col = Vec::with_capacity(s * n);
+    let mut sample_col = Vec::with_capacity(s * n);
+    let mut time_col = Vec::with_capacity(s * n);
+    for &a in &scales {
+        let f = pseudo_frequency_hz(a, dt);
+        for i in 0..n {
+            scale_col.push(a);
+            freq_col.push(f);
+            sample_col.push(i as i64);
+            time_col.push(t0_s + i as f64 * dt);
+        }
+    }
+    let precision_meta = match discretisation {
+        Discretisation::Sampled => "none".to_string(),
+        Discretisation::Pywt { precision } => precision.to_string(),
+    };
+    let table = Table::new()
+        .with("scale", Column::F64(scale_col))
+        .with("pseudo_freq_hz", Column::F64(freq_col))
+        .with("sample", Column::I64(sample_col))
+        .with("time_s", Column::F64(time_col))
+        .with("coefficient", Column::F64(coef))
+        .meta("discretisation", discretisation.name())
+        .meta("precision", precision_meta)
+        .meta("precision_bits", bits.to_string())
+        .meta("backend", backend.name())
+        .meta("adapter", backend.description())
+        .meta("dt_s", format!("{dt:e}"))
+        .meta("input", args.input.display().to_string())
+        .meta("column", args.column.clone())
+        .meta("driveby_version", driveby::VERSION);
+    table.write(&args.out)?;
+    eprintln!(
+        "wrote {} ({} scales × {} samples)",
+        args.out.display(),
+        s,
+        n
+    );
+    Ok(ExitCode::SUCCESS)
 }
