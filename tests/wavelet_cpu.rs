@@ -571,3 +571,143 @@ fn cpu_large_batch_streaming_writes_equal_per_signal_results() {
         }
     }
 }
+
+/// A pure sinusoid x[n] = cos(ω n), ω = 2π f Δ. For the `sampled` transform (a^(−1/2)
+/// normalisation) the sum over k approximates a ∫ x(n + a u) ψ(u) du, so
+/// W(a, n) = √a · ψ̂(aω) · cos(ω n) with ψ̂(ω) ∝ ω² e^(−ω²/2):
+/// - |W|/√a (the L1-normalised transform, ∝ ψ̂(aω)) peaks at aω = √2, i.e. at the scale
+///   √2/(2π f Δ) of the issue;
+/// - |W| itself (∝ a^(5/2) e^(−a²ω²/2)) peaks at aω = √(5/2).
+///
+/// Both are checked on a grid of scales 30..70 step 0.25 (f = 5 Hz, Δ = 1 ms: 45.016 and
+/// 50.329), the amplitude taken as max |W(a, n)| over the middle of the signal.
+#[test]
+fn sampled_sinusoid_peaks_at_the_predicted_scale() {
+    let (f, dt, n) = (5.0, 1e-3, 4000);
+    let omega = 2.0 * PI * f * dt;
+    let x: Vec<f64> = (0..n).map(|i| (omega * i as f64).cos()).collect();
+    let scales: Vec<f64> = (0..=160).map(|i| 30.0 + 0.25 * i as f64).collect();
+    let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+    let window = 1000..3000;
+    let w = window.len();
+    let mut out = vec![0.0; scales.len() * w];
+    CpuCwt::new()
+        .transform(&plan, &x, window, &mut out)
+        .unwrap();
+    let amp: Vec<f64> = out
+        .chunks(w)
+        .map(|r| r.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+        .collect();
+    let argmax = |v: &[f64]| (0..v.len()).fold(0, |b, i| if v[i] > v[b] { i } else { b });
+    let nearest = |target: f64| {
+        (0..scales.len()).fold(0, |b, i| {
+            if (scales[i] - target).abs() < (scales[b] - target).abs() {
+                i
+            } else {
+                b
+            }
+        })
+    };
+    let l1: Vec<f64> = amp.iter().zip(&scales).map(|(a, s)| a / s.sqrt()).collect();
+    let want_l1 = nearest(2f64.sqrt() / omega);
+    assert_eq!(
+        argmax(&l1),
+        want_l1,
+        "|W|/√a peaks at scale {} (expected {}, √2/(2πfΔ) = {})",
+        scales[argmax(&l1)],
+        scales[want_l1],
+        2f64.sqrt() / omega
+    );
+    let want_l2 = nearest(2.5f64.sqrt() / omega);
+    assert_eq!(
+        argmax(&amp),
+        want_l2,
+        "|W| peaks at scale {} (expected {}, √(5/2)/(2πfΔ) = {})",
+        scales[argmax(&amp)],
+        scales[want_l2],
+        2.5f64.sqrt() / omega
+    );
+    // and the amplitude itself: √a · ψ̂(aω) with ψ̂(ω) = C √(2π) ω² e^(−ω²/2)
+    let c = 2.0 / (3f64.sqrt() * PI.powf(0.25));
+    for (i, &a) in scales.iter().enumerate().step_by(20) {
+        let aw = a * omega;
+        let want = a.sqrt() * c * (2.0 * PI).sqrt() * aw * aw * (-aw * aw / 2.0).exp();
+        assert!(
+            (amp[i] - want).abs() < 2e-4 * want,
+            "scale {a}: amplitude {} vs {want}",
+            amp[i]
+        );
+    }
+}
+
+/// The `sampled` transform of a Gaussian pulse x[n] = exp(−(n − n₀)²/(2σ²)). With
+/// ψ(t) = −C d²/dt² e^(−t²/2), two integrations by parts and the convolution of two
+/// Gaussians give, for b = n − n₀ and s² = σ² + a²,
+///
+///   W(a, n) = a^(−1/2) ∫ x(n + u) ψ(u/a) du = C √(2π) σ a^(5/2) s^(−3) (1 − b²/s²) e^(−b²/(2s²)).
+///
+/// The sum over integer k equals the integral to far below 1e-10 here (Poisson summation:
+/// the aliases of the integrand are of order e^(−2π² min(σ, a)²)), and the support cut at
+/// ±8a costs O(e^(−32)).
+#[test]
+fn sampled_gaussian_pulse_matches_closed_form() {
+    let (n, n0, sigma) = (1024usize, 512.0, 6.0);
+    let x: Vec<f64> = (0..n)
+        .map(|i| (-((i as f64 - n0).powi(2)) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let scales = [2.0, 3.5, 8.0, 15.0, 31.7, 60.0];
+    let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+    let got = transform_all(&CpuCwt::new(), &plan, &x);
+    let c = 2.0 / (3f64.sqrt() * PI.powf(0.25));
+    for (si, &a) in scales.iter().enumerate() {
+        let s2 = sigma * sigma + a * a;
+        let want: Vec<f64> = (0..n)
+            .map(|i| {
+                let b = i as f64 - n0;
+                c * (2.0 * PI).sqrt()
+                    * sigma
+                    * a.powf(2.5)
+                    * s2.powf(-1.5)
+                    * (1.0 - b * b / s2)
+                    * (-b * b / (2.0 * s2)).exp()
+            })
+            .collect();
+        assert_close(
+            &format!("scale {a}"),
+            &got[si * n..(si + 1) * n],
+            &want,
+            1e-10,
+        );
+    }
+}
+
+/// `pywt` at integer scales is centred half a sample before n (CWT_CONVENTIONS.md): with
+/// L = 16a + 1 taps the FIR centre is 8a + 1, so an impulse at n₀ gives
+/// W[n₀] = √a (I[j(8a+1)] − I[j(8a)]) and W[n₀ + 1] = √a (I[j(8a)] − I[j(8a−1)]), equal
+/// by the symmetry of ψ on the grid. (The rest of the response is not an exact mirror and
+/// its peak need not be at n₀: the zero-order hold errs by up to 9 % of the peak, p = 10.)
+#[test]
+fn pywt_impulse_at_integer_scales_is_centred_between_two_samples() {
+    let (n, n0) = (2001usize, 1000usize);
+    let mut x = vec![0.0; n];
+    x[n0] = 1.0;
+    for p in [10, 12] {
+        let scales = [10.0, 20.0, 37.0, 50.0];
+        let plan = CwtPlan::try_new(
+            &scales,
+            n,
+            Discretisation::Pywt { precision: p },
+            Precision::F64,
+        )
+        .unwrap();
+        let got = transform_all(&CpuCwt::new(), &plan, &x);
+        for (si, &a) in scales.iter().enumerate() {
+            let row = &got[si * n..(si + 1) * n];
+            let (u, v) = (row[n0], row[n0 + 1]);
+            assert!(
+                (u - v).abs() <= 1e-12 * u.abs(),
+                "p {p}, scale {a}: W[n0] = {u}, W[n0+1] = {v}"
+            );
+        }
+    }
+}
