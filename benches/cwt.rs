@@ -1,2 +1,154 @@
-//! CWT throughput benchmarks (being built).
-fn main() {}
+//! CWT throughput, in coefficients per second (criterion `Throughput::Elements` = B × S × N).
+//!
+//! Shapes: N = 2048, 4096, 16384 samples × (41 integer scales 10..50 | 256 log-spaced scales
+//! 10..50), batch B = 100 signals, `sampled` discretisation, f32 (the precision the GPU runs
+//! and the one compared with fCWT). The batch is transformed in chunks into one reused output
+//! buffer of at most 64 MiB (a 100 × 256 × 16384 f64 map would be 3.4 GB), so every
+//! coefficient is still computed and written.
+//!
+//! Groups: `cwt_cpu_1thread` (a 1-thread rayon pool), `cwt_cpu_all_threads`, `cwt_gpu`
+//! (through the backend selection with `BackendChoice::Gpu`; skipped with the reason
+//! printed when there is no adapter), and `cwt_ci`, a seconds-long smoke version for CI.
+//! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use driveby::wavelet::{
+    CpuCwt, CwtBackend, CwtError, CwtPlan, Discretisation, Precision, ScaleSpec,
+};
+
+const BATCH: usize = 100;
+const LENGTHS: [usize; 3] = [2048, 4096, 16384];
+const CHUNK_BYTES: usize = 64 << 20;
+
+fn scale_sets() -> Vec<(&'static str, Vec<f64>)> {
+    let integer = ScaleSpec::Range {
+        start: 10.0,
+        end: 50.0,
+        step: 1.0,
+    }
+    .resolve(1.0)
+    .expect("valid range");
+    let log = ScaleSpec::LogSpaced {
+        start: 10.0,
+        end: 50.0,
+        count: 256,
+    }
+    .resolve(1.0)
+    .expect("valid log range");
+    vec![("41int", integer), ("256log", log)]
+}
+
+/// Seeded white-ish noise (a fixed LCG; the values do not matter for timing).
+fn signals(n: usize, b: usize) -> Vec<f64> {
+    let mut s: u64 = 0x2545_F491_4F6C_DD1D;
+    (0..n * b)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect()
+}
+
+/// Transforms the batch in chunks into `out` (reused); returns nothing, the work is the point.
+fn run_batch(backend: &dyn CwtBackend, plan: &CwtPlan, x: &[f64], out: &mut [f64]) {
+    let n = plan.len();
+    let per_signal = plan.scales().len() * n;
+    let chunk = out.len() / per_signal;
+    for part in x.chunks(chunk * n) {
+        let b = part.len() / n;
+        backend
+            .transform(plan, part, 0..n, &mut out[..b * per_signal])
+            .expect("benchmark transform");
+    }
+    black_box(&out[0]);
+}
+
+fn out_buffer(plan: &CwtPlan, batch: usize) -> Vec<f64> {
+    let per_signal = plan.scales().len() * plan.len();
+    let chunk = (CHUNK_BYTES / (per_signal * 8)).clamp(1, batch);
+    vec![0.0; chunk * per_signal]
+}
+
+fn bench_backend(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend, one_thread: bool) {
+    let mut group = c.benchmark_group(group_name);
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(5));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(if one_thread { 1 } else { 0 })
+        .build()
+        .expect("rayon pool");
+    for (label, scales) in scale_sets() {
+        for n in LENGTHS {
+            let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F32)
+                .expect("valid plan");
+            let x = signals(n, BATCH);
+            let mut out = out_buffer(&plan, BATCH);
+            group.throughput(Throughput::Elements((BATCH * scales.len() * n) as u64));
+            group.bench_function(BenchmarkId::new(label, n), |b| {
+                pool.install(|| b.iter(|| run_batch(backend, &plan, &x, &mut out)))
+            });
+        }
+    }
+    group.finish();
+}
+
+fn cpu_one_thread(c: &mut Criterion) {
+    bench_backend(c, "cwt_cpu_1thread", &CpuCwt::new(), true);
+}
+
+fn cpu_all_threads(c: &mut Criterion) {
+    bench_backend(c, "cwt_cpu_all_threads", &CpuCwt::new(), false);
+}
+
+/// The GPU backend as `--backend gpu` selects it.
+///
+/// TODO(cwt): `driveby::wavelet::select_backend(BackendChoice::Gpu).map(|s| s.backend)`
+/// once the selection (branch `gpu`) is on main; until then this group reports itself
+/// skipped.
+fn gpu_backend() -> Result<Box<dyn CwtBackend>, CwtError> {
+    Err(CwtError::NoAdapter(
+        "backend selection not merged into this branch yet".into(),
+    ))
+}
+
+fn gpu(c: &mut Criterion) {
+    match gpu_backend() {
+        Ok(backend) => bench_backend(c, "cwt_gpu", backend.as_ref(), false),
+        Err(e) => eprintln!("cwt_gpu: skipped ({e})"),
+    }
+}
+
+/// A seconds-long version for CI: N = 4096 × 41 integer scales, batch 8, one thread.
+fn ci(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cwt_ci");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(1));
+    group.warm_up_time(Duration::from_millis(300));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("rayon pool");
+    let (_, scales) = scale_sets().remove(0);
+    let n = 4096;
+    let batch = 8;
+    let cpu = CpuCwt::new();
+    for precision in [Precision::F32, Precision::F64] {
+        let plan =
+            CwtPlan::try_new(&scales, n, Discretisation::Sampled, precision).expect("valid plan");
+        let x = signals(n, batch);
+        let mut out = out_buffer(&plan, batch);
+        group.throughput(Throughput::Elements((batch * scales.len() * n) as u64));
+        group.bench_function(BenchmarkId::new(format!("cpu_{precision:?}"), n), |b| {
+            pool.install(|| b.iter(|| run_batch(&cpu, &plan, &x, &mut out)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, ci, cpu_one_thread, cpu_all_threads, gpu);
+criterion_main!(benches);

@@ -19,10 +19,14 @@
 //! **Direct path.** `W[n] = Σ_j taps[j] · xpad[n + j − centre]` over a zero-padded copy of
 //! the signal, vectorised along n (AVX2 when the CPU has it, detected at run time).
 //!
-//! **Cost model** (per scale, in units of one multiply-add of the direct sum per output
-//! sample): direct `T · W`; FFT `FFT_COST · P log₂ P + MUL_COST · P` plus the forward
-//! transform when it is the only scale of its size. The constants were measured on the
-//! development machine (see `benches/results/cwt.md`).
+//! **FFT pairs.** The kernels are real, so two scales s, t of the same length P share one
+//! complex inverse transform: `IFFT(X · (H_s + i H_t)) = (x ⊛ h_s) + i (x ⊛ h_t)`, the
+//! real part one scale, the imaginary part the other (no real-FFT post-processing).
+//!
+//! **Cost model** (per scale, in units of one multiply-add of the direct sum): direct
+//! `T · N`; FFT, half a pair, `½ (FFT_COST · P log₂ P + MUL_COST · P)`. The constants are
+//! fitted to the crossover measured on the development machine (`benches/results/cwt.md`);
+//! with them only filters of a few tens of taps (scales below about 2.5) run direct.
 //!
 //! Preparation (filters → spectra, FFT plans) happens once per plan and is cached inside
 //! the backend (a few plans, most recent first); [`CpuCwt::prepare`] does it ahead of time.
@@ -39,12 +43,13 @@ use rustfft::{Fft, FftNum, FftPlanner};
 use super::peak::{check_peaks_args, check_transform_out, empty_peak, fold_row};
 use super::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
 
-/// Cost of one FFT butterfly-point (`P log₂ P` term) relative to one direct multiply-add
-/// per output sample; measured with `benches/cwt.rs` (`cwt_crossover`) on the 2-core
-/// development machine (AVX2), see `benches/results/cwt.md`.
-const FFT_COST: f64 = 0.25;
-/// Cost per spectrum bin of the pointwise product and the copy out, same units.
-const MUL_COST: f64 = 1.0;
+/// Cost of one point of a complex FFT's `P log₂ P`, in units of one multiply-add of the
+/// direct sum (AVX2). Fitted to the crossover measured on the 2-core development machine
+/// (`benches/results/cwt.md`): at N = 4096 (P = 4320) the direct sum of one scale costs as
+/// much as its half of an FFT pair at about 40 taps in f32 (33 in f64).
+const FFT_COST: f64 = 6.0;
+/// Cost per FFT bin of the spectrum product and the widening copy out, same units.
+const MUL_COST: f64 = 4.0;
 /// Output size (bytes) above which transforms write with non-temporal stores: larger than
 /// the last-level cache of common CPUs (8–32 MiB), so the output would not stay cached.
 const STREAMING_BYTES: usize = 16 << 20;
