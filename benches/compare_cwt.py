@@ -10,7 +10,9 @@ f64, 1 thread and all threads) and, for the same N and scale count, times
   estimate plans, log-spaced scales; as fCWT's own benchmark uses it), one signal per call;
 - PyWavelets `pywt.cwt(x, scales, 'mexh', method='fft')`, one signal per call.
 Throughput = scales × N / seconds per signal (best of R). Prints a table and ratios
-driveby / fCWT. fCWT and PyWavelets run one signal at a time; driveby runs a batch of B.
+driveby / fCWT. fCWT and PyWavelets run one signal per call into a reused output; driveby
+runs both that way (batch 1, the like-for-like ratio) and with a batch of B signals per
+call (whose f64 output, B × S × N × 8 bytes, no longer fits a cache).
 """
 import argparse
 import json
@@ -95,26 +97,31 @@ def main():
             "scales": count,
             "fcwt": time_fcwt(n, count, args.reps),
             "pywt": time_pywt(n, count, args.reps),
+            # one signal per call, output reused: fCWT's conditions
+            "cpu1_f32_b1": driveby(n, s, 1, 1, 32, 4 * args.reps),
+            "cpu1_f64_b1": driveby(n, s, 1, 1, 64, 4 * args.reps),
+            # a batch: the f64 output of B signals streams to memory
             "cpu1_f32": driveby(n, s, args.batch, 1, 32, args.reps),
-            "cpu1_f64": driveby(n, s, args.batch, 1, 64, args.reps),
             "cpuall_f32": driveby(n, s, args.batch, 0, 32, args.reps),
         }
         rows.append(r)
         print(json.dumps(r), file=sys.stderr)
-    print(f"batch {args.batch} (driveby), best of {args.reps}; M coefficients / s")
+    print(f"M coefficients / s, best of {args.reps} (driveby batch 1: {4 * args.reps}); "
+          f"'batch' columns: {args.batch} signals per call")
     print(
-        "| N | scales | fCWT 1 thr (Morlet, c64) | PyWavelets | driveby 1 thr f32 | "
-        "driveby 1 thr f64 | driveby all thr f32 | 1 thr f32 / fCWT | 1 thr f64 / fCWT |"
+        "| N | scales | fCWT 1 thr (Morlet, c64) | PyWavelets (mexh, fft) | "
+        "driveby 1 thr f32 | driveby 1 thr f64 | driveby 1 thr f32 batch | "
+        "driveby all thr f32 batch | f32 / fCWT | f64 / fCWT | f32 batch / fCWT |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         m = {k: v / 1e6 for k, v in r.items() if isinstance(v, float)}
         print(
             f"| {r['n']} | {r['scales']} | {m['fcwt']:.0f} | {m['pywt']:.1f} | "
-            f"{m['cpu1_f32']:.0f} | {m['cpu1_f64']:.0f} | {m['cpuall_f32']:.0f} | "
-            f"{r['cpu1_f32'] / r['fcwt']:.2f} | {r['cpu1_f64'] / r['fcwt']:.2f} |"
+            f"{m['cpu1_f32_b1']:.0f} | {m['cpu1_f64_b1']:.0f} | {m['cpu1_f32']:.0f} | "
+            f"{m['cpuall_f32']:.0f} | {r['cpu1_f32_b1'] / r['fcwt']:.2f} | "
+            f"{r['cpu1_f64_b1'] / r['fcwt']:.2f} | {r['cpu1_f32'] / r['fcwt']:.2f} |"
         )
-
 
 if __name__ == "__main__":
     main()

@@ -12,8 +12,8 @@
 //!   `P ≥ N + max(centre, T − 1 − centre)`,
 //!
 //! about N + T/2 rather than N + T − 1 because the filter is centred. Each scale takes the
-//! smallest even `2^a·3^b·5^c` at least that; scales with the same P share one forward
-//! transform of the signal. Kernel spectra (scaled by 1/P) are computed once per plan in
+//! even `2^a·3^b·5^c` at least that of least modelled cost ([`fft_len_for`]); scales with
+//! the same P share one forward transform of the signal. Kernel spectra (scaled by 1/P) are computed once per plan in
 //! f64 and rounded to the plan's precision; FFT plans come from `realfft` once per size.
 //!
 //! **Direct path.** `W[n] = Σ_j taps[j] · xpad[n + j − centre]` over a zero-padded copy of
@@ -43,16 +43,16 @@ use rustfft::{Fft, FftNum, FftPlanner};
 use super::peak::{check_peaks_args, check_transform_out, empty_peak, fold_row};
 use super::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
 
-/// Cost of one point of a complex FFT's `P log₂ P`, in units of one multiply-add of the
-/// direct sum (AVX2). Fitted to the crossover measured on the 2-core development machine
+/// Cost of one point of a complex FFT's `P log₂ P` (radix-2 lengths; see [`fft_cost`] for
+/// the others), in units of one multiply-add of the direct sum (AVX2). Fitted to the crossover measured on the 2-core development machine
 /// (`benches/results/cwt.md`): at N = 4096 (P = 4320) the direct sum of one scale costs as
 /// much as its half of an FFT pair at about 40 taps in f32 (33 in f64).
-const FFT_COST: f64 = 6.0;
+const FFT_COST: f64 = 4.8;
 /// Cost per FFT bin of the spectrum product and the widening copy out, same units.
 const MUL_COST: f64 = 4.0;
 /// Output size (bytes) above which transforms write with non-temporal stores: larger than
 /// the last-level cache of common CPUs (8–32 MiB), so the output would not stay cached.
-const STREAMING_BYTES: usize = 16 << 20;
+const STREAMING_BYTES: usize = 4 << 20;
 /// Plans kept prepared at once.
 const CACHE_PLANS: usize = 8;
 
@@ -412,6 +412,40 @@ struct Engine<T> {
     /// Zero padding either side of the signal in the direct path's buffer.
     pad: usize,
     fft_scratch_len: usize,
+    /// Scratch kept between calls (one per worker that used it), so that a call does not
+    /// allocate (and page-fault in) fresh buffers.
+    pool: Mutex<Vec<Scratch<T>>>,
+}
+
+/// A pooled [`Scratch`], returned to its engine's pool on drop.
+struct ScratchGuard<'a, T> {
+    engine: &'a Engine<T>,
+    scratch: Option<Scratch<T>>,
+}
+
+impl<T> std::ops::Deref for ScratchGuard<'_, T> {
+    type Target = Scratch<T>;
+    fn deref(&self) -> &Scratch<T> {
+        self.scratch.as_ref().expect("present until drop")
+    }
+}
+
+impl<T> std::ops::DerefMut for ScratchGuard<'_, T> {
+    fn deref_mut(&mut self) -> &mut Scratch<T> {
+        self.scratch.as_mut().expect("present until drop")
+    }
+}
+
+impl<T> Drop for ScratchGuard<'_, T> {
+    fn drop(&mut self) {
+        if let Some(sc) = self.scratch.take() {
+            self.engine
+                .pool
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .push(sc);
+        }
+    }
 }
 
 /// Per-thread working memory.
@@ -451,10 +485,45 @@ fn min_fft_len(n: usize, fir: &Fir) -> usize {
     n + fir.centre.max(fir.taps.len() - 1 - fir.centre)
 }
 
-/// Cost of a complex FFT of length p (cost-model units, module docs).
+/// Exponents (a, b, c) of p = 2^a 3^b 5^c, or None when p has another prime factor.
+fn smooth_exponents(p: usize) -> Option<(u32, u32, u32)> {
+    let mut r = p;
+    let mut e = [0u32; 3];
+    for (k, f) in [2usize, 3, 5].into_iter().enumerate() {
+        while r > 1 && r.is_multiple_of(f) {
+            r /= f;
+            e[k] += 1;
+        }
+    }
+    (r == 1).then_some((e[0], e[1], e[2]))
+}
+
+/// Cost of a complex FFT of length p plus its product and copy (cost-model units, module
+/// docs). rustfft's AVX kernels run radix-3 and radix-5 passes slower than radix-2 ones:
+/// measured per `P log₂ P` on the development machine, 4096 → 0.107 ns, 4608 = 2⁹·3² →
+/// 0.117, 4320 = 2⁵·3³·5 → 0.124, 4374 = 2·3⁷ → 0.135, 4500 = 2²·3²·5³ → 0.142,
+/// 16875 = 3³·5⁴ → 0.170; the weight 1 + 0.05·b + 0.1·c follows these within about 10 %.
 fn fft_cost(p: usize) -> f64 {
+    let (_, b, c) = smooth_exponents(p).unwrap_or((0, 0, 0));
+    let weight = 1.0 + 0.05 * b as f64 + 0.1 * c as f64;
     let p = p as f64;
-    FFT_COST * p * p.log2() + MUL_COST * p
+    FFT_COST * weight * p * p.log2() + MUL_COST * p
+}
+
+/// The even 5-smooth length ≥ `n` (and ≤ 2·[`fast_fft_len`]) of least [`fft_cost`]; ties go
+/// to the shorter.
+pub fn fft_len_for(n: usize) -> usize {
+    let first = fast_fft_len(n);
+    (first..=2 * first)
+        .step_by(2)
+        .filter(|&p| smooth_exponents(p).is_some())
+        .fold(first, |best, p| {
+            if fft_cost(p) < fft_cost(best) {
+                p
+            } else {
+                best
+            }
+        })
 }
 
 impl<T: Real> Engine<T> {
@@ -463,7 +532,7 @@ impl<T: Real> Engine<T> {
         let filters = plan.filters();
         let sizes: Vec<usize> = filters
             .iter()
-            .map(|f| fast_fft_len(min_fft_len(n, f)))
+            .map(|f| fft_len_for(min_fft_len(n, f)))
             .collect();
         // A scale's share of an FFT pair is half a complex transform of its size.
         let use_fft: Vec<bool> = filters
@@ -554,6 +623,7 @@ impl<T: Real> Engine<T> {
             groups,
             pad,
             fft_scratch_len,
+            pool: Mutex::new(Vec::new()),
         }
     }
 
@@ -568,6 +638,19 @@ impl<T: Real> Engine<T> {
             }
         }
         out
+    }
+
+    /// A scratch from the pool (or a new one) with its row sized for `window_len`; it goes
+    /// back to the pool when the guard drops. Every buffer is overwritten before it is read,
+    /// so reuse cannot change results.
+    fn take_scratch(&self, window_len: usize) -> ScratchGuard<'_, T> {
+        let pooled = self.pool.lock().unwrap_or_else(|p| p.into_inner()).pop();
+        let mut sc = pooled.unwrap_or_else(|| self.scratch(window_len));
+        sc.row.resize(window_len, T::zero());
+        ScratchGuard {
+            engine: self,
+            scratch: Some(sc),
+        }
     }
 
     fn scratch(&self, window_len: usize) -> Scratch<T> {
@@ -664,7 +747,7 @@ impl<T: Real> Engine<T> {
             .par_chunks_exact(self.len)
             .zip(out.par_chunks_exact_mut(per_signal))
             .for_each_init(
-                || self.scratch(w),
+                || self.take_scratch(w),
                 |sc, (x, o)| {
                     self.signal(x, &window, sc, false, |s, row| {
                         let dst = &mut o[s * w..(s + 1) * w];
@@ -693,7 +776,7 @@ impl<T: Real> Engine<T> {
             .par_chunks_exact(self.len)
             .zip(out.par_chunks_exact_mut(weights.len()))
             .for_each_init(
-                || (self.scratch(w), vec![0.0; w]),
+                || (self.take_scratch(w), vec![0.0; w]),
                 |(sc, buf), (x, peaks)| {
                     peaks.fill(empty_peak());
                     self.signal(x, &window, sc, true, |s, row| {
@@ -845,6 +928,17 @@ mod tests {
             }
         }
         r == 1 && q.is_multiple_of(2)
+    }
+
+    #[test]
+    fn chosen_lengths_prefer_radix_2_and_3() {
+        // 4496 (N = 4096 + 400, scale 50): 4608 = 2⁹·3² beats 4500 = 2²·3²·5³.
+        assert_eq!(fft_len_for(4496), 4608);
+        assert_eq!(fft_len_for(4096), 4096);
+        for n in (100..20_000).step_by(37) {
+            let p = fft_len_for(n);
+            assert!(p >= n && is_fast(p), "n {n}: {p}");
+        }
     }
 
     #[test]
