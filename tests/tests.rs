@@ -2,4 +2,6 @@
 
 mod cli_cwt;
 mod common;
+mod stats;
+mod study_errors;
 mod wavelet_cpu;
