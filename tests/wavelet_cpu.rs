@@ -177,7 +177,7 @@ fn direct_pywt_matches_pywavelets_golden() {
     let n = doc["len"].as_u64().unwrap() as usize;
     let x = golden_signal(n);
     let cases = doc["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 6);
+    assert_eq!(cases.len(), 7);
     for case in cases {
         let p = case["precision"].as_u64().unwrap() as u32;
         let a = case["scale"].as_f64().unwrap();

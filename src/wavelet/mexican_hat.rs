@@ -10,7 +10,9 @@
 //!
 //! **`pywt`** (PyWavelets `pywt.cwt(x, a, 'mexh')`, steps 1–7 of the conventions): with
 //! the integrated wavelet `I[i] = D·cumsum(ψ(x_i))`, the tap indices
-//! `j_k = ⌊k / (a·D)⌋` for `k = 0 .. len(arange(16a + 1))` kept while `j_k < M`, and
+//! `j_k = ⌊k / (a·D)⌋` for `k = 0 .. ⌈16a + 1⌉ − 1` (numpy's `arange(16a + 1)`; for a
+//! non-integer 16a that is one more k than the conventions' `floor(16a)`) kept while
+//! `j_k < M`, and
 //! `f[k] = I[j_k]` (L values), PyWavelets computes
 //! `coef = −√a · diff(x ∗ f[::-1])` and keeps `coef[⌊(L−2)/2⌋ ..][..N]`.
 //! Writing `g = f[::-1]` and `conv[m+1] − conv[m] = Σ_i x[i] (g[m+1−i] − g[m−i])`, the output
@@ -178,6 +180,15 @@ mod tests {
             assert_eq!(f.taps.len(), l + 1, "scale {a}");
             assert_eq!(f.centre, l - 1 - (l - 2) / 2, "scale {a}");
         }
+    }
+
+    #[test]
+    fn pywt_tap_count_follows_numpy_arange_for_non_integer_16a() {
+        // a = 50.05625: 16a = 800.9, numpy's arange(16a + 1) has ceil(801.9) = 802 elements,
+        // and k = 801 gives j = ⌊801·1023/800.9⌋ = 1023 < M: L = 802 (CWT_CONVENTIONS.md's
+        // "k = 0..floor(16a)" would give 801). PyWavelets agrees (golden case in
+        // tests/data/golden/pywt_mexh.json).
+        assert_eq!(pywt_filter(50.05625, 10).unwrap().taps.len(), 802 + 1);
     }
 
     #[test]
