@@ -6,6 +6,10 @@
 //! naming it (exit code 1) and no file is written. Δ comes from `--dt`, else from the file's
 //! `time_s` column; `time_s` of the output is `t₀ + n·Δ` with t₀ the file's first time (0
 //! without a `time_s` column).
+//!
+//! Precision: `--precision-bits` 32 or 64; by default what the chosen backend computes in
+//! (GPU 32, CPU 64). `--backend gpu --precision-bits 64` is an error; `--backend auto
+//! --precision-bits 64` runs the CPU.
 
 use std::process::ExitCode;
 
@@ -127,7 +131,7 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
             "--dt {dt}: the sampling period must be positive"
         )));
     }
-    let bits = match (args.backend, args.precision_bits) {
+    let requested_bits = match (args.backend, args.precision_bits) {
         (_, Some(b)) if b != 32 && b != 64 => {
             return Err(input(format!("--precision-bits {b}: use 32 or 64")));
         }
@@ -136,14 +140,7 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
                 "--precision-bits 64 with --backend gpu: the GPU computes in 32 bits",
             ));
         }
-        (BackendArg::Gpu, _) => 32,
-        (_, Some(b)) => b,
-        (_, None) => 64,
-    };
-    let precision = if bits == 32 {
-        Precision::F32
-    } else {
-        Precision::F64
+        (_, b) => b,
     };
     let discretisation = match args.discretisation {
         DiscretisationArg::Sampled => Discretisation::Sampled,
@@ -188,21 +185,36 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
         .resolve(dt)
         .map_err(|e| input(format!("{spec_arg}: {e}")))?;
     let n = values.len();
-    let plan = CwtPlan::try_new(&scales, n, discretisation, precision)
+    // Validate the scales for this discretisation before any device is opened.
+    CwtPlan::try_new(&scales, n, discretisation, Precision::F64)
         .map_err(|e| input(format!("{spec_arg}: {e}")))?;
 
-    let choice = match args.backend {
-        BackendArg::Auto if bits == 64 => BackendChoice::Cpu,
-        BackendArg::Auto => BackendChoice::Auto,
-        BackendArg::Gpu => BackendChoice::Gpu,
-        BackendArg::Cpu => BackendChoice::Cpu,
+    // auto + 64 bits is the CPU; otherwise the selection decides, and the precision
+    // defaults to what the chosen backend computes in (GPU 32, CPU 64).
+    let choice = match (args.backend, requested_bits) {
+        (BackendArg::Auto, Some(64)) => BackendChoice::Cpu,
+        (BackendArg::Auto, _) => BackendChoice::Auto,
+        (BackendArg::Gpu, _) => BackendChoice::Gpu,
+        (BackendArg::Cpu, _) => BackendChoice::Cpu,
     };
     let selection = select_backend_cpu_only(choice).context("--backend")?;
-    if args.backend == BackendArg::Auto && bits == 64 {
+    if args.backend == BackendArg::Auto && requested_bits == Some(64) {
         eprintln!("backend: cpu (64-bit precision requested; the GPU computes in 32 bits)");
     } else {
         eprintln!("backend: {}", selection.reason);
     }
+    let bits = requested_bits.unwrap_or(if selection.backend.name() == "gpu" {
+        32
+    } else {
+        64
+    });
+    let precision = if bits == 32 {
+        Precision::F32
+    } else {
+        Precision::F64
+    };
+    let plan = CwtPlan::try_new(&scales, n, discretisation, precision)
+        .map_err(|e| input(format!("{spec_arg}: {e}")))?;
     let backend = selection.backend;
 
     let s = scales.len();
