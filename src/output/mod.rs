@@ -3,6 +3,7 @@
 pub mod manifest;
 pub mod plot;
 pub mod results;
+pub mod signal_file;
 pub mod table;
 
 pub use table::{Column, Table};
