@@ -317,12 +317,6 @@ fn elapsed(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
-/// The noise scale of signal `y` for the study's reference (1 for pointwise, whose scale is
-/// applied sample by sample).
-fn scale_of(reference: NoiseReference, y: &[f64]) -> f64 {
-    noise_scale(reference, y)
-}
-
 /// The noise amplitude of each sample at ε = 1: `r` everywhere (std, rms, peak) or |y(t)|
 /// (pointwise).
 fn amplitude(reference: NoiseReference, y: &[f64], r: f64) -> Vec<f64> {
@@ -476,7 +470,7 @@ impl Engine<'_> {
         }
         let plan = CwtPlan::try_new(&study.scales, n, study.discretisation, precision)?;
         let sw = study.scales.len() * window.len();
-        let r_h = scale_of(study.noise_reference, &h.front_bogie_acc_mps2);
+        let r_h = noise_scale(study.noise_reference, &h.front_bogie_acc_mps2);
         let mut cases = vec![Case {
             location_index: None,
             level: 0.0,
@@ -515,7 +509,7 @@ impl Engine<'_> {
                 location_index: Some(li),
                 level: spec.level,
                 pass: pi,
-                r: scale_of(study.noise_reference, &d.front_bogie_acc_mps2),
+                r: noise_scale(study.noise_reference, &d.front_bogie_acc_mps2),
                 map: Vec::new(),
                 peak: cases[0].peak,
                 x_c: damage_centre_m(&study.damage_locations[li].elements, element_m),
