@@ -11,7 +11,15 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
+    // Usage errors are invalid input: exit 1 (clap's own `exit()` would use 2); `--help` and
+    // `--version` print to stdout and exit 0.
+    let cli = match cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(u8::from(e.use_stderr()));
+        }
+    };
     match app::run(cli) {
         Ok(code) => code,
         Err(err) => {

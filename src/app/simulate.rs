@@ -1,7 +1,212 @@
-//! `driveby simulate`.
+//! `driveby simulate`: one pass of the vehicle over the track and bridge (or, with
+//! `--moving-force N`, a constant force crossing the bare beam) written as a Parquet or CSV
+//! table of time histories.
+//!
+//! The model is the paper's default, overridden by `--model FILE`, then by `--speed-kmh`,
+//! `--dt` and `--damage-level/--damage-elements` (the CLI damage replaces the file's).
+//! Every argument is checked before anything runs; all problems are reported at once, and
+//! nothing is written on any error.
 
+use std::path::Path;
 use std::process::ExitCode;
 
-pub fn run(_args: crate::cli::SimulateArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`driveby simulate` is being built")
+use anyhow::Context;
+use driveby::model::{Damage, ModelParams};
+use driveby::output::{Column, Table};
+use driveby::solver::{PassRecord, SolverError};
+use driveby::study::model_spec::{load_model_file, model_to_toml};
+
+use super::InputError;
+use crate::cli::{DamageArgs, SimulateArgs};
+
+/// The columns of a vehicle pass, in file order.
+const PASS_COLUMNS: [&str; 9] = [
+    "time_s",
+    "front_bogie_x_m",
+    "front_bogie_acc_mps2",
+    "rear_bogie_acc_mps2",
+    "body_acc_mps2",
+    "wheel1_acc_mps2",
+    "midspan_disp_m",
+    "midspan_acc_mps2",
+    "wheel1_contact_force_n",
+];
+
+/// The columns of a moving-force run (no vehicle): `front_bogie_x_m` is the force's position.
+const MOVING_FORCE_COLUMNS: [&str; 4] = [
+    "time_s",
+    "front_bogie_x_m",
+    "midspan_disp_m",
+    "midspan_acc_mps2",
+];
+
+pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
+    let (mut model, file_damage) = load_model(args.model.as_deref())?;
+    let mut problems = Vec::new();
+    if let Some(v) = args.speed_kmh {
+        match positive(v) {
+            // 1 km/h = 1/3.6 m/s (exact by definition).
+            Ok(()) => model.simulation.speed_mps = v / 3.6,
+            Err(rule) => problems.push(format!("--speed-kmh: {rule}, got {v}")),
+        }
+    }
+    if let Some(dt) = args.dt {
+        match positive(dt) {
+            Ok(()) => model.simulation.dt_s = dt,
+            Err(rule) => problems.push(format!("--dt: {rule}, got {dt}")),
+        }
+    }
+    if let Some(f) = args.moving_force
+        && let Err(rule) = positive(f)
+    {
+        problems.push(format!(
+            "--moving-force: {rule} (the magnitude of a downward force, N), got {f}"
+        ));
+    }
+    let damage = resolve_damage(
+        &args.damage,
+        file_damage,
+        model.bridge.elements,
+        &mut problems,
+    );
+    match args.out.extension().and_then(|e| e.to_str()) {
+        Some("parquet" | "csv") => {}
+        _ => problems.push(format!(
+            "--out: must end in .parquet or .csv, got {}",
+            args.out.display()
+        )),
+    }
+    if !problems.is_empty() {
+        return Err(InputError(problems.join("\n")).into());
+    }
+
+    let record = match args.moving_force {
+        Some(force_n) => driveby::solver::simulate_moving_force(&model, &damage, force_n),
+        None => driveby::solver::simulate_pass(&model, &damage),
+    }
+    .map_err(solver_error)?;
+    for w in &record.warnings {
+        eprintln!("warning: {w}");
+    }
+
+    let table = pass_table(&record, &model, &damage, args.moving_force);
+    table
+        .write(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The paper's model, or a model file's (with its damage, if any).
+pub(crate) fn load_model(path: Option<&Path>) -> anyhow::Result<(ModelParams, Option<Damage>)> {
+    match path {
+        Some(p) => Ok(load_model_file(p)?),
+        None => Ok((ModelParams::default(), None)),
+    }
+}
+
+/// `Ok` for a finite number > 0.
+pub(crate) fn positive(v: f64) -> Result<(), &'static str> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err("must be a finite number > 0")
+    }
+}
+
+/// The damage to simulate: the CLI's (checked, appended to `problems` when invalid), else the
+/// model file's, else none. The CLI damage replaces the file's.
+pub(crate) fn resolve_damage(
+    args: &DamageArgs,
+    file_damage: Option<Damage>,
+    bridge_elements: usize,
+    problems: &mut Vec<String>,
+) -> Damage {
+    let (Some(level), Some(elements)) = (args.damage_level, args.damage_elements.as_ref()) else {
+        return file_damage.unwrap_or_default();
+    };
+    if !(level.is_finite() && (0.0..1.0).contains(&level)) {
+        problems.push(format!("--damage-level: must be in [0, 1), got {level}"));
+    }
+    if elements.is_empty() {
+        problems.push("--damage-elements: must list at least one element, got nothing".into());
+    }
+    for &e in elements {
+        if !(1..=bridge_elements).contains(&e) {
+            problems.push(format!(
+                "--damage-elements: each element must be in 1..={bridge_elements} \
+                 (bridge.elements), got {e}"
+            ));
+        }
+    }
+    Damage::single(level, elements)
+}
+
+/// A solver failure: a model the solver rejects is invalid input (exit 1); a non-finite state
+/// (naming the step and time) is a runtime failure (exit 2).
+pub(crate) fn solver_error(e: SolverError) -> anyhow::Error {
+    match e {
+        SolverError::InvalidModel(_) => {
+            InputError(format!("the model cannot be solved: {e}")).into()
+        }
+        other => anyhow::Error::new(other).context("the simulation failed"),
+    }
+}
+
+/// The record as a table, with the model, dt, damage, speed and crate version as metadata.
+fn pass_table(
+    record: &PassRecord,
+    model: &ModelParams,
+    damage: &Damage,
+    moving_force: Option<f64>,
+) -> Table {
+    let names: &[&str] = if moving_force.is_some() {
+        &MOVING_FORCE_COLUMNS
+    } else {
+        &PASS_COLUMNS
+    };
+    let mut table = Table::new();
+    for &name in names {
+        let data = match name {
+            "time_s" => &record.time_s,
+            "front_bogie_x_m" => &record.front_bogie_x_m,
+            "front_bogie_acc_mps2" => &record.front_bogie_acc_mps2,
+            "rear_bogie_acc_mps2" => &record.rear_bogie_acc_mps2,
+            "body_acc_mps2" => &record.body_acc_mps2,
+            "wheel1_acc_mps2" => &record.wheel_acc_mps2[0],
+            "midspan_disp_m" => &record.midspan_disp_m,
+            "midspan_acc_mps2" => &record.midspan_acc_mps2,
+            "wheel1_contact_force_n" => &record.contact_force_n[0],
+            other => unreachable!("column {other} has no data"),
+        };
+        table = table.with(name, Column::F64(data.clone()));
+    }
+    let zones: Vec<serde_json::Value> = damage
+        .zones
+        .iter()
+        .map(|z| serde_json::json!({ "level": z.level, "elements": z.elements }))
+        .collect();
+    table = table
+        .meta("driveby.version", driveby::VERSION)
+        .meta(
+            "driveby.mode",
+            if moving_force.is_some() {
+                "moving_force"
+            } else {
+                "pass"
+            },
+        )
+        .meta("driveby.model", model_to_toml(model, Some(damage)))
+        .meta("driveby.dt_s", format!("{:?}", record.dt_s))
+        .meta(
+            "driveby.speed_mps",
+            format!("{:?}", model.simulation.speed_mps),
+        )
+        .meta(
+            "driveby.damage",
+            serde_json::json!({ "zones": zones }).to_string(),
+        );
+    if let Some(f) = moving_force {
+        table = table.meta("driveby.moving_force_n", format!("{f:?}"));
+    }
+    table
 }
