@@ -26,9 +26,12 @@
 //! 1. **Shape.** The text is parsed with toml's span-keeping parser and every section and field
 //!    is checked against the schema: unknown sections / fields (with a "did you mean" hint) and
 //!    wrong types are *all* collected, each as `path:line:col: section.field: rule, got value`.
-//!    Only then does serde deserialize into [`RawModel`] (`deny_unknown_fields` everywhere,
-//!    `toml::Spanned` on every field), so serde's own first-error-stops behaviour never hides a
-//!    second problem. A TOML syntax error is reported with toml's own message.
+//!    The malformed entries are then blanked out of the text (byte offsets kept) and the rest
+//!    is deserialized by serde into [`RawModel`] (`deny_unknown_fields` everywhere,
+//!    `toml::Spanned` on every field), so serde's first-error-stops behaviour never hides a
+//!    second problem, and the rules below are still checked on everything else. (An unknown
+//!    *section* stops after this phase.) A TOML syntax error is reported with toml's own
+//!    message.
 //! 2. **Rules.** [`RawModel::apply`] checks every rule and records every failure:
 //!    - masses, inertias, stiffnesses, lengths, moduli, `dt_s`, speed: finite and > 0;
 //!    - dampings, `approach_m`, `free_vibration_s`, `overhang_m`, `gravity_mps2`: finite, ≥ 0;
@@ -285,32 +288,73 @@ pub fn load_model_str(
             return Err(diag.finish(()).unwrap_err());
         }
     };
-    check_model_shape(root.get_ref(), src, &mut diag, true);
-    if !diag.is_empty() {
-        return Err(diag.finish(()).unwrap_err());
-    }
-    let raw: RawModel = match toml::from_str(src) {
+    let skip = check_model_shape(root.get_ref(), src, &mut diag, true);
+    let mut shape = diag.into_problems();
+    let Some(skip) = skip else {
+        return Err(StudyErrors { problems: shape });
+    };
+    // The rules are checked too when only single fields were malformed: those fields are
+    // blanked out (same byte offsets, so every other span stays right) and the rest is read.
+    let text = blank_out(src, &skip);
+    let mut diag = Diagnostics::new(path, &text);
+    let raw: RawModel = match toml::from_str(&text) {
         Ok(r) => r,
         Err(e) => {
-            diag.toml(&e);
-            return Err(diag.finish(()).unwrap_err());
+            if shape.is_empty() {
+                diag.toml(&e);
+                shape = diag.into_problems();
+            }
+            return Err(StudyErrors { problems: shape });
         }
     };
     let (model, damage) = raw.apply(ModelParams::default(), &mut diag);
-    diag.finish((model, damage))
+    let mut problems = shape;
+    problems.extend(diag.into_problems());
+    if problems.is_empty() {
+        Ok((model, damage))
+    } else {
+        problems.sort_by_key(|p| (p.line, p.col));
+        Err(StudyErrors { problems })
+    }
+}
+
+/// `src` with every byte in `ranges` replaced by a space (newlines kept).
+fn blank_out(src: &str, ranges: &[Range<usize>]) -> String {
+    let mut bytes = src.as_bytes().to_vec();
+    for r in ranges {
+        for b in &mut bytes[r.start.min(src.len())..r.end.min(src.len())] {
+            if *b != b'\n' {
+                *b = b' ';
+            }
+        }
+    }
+    // Only whole UTF-8 sequences inside key–value spans were replaced, by ASCII spaces.
+    String::from_utf8(bytes).unwrap_or_else(|_| src.to_string())
 }
 
 /// Checks the shape of a parsed TOML document against [`MODEL_SECTIONS`]: unknown sections and
 /// fields, tables where values belong, and wrong value types, all recorded at once (in source
 /// order). With `only_model_sections` false, top-level keys that are not model sections are
 /// left alone (for a study file, whose schema owns them).
+///
+/// Returns the byte ranges of the malformed `key = value` entries, so that a caller can blank
+/// them out and still check every other rule, or `None` when a malformed entry is a whole
+/// table (it cannot be blanked out safely).
 pub fn check_model_shape(
     root: &DeTable<'_>,
     src: &str,
     diag: &mut Diagnostics,
     only_model_sections: bool,
-) {
+) -> Option<Vec<Range<usize>>> {
     let mut found: Vec<(Range<usize>, String, String, String)> = Vec::new();
+    let mut skip = Some(Vec::new());
+    let mut skip_entry = |key: Range<usize>, value: &Spanned<DeValue<'_>>| {
+        if value.get_ref().is_table() {
+            skip = None;
+        } else if let Some(s) = skip.as_mut() {
+            s.push(key.start..value.span().end);
+        }
+    };
     let section_names: Vec<&str> = MODEL_SECTIONS.iter().map(|(s, _)| *s).collect();
     for (key, value) in root.iter() {
         let name = key.get_ref().as_ref();
@@ -331,6 +375,7 @@ pub fn check_model_shape(
                     ),
                     snippet(src, value.span()),
                 ));
+                skip_entry(key.span(), value);
             }
             continue;
         };
@@ -341,6 +386,7 @@ pub fn check_model_shape(
                 "must be a table (a `[section]`)".to_string(),
                 snippet(src, value.span()),
             ));
+            skip_entry(key.span(), value);
             continue;
         };
         let field_names: Vec<&str> = fields.iter().map(|(f, _)| *f).collect();
@@ -348,22 +394,28 @@ pub fn check_model_shape(
             let fname = fkey.get_ref().as_ref();
             let dotted = format!("{name}.{fname}");
             match fields.iter().find(|(f, _)| *f == fname) {
-                None => found.push((
-                    fkey.span(),
-                    dotted,
-                    format!("unknown field{}", hint(fname, &field_names)),
-                    snippet(src, fvalue.span()),
-                )),
-                Some((_, kind)) if !kind.accepts(fvalue.get_ref()) => found.push((
-                    fvalue.span(),
-                    dotted,
-                    kind.rule().to_string(),
-                    format!(
-                        "{} {}",
-                        fvalue.get_ref().type_str(),
-                        snippet(src, fvalue.span())
-                    ),
-                )),
+                None => {
+                    found.push((
+                        fkey.span(),
+                        dotted,
+                        format!("unknown field{}", hint(fname, &field_names)),
+                        snippet(src, fvalue.span()),
+                    ));
+                    skip_entry(fkey.span(), fvalue);
+                }
+                Some((_, kind)) if !kind.accepts(fvalue.get_ref()) => {
+                    found.push((
+                        fvalue.span(),
+                        dotted,
+                        kind.rule().to_string(),
+                        format!(
+                            "{} {}",
+                            fvalue.get_ref().type_str(),
+                            snippet(src, fvalue.span())
+                        ),
+                    ));
+                    skip_entry(fkey.span(), fvalue);
+                }
                 Some(_) => {}
             }
         }
@@ -372,6 +424,7 @@ pub fn check_model_shape(
     for (span, field, rule, got) in found {
         diag.at(span, &field, &rule, got);
     }
+    skip
 }
 
 /// ` (did you mean `x`?)` for the closest known name within edit distance 3, else empty.
@@ -1157,6 +1210,20 @@ mod tests {
                 "problem {i}: got {got:?}, expected prefix {want:?}"
             );
         }
+    }
+
+    #[test]
+    fn shape_and_rule_problems_are_reported_together() {
+        let src = "[vehicle]\nbody_mas_kg = 1.0\nwheel_mass_kg = -2.0\n\
+                   [simulation]\ndt_s = \"fast\"\nspeed_kmh = 0\n";
+        let m = messages(src);
+        let expect = [
+            "m.toml:2:1: vehicle.body_mas_kg: unknown field (did you mean `body_mass_kg`?), got 1.0",
+            "m.toml:3:17: vehicle.wheel_mass_kg: must be positive (> 0), got -2",
+            "m.toml:5:8: simulation.dt_s: must be a number, got string \"fast\"",
+            "m.toml:6:13: simulation.speed_kmh: must be positive (> 0), got 0",
+        ];
+        assert_eq!(m, expect);
     }
 
     #[test]
