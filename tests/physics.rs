@@ -1,0 +1,568 @@
+//! The solver against independent references, each written plainly here:
+//!
+//! - a constant force crossing the bare, damped, simply supported beam vs Frýba's closed-form
+//!   modal series (Frýba 1972, *Vibration of Solids and Structures under Moving Loads*, §1.3);
+//! - a 1-DOF sprung mass crossing a simply supported beam vs a semi-analytical modal solution
+//!   (the classic vehicle–bridge-interaction check of Yang & Yau 1997, *J. Struct. Eng.*
+//!   123(11), 1512–1518), integrated here with fine RK4;
+//! - convergence: doubling the track margins and halving dt leave the front-bogie signal
+//!   unchanged to < 1 % (DESIGN.md §2).
+//!
+//! Vertical quantities are positive upward; forces from the vehicle act downward.
+
+use std::f64::consts::PI;
+use std::sync::OnceLock;
+
+use driveby::model::{Damage, ModelParams};
+use driveby::solver::{PassRecord, simulate_moving_force, simulate_pass};
+use realfft::RealFftPlanner;
+
+/// max |a − b| over the samples in `range`, with the index where it occurs.
+fn max_abs_diff(a: &[f64], b: &[f64], range: std::ops::Range<usize>) -> (usize, f64) {
+    range
+        .map(|i| (i, (a[i] - b[i]).abs()))
+        .fold((0, 0.0), |m, x| if x.1 > m.1 { x } else { m })
+}
+
+fn max_abs(a: &[f64]) -> f64 {
+    a.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1. Constant moving force on the bare beam (Frýba 1972).
+// ---------------------------------------------------------------------------------------------
+
+/// Midspan deflection w(L/2, t) of a simply supported Euler–Bernoulli beam (span `l`, `ei`,
+/// mass per length `mu`) under a constant **downward** force `force` entering at x = 0 at t = 0
+/// with speed `v`, leaving at t = L/v, from rest.
+///
+/// Modal expansion w = Σ qₙ(t)·sin(nπx/L), modal mass μL/2, ωₙ = (nπ/L)²·√(EI/μ), Rayleigh
+/// modal damping ζₙ = a₀/(2ωₙ) + a₁ωₙ/2 (C = a₀M + a₁K):
+///   q̈ₙ + 2ζₙωₙq̇ₙ + ωₙ²qₙ = −(2F/μL)·sin(Ωₙt),  Ωₙ = nπv/L,  0 ≤ t ≤ L/v,
+/// solved in closed form (steady-state + the homogeneous part matching q = q̇ = 0 at t = 0),
+/// then free damped vibration from the state at t = L/v (Frýba 1972, §1.3). Modes with
+/// ζₙ ≥ 0.95 (over-damped by the stiffness-proportional term) respond quasi-statically:
+/// qₙ = −(2F/μL)·sin(Ωₙt)/ωₙ² while the force is on the span.
+#[allow(clippy::too_many_arguments)]
+fn fryba_midspan(l: f64, ei: f64, mu: f64, a0: f64, a1: f64, force: f64, v: f64, t: f64) -> f64 {
+    // Only odd modes move the midspan; 199 modes make the tail < 1e-9 of the static deflection.
+    (1..200)
+        .step_by(2)
+        .map(|n| fryba_modal(n, l, ei, mu, a0, a1, force, v, t) * (n as f64 * PI / 2.0).sin())
+        .sum()
+}
+
+/// The modal amplitude qₙ(t) of [`fryba_midspan`].
+#[allow(clippy::too_many_arguments)]
+fn fryba_modal(
+    n: usize,
+    l: f64,
+    ei: f64,
+    mu: f64,
+    a0: f64,
+    a1: f64,
+    force: f64,
+    v: f64,
+    t: f64,
+) -> f64 {
+    let t_exit = l / v;
+    let nf = n as f64;
+    let omega = (nf * PI / l).powi(2) * (ei / mu).sqrt();
+    let zeta = a0 / (2.0 * omega) + a1 * omega / 2.0;
+    let big_omega = nf * PI * v / l;
+    let p = -2.0 * force / (mu * l);
+    if zeta >= 0.95 {
+        return if t <= t_exit {
+            p * (big_omega * t).sin() / (omega * omega)
+        } else {
+            0.0
+        };
+    }
+    // Steady state A·sin Ωt + B·cos Ωt, plus e^(−ζωt)(C₁ cos ω_d t + C₂ sin ω_d t) with
+    // q(0) = 0 → C₁ = −B and q̇(0) = 0 → C₂ = (ζωC₁ − AΩ)/ω_d.
+    let d =
+        (omega * omega - big_omega * big_omega).powi(2) + (2.0 * zeta * omega * big_omega).powi(2);
+    let a = p * (omega * omega - big_omega * big_omega) / d;
+    let b = -p * 2.0 * zeta * omega * big_omega / d;
+    let wd = omega * (1.0 - zeta * zeta).sqrt();
+    let c1 = -b;
+    let c2 = (zeta * omega * c1 - a * big_omega) / wd;
+    let forced = |s: f64| -> (f64, f64) {
+        let e = (-zeta * omega * s).exp();
+        let (sn, cs) = (wd * s).sin_cos();
+        let (so, co) = (big_omega * s).sin_cos();
+        let q = a * so + b * co + e * (c1 * cs + c2 * sn);
+        let qd = a * big_omega * co - b * big_omega * so
+            + e * ((-zeta * omega * c1 + wd * c2) * cs + (-zeta * omega * c2 - wd * c1) * sn);
+        (q, qd)
+    };
+    if t <= t_exit {
+        forced(t).0
+    } else {
+        let (q0, v0) = forced(t_exit);
+        let s = t - t_exit;
+        let (sn, cs) = (wd * s).sin_cos();
+        (-zeta * omega * s).exp() * (q0 * cs + (v0 + zeta * omega * q0) / wd * sn)
+    }
+}
+
+/// Rayleigh coefficients (a₀, a₁) giving damping ratio ζ at ω₁ and ω₂ (Chopra, *Dynamics of
+/// Structures*, Eq. 11.4.9): a₀ = 2ζω₁ω₂/(ω₁+ω₂), a₁ = 2ζ/(ω₁+ω₂).
+fn rayleigh(zeta: f64, w1: f64, w2: f64) -> (f64, f64) {
+    (2.0 * zeta * w1 * w2 / (w1 + w2), 2.0 * zeta / (w1 + w2))
+}
+
+fn check_moving_force(speed_mps: f64) {
+    let mut model = ModelParams::default();
+    model.simulation.speed_mps = speed_mps;
+    model.simulation.gravity = false;
+    let force = 1.0e5;
+    let rec = simulate_moving_force(&model, &Damage::none(), force).expect("moving-force run");
+    let b = &model.bridge;
+    let (l, ei, mu) = (
+        model.span_m(),
+        b.youngs_modulus_pa * b.second_moment_m4,
+        b.mass_per_length_kgpm,
+    );
+    let w = |n: f64| (n * PI / l).powi(2) * (ei / mu).sqrt();
+    let (a0, a1) = rayleigh(b.damping_ratio, w(1.0), w(2.0));
+    assert!(rec.len() > 10, "record has {} samples", rec.len());
+    // Response relative to the state at t = 0 (in equilibrium, the force at the support).
+    let fe: Vec<f64> = rec
+        .midspan_disp_m
+        .iter()
+        .map(|x| x - rec.midspan_disp_m[0])
+        .collect();
+    let reference: Vec<f64> = rec
+        .time_s
+        .iter()
+        .map(|&t| fryba_midspan(l, ei, mu, a0, a1, force, speed_mps, t))
+        .collect();
+    let peak = max_abs(&reference);
+    let (i, diff) = max_abs_diff(&fe, &reference, 0..fe.len());
+    assert!(
+        diff <= 0.01 * peak,
+        "v = {speed_mps} m/s: midspan displacement at sample {i} (t = {} s): FE {}, Frýba {}, \
+         |diff| {diff:e} > 1 % of peak {peak:e}",
+        rec.time_s[i],
+        fe[i],
+        reference[i]
+    );
+    // Dynamic amplification: max downward midspan deflection / static F·L³/(48EI).
+    let static_defl = force * l.powi(3) / (48.0 * ei);
+    let daf_fe = fe.iter().fold(0.0_f64, |m, x| m.max(-x)) / static_defl;
+    let daf_ref = reference.iter().fold(0.0_f64, |m, x| m.max(-x)) / static_defl;
+    let rel = (daf_fe - daf_ref).abs() / daf_ref;
+    assert!(
+        rel <= 0.005,
+        "v = {speed_mps} m/s: DAF FE {daf_fe}, Frýba {daf_ref}, rel {rel:e} > 5e-3"
+    );
+    assert!(
+        daf_ref > 1.02,
+        "v = {speed_mps} m/s shows no dynamic effect: DAF {daf_ref}"
+    );
+}
+
+#[test]
+fn moving_force_matches_fryba_at_paper_speed() {
+    // Paper §4: 120 km/h; speed parameter v/(2·f₁·L) ≈ 0.15.
+    check_moving_force(120.0 / 3.6);
+}
+
+#[test]
+fn moving_force_matches_fryba_near_critical_speed() {
+    // Speed parameter v/(2·f₁·L) = 0.5: a strong dynamic effect (Frýba 1972, Fig. 1.3).
+    let m = ModelParams::default();
+    let b = &m.bridge;
+    let f1 = PI / (2.0 * m.span_m().powi(2))
+        * (b.youngs_modulus_pa * b.second_moment_m4 / b.mass_per_length_kgpm).sqrt();
+    check_moving_force(0.5 * 2.0 * f1 * m.span_m());
+}
+
+// ---------------------------------------------------------------------------------------------
+// 2. A 1-DOF sprung mass crossing a simply supported beam (Yang & Yau 1997).
+// ---------------------------------------------------------------------------------------------
+
+// Yang & Yau 1997 verification case, as given in issue 2.
+const YY_SPAN_M: f64 = 25.0;
+const YY_E_PA: f64 = 35e9;
+const YY_I_M4: f64 = 1.3901;
+const YY_MU_KGPM: f64 = 18358.0;
+const YY_MASS_KG: f64 = 5750.0;
+const YY_STIFFNESS_NPM: f64 = 1.595e6;
+const YY_SPEED_MPS: f64 = 25.0;
+
+/// Wheel, bogie masses of the reduced vehicle (kg): small but non-zero (the model needs them).
+const TINY_MASS_KG: f64 = 1.0;
+/// A stiffness ≥ 4 orders of magnitude above everything it is in series with, N/m.
+const RIGID_NPM: f64 = 1e12;
+const AXLE_M: f64 = 1e-3;
+const BOGIES_M: f64 = 2e-3;
+
+/// The 10-DOF car, track and bridge reduced to the sprung-mass case:
+///
+/// - the four wheels within 3 mm (axles 1 mm apart, bogies 2 mm apart), so they act at one
+///   point; the body (5750 kg) is the sprung mass, on two secondary springs of k/2 each, so
+///   its bounce is the 1-DOF oscillator k = 1.595 MN/m (pitch is decoupled by symmetry);
+/// - the primary suspensions rigid (1e10 N/m) and the bogies and wheels 1 kg each, so the
+///   6 kg below the secondary springs move with the rail (their weight is on the reference's
+///   load; their inertia, ~1e-3 of the sprung mass, is neglected there);
+/// - all vehicle damping off, the convective terms off;
+/// - the track rigid (pads, ballast, sub-ballast 1e12 N/m) and light (rail 1 kg/m, sleepers
+///   and ballast 1 kg; the rail's own bending stiffness, 0.03 % of the beam's, stays), so the
+///   vehicle runs on rigid ground and then on the beam itself; the light track mass on the
+///   span is added to the reference's μ;
+/// - the beam 100 elements of 0.25 m (span 25 m), undamped.
+fn sprung_mass_model() -> ModelParams {
+    let mut m = ModelParams::default();
+    let v = &mut m.vehicle;
+    v.body_mass_kg = YY_MASS_KG;
+    // Body pitch: two point masses over the bogies.
+    v.body_inertia_kgm2 = YY_MASS_KG * (BOGIES_M / 2.0).powi(2);
+    v.secondary_stiffness_npm = YY_STIFFNESS_NPM / 2.0;
+    v.secondary_damping_nspm = 0.0;
+    v.bogie_mass_kg = TINY_MASS_KG;
+    v.bogie_inertia_kgm2 = TINY_MASS_KG * (AXLE_M / 2.0).powi(2);
+    v.wheel_mass_kg = TINY_MASS_KG;
+    v.primary_stiffness_npm = 1e10;
+    v.primary_damping_nspm = 0.0;
+    v.axle_spacing_m = AXLE_M;
+    v.bogie_spacing_m = BOGIES_M;
+    let t = &mut m.track;
+    t.rail_mass_per_length_kgpm = 1.0;
+    t.sleeper_mass_kg = 1.0;
+    t.ballast_mass_kg = 1.0;
+    t.sleeper_spacing_m = 0.5;
+    t.pad_stiffness_npm = RIGID_NPM;
+    t.ballast_stiffness_npm = RIGID_NPM;
+    t.subballast_stiffness_npm = RIGID_NPM;
+    t.beam_pad_stiffness_npm = RIGID_NPM;
+    let b = &mut m.bridge;
+    b.youngs_modulus_pa = YY_E_PA;
+    b.second_moment_m4 = YY_I_M4;
+    b.mass_per_length_kgpm = YY_MU_KGPM;
+    b.elements = 100;
+    b.damping_ratio = 0.0;
+    let s = &mut m.simulation;
+    s.speed_mps = YY_SPEED_MPS;
+    s.approach_m = 1.0;
+    s.free_vibration_s = 0.1;
+    s.convective_terms = false;
+    m
+}
+
+/// Midspan deflection of the beam under the sprung mass, semi-analytically: N beam modes
+/// w = Σ qₙ·sin(nπx/L) (undamped) coupled to the mass's displacement z from its static
+/// position on rigid ground (Yang & Yau 1997, Eqs. 1–5):
+///   m·z̈ = k·(w_c − z)
+///   (μL/2)·(q̈ₙ + ωₙ²qₙ) = −[m·g + m_u·g + k·(w_c − z)]·sin(nπx_c/L)   while 0 ≤ x_c ≤ L
+/// with w_c = w(x_c, t), x_c = x_c0 + v·t. RK4 with `sub` steps per output step `dt`.
+#[allow(clippy::too_many_arguments)]
+fn sprung_mass_midspan(
+    l: f64,
+    ei: f64,
+    mu: f64,
+    mass: f64,
+    unsprung: f64,
+    k: f64,
+    g: f64,
+    v: f64,
+    x_c0: f64,
+    dt: f64,
+    samples: usize,
+) -> Vec<f64> {
+    const MODES: usize = 20;
+    const SUB: usize = 20;
+    let omega: Vec<f64> = (1..=MODES)
+        .map(|n| (n as f64 * PI / l).powi(2) * (ei / mu).sqrt())
+        .collect();
+    let modal_mass = mu * l / 2.0;
+    // state = [q₁..q_N, q̇₁..q̇_N, z, ż]
+    let deriv = |t: f64, s: &[f64]| -> Vec<f64> {
+        let x = x_c0 + v * t;
+        let on = (0.0..=l).contains(&x);
+        let phi: Vec<f64> = (1..=MODES).map(|n| (n as f64 * PI * x / l).sin()).collect();
+        let w_c: f64 = if on {
+            (0..MODES).map(|n| s[n] * phi[n]).sum()
+        } else {
+            0.0
+        };
+        let z = s[2 * MODES];
+        let spring = k * (w_c - z);
+        let load = if on {
+            mass * g + unsprung * g + spring
+        } else {
+            0.0
+        };
+        let mut d = vec![0.0; 2 * MODES + 2];
+        for n in 0..MODES {
+            d[n] = s[MODES + n];
+            d[MODES + n] = -omega[n] * omega[n] * s[n] - load * phi[n] / modal_mass;
+        }
+        d[2 * MODES] = s[2 * MODES + 1];
+        d[2 * MODES + 1] = spring / mass;
+        d
+    };
+    let mut s = vec![0.0; 2 * MODES + 2];
+    let h = dt / SUB as f64;
+    let midspan = |s: &[f64]| -> f64 {
+        (0..MODES)
+            .map(|n| s[n] * ((n + 1) as f64 * PI / 2.0).sin())
+            .sum()
+    };
+    let mut out = Vec::with_capacity(samples);
+    out.push(midspan(&s));
+    let axpy = |s: &[f64], k: &[f64], a: f64| -> Vec<f64> {
+        s.iter().zip(k).map(|(x, y)| x + a * y).collect()
+    };
+    for step in 1..samples {
+        for j in 0..SUB {
+            let t = (step - 1) as f64 * dt + j as f64 * h;
+            let k1 = deriv(t, &s);
+            let k2 = deriv(t + h / 2.0, &axpy(&s, &k1, h / 2.0));
+            let k3 = deriv(t + h / 2.0, &axpy(&s, &k2, h / 2.0));
+            let k4 = deriv(t + h, &axpy(&s, &k3, h));
+            for (i, x) in s.iter_mut().enumerate() {
+                *x += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        out.push(midspan(&s));
+    }
+    out
+}
+
+#[test]
+fn sprung_mass_crossing_matches_semi_analytical_modal_solution() {
+    let model = sprung_mass_model();
+    assert!((model.span_m() - YY_SPAN_M).abs() < 1e-12);
+    let rec = simulate_pass(&model, &Damage::none()).expect("sprung-mass pass");
+    let t = &model.track;
+    // The light rail and sleepers ride rigidly on the beam: they add to its mass per length.
+    let mu = YY_MU_KGPM + t.rail_mass_per_length_kgpm + t.sleeper_mass_kg / t.sleeper_spacing_m;
+    let unsprung = 4.0 * model.vehicle.wheel_mass_kg + 2.0 * model.vehicle.bogie_mass_kg;
+    // Load point: the centroid of the four wheels, (a + b)/2 behind the leading wheel, i.e.
+    // b/2 behind the front bogie centre.
+    let x_c0 = rec.front_bogie_x_m[0] - BOGIES_M / 2.0;
+    let v = (rec.front_bogie_x_m[1] - rec.front_bogie_x_m[0]) / rec.dt_s;
+    assert!((v - YY_SPEED_MPS).abs() < 1e-9, "speed {v}");
+    let reference = sprung_mass_midspan(
+        YY_SPAN_M,
+        YY_E_PA * YY_I_M4,
+        mu,
+        YY_MASS_KG,
+        unsprung,
+        YY_STIFFNESS_NPM,
+        model.simulation.gravity_mps2,
+        v,
+        x_c0,
+        rec.dt_s,
+        rec.len(),
+    );
+    // The beam's static self-weight deflection is in the FE state at t = 0: compare changes.
+    let fe: Vec<f64> = rec
+        .midspan_disp_m
+        .iter()
+        .map(|x| x - rec.midspan_disp_m[0])
+        .collect();
+    let on: Vec<usize> = (0..rec.len())
+        .filter(|&i| (0.0..=YY_SPAN_M).contains(&(rec.front_bogie_x_m[i] - BOGIES_M / 2.0)))
+        .collect();
+    assert!(
+        on.len() > 500,
+        "only {} samples with the mass on the span",
+        on.len()
+    );
+    let range = on[0]..on[on.len() - 1] + 1;
+    let peak = max_abs(&reference[range.clone()]);
+    // Sanity of the reference itself: the static deflection under the vehicle's weight at
+    // midspan, W·L³/(48EI), is the right order (the dynamic peak is within ±30 % of it here).
+    let w_static = (YY_MASS_KG + unsprung) * 9.81 * YY_SPAN_M.powi(3) / (48.0 * YY_E_PA * YY_I_M4);
+    assert!(
+        (peak / w_static - 1.0).abs() < 0.3,
+        "reference peak {peak:e} vs static {w_static:e}"
+    );
+    let (i, diff) = max_abs_diff(&fe, &reference, range);
+    assert!(
+        diff <= 0.02 * peak,
+        "midspan displacement at sample {i} (t = {} s): FE {:e}, reference {:e}, |diff| {diff:e} \
+         > 2 % of peak {peak:e}",
+        rec.time_s[i],
+        fe[i],
+        reference[i]
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// 3. Convergence in the track margins and in dt.
+// ---------------------------------------------------------------------------------------------
+
+/// The paper pass (healthy, 120 km/h, dt = 1.25 ms), computed once for the tests below.
+fn paper_pass() -> &'static PassRecord {
+    static PASS: OnceLock<PassRecord> = OnceLock::new();
+    PASS.get_or_init(|| {
+        simulate_pass(&ModelParams::default(), &Damage::none()).expect("paper pass")
+    })
+}
+
+#[test]
+fn doubling_track_margins_changes_front_bogie_signal_below_one_percent() {
+    let base = paper_pass();
+    let mut model = ModelParams::default();
+    model.track.margin_before_m *= 2.0;
+    model.track.margin_after_m *= 2.0;
+    let wide = simulate_pass(&model, &Damage::none()).expect("pass with doubled margins");
+    let n = base.len().min(wide.len());
+    assert!(
+        n + 1 >= base.len(),
+        "record lengths {} vs {}",
+        base.len(),
+        wide.len()
+    );
+    let (a, b) = (&base.front_bogie_acc_mps2, &wide.front_bogie_acc_mps2);
+    let (i, diff) = max_abs_diff(a, b, 0..n);
+    let scale = max_abs(&a[..n]);
+    assert!(
+        diff < 0.01 * scale,
+        "front bogie acceleration at sample {i}: margins ×1 {}, ×2 {}, |diff| {diff:e} ≥ 1 % of \
+         max {scale:e}",
+        a[i],
+        b[i]
+    );
+}
+
+/// `x` low-passed at `cutoff_hz` by zeroing every FFT bin above it (sampling period `dt`).
+fn low_pass(x: &[f64], dt: f64, cutoff_hz: f64) -> Vec<f64> {
+    let n = x.len();
+    let mut planner = RealFftPlanner::<f64>::new();
+    let forward = planner.plan_fft_forward(n);
+    let inverse = planner.plan_fft_inverse(n);
+    let mut input = x.to_vec();
+    let mut spectrum = forward.make_output_vec();
+    forward.process(&mut input, &mut spectrum).unwrap();
+    for (k, c) in spectrum.iter_mut().enumerate() {
+        if k as f64 / (n as f64 * dt) > cutoff_hz {
+            *c = realfft::num_complex::Complex::new(0.0, 0.0);
+        }
+    }
+    spectrum[0].im = 0.0;
+    let mut out = inverse.make_output_vec();
+    inverse.process(&mut spectrum, &mut out).unwrap();
+    out.iter().map(|v| v / n as f64).collect()
+}
+
+#[test]
+fn halving_dt_changes_front_bogie_signal_below_20_hz_below_one_percent() {
+    let coarse = paper_pass();
+    let mut model = ModelParams::default();
+    model.simulation.dt_s /= 2.0;
+    let fine = simulate_pass(&model, &Damage::none()).expect("pass at dt/2");
+    // The same period for both FFTs: N coarse samples and 2N fine samples span N·dt.
+    let n = coarse.len().min(fine.len() / 2);
+    assert!(
+        n + 2 >= coarse.len(),
+        "record lengths {} vs {}",
+        coarse.len(),
+        fine.len()
+    );
+    let dt = coarse.dt_s;
+    assert!(
+        (fine.time_s[2] - coarse.time_s[1]).abs() < 1e-12,
+        "time grids differ"
+    );
+    // Paper band: scales 10–50 at 1.25 ms are 20–4 Hz (DESIGN.md §3).
+    let a = low_pass(&coarse.front_bogie_acc_mps2[..n], dt, 20.0);
+    let b_full = low_pass(&fine.front_bogie_acc_mps2[..2 * n], dt / 2.0, 20.0);
+    let b: Vec<f64> = b_full.iter().step_by(2).copied().collect();
+    let (i, diff) = max_abs_diff(&a, &b, 0..n);
+    let scale = max_abs(&a);
+    assert!(
+        diff < 0.01 * scale,
+        "low-passed front bogie acceleration at sample {i}: dt {} ms {}, dt/2 {}, |diff| {diff:e} \
+         ≥ 1 % of max {scale:e}",
+        dt * 1e3,
+        a[i],
+        b[i]
+    );
+}
+
+/// The oracles above, checked against limits they must reach on their own (so a wrong oracle
+/// cannot pass the solver): a crawling force gives the static influence line, and a sprung
+/// mass with a very stiff spring and slow speed gives the static deflection under its weight.
+#[test]
+fn oracles_reach_their_static_limits() {
+    let (l, ei, mu) = (20.0, 3.65e10, 17777.0);
+    let (f, v) = (1e5, 0.05);
+    // Force at x = L/2 (t = L/2v), no damping: static midspan deflection −F·L³/(48EI).
+    let w = fryba_midspan(l, ei, mu, 0.0, 0.0, f, v, l / (2.0 * v));
+    let want = -f * l.powi(3) / (48.0 * ei);
+    assert!(
+        (w / want - 1.0).abs() < 2e-3,
+        "crawling force: {w:e} vs {want:e}"
+    );
+    // Force at x = L/4: w(L/2) = −F·b·(3L² − 4b²)/(48EI) with b = L/4 (Roark, Table 8.1).
+    let w = fryba_midspan(l, ei, mu, 0.0, 0.0, f, v, l / (4.0 * v));
+    let b = l / 4.0;
+    let want = -f * b * (3.0 * l * l - 4.0 * b * b) / (48.0 * ei);
+    assert!(
+        (w / want - 1.0).abs() < 2e-3,
+        "crawling force at L/4: {w:e} vs {want:e}"
+    );
+    // Closed-form modal amplitudes vs a fine RK4 of the same modal equation, through the
+    // force's exit into free vibration (mode 1 and 3, damped, speed parameter 0.5).
+    let (a0, a1) = (0.7, 2e-4);
+    let w1 = (PI / l).powi(2) * (ei / mu).sqrt();
+    let vf = 0.5 * 2.0 * (w1 / (2.0 * PI)) * l;
+    for n in [1_usize, 3] {
+        let omega = (n as f64 * PI / l).powi(2) * (ei / mu).sqrt();
+        let zeta = a0 / (2.0 * omega) + a1 * omega / 2.0;
+        let p = -2.0 * f / (mu * l);
+        let acc = |t: f64, q: f64, qd: f64| {
+            let load = if t <= l / vf {
+                p * (n as f64 * PI * vf * t / l).sin()
+            } else {
+                0.0
+            };
+            load - 2.0 * zeta * omega * qd - omega * omega * q
+        };
+        let h = 1e-5;
+        let (mut t, mut q, mut qd) = (0.0_f64, 0.0_f64, 0.0_f64);
+        let mut worst: f64 = 0.0;
+        let mut peak: f64 = 0.0;
+        for step in 1..=(2.0 * l / vf / h) as usize {
+            let (k1q, k1v) = (qd, acc(t, q, qd));
+            let (k2q, k2v) = (
+                qd + h / 2.0 * k1v,
+                acc(t + h / 2.0, q + h / 2.0 * k1q, qd + h / 2.0 * k1v),
+            );
+            let (k3q, k3v) = (
+                qd + h / 2.0 * k2v,
+                acc(t + h / 2.0, q + h / 2.0 * k2q, qd + h / 2.0 * k2v),
+            );
+            let (k4q, k4v) = (qd + h * k3v, acc(t + h, q + h * k3q, qd + h * k3v));
+            q += h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+            qd += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            t = step as f64 * h;
+            if step % 100 == 0 {
+                let exact = fryba_modal(n, l, ei, mu, a0, a1, f, vf, t);
+                worst = worst.max((exact - q).abs());
+                peak = peak.max(q.abs());
+            }
+        }
+        assert!(
+            worst < 1e-6 * peak,
+            "mode {n}: closed form vs RK4 differ by {worst:e} (peak {peak:e})"
+        );
+    }
+    // Sprung mass, slow: at midspan the deflection is the weight's static one.
+    // RK4 stays stable for the 20th beam mode with h = dt/20 = 1e-4 s (ω₂₀·h ≈ 1.4).
+    let (m, k, g, vs, dt) = (5000.0, 1e6, 9.81, 1.0, 0.002);
+    let samples = (l / vs / dt) as usize + 1;
+    let ws = sprung_mass_midspan(l, ei, mu, m, 0.0, k, g, vs, 0.0, dt, samples);
+    let mid = samples / 2;
+    let want = -m * g * l.powi(3) / (48.0 * ei);
+    assert!(
+        (ws[mid] / want - 1.0).abs() < 1.5e-2,
+        "slow sprung mass: {:e} vs {want:e}",
+        ws[mid]
+    );
+}
