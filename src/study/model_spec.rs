@@ -35,7 +35,7 @@
 //! 2. **Rules.** [`RawModel::apply`] checks every rule and records every failure:
 //!    - masses, inertias, stiffnesses, lengths, moduli, `dt_s`, speed: finite and > 0;
 //!    - dampings, `approach_m`, `free_vibration_s`, `overhang_m`, `gravity_mps2`: finite, ≥ 0;
-//!    - `bridge.damping_ratio` ∈ [0, 1); `bridge.elements` an integer ≥ 1;
+//!    - `bridge.damping_ratio` ∈ [0, 1); `bridge.elements` an integer ≥ 2;
 //!    - `vehicle.bogie_spacing_m` > `vehicle.axle_spacing_m` (the wheels stay in order);
 //!    - Newmark: only **unconditionally stable** schemes are accepted, γ ≥ ½ and 2β ≥ γ
 //!      (Hughes, *The Finite Element Method*, 2000, §9.1.1, Table 9.1.1). The track's rail
@@ -956,8 +956,9 @@ impl RawBridge {
         );
         if let Some(n) = elements {
             match usize::try_from(*n.get_ref()) {
-                Ok(k) if k >= 1 => p.elements = k,
-                _ => c.problem("elements", n.span(), "must be an integer ≥ 1", n.get_ref()),
+                // Two elements at least: the midspan must be a node (the solver's rule).
+                Ok(k) if k >= 2 => p.elements = k,
+                _ => c.problem("elements", n.span(), "must be an integer ≥ 2", n.get_ref()),
             }
         }
         c.num(
@@ -1194,7 +1195,7 @@ mod tests {
             "m.toml:2:17: vehicle.wheel_mass_kg: must be positive (> 0), got -1",
             "m.toml:3:24: vehicle.primary_damping_nspm: must not be negative (≥ 0), got -5",
             "m.toml:5:21: track.sleeper_spacing_m: must be positive (> 0), got 0",
-            "m.toml:7:12: bridge.elements: must be an integer ≥ 1, got 0",
+            "m.toml:7:12: bridge.elements: must be an integer ≥ 2, got 0",
             "m.toml:8:17: bridge.damping_ratio: must be in [0, 1), got 1",
             "m.toml:10:8: simulation.dt_s: must be positive (> 0), got 0",
             "m.toml:11:13: simulation.speed_mps: must be positive (> 0), got -3",
