@@ -4,7 +4,8 @@
 //!   modal series (Frýba 1972, *Vibration of Solids and Structures under Moving Loads*, §1.3);
 //! - a 1-DOF sprung mass crossing a simply supported beam vs a semi-analytical modal solution
 //!   (the classic vehicle–bridge-interaction check of Yang & Yau 1997, *J. Struct. Eng.*
-//!   123(11), 1512–1518), integrated here with fine RK4;
+//!   123(11), 1512–1518, here with the beam's self-weight sag, which the FE model's gravity
+//!   puts under the vehicle; see [`sprung_mass_model`]), integrated here with fine RK4;
 //! - convergence: doubling the track margins and halving dt leave the front-bogie signal
 //!   unchanged to < 1 % (DESIGN.md §2).
 //!
@@ -213,6 +214,15 @@ const BOGIES_M: f64 = 2e-3;
 ///   vehicle runs on rigid ground and then on the beam itself; the light track mass on the
 ///   span is added to the reference's μ;
 /// - the beam 100 elements of 0.25 m (span 25 m), undamped.
+///
+/// One thing the parameters cannot switch off: gravity acts on every mass, so the FE beam
+/// starts in its self-weight sag (5μgL⁴/384EI ≈ 19 mm here) and the rail, tied to it, carries
+/// that sag as a profile the vehicle rides over, which excites its bounce (body accelerations
+/// of ~1 m/s² instead of ~0.02 m/s² on a straight beam). The reference therefore includes the
+/// beam's self-weight too (`beam_weight = true`): the classic straight-beam case of Yang & Yau
+/// is not what this model computes. The remaining FE–reference difference (≈ 1.5 % of the
+/// peak) is dominated by the rail's continuity over the supports, which makes the coupled
+/// beam's first mode 0.5 % stiffer (4.111 Hz vs 4.092 Hz bare, `driveby modes --coupled`).
 fn sprung_mass_model() -> ModelParams {
     let mut m = ModelParams::default();
     let v = &mut m.vehicle;
@@ -256,7 +266,10 @@ fn sprung_mass_model() -> ModelParams {
 /// position on rigid ground (Yang & Yau 1997, Eqs. 1–5):
 ///   m·z̈ = k·(w_c − z)
 ///   (μL/2)·(q̈ₙ + ωₙ²qₙ) = −[m·g + m_u·g + k·(w_c − z)]·sin(nπx_c/L)   while 0 ≤ x_c ≤ L
-/// with w_c = w(x_c, t), x_c = x_c0 + v·t. RK4 with `sub` steps per output step `dt`.
+/// with w_c = w(x_c, t), x_c = x_c0 + v·t. With `beam_weight` the beam also carries its own
+/// weight μg (modal load −4g/(nπ) per unit modal mass for odd n) and starts in its static
+/// self-weight sag qₙ(0) = −4g/(nπωₙ²), which the mass then rides over; without it the beam
+/// starts straight and weightless (the classic case). RK4 with 20 steps per output step `dt`.
 #[allow(clippy::too_many_arguments)]
 fn sprung_mass_midspan(
     l: f64,
@@ -266,6 +279,7 @@ fn sprung_mass_midspan(
     unsprung: f64,
     k: f64,
     g: f64,
+    beam_weight: bool,
     v: f64,
     x_c0: f64,
     dt: f64,
@@ -277,6 +291,16 @@ fn sprung_mass_midspan(
         .map(|n| (n as f64 * PI / l).powi(2) * (ei / mu).sqrt())
         .collect();
     let modal_mass = mu * l / 2.0;
+    // Self-weight per unit modal mass: ∫₀ᴸ −μg·sin(nπx/L) dx / (μL/2) = −4g/(nπ), n odd.
+    let self_weight: Vec<f64> = (1..=MODES)
+        .map(|n| {
+            if beam_weight && n % 2 == 1 {
+                -4.0 * g / (n as f64 * PI)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     // state = [q₁..q_N, q̇₁..q̇_N, z, ż]
     let deriv = |t: f64, s: &[f64]| -> Vec<f64> {
         let x = x_c0 + v * t;
@@ -297,13 +321,16 @@ fn sprung_mass_midspan(
         let mut d = vec![0.0; 2 * MODES + 2];
         for n in 0..MODES {
             d[n] = s[MODES + n];
-            d[MODES + n] = -omega[n] * omega[n] * s[n] - load * phi[n] / modal_mass;
+            d[MODES + n] = self_weight[n] - omega[n] * omega[n] * s[n] - load * phi[n] / modal_mass;
         }
         d[2 * MODES] = s[2 * MODES + 1];
         d[2 * MODES + 1] = spring / mass;
         d
     };
     let mut s = vec![0.0; 2 * MODES + 2];
+    for n in 0..MODES {
+        s[n] = self_weight[n] / (omega[n] * omega[n]);
+    }
     let h = dt / SUB as f64;
     let midspan = |s: &[f64]| -> f64 {
         (0..MODES)
@@ -353,12 +380,14 @@ fn sprung_mass_crossing_matches_semi_analytical_modal_solution() {
         unsprung,
         YY_STIFFNESS_NPM,
         model.simulation.gravity_mps2,
+        true,
         v,
         x_c0,
         rec.dt_s,
         rec.len(),
     );
-    // The beam's static self-weight deflection is in the FE state at t = 0: compare changes.
+    // Both start in the beam's static self-weight sag: compare the changes from t = 0.
+    let reference: Vec<f64> = reference.iter().map(|x| x - reference[0]).collect();
     let fe: Vec<f64> = rec
         .midspan_disp_m
         .iter()
@@ -557,7 +586,7 @@ fn oracles_reach_their_static_limits() {
     // RK4 stays stable for the 20th beam mode with h = dt/20 = 1e-4 s (ω₂₀·h ≈ 1.4).
     let (m, k, g, vs, dt) = (5000.0, 1e6, 9.81, 1.0, 0.002);
     let samples = (l / vs / dt) as usize + 1;
-    let ws = sprung_mass_midspan(l, ei, mu, m, 0.0, k, g, vs, 0.0, dt, samples);
+    let ws = sprung_mass_midspan(l, ei, mu, m, 0.0, k, g, false, vs, 0.0, dt, samples);
     let mid = samples / 2;
     let want = -m * g * l.powi(3) / (48.0 * ei);
     assert!(
