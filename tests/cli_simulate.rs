@@ -251,6 +251,52 @@ fn moving_force_writes_only_its_four_columns() {
     );
 }
 
+#[test]
+fn tensile_contact_is_a_warning_naming_wheel_and_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lift.csv");
+    let model = data("models/lift_off.toml");
+    let o = run(&[
+        "simulate",
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "stderr: {err}");
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("warning: wheel "))
+        .collect();
+    assert!(
+        !warnings.is_empty(),
+        "no tensile-contact warning in:\n{err}"
+    );
+    for w in &warnings {
+        assert!(
+            w.contains("tensile") && w.contains(" at t = "),
+            "warning lacks force or time: {w}"
+        );
+    }
+    // The warning's time is the first sample with a negative wheel-1 force, if wheel 1 lifts.
+    let text = std::fs::read_to_string(&out).unwrap();
+    let first_tensile = text.lines().skip(1).find_map(|l| {
+        let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        (c[8] < 0.0).then_some(c[0])
+    });
+    if let Some(t) = first_tensile {
+        let w1 = warnings
+            .iter()
+            .find(|w| w.starts_with("warning: wheel 1:"))
+            .unwrap_or_else(|| panic!("wheel 1 goes tensile at t = {t} s but has no warning"));
+        assert!(
+            w1.contains(&format!("t = {t:.4} s")),
+            "{w1} vs first tensile sample t = {t}"
+        );
+    }
+}
+
 /// Each bad model file, with the `line:col: field` every message must carry.
 const BAD_MODELS: [(&str, &[&str]); 8] = [
     (
