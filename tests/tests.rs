@@ -3,3 +3,6 @@
 mod cli_simulate;
 mod common;
 mod physics;
+mod stats;
+mod study_errors;
+mod wavelet_cpu;
