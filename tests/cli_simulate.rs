@@ -297,6 +297,31 @@ fn tensile_contact_is_a_warning_naming_wheel_and_time() {
     }
 }
 
+#[test]
+fn non_finite_state_exits_2_naming_step_and_time_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nf.parquet");
+    // A finite force whose response overflows f64: the state turns infinite within a few steps.
+    let o = run(&[
+        "simulate",
+        "--moving-force",
+        "1e308",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert!(
+        err.contains("non-finite state at step ") && err.contains("(t = "),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "something was written"
+    );
+}
+
 /// Each bad model file, with the `line:col: field` every message must carry.
 const BAD_MODELS: [(&str, &[&str]); 8] = [
     (
