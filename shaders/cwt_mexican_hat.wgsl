@@ -1,0 +1,259 @@
+// Mexican-hat CWT on the GPU: a batch of signals correlated with a filter bank built on the
+// CPU in f64 and uploaded in f32 (src/gpu/cwt.rs), so this kernel does only `+` and `*`
+// (STYLE.md §E). Per scale s (CWT_CONVENTIONS.md, correlation form of src/wavelet/mod.rs):
+//
+//     W[b][s][n] = sum_j taps_s[j] * x_b[n + j - centre_s],   x_b = 0 outside 0..N
+//
+// evaluated for the samples n of a window w0 .. w0 + W.
+//
+// Entry points (bindings in group 0; the numbers are checked against src/gpu/cwt.rs by the
+// naga test in src/gpu/shaders.rs):
+// - `transform`: one workgroup per (tile of TILE samples, scale, signal); writes the map.
+// - `peaks_partial`: the same sums, never stored: per weight k the max of
+//   |reference[s][n - w0] + weights[k] * W[b][s][n]| and its argmax over the workgroup's tile.
+// - `peaks_final`: one workgroup per (weight, signal) reduces the partials to one peak.
+// Ties go to the smaller flat index s * W + (n - w0): the first in (scale, sample) order.
+//
+// Tiling: each thread owns OUTPUTS_PER_THREAD consecutive samples (register blocking: one
+// workgroup-memory load per tap feeds five multiply-adds; five is odd, so the threads' loads
+// fall in distinct banks). The taps are walked in chunks of TAP_CHUNK held in workgroup memory
+// with the signal segment they touch, so any filter length fits the workgroup storage.
+
+struct Params {
+    // Samples per signal, N.
+    len: u32,
+    // First sample of the window, w0.
+    window_start: u32,
+    // Samples in the window, W.
+    window_len: u32,
+    // Scales in this dispatch (the y extent of the grid).
+    scale_count: u32,
+    // First scale of this dispatch (transform only; the peaks cover every scale).
+    scale_begin: u32,
+    // Signals in this dispatch (the z extent of the grid).
+    signal_count: u32,
+    // Weights k of the fused reduction, K.
+    weight_count: u32,
+    // Tiles per window, ceil(W / TILE) (the x extent of the grid).
+    tiles: u32,
+}
+
+// One scale of the filter bank: x = offset of its first tap in `taps`, y = number of taps,
+// z = index of the tap aligned with the output sample (the centre), w unused.
+struct ScaleInfo {
+    offset: u32,
+    len: u32,
+    centre: u32,
+    unused: u32,
+}
+
+// A candidate peak: |value| and its flat index s * W + (n - w0).
+struct Candidate {
+    value: f32,
+    index: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> signals: array<f32>;
+@group(0) @binding(2) var<storage, read> taps: array<f32>;
+@group(0) @binding(3) var<storage, read> scale_info: array<ScaleInfo>;
+@group(0) @binding(4) var<storage, read_write> coefficients: array<f32>;
+@group(0) @binding(5) var<storage, read> reference: array<f32>;
+@group(0) @binding(6) var<storage, read> weights: array<f32>;
+@group(0) @binding(7) var<storage, read_write> partials: array<Candidate>;
+@group(0) @binding(8) var<storage, read_write> peaks: array<Candidate>;
+
+// Threads per workgroup; set by the host from the adapter's limits (pipeline constant).
+override WORKGROUP_SIZE: u32 = 64u;
+// Consecutive output samples per thread (the five accumulators below).
+const OUTPUTS_PER_THREAD: u32 = 5u;
+// Taps per chunk held in workgroup memory.
+const TAP_CHUNK: u32 = 256u;
+// Output samples per workgroup.
+override TILE: u32 = WORKGROUP_SIZE * OUTPUTS_PER_THREAD;
+// Sentinel index of "no candidate yet": loses every comparison against a real one.
+const NO_INDEX: u32 = 0xffffffffu;
+
+var<workgroup> segment: array<f32, TILE + TAP_CHUNK - 1u>;
+var<workgroup> tap_chunk: array<f32, TAP_CHUNK>;
+var<workgroup> best_value: array<f32, WORKGROUP_SIZE>;
+var<workgroup> best_index: array<u32, WORKGROUP_SIZE>;
+
+// The five coefficients of one thread: samples first .. first + 4.
+struct Five {
+    c0: f32,
+    c1: f32,
+    c2: f32,
+    c3: f32,
+    c4: f32,
+}
+
+// Computes W[signal][scale][first + r], r = 0..4, for first = tile_start + 5 * lid.
+// Every thread of the workgroup must call it (it synchronises on workgroup memory).
+fn correlate(signal: u32, scale: u32, tile_start: u32, lid: u32) -> Five {
+    let info = scale_info[scale];
+    let signal_base = signal * params.len;
+    let base = lid * OUTPUTS_PER_THREAD;
+    var acc = Five(0.0, 0.0, 0.0, 0.0, 0.0);
+    for (var j0 = 0u; j0 < info.len; j0 += TAP_CHUNK) {
+        let count = min(TAP_CHUNK, info.len - j0);
+        // Signal samples x[tile_start + j0 - centre + i], i = 0 .. TILE + count - 1,
+        // zero outside the signal (i32 arithmetic: the start may be negative).
+        let seg_start = i32(tile_start) + i32(j0) - i32(info.centre);
+        let seg_len = TILE + count - 1u;
+        for (var i = lid; i < seg_len; i += WORKGROUP_SIZE) {
+            let at = seg_start + i32(i);
+            var v = 0.0;
+            if (at >= 0 && at < i32(params.len)) {
+                v = signals[signal_base + u32(at)];
+            }
+            segment[i] = v;
+        }
+        for (var i = lid; i < count; i += WORKGROUP_SIZE) {
+            tap_chunk[i] = taps[info.offset + j0 + i];
+        }
+        workgroupBarrier();
+        // Sliding window over the segment: x0..x4 are segment[base + j + r].
+        var x0 = segment[base];
+        var x1 = segment[base + 1u];
+        var x2 = segment[base + 2u];
+        var x3 = segment[base + 3u];
+        var part = Five(0.0, 0.0, 0.0, 0.0, 0.0);
+        for (var j = 0u; j < count; j++) {
+            let x4 = segment[base + j + 4u];
+            let t = tap_chunk[j];
+            part.c0 += t * x0;
+            part.c1 += t * x1;
+            part.c2 += t * x2;
+            part.c3 += t * x3;
+            part.c4 += t * x4;
+            x0 = x1;
+            x1 = x2;
+            x2 = x3;
+            x3 = x4;
+        }
+        // Chunked (two-level) summation: each chunk's sum is formed apart, then added.
+        acc.c0 += part.c0;
+        acc.c1 += part.c1;
+        acc.c2 += part.c2;
+        acc.c3 += part.c3;
+        acc.c4 += part.c4;
+        workgroupBarrier();
+    }
+    return acc;
+}
+
+fn five_at(v: Five, r: u32) -> f32 {
+    switch r {
+        case 0u: { return v.c0; }
+        case 1u: { return v.c1; }
+        case 2u: { return v.c2; }
+        case 3u: { return v.c3; }
+        default: { return v.c4; }
+    }
+}
+
+// Whether candidate a beats candidate b: larger value, or equal value and smaller index.
+fn beats(a_value: f32, a_index: u32, b_value: f32, b_index: u32) -> bool {
+    return a_value > b_value || (a_value == b_value && a_index < b_index);
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn transform(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let tile_start = params.window_start + wg.x * TILE;
+    let scale_local = wg.y;
+    let signal = wg.z;
+    let w = correlate(signal, params.scale_begin + scale_local, tile_start, lid);
+    let row = (signal * params.scale_count + scale_local) * params.window_len;
+    let window_end = params.window_start + params.window_len;
+    for (var r = 0u; r < OUTPUTS_PER_THREAD; r++) {
+        let n = tile_start + lid * OUTPUTS_PER_THREAD + r;
+        if (n < window_end) {
+            coefficients[row + n - params.window_start] = five_at(w, r);
+        }
+    }
+}
+
+// Reduces best_value/best_index over the workgroup into element 0 (WORKGROUP_SIZE is a
+// power of two, checked by the host).
+fn reduce_workgroup(lid: u32) {
+    for (var stride = WORKGROUP_SIZE / 2u; stride > 0u; stride /= 2u) {
+        workgroupBarrier();
+        if (lid < stride) {
+            let ov = best_value[lid + stride];
+            let oi = best_index[lid + stride];
+            if (beats(ov, oi, best_value[lid], best_index[lid])) {
+                best_value[lid] = ov;
+                best_index[lid] = oi;
+            }
+        }
+    }
+    workgroupBarrier();
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn peaks_partial(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let tile = wg.x;
+    let scale = wg.y;
+    let signal = wg.z;
+    let tile_start = params.window_start + tile * TILE;
+    let w = correlate(signal, scale, tile_start, lid);
+    let window_end = params.window_start + params.window_len;
+    let partial_count = params.scale_count * params.tiles;
+    for (var k = 0u; k < params.weight_count; k++) {
+        let weight = weights[k];
+        var value = -1.0;
+        var index = NO_INDEX;
+        for (var r = 0u; r < OUTPUTS_PER_THREAD; r++) {
+            let n = tile_start + lid * OUTPUTS_PER_THREAD + r;
+            if (n < window_end) {
+                let flat = scale * params.window_len + (n - params.window_start);
+                let v = abs(reference[flat] + weight * five_at(w, r));
+                if (beats(v, flat, value, index)) {
+                    value = v;
+                    index = flat;
+                }
+            }
+        }
+        best_value[lid] = value;
+        best_index[lid] = index;
+        reduce_workgroup(lid);
+        if (lid == 0u) {
+            let slot = (signal * params.weight_count + k) * partial_count
+                + scale * params.tiles + tile;
+            partials[slot] = Candidate(best_value[0], best_index[0]);
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn peaks_final(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let k = wg.x;
+    let signal = wg.y;
+    let partial_count = params.scale_count * params.tiles;
+    let first = (signal * params.weight_count + k) * partial_count;
+    var value = -1.0;
+    var index = NO_INDEX;
+    for (var p = lid; p < partial_count; p += WORKGROUP_SIZE) {
+        let c = partials[first + p];
+        if (beats(c.value, c.index, value, index)) {
+            value = c.value;
+            index = c.index;
+        }
+    }
+    best_value[lid] = value;
+    best_index[lid] = index;
+    reduce_workgroup(lid);
+    if (lid == 0u) {
+        peaks[signal * params.weight_count + k] = Candidate(best_value[0], best_index[0]);
+    }
+}

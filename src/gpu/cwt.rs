@@ -1,0 +1,1091 @@
+//! [`GpuCwt`]: the Mexican-hat CWT on WGSL compute shaders (`shaders/cwt_mexican_hat.wgsl`),
+//! an implementation of [`CwtBackend`] in f32.
+//!
+//! Per scale s the kernel evaluates the plan's FIR in correlation form
+//! `W[b][s][n] = Σ_j taps_s[j] · x_b[n + j − centre_s]` (x = 0 outside the signal) for the
+//! samples of a window. The taps come from [`CwtPlan::filters`], built on the CPU in f64 and
+//! rounded once to f32, so the kernel does only `+` and `*` (STYLE.md §E).
+//!
+//! Lifetimes: the device and the three pipelines are made once per [`GpuCwt`]; a plan's
+//! filter bank and its working buffers are made on its first use and reused (a small cache
+//! keyed by the plan's scales, length and discretisation); buffers grow when a call needs
+//! more. A batch is split into dispatches that fit the adapter's limits
+//! (`max_storage_buffer_binding_size`, `max_buffer_size`, workgroups per dimension, and
+//! [`GpuCwtOptions::max_dispatch_bytes`]); a transform whose map of one signal does not fit is
+//! split over scales as well.
+//!
+//! `peaks` runs `peaks_partial` (per workgroup tile: max |ref + w_k·W| and argmax) and
+//! `peaks_final` (per signal and weight) on the device; only B × K candidates are read back.
+
+use std::ops::Range;
+use std::sync::Mutex;
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use super::GpuError;
+use super::context::{AdapterPolicy, GpuContext};
+use super::shaders;
+use crate::wavelet::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
+
+/// The bind group every entry point uses.
+pub const GROUP: u32 = 0;
+
+/// `(name in the WGSL, binding)` of every resource; checked against the shader by naga.
+pub const BINDINGS: &[(&str, u32)] = &[
+    ("params", binding::PARAMS),
+    ("signals", binding::SIGNALS),
+    ("taps", binding::TAPS),
+    ("scale_info", binding::SCALE_INFO),
+    ("coefficients", binding::COEFFICIENTS),
+    ("reference", binding::REFERENCE),
+    ("weights", binding::WEIGHTS),
+    ("partials", binding::PARTIALS),
+    ("peaks", binding::PEAKS),
+];
+
+/// Binding numbers in group [`GROUP`] (see the WGSL's declarations).
+pub mod binding {
+    pub const PARAMS: u32 = 0;
+    pub const SIGNALS: u32 = 1;
+    pub const TAPS: u32 = 2;
+    pub const SCALE_INFO: u32 = 3;
+    pub const COEFFICIENTS: u32 = 4;
+    pub const REFERENCE: u32 = 5;
+    pub const WEIGHTS: u32 = 6;
+    pub const PARTIALS: u32 = 7;
+    pub const PEAKS: u32 = 8;
+}
+
+/// The WGSL's `OUTPUTS_PER_THREAD` (checked by the naga test): samples per thread.
+pub const OUTPUTS_PER_THREAD: u32 = 5;
+/// The WGSL's `TAP_CHUNK` (checked by the naga test): taps per workgroup-memory chunk.
+pub const TAP_CHUNK: u32 = 256;
+/// The WGSL's `NO_INDEX`: the index of a candidate no kernel wrote.
+const NO_INDEX: u32 = u32::MAX;
+
+/// The uniform `Params` of the WGSL, field for field.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+pub struct Params {
+    pub len: u32,
+    pub window_start: u32,
+    pub window_len: u32,
+    pub scale_count: u32,
+    pub scale_begin: u32,
+    pub signal_count: u32,
+    pub weight_count: u32,
+    pub tiles: u32,
+}
+
+/// The WGSL's `ScaleInfo`: one scale's slice of the tap array.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct ScaleInfo {
+    offset: u32,
+    len: u32,
+    centre: u32,
+    unused: u32,
+}
+
+/// The WGSL's `Candidate`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct Candidate {
+    value: f32,
+    index: u32,
+}
+
+/// Tuning and test knobs of [`GpuCwt`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GpuCwtOptions {
+    /// Threads per workgroup (a power of two; clamped to the adapter's limits).
+    pub workgroup_size: u32,
+    /// Largest buffer one dispatch binds, bytes (also capped by the adapter's limits).
+    /// Smaller values split batches into more dispatches.
+    pub max_dispatch_bytes: u64,
+    /// Fill the device's coefficient buffer with NaN before every transform dispatch, so a
+    /// kernel that never ran shows up as NaN rather than zeros (tests; costs an upload).
+    pub poison_outputs: bool,
+}
+
+impl Default for GpuCwtOptions {
+    fn default() -> Self {
+        Self {
+            // 64 threads × 5 samples = 320-sample tiles: two warps / one wavefront, small
+            // enough that short windows still fill the grid.
+            workgroup_size: 64,
+            // 256 MiB: large enough to keep a GPU busy per dispatch, small enough to leave
+            // room on a shared device (the same size as the PLATFORM.md example batch).
+            max_dispatch_bytes: 256 << 20,
+            poison_outputs: false,
+        }
+    }
+}
+
+/// What identifies a plan's filter bank: the filters follow from these.
+#[derive(Debug, Clone, PartialEq)]
+struct PlanKey {
+    len: usize,
+    discretisation: Discretisation,
+    scales: Vec<u64>,
+}
+
+impl PlanKey {
+    fn of(plan: &CwtPlan) -> Self {
+        Self {
+            len: plan.len(),
+            discretisation: plan.discretisation(),
+            scales: plan.scales().iter().map(|s| s.to_bits()).collect(),
+        }
+    }
+}
+
+/// A buffer that is reused and grown on demand.
+struct Slot {
+    label: &'static str,
+    usage: wgpu::BufferUsages,
+    buffer: Option<wgpu::Buffer>,
+}
+
+impl Slot {
+    fn new(label: &'static str, usage: wgpu::BufferUsages) -> Self {
+        Self {
+            label,
+            usage,
+            buffer: None,
+        }
+    }
+
+    /// A buffer of at least `size` bytes (rounded up to 4; at least 16).
+    fn ensure(&mut self, device: &wgpu::Device, size: u64) -> &wgpu::Buffer {
+        let size = size.max(16).next_multiple_of(4);
+        if self.buffer.as_ref().is_none_or(|b| b.size() < size) {
+            self.buffer = Some(device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(self.label),
+                size,
+                usage: self.usage,
+                mapped_at_creation: false,
+            }));
+        }
+        self.buffer.as_ref().expect("just created")
+    }
+}
+
+/// A plan's filter bank on the device and its working buffers.
+struct Prepared {
+    key: PlanKey,
+    taps: wgpu::Buffer,
+    scale_info: wgpu::Buffer,
+    params: wgpu::Buffer,
+    signals: Slot,
+    coefficients: Slot,
+    reference: Slot,
+    weights: Slot,
+    partials: Slot,
+    peaks: Slot,
+    staging: Slot,
+}
+
+/// Plans kept on the device at once (a study uses one or two).
+const CACHED_PLANS: usize = 4;
+
+struct Pipelines {
+    transform: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    partial: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    last: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+}
+
+/// The GPU CWT backend (f32).
+pub struct GpuCwt {
+    ctx: GpuContext,
+    pipelines: Pipelines,
+    workgroup_size: u32,
+    options: GpuCwtOptions,
+    plans: Mutex<Vec<Prepared>>,
+}
+
+impl std::fmt::Debug for GpuCwt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuCwt")
+            .field("ctx", &self.ctx)
+            .field("workgroup_size", &self.workgroup_size)
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+fn layout_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+const UNIFORM: wgpu::BufferBindingType = wgpu::BufferBindingType::Uniform;
+const READ: wgpu::BufferBindingType = wgpu::BufferBindingType::Storage { read_only: true };
+const WRITE: wgpu::BufferBindingType = wgpu::BufferBindingType::Storage { read_only: false };
+
+impl GpuCwt {
+    /// Opens a device under `policy` with default options.
+    ///
+    /// # Errors
+    /// No adapter matches, or the device or the pipelines cannot be created.
+    pub fn new(policy: AdapterPolicy) -> Result<Self, GpuError> {
+        Self::with_options(GpuContext::new(policy)?, GpuCwtOptions::default())
+    }
+
+    /// Builds the pipelines on an open context.
+    ///
+    /// # Errors
+    /// A workgroup size that is not a power of two, or pipeline creation failed.
+    pub fn with_options(ctx: GpuContext, options: GpuCwtOptions) -> Result<Self, GpuError> {
+        let limits = ctx.limits();
+        let workgroup_size = options
+            .workgroup_size
+            .min(limits.max_compute_invocations_per_workgroup)
+            .min(limits.max_compute_workgroup_size_x)
+            .max(1);
+        if !workgroup_size.is_power_of_two() {
+            return Err(GpuError::TooLarge {
+                what: "workgroup size (must be a power of two)",
+                needed: u64::from(workgroup_size),
+                limit: u64::from(workgroup_size.next_power_of_two() / 2),
+            });
+        }
+        // Workgroup memory of the WGSL: segment (TILE + TAP_CHUNK − 1 f32), tap chunk,
+        // best values and indices.
+        let storage = 4 * (workgroup_size * OUTPUTS_PER_THREAD + TAP_CHUNK - 1)
+            + 4 * TAP_CHUNK
+            + 8 * workgroup_size;
+        if storage > limits.max_compute_workgroup_storage_size {
+            return Err(GpuError::TooLarge {
+                what: "workgroup storage, bytes",
+                needed: u64::from(storage),
+                limit: u64::from(limits.max_compute_workgroup_storage_size),
+            });
+        }
+        let pipelines = ctx.scoped("creating the CWT pipelines", || {
+            Self::pipelines(&ctx.device, workgroup_size)
+        })?;
+        Ok(Self {
+            ctx,
+            pipelines,
+            workgroup_size,
+            options,
+            plans: Mutex::new(Vec::new()),
+        })
+    }
+
+    fn pipelines(device: &wgpu::Device, workgroup_size: u32) -> Pipelines {
+        use binding::*;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(shaders::CWT_MEXICAN_HAT.name),
+            source: wgpu::ShaderSource::Wgsl(shaders::CWT_MEXICAN_HAT.source.into()),
+        });
+        let constants = [("WORKGROUP_SIZE", f64::from(workgroup_size))];
+        let make = |label: &'static str,
+                    entry: &'static str,
+                    entries: &[wgpu::BindGroupLayoutEntry]| {
+            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries,
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(label),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    // Every workgroup variable is written before it is read.
+                    zero_initialize_workgroup_memory: false,
+                },
+                cache: None,
+            });
+            (pipeline, layout)
+        };
+        let transform = make(
+            "cwt transform",
+            "transform",
+            &[
+                layout_entry(PARAMS, UNIFORM),
+                layout_entry(SIGNALS, READ),
+                layout_entry(TAPS, READ),
+                layout_entry(SCALE_INFO, READ),
+                layout_entry(COEFFICIENTS, WRITE),
+            ],
+        );
+        let partial = make(
+            "cwt peaks_partial",
+            "peaks_partial",
+            &[
+                layout_entry(PARAMS, UNIFORM),
+                layout_entry(SIGNALS, READ),
+                layout_entry(TAPS, READ),
+                layout_entry(SCALE_INFO, READ),
+                layout_entry(REFERENCE, READ),
+                layout_entry(WEIGHTS, READ),
+                layout_entry(PARTIALS, WRITE),
+            ],
+        );
+        let last = make(
+            "cwt peaks_final",
+            "peaks_final",
+            &[
+                layout_entry(PARAMS, UNIFORM),
+                layout_entry(PARTIALS, WRITE),
+                layout_entry(PEAKS, WRITE),
+            ],
+        );
+        Pipelines {
+            transform,
+            partial,
+            last,
+        }
+    }
+
+    /// The context (adapter description and limits).
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Output samples per workgroup.
+    pub fn tile(&self) -> u32 {
+        self.workgroup_size * OUTPUTS_PER_THREAD
+    }
+
+    /// The largest buffer one dispatch may bind, bytes.
+    fn max_binding(&self) -> u64 {
+        let l = self.ctx.limits();
+        l.max_storage_buffer_binding_size
+            .min(l.max_buffer_size)
+            .min(self.options.max_dispatch_bytes)
+            / 4
+            * 4
+    }
+
+    fn prepare(&self, key: PlanKey, filters: &[Fir]) -> Result<Prepared, GpuError> {
+        let mut taps = Vec::new();
+        let mut info = Vec::with_capacity(filters.len());
+        for fir in filters {
+            let offset = u32::try_from(taps.len()).map_err(|_| GpuError::TooLarge {
+                what: "filter-bank taps",
+                needed: taps.len() as u64,
+                limit: u64::from(u32::MAX),
+            })?;
+            info.push(ScaleInfo {
+                offset,
+                len: fir.taps.len() as u32,
+                centre: fir.centre as u32,
+                unused: 0,
+            });
+            // f64 → f32 rounding, once (STYLE.md §E).
+            taps.extend(fir.taps.iter().map(|&t| t as f32));
+        }
+        let bytes = 4 * taps.len() as u64;
+        if bytes > self.max_binding() {
+            return Err(GpuError::TooLarge {
+                what: "filter bank, bytes",
+                needed: bytes,
+                limit: self.max_binding(),
+            });
+        }
+        taps.push(0.0); // never empty
+        let device = &self.ctx.device;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        self.ctx.scoped("uploading the filter bank", || Prepared {
+            key,
+            taps: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("cwt taps"),
+                contents: bytemuck::cast_slice(&taps),
+                usage: storage,
+            }),
+            scale_info: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("cwt scale info"),
+                contents: bytemuck::cast_slice(&info),
+                usage: storage,
+            }),
+            params: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("cwt params"),
+                size: size_of::<Params>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            signals: Slot::new("cwt signals", storage),
+            coefficients: Slot::new("cwt coefficients", storage | wgpu::BufferUsages::COPY_SRC),
+            reference: Slot::new("cwt reference", storage),
+            weights: Slot::new("cwt weights", storage),
+            partials: Slot::new("cwt partial peaks", storage),
+            peaks: Slot::new("cwt peaks", storage | wgpu::BufferUsages::COPY_SRC),
+            staging: Slot::new(
+                "cwt readback",
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        })
+    }
+
+    /// Runs `f` on the prepared plan for `key` (made from `filters` on first use).
+    fn with_plan<T>(
+        &self,
+        key: PlanKey,
+        filters: &[Fir],
+        f: impl FnOnce(&mut Prepared) -> Result<T, GpuError>,
+    ) -> Result<T, GpuError> {
+        let mut plans = self.plans.lock().unwrap_or_else(|p| p.into_inner());
+        let at = match plans.iter().position(|p| p.key == key) {
+            Some(i) => i,
+            None => {
+                if plans.len() == CACHED_PLANS {
+                    plans.remove(0);
+                }
+                plans.push(self.prepare(key, filters)?);
+                plans.len() - 1
+            }
+        };
+        f(&mut plans[at])
+    }
+
+    fn dims(&self, what: &'static str, n: usize) -> Result<u32, GpuError> {
+        let limit = self.ctx.limits().max_compute_workgroups_per_dimension;
+        u32::try_from(n)
+            .ok()
+            .filter(|&v| v <= limit)
+            .ok_or(GpuError::TooLarge {
+                what,
+                needed: n as u64,
+                limit: u64::from(limit),
+            })
+    }
+
+    fn upload_signals(&self, p: &mut Prepared, signals: &[f64]) {
+        let data: Vec<f32> = signals.iter().map(|&v| v as f32).collect();
+        let buffer = p.signals.ensure(&self.ctx.device, 4 * data.len() as u64);
+        self.ctx
+            .queue
+            .write_buffer(buffer, 0, bytemuck::cast_slice(&data));
+    }
+
+    /// Submits `encoder`, then maps `bytes` of the staging buffer and hands them to `read`.
+    fn submit_and_read(
+        &self,
+        stage: &'static str,
+        encoder: wgpu::CommandEncoder,
+        staging: &wgpu::Buffer,
+        bytes: u64,
+        read: impl FnOnce(&[u8]),
+    ) -> Result<(), GpuError> {
+        self.ctx.scoped(stage, || {
+            self.ctx.queue.submit([encoder.finish()]);
+        })?;
+        let slice = staging.slice(..bytes);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            // The receiver outlives the poll below; a send can only fail if it is gone.
+            let _ = tx.send(r);
+        });
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Map {
+                what: stage,
+                reason: e.to_string(),
+            })?;
+        self.ctx.check_healthy()?;
+        match rx.try_recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                return Err(GpuError::Map {
+                    what: stage,
+                    reason: e.to_string(),
+                });
+            }
+            Err(_) => {
+                return Err(GpuError::Map {
+                    what: stage,
+                    reason: "the map callback did not run after the device was polled".into(),
+                });
+            }
+        }
+        {
+            let view = slice.get_mapped_range().map_err(|e| GpuError::Map {
+                what: stage,
+                reason: e.to_string(),
+            })?;
+            read(&view);
+        }
+        staging.unmap();
+        Ok(())
+    }
+
+    /// The transform of a batch with an explicit filter bank (the trait method supplies the
+    /// plan's). `signals` is B × len, `out` B × S × W.
+    fn transform_filters(
+        &self,
+        key: PlanKey,
+        filters: &[Fir],
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), GpuError> {
+        let len = key.len;
+        let b_total = signals.len() / len;
+        let s_total = filters.len();
+        let w = window.len();
+        let max_binding = self.max_binding();
+        let row_bytes = 4 * w as u64;
+        for (what, needed) in [
+            ("one output row (window × 4 bytes)", row_bytes),
+            ("one signal (samples × 4 bytes)", 4 * len as u64),
+        ] {
+            if needed > max_binding {
+                return Err(GpuError::TooLarge {
+                    what,
+                    needed,
+                    limit: max_binding,
+                });
+            }
+        }
+        let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
+        let s_chunk = s_total.min((max_binding / row_bytes) as usize).min(max_dim);
+        let b_chunk = b_total
+            .min((max_binding / (row_bytes * s_chunk as u64)) as usize)
+            .min((max_binding / (4 * len as u64)) as usize)
+            .min(max_dim);
+        let tiles = self.dims(
+            "workgroups over the window",
+            w.div_ceil(self.tile() as usize),
+        )?;
+        self.with_plan(key, filters, |p| {
+            for b0 in (0..b_total).step_by(b_chunk) {
+                let b1 = (b0 + b_chunk).min(b_total);
+                self.upload_signals(p, &signals[b0 * len..b1 * len]);
+                for s0 in (0..s_total).step_by(s_chunk) {
+                    let s1 = (s0 + s_chunk).min(s_total);
+                    let (nb, ns) = (b1 - b0, s1 - s0);
+                    let params = Params {
+                        len: len as u32,
+                        window_start: window.start as u32,
+                        window_len: w as u32,
+                        scale_count: ns as u32,
+                        scale_begin: s0 as u32,
+                        signal_count: nb as u32,
+                        weight_count: 0,
+                        tiles,
+                    };
+                    let bytes = 4 * (nb * ns * w) as u64;
+                    self.ctx
+                        .queue
+                        .write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
+                    let coefficients = p.coefficients.ensure(&self.ctx.device, bytes).clone();
+                    if self.options.poison_outputs {
+                        let nan = vec![f32::NAN; nb * ns * w];
+                        self.ctx
+                            .queue
+                            .write_buffer(&coefficients, 0, bytemuck::cast_slice(&nan));
+                    }
+                    let staging = p.staging.ensure(&self.ctx.device, bytes).clone();
+                    let signals_buf = p.signals.buffer.clone().expect("uploaded above");
+                    let encoder = self.ctx.scoped("encoding the CWT transform", || {
+                        let bind = self.bind(
+                            "cwt transform bind group",
+                            &self.pipelines.transform.1,
+                            &[
+                                (binding::PARAMS, &p.params),
+                                (binding::SIGNALS, &signals_buf),
+                                (binding::TAPS, &p.taps),
+                                (binding::SCALE_INFO, &p.scale_info),
+                                (binding::COEFFICIENTS, &coefficients),
+                            ],
+                        );
+                        let mut encoder = self.encoder("cwt transform");
+                        {
+                            let mut pass =
+                                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                                    label: Some("cwt transform pass"),
+                                    timestamp_writes: None,
+                                });
+                            pass.set_pipeline(&self.pipelines.transform.0);
+                            pass.set_bind_group(GROUP, &bind, &[]);
+                            pass.dispatch_workgroups(tiles, ns as u32, nb as u32);
+                        }
+                        encoder.copy_buffer_to_buffer(&coefficients, 0, &staging, 0, bytes);
+                        encoder
+                    })?;
+                    self.submit_and_read("the CWT transform", encoder, &staging, bytes, |raw| {
+                        let got: &[f32] = bytemuck::cast_slice(raw);
+                        for b in 0..nb {
+                            let dst = ((b0 + b) * s_total + s0) * w;
+                            let src = b * ns * w;
+                            for (o, &v) in out[dst..dst + ns * w]
+                                .iter_mut()
+                                .zip(&got[src..src + ns * w])
+                            {
+                                *o = f64::from(v);
+                            }
+                        }
+                    })?;
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// The fused peaks of a batch with an explicit filter bank. `reference` is S × W f32,
+    /// `out` B × K.
+    #[allow(clippy::too_many_arguments)]
+    fn peaks_filters(
+        &self,
+        key: PlanKey,
+        filters: &[Fir],
+        signals: &[f64],
+        window: Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [Peak],
+    ) -> Result<(), GpuError> {
+        let len = key.len;
+        let b_total = signals.len() / len;
+        let s_total = filters.len();
+        let k_total = weights.len();
+        let w = window.len();
+        let max_binding = self.max_binding();
+        let tiles = self.dims(
+            "workgroups over the window",
+            w.div_ceil(self.tile() as usize),
+        )?;
+        let scales = self.dims("scales (workgroups)", s_total)?;
+        let weight_count = self.dims("weights (workgroups)", k_total)?;
+        let reference_bytes = 4 * (s_total * w) as u64;
+        let partial_bytes = 8 * (k_total * s_total) as u64 * u64::from(tiles);
+        for (what, needed) in [
+            (
+                "the reference map (scales × window × 4 bytes)",
+                reference_bytes,
+            ),
+            ("one signal's partial peaks", partial_bytes),
+            ("one signal (samples × 4 bytes)", 4 * len as u64),
+        ] {
+            if needed > max_binding {
+                return Err(GpuError::TooLarge {
+                    what,
+                    needed,
+                    limit: max_binding,
+                });
+            }
+        }
+        let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
+        let b_chunk = b_total
+            .min((max_binding / partial_bytes) as usize)
+            .min((max_binding / (4 * len as u64)) as usize)
+            .min(max_dim);
+        let flat_total = s_total * w;
+        self.with_plan(key, filters, |p| {
+            let device = &self.ctx.device;
+            let reference32: Vec<f32> = match reference {
+                Some(r) => r.iter().map(|&v| v as f32).collect(),
+                None => vec![0.0; s_total * w],
+            };
+            let weights32: Vec<f32> = weights.iter().map(|&v| v as f32).collect();
+            let reference_buf = p.reference.ensure(device, reference_bytes).clone();
+            self.ctx
+                .queue
+                .write_buffer(&reference_buf, 0, bytemuck::cast_slice(&reference32));
+            let weights_buf = p.weights.ensure(device, 4 * k_total as u64).clone();
+            self.ctx
+                .queue
+                .write_buffer(&weights_buf, 0, bytemuck::cast_slice(&weights32));
+            for b0 in (0..b_total).step_by(b_chunk) {
+                let b1 = (b0 + b_chunk).min(b_total);
+                let nb = b1 - b0;
+                self.upload_signals(p, &signals[b0 * len..b1 * len]);
+                let params = Params {
+                    len: len as u32,
+                    window_start: window.start as u32,
+                    window_len: w as u32,
+                    scale_count: scales,
+                    scale_begin: 0,
+                    signal_count: nb as u32,
+                    weight_count,
+                    tiles,
+                };
+                self.ctx
+                    .queue
+                    .write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
+                let partials = p.partials.ensure(device, partial_bytes * nb as u64).clone();
+                let bytes = 8 * (nb * k_total) as u64;
+                let peaks = p.peaks.ensure(device, bytes).clone();
+                // Always poisoned (it is small): a kernel that did not run is an error.
+                let unwritten = vec![
+                    Candidate {
+                        value: f32::NAN,
+                        index: NO_INDEX,
+                    };
+                    nb * k_total
+                ];
+                self.ctx
+                    .queue
+                    .write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
+                let staging = p.staging.ensure(device, bytes).clone();
+                let signals_buf = p.signals.buffer.clone().expect("uploaded above");
+                let encoder = self.ctx.scoped("encoding the CWT peaks", || {
+                    let partial_bind = self.bind(
+                        "cwt peaks_partial bind group",
+                        &self.pipelines.partial.1,
+                        &[
+                            (binding::PARAMS, &p.params),
+                            (binding::SIGNALS, &signals_buf),
+                            (binding::TAPS, &p.taps),
+                            (binding::SCALE_INFO, &p.scale_info),
+                            (binding::REFERENCE, &reference_buf),
+                            (binding::WEIGHTS, &weights_buf),
+                            (binding::PARTIALS, &partials),
+                        ],
+                    );
+                    let final_bind = self.bind(
+                        "cwt peaks_final bind group",
+                        &self.pipelines.last.1,
+                        &[
+                            (binding::PARAMS, &p.params),
+                            (binding::PARTIALS, &partials),
+                            (binding::PEAKS, &peaks),
+                        ],
+                    );
+                    let mut encoder = self.encoder("cwt peaks");
+                    {
+                        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                            label: Some("cwt peaks pass"),
+                            timestamp_writes: None,
+                        });
+                        pass.set_pipeline(&self.pipelines.partial.0);
+                        pass.set_bind_group(GROUP, &partial_bind, &[]);
+                        pass.dispatch_workgroups(tiles, scales, nb as u32);
+                        pass.set_pipeline(&self.pipelines.last.0);
+                        pass.set_bind_group(GROUP, &final_bind, &[]);
+                        pass.dispatch_workgroups(weight_count, nb as u32, 1);
+                    }
+                    encoder.copy_buffer_to_buffer(&peaks, 0, &staging, 0, bytes);
+                    encoder
+                })?;
+                let mut bad = None;
+                self.submit_and_read("the CWT peaks", encoder, &staging, bytes, |raw| {
+                    let got: &[Candidate] = bytemuck::cast_slice(raw);
+                    for (i, c) in got.iter().enumerate() {
+                        let flat = c.index as usize;
+                        if !c.value.is_finite() || flat >= flat_total {
+                            bad.get_or_insert(b0 * k_total + i);
+                            continue;
+                        }
+                        out[b0 * k_total + i] = Peak {
+                            value: f64::from(c.value),
+                            scale_index: flat / w,
+                            sample: window.start + flat % w,
+                        };
+                    }
+                })?;
+                if let Some(index) = bad {
+                    return Err(GpuError::Unwritten {
+                        kernel: "peaks",
+                        index,
+                    });
+                }
+            }
+            Ok(())
+        })
+    }
+
+    fn bind(
+        &self,
+        label: &'static str,
+        layout: &wgpu::BindGroupLayout,
+        buffers: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .map(|&(binding, buffer)| wgpu::BindGroupEntry {
+                binding,
+                resource: buffer.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &entries,
+            })
+    }
+
+    fn encoder(&self, label: &'static str) -> wgpu::CommandEncoder {
+        self.ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    fn check_precision(plan: &CwtPlan) -> Result<(), CwtError> {
+        match plan.precision() {
+            Precision::F32 => Ok(()),
+            Precision::F64 => Err(CwtError::Unsupported {
+                backend: "gpu",
+                what: "f64 precision (the GPU backend computes in f32)".into(),
+            }),
+        }
+    }
+}
+
+impl CwtBackend for GpuCwt {
+    fn name(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn description(&self) -> String {
+        format!("gpu: {}", self.ctx.adapter().describe())
+    }
+
+    fn transform(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), CwtError> {
+        Self::check_precision(plan)?;
+        let b = plan.check_batch(signals, &window)?;
+        let expected = b * plan.scales().len() * window.len();
+        if out.len() != expected {
+            return Err(CwtError::LengthMismatch {
+                what: "transform output (signals × scales × window)",
+                expected,
+                got: out.len(),
+            });
+        }
+        Ok(self.transform_filters(PlanKey::of(plan), plan.filters(), signals, window, out)?)
+    }
+
+    fn peaks(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        Self::check_precision(plan)?;
+        let b = plan.check_batch(signals, &window)?;
+        let map = plan.scales().len() * window.len();
+        if let Some(r) = reference {
+            if r.len() != map {
+                return Err(CwtError::LengthMismatch {
+                    what: "reference map (scales × window)",
+                    expected: map,
+                    got: r.len(),
+                });
+            }
+        }
+        if weights.is_empty() {
+            return Err(CwtError::LengthMismatch {
+                what: "weights (at least one)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        if out.len() != b * weights.len() {
+            return Err(CwtError::LengthMismatch {
+                what: "peaks output (signals × weights)",
+                expected: b * weights.len(),
+                got: out.len(),
+            });
+        }
+        Ok(self.peaks_filters(
+            PlanKey::of(plan),
+            plan.filters(),
+            signals,
+            window,
+            reference,
+            weights,
+            out,
+        )?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The kernels with a filter bank written here (a plainly sampled Mexican hat, not the
+    //! crate's), against a direct f64 sum written here. The plan-level suite is tests/gpu.rs.
+    use super::*;
+
+    fn gpu_or_skip() -> Option<GpuCwt> {
+        let ctx = match GpuContext::new(AdapterPolicy::Any) {
+            Ok(c) => c,
+            Err(e) if std::env::var("DRIVEBY_REQUIRE_GPU").as_deref() == Ok("1") => {
+                panic!("DRIVEBY_REQUIRE_GPU=1 but no GPU adapter: {e}")
+            }
+            Err(e) => {
+                eprintln!("skipping GPU test: {e}");
+                return None;
+            }
+        };
+        let options = GpuCwtOptions {
+            poison_outputs: true,
+            ..GpuCwtOptions::default()
+        };
+        Some(GpuCwt::with_options(ctx, options).expect("pipelines"))
+    }
+
+    /// ψ(t) = C (1 − t²) e^(−t²/2), C = 2/(√3 π^¼), sampled at k/a, |k| ≤ ⌈8a⌉, × a^(−1/2).
+    fn hat(a: f64) -> Fir {
+        let c = 2.0 / (3f64.sqrt() * std::f64::consts::PI.powf(0.25));
+        let half = (8.0 * a).ceil() as i64;
+        let taps = (-half..=half)
+            .map(|k| {
+                let t = k as f64 / a;
+                c * (1.0 - t * t) * (-t * t / 2.0).exp() / a.sqrt()
+            })
+            .collect();
+        Fir {
+            taps,
+            centre: half as usize,
+        }
+    }
+
+    fn direct(fir: &Fir, x: &[f64], n: usize) -> f64 {
+        let mut s = 0.0;
+        for (j, t) in fir.taps.iter().enumerate() {
+            let i = n as i64 + j as i64 - fir.centre as i64;
+            if i >= 0 && (i as usize) < x.len() {
+                s += t * x[i as usize];
+            }
+        }
+        s
+    }
+
+    fn key(len: usize, scales: &[f64]) -> PlanKey {
+        PlanKey {
+            len,
+            discretisation: Discretisation::Sampled,
+            scales: scales.iter().map(|s| s.to_bits()).collect(),
+        }
+    }
+
+    /// A seeded xorshift signal in [−1, 1).
+    fn signal(len: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..len)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn hand_made_bank_matches_direct_sum() {
+        let Some(gpu) = gpu_or_skip() else { return };
+        let scales = [1.0, 3.5, 40.0];
+        let filters: Vec<Fir> = scales.iter().map(|&a| hat(a)).collect();
+        let (len, b) = (700, 3);
+        let x: Vec<f64> = (0..b).flat_map(|i| signal(len, i as u64 + 1)).collect();
+        let window = 13..650;
+        let w = window.len();
+        let mut out = vec![f64::NAN; b * scales.len() * w];
+        gpu.transform_filters(key(len, &scales), &filters, &x, window.clone(), &mut out)
+            .expect("transform");
+        let (mut num, mut den) = (0.0, 0.0);
+        for bi in 0..b {
+            for (s, fir) in filters.iter().enumerate() {
+                for (i, n) in window.clone().enumerate() {
+                    let e = direct(fir, &x[bi * len..(bi + 1) * len], n);
+                    let g = out[(bi * scales.len() + s) * w + i];
+                    assert!(g.is_finite(), "signal {bi} scale {s} sample {n}: {g}");
+                    num += (g - e).powi(2);
+                    den += e * e;
+                }
+            }
+        }
+        let rel = (num / den).sqrt();
+        assert!(rel < 1e-5, "relative Frobenius error {rel:e} > 1e-5");
+    }
+
+    #[test]
+    fn hand_made_bank_peaks_match_direct_reduction() {
+        let Some(gpu) = gpu_or_skip() else { return };
+        let scales = [2.0, 7.0, 25.0];
+        let filters: Vec<Fir> = scales.iter().map(|&a| hat(a)).collect();
+        let (len, b) = (500, 2);
+        let x: Vec<f64> = (0..b).flat_map(|i| signal(len, i as u64 + 11)).collect();
+        let window = 40..460;
+        let w = window.len();
+        let reference: Vec<f64> = signal(scales.len() * w, 99)
+            .iter()
+            .map(|v| 0.3 * v)
+            .collect();
+        let weights = [0.0, 1.0, -2.5];
+        let mut out = vec![
+            Peak {
+                value: f64::NAN,
+                scale_index: usize::MAX,
+                sample: usize::MAX
+            };
+            b * weights.len()
+        ];
+        gpu.peaks_filters(
+            key(len, &scales),
+            &filters,
+            &x,
+            window.clone(),
+            Some(&reference),
+            &weights,
+            &mut out,
+        )
+        .expect("peaks");
+        for bi in 0..b {
+            let xb = &x[bi * len..(bi + 1) * len];
+            for (k, &wk) in weights.iter().enumerate() {
+                let value_at = |s: usize, n: usize| {
+                    (reference[s * w + n - window.start] + wk * direct(&filters[s], xb, n)).abs()
+                };
+                let mut best = (0.0, 0, 0);
+                for s in 0..scales.len() {
+                    for n in window.clone() {
+                        if value_at(s, n) > best.0 {
+                            best = (value_at(s, n), s, n);
+                        }
+                    }
+                }
+                let got = out[bi * weights.len() + k];
+                let tol = 1e-5 * best.0;
+                assert!(
+                    (got.value - best.0).abs() <= tol,
+                    "signal {bi} weight {k}: peak {} vs {} (tol {tol:e})",
+                    got.value,
+                    best.0
+                );
+                // The GPU's argmax must be a maximum of the exact map (near-ties accepted).
+                let there = value_at(got.scale_index, got.sample);
+                assert!(
+                    (there - best.0).abs() <= 2.0 * tol,
+                    "signal {bi} weight {k}: argmax ({}, {}) holds {there}, max {} at ({}, {})",
+                    got.scale_index,
+                    got.sample,
+                    best.0,
+                    best.1,
+                    best.2
+                );
+            }
+        }
+    }
+}
