@@ -1,0 +1,415 @@
+//! The GPU backend against the f64 oracle (`DirectCwt`, the plain O(N·taps) sum of the
+//! plan's filters) and the fused peaks against a whole map reduced here on the CPU.
+//!
+//! One suite per property, stamped out per backend configuration (cubecl's `testgen!`):
+//! the GPU with 64- and 32-thread workgroups (320- and 160-sample tiles), the GPU with a tiny
+//! dispatch cap (every batch split over signals and scales), and the CPU backend in f32.
+//! Every GPU instance poisons its device output with NaN and every host output starts as NaN,
+//! so a kernel that never ran fails. With no GPU adapter the GPU instances print why and
+//! return, unless `DRIVEBY_REQUIRE_GPU=1` (set by `.ci/run` and benches/gpu_device_check.sh),
+//! where they fail.
+//!
+//! Fallback: a child process of this test binary runs with the Vulkan drivers hidden
+//! (`VK_ICD_FILENAMES` / `VK_DRIVER_FILES` → /nonexistent): `auto` must pick the CPU and say
+//! so, `gpu` must fail with [`CwtError::NoAdapter`] naming what was tried.
+
+use std::ops::Range;
+use std::sync::OnceLock;
+
+use driveby::gpu::{AdapterPolicy, GpuContext, GpuCwt, GpuCwtOptions};
+use driveby::wavelet::{
+    BackendChoice, CwtBackend, CwtError, CwtPlan, DirectCwt, Discretisation, Peak, Precision,
+    select_backend,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// f32 vs f64 (CWT_CONVENTIONS.md, "Tolerances"): 1e-5 relative, Frobenius.
+const F32_TOLERANCE: f64 = 1e-5;
+
+fn require_gpu() -> bool {
+    std::env::var("DRIVEBY_REQUIRE_GPU").as_deref() == Ok("1")
+}
+
+/// A GPU backend with `options` (and NaN-poisoned outputs), or None with the reason printed;
+/// a panic instead when `DRIVEBY_REQUIRE_GPU=1`.
+fn make_gpu(options: GpuCwtOptions) -> Option<GpuCwt> {
+    let options = GpuCwtOptions {
+        poison_outputs: true,
+        ..options
+    };
+    match GpuContext::new(AdapterPolicy::Any) {
+        Ok(ctx) => Some(GpuCwt::with_options(ctx, options).expect("GPU pipelines")),
+        Err(e) if require_gpu() => panic!("DRIVEBY_REQUIRE_GPU=1 but no GPU adapter: {e}"),
+        Err(e) => {
+            eprintln!("skipping GPU test (no adapter): {e}");
+            None
+        }
+    }
+}
+
+macro_rules! shared_gpu {
+    ($name:ident, $options:expr) => {
+        fn $name() -> Option<&'static dyn CwtBackend> {
+            static GPU: OnceLock<Option<GpuCwt>> = OnceLock::new();
+            GPU.get_or_init(|| make_gpu($options))
+                .as_ref()
+                .map(|g| g as &dyn CwtBackend)
+        }
+    };
+}
+
+shared_gpu!(gpu64, GpuCwtOptions::default());
+shared_gpu!(
+    gpu32,
+    GpuCwtOptions {
+        workgroup_size: 32,
+        ..GpuCwtOptions::default()
+    }
+);
+// 2 rows of 600 samples × 4 bytes per dispatch: every transform splits over signals and
+// scales, every peaks call over signals.
+shared_gpu!(
+    gpu_split,
+    GpuCwtOptions {
+        max_dispatch_bytes: 2 * 600 * 4,
+        ..GpuCwtOptions::default()
+    }
+);
+
+fn cpu() -> Option<&'static dyn CwtBackend> {
+    static CPU: OnceLock<driveby::wavelet::cpu::CpuCwt> = OnceLock::new();
+    Some(CPU.get_or_init(driveby::wavelet::cpu::CpuCwt::new))
+}
+
+/// `b` seeded uniform signals in [−1, 1) of `len` samples.
+fn signals(b: usize, len: usize, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..b * len).map(|_| rng.random_range(-1.0..1.0)).collect()
+}
+
+fn plan(scales: &[f64], len: usize, d: Discretisation, p: Precision) -> CwtPlan {
+    CwtPlan::try_new(scales, len, d, p).expect("plan")
+}
+
+const PYWT: Discretisation = Discretisation::Pywt { precision: 10 };
+
+/// The scale sets: 1 to 200 samples, integers and not.
+const SCALES: &[f64] = &[1.0, 2.5, 10.0, 33.3, 97.0, 200.0];
+
+/// (signals B, length N, window): windows that fill tiles exactly (320, 160) and that do not,
+/// batches that are and are not multiples of the workgroup sizes.
+fn batch_cases() -> Vec<(usize, usize, Range<usize>)> {
+    vec![
+        (1, 1, 0..1),
+        (3, 37, 0..37),
+        (8, 320, 0..320),
+        (5, 1000, 13..987),
+        (2, 2600, 0..2600),
+    ]
+}
+
+/// Relative Frobenius error per (signal, scale) row of `got` against `want`.
+fn check_rows(
+    got: &[f64],
+    want: &[f64],
+    w: usize,
+    scales: &[f64],
+    tol: f64,
+    what: &str,
+) {
+    for (r, (g, e)) in got.chunks_exact(w).zip(want.chunks_exact(w)).enumerate() {
+        let (b, s) = (r / scales.len(), r % scales.len());
+        if let Some(i) = g.iter().position(|v| !v.is_finite()) {
+            panic!("{what}: signal {b}, scale {}, window sample {i}: {} (a kernel did not write it)", scales[s], g[i]);
+        }
+        let num: f64 = g.iter().zip(e).map(|(a, b)| (a - b).powi(2)).sum();
+        let den: f64 = e.iter().map(|v| v * v).sum();
+        let rel = if den > 0.0 { (num / den).sqrt() } else { num.sqrt() };
+        assert!(
+            rel <= tol,
+            "{what}: signal {b}, scale {}: relative Frobenius error {rel:e} > {tol:e} \
+             (first samples got {:?}, expected {:?})",
+            scales[s],
+            &g[..g.len().min(3)],
+            &e[..e.len().min(3)]
+        );
+    }
+}
+
+fn check_transform_vs_oracle(backend: &dyn CwtBackend, d: Discretisation) {
+    for (case, (b, len, window)) in batch_cases().into_iter().enumerate() {
+        let x = signals(b, len, 100 + case as u64);
+        let w = window.len();
+        let oracle_plan = plan(SCALES, len, d, Precision::F64);
+        let mut want = vec![f64::NAN; b * SCALES.len() * w];
+        DirectCwt::new()
+            .transform(&oracle_plan, &x, window.clone(), &mut want)
+            .expect("oracle");
+        let p = plan(SCALES, len, d, Precision::F32);
+        let mut got = vec![f64::NAN; want.len()];
+        backend
+            .transform(&p, &x, window.clone(), &mut got)
+            .expect("transform");
+        check_rows(
+            &got,
+            &want,
+            w,
+            SCALES,
+            F32_TOLERANCE,
+            &format!("{} {d:?} B={b} N={len} window {window:?}", backend.description()),
+        );
+    }
+}
+
+/// The peak of |reference + w·W| over the f64 map `map` (S × W), first in row-major order.
+fn reduce(map: &[f64], reference: Option<&[f64]>, weight: f64) -> (f64, usize) {
+    let mut best = (-1.0, 0);
+    for (i, &v) in map.iter().enumerate() {
+        let v = (reference.map_or(0.0, |r| r[i]) + weight * v).abs();
+        if v > best.0 {
+            best = (v, i);
+        }
+    }
+    best
+}
+
+fn check_peaks_vs_map(backend: &dyn CwtBackend, d: Discretisation) {
+    let scales = [3.0, 10.0, 26.5, 50.0];
+    let weights = [1.0, -0.5, 4.0, 0.0];
+    for (case, (b, len, window)) in [(4, 900, 100..800), (3, 1000, 0..1000), (9, 641, 7..641)]
+        .into_iter()
+        .enumerate()
+    {
+        let x = signals(b, len, 200 + case as u64);
+        let w = window.len();
+        let map_len = scales.len() * w;
+        let mut rng = ChaCha8Rng::seed_from_u64(300 + case as u64);
+        let reference: Vec<f64> = (0..map_len).map(|_| rng.random_range(-0.2..0.2)).collect();
+        let mut maps = vec![0.0; b * map_len];
+        DirectCwt::new()
+            .transform(&plan(&scales, len, d, Precision::F64), &x, window.clone(), &mut maps)
+            .expect("oracle");
+        let p = plan(&scales, len, d, Precision::F32);
+        for reference in [None, Some(reference.as_slice())] {
+            let unwritten = Peak {
+                value: f64::NAN,
+                scale_index: usize::MAX,
+                sample: usize::MAX,
+            };
+            let mut got = vec![unwritten; b * weights.len()];
+            backend
+                .peaks(&p, &x, window.clone(), reference, &weights, &mut got)
+                .expect("peaks");
+            for bi in 0..b {
+                let map = &maps[bi * map_len..(bi + 1) * map_len];
+                for (k, &wk) in weights.iter().enumerate() {
+                    let g = got[bi * weights.len() + k];
+                    let (max, at) = reduce(map, reference, wk);
+                    let what = format!(
+                        "{} {d:?} case {case} signal {bi} weight {wk} reference {}",
+                        backend.description(),
+                        reference.is_some()
+                    );
+                    assert!(g.scale_index < scales.len() && window.contains(&g.sample), "{what}: {g:?}");
+                    // Reference-only maps (weight 0) are exact in f32 up to the rounding of
+                    // the reference itself.
+                    let tol = F32_TOLERANCE * max.max(f64::MIN_POSITIVE);
+                    assert!(
+                        (g.value - max).abs() <= tol,
+                        "{what}: peak {} vs {max} (tol {tol:e})",
+                        g.value
+                    );
+                    // The argmax: the f64 map at the reported place must be within the f32
+                    // tolerance of the maximum. Distinct maxima then match exactly; near-ties
+                    // (closer than the f32 error) are accepted either way, explicitly.
+                    let flat = g.scale_index * w + (g.sample - window.start);
+                    let there = (reference.map_or(0.0, |r| r[flat]) + wk * map[flat]).abs();
+                    assert!(
+                        max - there <= 2.0 * tol,
+                        "{what}: argmax (scale {}, sample {}) holds {there}, the maximum {max} \
+                         is at (scale {}, sample {})",
+                        g.scale_index,
+                        g.sample,
+                        at / w,
+                        window.start + at % w
+                    );
+                    if max == 0.0 {
+                        assert_eq!((g.scale_index, g.sample), (0, window.start), "{what}: tie rule");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Ties go to the first element in (scale, sample) order: an all-zero map peaks at
+/// (0, window start); two equal scales peak in the first.
+fn check_peak_ties(backend: &dyn CwtBackend) {
+    let len = 400;
+    let x = signals(2, len, 7);
+    let window = 50..350;
+    let p = plan(&[12.0, 12.0], len, Discretisation::Sampled, Precision::F32);
+    let mut got = vec![
+        Peak {
+            value: f64::NAN,
+            scale_index: usize::MAX,
+            sample: usize::MAX,
+        };
+        4
+    ];
+    backend
+        .peaks(&p, &x, window.clone(), None, &[0.0, 1.0], &mut got)
+        .expect("peaks");
+    for b in 0..2 {
+        let zero = got[2 * b];
+        assert_eq!(
+            (zero.value, zero.scale_index, zero.sample),
+            (0.0, 0, window.start),
+            "signal {b}: weight 0 gives an all-zero map, whose first element wins"
+        );
+        assert_eq!(got[2 * b + 1].scale_index, 0, "signal {b}: equal scales, first wins");
+    }
+}
+
+macro_rules! cwt_suite {
+    ($m:ident, $make:expr) => {
+        mod $m {
+            use super::*;
+
+            #[test]
+            fn transform_matches_f64_oracle_sampled() {
+                let Some(b) = $make() else { return };
+                check_transform_vs_oracle(b, Discretisation::Sampled);
+            }
+
+            #[test]
+            fn transform_matches_f64_oracle_pywt() {
+                let Some(b) = $make() else { return };
+                check_transform_vs_oracle(b, PYWT);
+            }
+
+            #[test]
+            fn fused_peaks_match_whole_map_reduction_sampled() {
+                let Some(b) = $make() else { return };
+                check_peaks_vs_map(b, Discretisation::Sampled);
+            }
+
+            #[test]
+            fn fused_peaks_match_whole_map_reduction_pywt() {
+                let Some(b) = $make() else { return };
+                check_peaks_vs_map(b, PYWT);
+            }
+
+            #[test]
+            fn peak_ties_go_to_the_first_in_row_major_order() {
+                let Some(b) = $make() else { return };
+                check_peak_ties(b);
+            }
+        }
+    };
+}
+
+cwt_suite!(gpu_wg64, gpu64);
+cwt_suite!(gpu_wg32, gpu32);
+cwt_suite!(gpu_split_dispatches, gpu_split);
+cwt_suite!(cpu_f32, cpu);
+
+#[test]
+fn split_dispatches_give_the_same_numbers_as_one() {
+    let (Some(one), Some(split)) = (gpu64(), gpu_split()) else {
+        return;
+    };
+    let (b, len) = (9, 600);
+    let x = signals(b, len, 42);
+    let scales = [4.0, 9.0, 17.0, 30.0, 60.0];
+    let p = plan(&scales, len, Discretisation::Sampled, Precision::F32);
+    let mut a = vec![f64::NAN; b * scales.len() * len];
+    let mut c = a.clone();
+    one.transform(&p, &x, 0..len, &mut a).expect("one dispatch");
+    split.transform(&p, &x, 0..len, &mut c).expect("split");
+    // The same kernel on the same inputs: identical, not merely close.
+    for (i, (u, v)) in a.iter().zip(&c).enumerate() {
+        assert!(u == v, "index {i}: one dispatch {u}, split {v}");
+    }
+}
+
+#[test]
+fn gpu_refuses_f64_plans() {
+    let Some(gpu) = gpu64() else { return };
+    let p = plan(&[5.0], 64, Discretisation::Sampled, Precision::F64);
+    let mut out = vec![0.0; 64];
+    let err = gpu.transform(&p, &[0.5; 64], 0..64, &mut out).unwrap_err();
+    assert!(matches!(err, CwtError::Unsupported { backend: "gpu", .. }), "{err:?}");
+}
+
+#[test]
+fn gpu_checks_lengths() {
+    let Some(gpu) = gpu64() else { return };
+    let p = plan(&[5.0, 6.0], 64, Discretisation::Sampled, Precision::F32);
+    let mut out = vec![0.0; 2 * 64 - 1];
+    let err = gpu.transform(&p, &[0.5; 64], 0..64, &mut out).unwrap_err();
+    assert!(matches!(err, CwtError::LengthMismatch { expected: 128, got: 127, .. }), "{err:?}");
+    let mut peaks = vec![
+        Peak {
+            value: 0.0,
+            scale_index: 0,
+            sample: 0
+        };
+        1
+    ];
+    let err = gpu
+        .peaks(&p, &[0.5; 64], 0..64, Some(&[0.0; 3]), &[1.0], &mut peaks)
+        .unwrap_err();
+    assert!(matches!(err, CwtError::LengthMismatch { expected: 128, got: 3, .. }), "{err:?}");
+}
+
+/// Env var that turns [`no_driver_child`] on (it runs only inside the child process).
+const CHILD: &str = "DRIVEBY_NO_DRIVER_CHILD";
+
+#[test]
+fn with_no_vulkan_driver_auto_picks_cpu_and_gpu_fails_clearly() {
+    let exe = std::env::current_exe().expect("test binary");
+    let out = std::process::Command::new(exe)
+        .args(["--exact", "gpu::no_driver_child", "--nocapture", "--test-threads=1"])
+        .env(CHILD, "1")
+        .env("VK_ICD_FILENAMES", "/nonexistent")
+        .env("VK_DRIVER_FILES", "/nonexistent")
+        .env_remove("WGPU_BACKEND")
+        .env_remove("DRIVEBY_REQUIRE_GPU")
+        .output()
+        .expect("spawn the test binary");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "child failed:\n{text}");
+    assert!(text.contains("1 passed"), "the child test did not run:\n{text}");
+    assert!(text.contains("child checked"), "the child test did not check:\n{text}");
+}
+
+/// Runs only as the child of the test above (no Vulkan driver visible).
+#[test]
+fn no_driver_child() {
+    if std::env::var(CHILD).as_deref() != Ok("1") {
+        return;
+    }
+    let auto = select_backend(BackendChoice::Auto).expect("auto never fails");
+    assert_eq!(auto.backend.name(), "cpu", "auto: {}", auto.reason);
+    assert!(
+        auto.reason.contains("CPU") && auto.reason.contains("no GPU adapter"),
+        "auto must say it chose the CPU and why: {}",
+        auto.reason
+    );
+    match select_backend(BackendChoice::Gpu) {
+        Err(CwtError::NoAdapter(m)) => {
+            for needle in ["Vulkan", "mesa-vulkan-drivers"] {
+                assert!(m.contains(needle), "the message should mention {needle}: {m}");
+            }
+        }
+        Err(e) => panic!("gpu without a driver: expected NoAdapter, got {e}"),
+        Ok(s) => panic!("gpu without a driver must fail, got {}", s.reason),
+    }
+    println!("child checked: auto → {}", auto.reason);
+}
