@@ -48,9 +48,14 @@ fn devices_lists_adapters_with_limits_and_the_auto_choice() {
     }
     // Software adapters only (lavapipe in CI): auto runs the CPU and says why; a hardware
     // adapter: auto runs the GPU on it.
-    let hardware = text.lines().any(|l| l.contains("device type") && !l.contains("(software)"));
+    let hardware = text
+        .lines()
+        .any(|l| l.contains("device type") && !l.contains("(software)"));
     if hardware {
-        assert!(auto.starts_with("auto: gpu"), "a hardware adapter is listed:\n{text}");
+        assert!(
+            auto.starts_with("auto: gpu"),
+            "a hardware adapter is listed:\n{text}"
+        );
     } else {
         assert!(
             auto.starts_with("auto: cpu") && auto.contains("only software adapters"),
@@ -63,10 +68,17 @@ fn devices_lists_adapters_with_limits_and_the_auto_choice() {
 fn devices_without_a_vulkan_driver_lists_none_and_auto_picks_cpu() {
     let (ok, text) = run(true);
     assert!(ok, "driveby devices failed:\n{text}");
-    assert!(text.contains(": 0\n") && text.contains("none found"), "{text}");
-    assert!(text.contains("mesa-vulkan-drivers"), "no install hint:\n{text}");
     assert!(
-        text.lines().any(|l| l.starts_with("auto: cpu") && l.contains("no GPU adapter")),
+        text.contains(": 0\n") && text.contains("none found"),
+        "{text}"
+    );
+    assert!(
+        text.contains("mesa-vulkan-drivers"),
+        "no install hint:\n{text}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("auto: cpu") && l.contains("no GPU adapter")),
         "auto must say it runs the CPU because there is no adapter:\n{text}"
     );
 }

@@ -67,19 +67,21 @@ shared_gpu!(
         ..GpuCwtOptions::default()
     }
 );
-// 2 rows of 600 samples × 4 bytes per dispatch: every transform splits over signals and
-// scales, every peaks call over signals.
+// Three rows of 2600 samples × 4 bytes per dispatch: the transforms below split over
+// signals, and the longest also over scales; peaks split over signals.
+const SPLIT_CAP_BYTES: u64 = 3 * 2600 * 4;
 shared_gpu!(
     gpu_split,
     GpuCwtOptions {
-        max_dispatch_bytes: 2 * 600 * 4,
+        max_dispatch_bytes: SPLIT_CAP_BYTES,
         ..GpuCwtOptions::default()
     }
 );
 
+// TODO(gpu): instantiate for CpuCwt once it lands.
+#[allow(dead_code)]
 fn cpu() -> Option<&'static dyn CwtBackend> {
-    static CPU: OnceLock<driveby::wavelet::cpu::CpuCwt> = OnceLock::new();
-    Some(CPU.get_or_init(driveby::wavelet::cpu::CpuCwt::new))
+    None
 }
 
 /// `b` seeded uniform signals in [−1, 1) of `len` samples.
@@ -110,22 +112,22 @@ fn batch_cases() -> Vec<(usize, usize, Range<usize>)> {
 }
 
 /// Relative Frobenius error per (signal, scale) row of `got` against `want`.
-fn check_rows(
-    got: &[f64],
-    want: &[f64],
-    w: usize,
-    scales: &[f64],
-    tol: f64,
-    what: &str,
-) {
+fn check_rows(got: &[f64], want: &[f64], w: usize, scales: &[f64], tol: f64, what: &str) {
     for (r, (g, e)) in got.chunks_exact(w).zip(want.chunks_exact(w)).enumerate() {
         let (b, s) = (r / scales.len(), r % scales.len());
         if let Some(i) = g.iter().position(|v| !v.is_finite()) {
-            panic!("{what}: signal {b}, scale {}, window sample {i}: {} (a kernel did not write it)", scales[s], g[i]);
+            panic!(
+                "{what}: signal {b}, scale {}, window sample {i}: {} (a kernel did not write it)",
+                scales[s], g[i]
+            );
         }
         let num: f64 = g.iter().zip(e).map(|(a, b)| (a - b).powi(2)).sum();
         let den: f64 = e.iter().map(|v| v * v).sum();
-        let rel = if den > 0.0 { (num / den).sqrt() } else { num.sqrt() };
+        let rel = if den > 0.0 {
+            (num / den).sqrt()
+        } else {
+            num.sqrt()
+        };
         assert!(
             rel <= tol,
             "{what}: signal {b}, scale {}: relative Frobenius error {rel:e} > {tol:e} \
@@ -157,7 +159,10 @@ fn check_transform_vs_oracle(backend: &dyn CwtBackend, d: Discretisation) {
             w,
             SCALES,
             F32_TOLERANCE,
-            &format!("{} {d:?} B={b} N={len} window {window:?}", backend.description()),
+            &format!(
+                "{} {d:?} B={b} N={len} window {window:?}",
+                backend.description()
+            ),
         );
     }
 }
@@ -188,7 +193,12 @@ fn check_peaks_vs_map(backend: &dyn CwtBackend, d: Discretisation) {
         let reference: Vec<f64> = (0..map_len).map(|_| rng.random_range(-0.2..0.2)).collect();
         let mut maps = vec![0.0; b * map_len];
         DirectCwt::new()
-            .transform(&plan(&scales, len, d, Precision::F64), &x, window.clone(), &mut maps)
+            .transform(
+                &plan(&scales, len, d, Precision::F64),
+                &x,
+                window.clone(),
+                &mut maps,
+            )
             .expect("oracle");
         let p = plan(&scales, len, d, Precision::F32);
         for reference in [None, Some(reference.as_slice())] {
@@ -211,7 +221,10 @@ fn check_peaks_vs_map(backend: &dyn CwtBackend, d: Discretisation) {
                         backend.description(),
                         reference.is_some()
                     );
-                    assert!(g.scale_index < scales.len() && window.contains(&g.sample), "{what}: {g:?}");
+                    assert!(
+                        g.scale_index < scales.len() && window.contains(&g.sample),
+                        "{what}: {g:?}"
+                    );
                     // Reference-only maps (weight 0) are exact in f32 up to the rounding of
                     // the reference itself.
                     let tol = F32_TOLERANCE * max.max(f64::MIN_POSITIVE);
@@ -235,7 +248,11 @@ fn check_peaks_vs_map(backend: &dyn CwtBackend, d: Discretisation) {
                         window.start + at % w
                     );
                     if max == 0.0 {
-                        assert_eq!((g.scale_index, g.sample), (0, window.start), "{what}: tie rule");
+                        assert_eq!(
+                            (g.scale_index, g.sample),
+                            (0, window.start),
+                            "{what}: tie rule"
+                        );
                     }
                 }
             }
@@ -268,7 +285,11 @@ fn check_peak_ties(backend: &dyn CwtBackend) {
             (0.0, 0, window.start),
             "signal {b}: weight 0 gives an all-zero map, whose first element wins"
         );
-        assert_eq!(got[2 * b + 1].scale_index, 0, "signal {b}: equal scales, first wins");
+        assert_eq!(
+            got[2 * b + 1].scale_index,
+            0,
+            "signal {b}: equal scales, first wins"
+        );
     }
 }
 
@@ -313,14 +334,20 @@ macro_rules! cwt_suite {
 cwt_suite!(gpu_wg64, gpu64);
 cwt_suite!(gpu_wg32, gpu32);
 cwt_suite!(gpu_split_dispatches, gpu_split);
-cwt_suite!(cpu_f32, cpu);
 
 #[test]
 fn split_dispatches_give_the_same_numbers_as_one() {
-    let (Some(one), Some(split)) = (gpu64(), gpu_split()) else {
+    let (Some(one), Some(split)) = (
+        make_gpu(GpuCwtOptions::default()),
+        make_gpu(GpuCwtOptions {
+            max_dispatch_bytes: SPLIT_CAP_BYTES,
+            ..GpuCwtOptions::default()
+        }),
+    ) else {
         return;
     };
-    let (b, len) = (9, 600);
+    // 5 rows of 2600 samples per signal > the cap of 3 rows: 2 scale chunks × 3 signals.
+    let (b, len) = (3, 2600);
     let x = signals(b, len, 42);
     let scales = [4.0, 9.0, 17.0, 30.0, 60.0];
     let p = plan(&scales, len, Discretisation::Sampled, Precision::F32);
@@ -328,10 +355,35 @@ fn split_dispatches_give_the_same_numbers_as_one() {
     let mut c = a.clone();
     one.transform(&p, &x, 0..len, &mut a).expect("one dispatch");
     split.transform(&p, &x, 0..len, &mut c).expect("split");
+    assert_eq!(one.submissions(), 1, "one dispatch without the cap");
+    assert_eq!(
+        split.submissions(),
+        6,
+        "3 signals × 2 scale chunks under the cap"
+    );
     // The same kernel on the same inputs: identical, not merely close.
     for (i, (u, v)) in a.iter().zip(&c).enumerate() {
         assert!(u == v, "index {i}: one dispatch {u}, split {v}");
     }
+    // Peaks: the partials (2 weights × 5 scales × 8 tiles × 8 bytes per signal) fit; the
+    // signals (2600 × 4 bytes each) go 3 per dispatch, so 7 signals take 3 dispatches.
+    let x = signals(7, len, 43);
+    let weights = [1.0, -2.0];
+    let empty = Peak {
+        value: f64::NAN,
+        scale_index: usize::MAX,
+        sample: usize::MAX,
+    };
+    let mut pa = vec![empty; 7 * weights.len()];
+    let mut pc = pa.clone();
+    let before = split.submissions();
+    one.peaks(&p, &x, 100..2500, None, &weights, &mut pa)
+        .expect("one dispatch");
+    split
+        .peaks(&p, &x, 100..2500, None, &weights, &mut pc)
+        .expect("split");
+    assert_eq!(split.submissions() - before, 3, "7 signals, 3 per dispatch");
+    assert_eq!(pa, pc, "split peaks equal one-dispatch peaks");
 }
 
 #[test]
@@ -340,7 +392,10 @@ fn gpu_refuses_f64_plans() {
     let p = plan(&[5.0], 64, Discretisation::Sampled, Precision::F64);
     let mut out = vec![0.0; 64];
     let err = gpu.transform(&p, &[0.5; 64], 0..64, &mut out).unwrap_err();
-    assert!(matches!(err, CwtError::Unsupported { backend: "gpu", .. }), "{err:?}");
+    assert!(
+        matches!(err, CwtError::Unsupported { backend: "gpu", .. }),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -349,7 +404,17 @@ fn gpu_checks_lengths() {
     let p = plan(&[5.0, 6.0], 64, Discretisation::Sampled, Precision::F32);
     let mut out = vec![0.0; 2 * 64 - 1];
     let err = gpu.transform(&p, &[0.5; 64], 0..64, &mut out).unwrap_err();
-    assert!(matches!(err, CwtError::LengthMismatch { expected: 128, got: 127, .. }), "{err:?}");
+    assert!(
+        matches!(
+            err,
+            CwtError::LengthMismatch {
+                expected: 128,
+                got: 127,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
     let mut peaks = vec![
         Peak {
             value: 0.0,
@@ -361,7 +426,17 @@ fn gpu_checks_lengths() {
     let err = gpu
         .peaks(&p, &[0.5; 64], 0..64, Some(&[0.0; 3]), &[1.0], &mut peaks)
         .unwrap_err();
-    assert!(matches!(err, CwtError::LengthMismatch { expected: 128, got: 3, .. }), "{err:?}");
+    assert!(
+        matches!(
+            err,
+            CwtError::LengthMismatch {
+                expected: 128,
+                got: 3,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
 }
 
 /// Env var that turns [`no_driver_child`] on (it runs only inside the child process).
@@ -371,7 +446,12 @@ const CHILD: &str = "DRIVEBY_NO_DRIVER_CHILD";
 fn with_no_vulkan_driver_auto_picks_cpu_and_gpu_fails_clearly() {
     let exe = std::env::current_exe().expect("test binary");
     let out = std::process::Command::new(exe)
-        .args(["--exact", "gpu::no_driver_child", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "gpu::no_driver_child",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(CHILD, "1")
         .env("VK_ICD_FILENAMES", "/nonexistent")
         .env("VK_DRIVER_FILES", "/nonexistent")
@@ -385,8 +465,14 @@ fn with_no_vulkan_driver_auto_picks_cpu_and_gpu_fails_clearly() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(out.status.success(), "child failed:\n{text}");
-    assert!(text.contains("1 passed"), "the child test did not run:\n{text}");
-    assert!(text.contains("child checked"), "the child test did not check:\n{text}");
+    assert!(
+        text.contains("1 passed"),
+        "the child test did not run:\n{text}"
+    );
+    assert!(
+        text.contains("child checked"),
+        "the child test did not check:\n{text}"
+    );
 }
 
 /// Runs only as the child of the test above (no Vulkan driver visible).
@@ -405,7 +491,10 @@ fn no_driver_child() {
     match select_backend(BackendChoice::Gpu) {
         Err(CwtError::NoAdapter(m)) => {
             for needle in ["Vulkan", "mesa-vulkan-drivers"] {
-                assert!(m.contains(needle), "the message should mention {needle}: {m}");
+                assert!(
+                    m.contains(needle),
+                    "the message should mention {needle}: {m}"
+                );
             }
         }
         Err(e) => panic!("gpu without a driver: expected NoAdapter, got {e}"),

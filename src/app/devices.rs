@@ -12,7 +12,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     print!("{}", adapters_section());
     // The same call `--backend auto` makes, so this line cannot disagree with a run.
     let auto = select_backend(BackendChoice::Auto)?;
-    println!("auto: {} ({})", auto.backend.name(), auto.reason);
+    println!("auto: {} — {}", auto.backend.name(), auto.reason);
     Ok(ExitCode::SUCCESS)
 }
 

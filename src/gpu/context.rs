@@ -182,8 +182,7 @@ impl GpuContext {
         let mut why = Vec::new();
         if !skipped.is_empty() {
             why.push(format!(
-                "only software adapters found: {} (a software adapter is slower than the CPU \
-                 backend)",
+                "only software adapters found: {} (a software adapter is slower than the CPU)",
                 skipped.join("; ")
             ));
         }

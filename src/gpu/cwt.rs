@@ -19,6 +19,7 @@
 
 use std::ops::Range;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
@@ -26,6 +27,7 @@ use wgpu::util::DeviceExt;
 use super::GpuError;
 use super::context::{AdapterPolicy, GpuContext};
 use super::shaders;
+use crate::wavelet::peak::{check_peaks_args, check_transform_out};
 use crate::wavelet::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
 
 /// The bind group every entry point uses.
@@ -203,6 +205,7 @@ pub struct GpuCwt {
     workgroup_size: u32,
     options: GpuCwtOptions,
     plans: Mutex<Vec<Prepared>>,
+    submissions: AtomicUsize,
 }
 
 impl std::fmt::Debug for GpuCwt {
@@ -280,6 +283,7 @@ impl GpuCwt {
             workgroup_size,
             options,
             plans: Mutex::new(Vec::new()),
+            submissions: AtomicUsize::new(0),
         })
     }
 
@@ -361,19 +365,28 @@ impl GpuCwt {
         &self.ctx
     }
 
+    /// Command submissions so far (one per dispatch chunk): how a test sees a batch split.
+    pub fn submissions(&self) -> usize {
+        self.submissions.load(Ordering::Relaxed)
+    }
+
     /// Output samples per workgroup.
     pub fn tile(&self) -> u32 {
         self.workgroup_size * OUTPUTS_PER_THREAD
     }
 
-    /// The largest buffer one dispatch may bind, bytes.
-    fn max_binding(&self) -> u64 {
+    /// The largest buffer the adapter lets a shader bind, bytes.
+    fn adapter_binding(&self) -> u64 {
         let l = self.ctx.limits();
-        l.max_storage_buffer_binding_size
-            .min(l.max_buffer_size)
+        l.max_storage_buffer_binding_size.min(l.max_buffer_size) / 4 * 4
+    }
+
+    /// The largest per-batch buffer (signals, coefficients, partial peaks) one dispatch
+    /// binds, bytes: the adapter's limit or [`GpuCwtOptions::max_dispatch_bytes`].
+    fn dispatch_cap(&self) -> u64 {
+        self.adapter_binding()
             .min(self.options.max_dispatch_bytes)
-            / 4
-            * 4
+            .max(4)
     }
 
     fn prepare(&self, key: PlanKey, filters: &[Fir]) -> Result<Prepared, GpuError> {
@@ -395,11 +408,11 @@ impl GpuCwt {
             taps.extend(fir.taps.iter().map(|&t| t as f32));
         }
         let bytes = 4 * taps.len() as u64;
-        if bytes > self.max_binding() {
+        if bytes > self.adapter_binding() {
             return Err(GpuError::TooLarge {
                 what: "filter bank, bytes",
                 needed: bytes,
-                limit: self.max_binding(),
+                limit: self.adapter_binding(),
             });
         }
         taps.push(0.0); // never empty
@@ -489,6 +502,7 @@ impl GpuCwt {
         self.ctx.scoped(stage, || {
             self.ctx.queue.submit([encoder.finish()]);
         })?;
+        self.submissions.fetch_add(1, Ordering::Relaxed);
         let slice = staging.slice(..bytes);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -543,7 +557,7 @@ impl GpuCwt {
         let b_total = signals.len() / len;
         let s_total = filters.len();
         let w = window.len();
-        let max_binding = self.max_binding();
+        let max_binding = self.dispatch_cap();
         let row_bytes = 4 * w as u64;
         for (what, needed) in [
             ("one output row (window × 4 bytes)", row_bytes),
@@ -660,7 +674,7 @@ impl GpuCwt {
         let s_total = filters.len();
         let k_total = weights.len();
         let w = window.len();
-        let max_binding = self.max_binding();
+        let max_binding = self.dispatch_cap();
         let tiles = self.dims(
             "workgroups over the window",
             w.div_ceil(self.tile() as usize),
@@ -669,11 +683,14 @@ impl GpuCwt {
         let weight_count = self.dims("weights (workgroups)", k_total)?;
         let reference_bytes = 4 * (s_total * w) as u64;
         let partial_bytes = 8 * (k_total * s_total) as u64 * u64::from(tiles);
+        if reference_bytes > self.adapter_binding() {
+            return Err(GpuError::TooLarge {
+                what: "the reference map (scales × window × 4 bytes)",
+                needed: reference_bytes,
+                limit: self.adapter_binding(),
+            });
+        }
         for (what, needed) in [
-            (
-                "the reference map (scales × window × 4 bytes)",
-                reference_bytes,
-            ),
             ("one signal's partial peaks", partial_bytes),
             ("one signal (samples × 4 bytes)", 4 * len as u64),
         ] {
@@ -862,14 +879,7 @@ impl CwtBackend for GpuCwt {
     ) -> Result<(), CwtError> {
         Self::check_precision(plan)?;
         let b = plan.check_batch(signals, &window)?;
-        let expected = b * plan.scales().len() * window.len();
-        if out.len() != expected {
-            return Err(CwtError::LengthMismatch {
-                what: "transform output (signals × scales × window)",
-                expected,
-                got: out.len(),
-            });
-        }
+        check_transform_out(plan, b, &window, out)?;
         Ok(self.transform_filters(PlanKey::of(plan), plan.filters(), signals, window, out)?)
     }
 
@@ -883,31 +893,7 @@ impl CwtBackend for GpuCwt {
         out: &mut [Peak],
     ) -> Result<(), CwtError> {
         Self::check_precision(plan)?;
-        let b = plan.check_batch(signals, &window)?;
-        let map = plan.scales().len() * window.len();
-        if let Some(r) = reference {
-            if r.len() != map {
-                return Err(CwtError::LengthMismatch {
-                    what: "reference map (scales × window)",
-                    expected: map,
-                    got: r.len(),
-                });
-            }
-        }
-        if weights.is_empty() {
-            return Err(CwtError::LengthMismatch {
-                what: "weights (at least one)",
-                expected: 1,
-                got: 0,
-            });
-        }
-        if out.len() != b * weights.len() {
-            return Err(CwtError::LengthMismatch {
-                what: "peaks output (signals × weights)",
-                expected: b * weights.len(),
-                got: out.len(),
-            });
-        }
+        check_peaks_args(plan, signals, &window, reference, weights, out)?;
         Ok(self.peaks_filters(
             PlanKey::of(plan),
             plan.filters(),

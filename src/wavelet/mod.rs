@@ -17,11 +17,13 @@ pub mod direct;
 pub mod mexican_hat;
 pub mod peak;
 pub mod scales;
+pub mod select;
 
 use std::ops::Range;
 
 pub use direct::DirectCwt;
 pub use scales::{ScaleSpec, pseudo_frequency_hz};
+pub use select::{Selection, select_backend};
 
 /// The Mexican-hat centre frequency used for pseudo-frequencies (MATLAB `centfrq('mexh')`,
 /// PyWavelets `scale2frequency`): 0.25. The true spectral peak is √2/(2π) ≈ 0.2251.

@@ -47,7 +47,8 @@ pub fn select_backend(choice: BackendChoice) -> Result<Selection, CwtError> {
 
 /// The CPU backend.
 fn cpu_backend() -> Box<dyn CwtBackend> {
-    Box::new(super::cpu::CpuCwt::new())
+    // TODO(gpu): `super::cpu::CpuCwt::new()` once the CPU backend lands on main.
+    Box::new(super::DirectCwt::new())
 }
 
 #[cfg(feature = "gpu")]
@@ -75,7 +76,7 @@ fn auto() -> Selection {
     match crate::gpu::GpuCwt::new(crate::gpu::AdapterPolicy::HardwareOnly) {
         Ok(gpu) => {
             let reason = format!(
-                "auto chose the GPU: hardware adapter {}",
+                "auto chose the GPU, hardware adapter {}",
                 gpu.context().adapter().describe()
             );
             Selection {
@@ -95,7 +96,7 @@ fn auto() -> Selection {
 fn cpu_because(why: &str) -> Selection {
     let backend = cpu_backend();
     let reason = format!(
-        "auto chose the CPU ({}): {why}",
+        "auto chose the CPU, {}, because {why}",
         backend.description()
     );
     Selection { backend, reason }
