@@ -112,7 +112,9 @@ fn batch_cases() -> Vec<(usize, usize, Range<usize>)> {
 }
 
 /// Relative Frobenius error per (signal, scale) row of `got` against `want`.
-fn check_rows(got: &[f64], want: &[f64], w: usize, scales: &[f64], tol: f64, what: &str) {
+/// Returns the worst row's error.
+fn check_rows(got: &[f64], want: &[f64], w: usize, scales: &[f64], tol: f64, what: &str) -> f64 {
+    let mut worst: f64 = 0.0;
     for (r, (g, e)) in got.chunks_exact(w).zip(want.chunks_exact(w)).enumerate() {
         let (b, s) = (r / scales.len(), r % scales.len());
         if let Some(i) = g.iter().position(|v| !v.is_finite()) {
@@ -128,6 +130,7 @@ fn check_rows(got: &[f64], want: &[f64], w: usize, scales: &[f64], tol: f64, wha
         } else {
             num.sqrt()
         };
+        worst = worst.max(rel);
         assert!(
             rel <= tol,
             "{what}: signal {b}, scale {}: relative Frobenius error {rel:e} > {tol:e} \
@@ -137,9 +140,11 @@ fn check_rows(got: &[f64], want: &[f64], w: usize, scales: &[f64], tol: f64, wha
             &e[..e.len().min(3)]
         );
     }
+    worst
 }
 
 fn check_transform_vs_oracle(backend: &dyn CwtBackend, d: Discretisation) {
+    let mut worst: f64 = 0.0;
     for (case, (b, len, window)) in batch_cases().into_iter().enumerate() {
         let x = signals(b, len, 100 + case as u64);
         let w = window.len();
@@ -153,7 +158,7 @@ fn check_transform_vs_oracle(backend: &dyn CwtBackend, d: Discretisation) {
         backend
             .transform(&p, &x, window.clone(), &mut got)
             .expect("transform");
-        check_rows(
+        worst = worst.max(check_rows(
             &got,
             &want,
             w,
@@ -163,8 +168,12 @@ fn check_transform_vs_oracle(backend: &dyn CwtBackend, d: Discretisation) {
                 "{} {d:?} B={b} N={len} window {window:?}",
                 backend.description()
             ),
-        );
+        ));
     }
+    eprintln!(
+        "{} {d:?}: worst per-row relative Frobenius error vs f64 {worst:.2e}",
+        backend.description()
+    );
 }
 
 /// The peak of |reference + w·W| over the f64 map `map` (S × W), first in row-major order.

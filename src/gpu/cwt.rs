@@ -1074,4 +1074,33 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn a_lost_device_is_an_error_not_zeros() {
+        let Some(gpu) = gpu_or_skip() else { return };
+        let filters = [hat(4.0)];
+        let x = signal(256, 5);
+        let mut out = vec![0.0; 256];
+        gpu.transform_filters(key(256, &[4.0]), &filters, &x, 0..256, &mut out)
+            .expect("healthy device");
+        gpu.ctx.device.destroy();
+        let mut out = vec![f64::NAN; 256];
+        let err = gpu
+            .transform_filters(key(256, &[4.0]), &filters, &x, 0..256, &mut out)
+            .expect_err("a destroyed device must fail");
+        assert!(
+            matches!(
+                err,
+                GpuError::DeviceLost(_) | GpuError::Dispatch { .. } | GpuError::Map { .. }
+            ),
+            "{err:?}"
+        );
+        assert!(
+            out.iter().all(|v| v.is_nan()),
+            "nothing written after the failure"
+        );
+        eprintln!("after destroy(): {err}");
+        let err = CwtError::from(err);
+        assert!(matches!(err, CwtError::Gpu(_)), "{err:?}");
+    }
 }
