@@ -14,9 +14,9 @@
 // - `peaks_final`: one workgroup per (weight, signal) reduces the partials to one peak.
 // Ties go to the smaller flat index s * W + (n - w0): the first in (scale, sample) order.
 //
-// Tiling: each thread owns OUTPUTS_PER_THREAD consecutive samples (register blocking: one
-// workgroup-memory load per tap feeds five multiply-adds; five is odd, so the threads' loads
-// fall in distinct banks). The taps are walked in chunks of TAP_CHUNK held in workgroup memory
+// Tiling: each thread owns OUTPUTS_PER_THREAD = 5 consecutive samples (register blocking:
+// each step loads five taps and five new samples and does 25 multiply-adds; five is odd, so
+// the threads' strided loads fall in distinct banks). The taps are walked in chunks of TAP_CHUNK held in workgroup memory
 // with the signal segment they touch, so any filter length fits the workgroup storage.
 
 struct Params {
@@ -67,8 +67,8 @@ struct Candidate {
 override WORKGROUP_SIZE: u32 = 64u;
 // Consecutive output samples per thread (the five accumulators below).
 const OUTPUTS_PER_THREAD: u32 = 5u;
-// Taps per chunk held in workgroup memory.
-const TAP_CHUNK: u32 = 256u;
+// Taps per chunk held in workgroup memory (a multiple of OUTPUTS_PER_THREAD).
+const TAP_CHUNK: u32 = 260u;
 // Output samples per workgroup.
 override TILE: u32 = WORKGROUP_SIZE * OUTPUTS_PER_THREAD;
 // Sentinel index of "no candidate yet": loses every comparison against a real one.
@@ -97,10 +97,12 @@ fn correlate(signal: u32, scale: u32, tile_start: u32, lid: u32) -> Five {
     var acc = Five(0.0, 0.0, 0.0, 0.0, 0.0);
     for (var j0 = 0u; j0 < info.len; j0 += TAP_CHUNK) {
         let count = min(TAP_CHUNK, info.len - j0);
-        // Signal samples x[tile_start + j0 - centre + i], i = 0 .. TILE + count - 1,
+        // Signal samples x[tile_start + j0 - centre + i], i = 0 .. seg_len - 1,
         // zero outside the signal (i32 arithmetic: the start may be negative).
         let seg_start = i32(tile_start) + i32(j0) - i32(info.centre);
-        let seg_len = TILE + count - 1u;
+        // Zero taps pad the chunk to a multiple of OUTPUTS_PER_THREAD (the unrolled loop).
+        let padded = (count + OUTPUTS_PER_THREAD - 1u) / OUTPUTS_PER_THREAD * OUTPUTS_PER_THREAD;
+        let seg_len = TILE + padded - 1u;
         for (var i = lid; i < seg_len; i += WORKGROUP_SIZE) {
             let at = seg_start + i32(i);
             var v = 0.0;
@@ -109,28 +111,41 @@ fn correlate(signal: u32, scale: u32, tile_start: u32, lid: u32) -> Five {
             }
             segment[i] = v;
         }
-        for (var i = lid; i < count; i += WORKGROUP_SIZE) {
-            tap_chunk[i] = taps[info.offset + j0 + i];
+        for (var i = lid; i < padded; i += WORKGROUP_SIZE) {
+            var t = 0.0;
+            if (i < count) {
+                t = taps[info.offset + j0 + i];
+            }
+            tap_chunk[i] = t;
         }
         workgroupBarrier();
-        // Sliding window over the segment: x0..x4 are segment[base + j + r].
+        // Five taps per step against segment[base + j .. base + j + 8]: 25 multiply-adds
+        // for ten workgroup-memory loads; x0..x3 carry over to the next step.
         var x0 = segment[base];
         var x1 = segment[base + 1u];
         var x2 = segment[base + 2u];
         var x3 = segment[base + 3u];
         var part = Five(0.0, 0.0, 0.0, 0.0, 0.0);
-        for (var j = 0u; j < count; j++) {
+        for (var j = 0u; j < padded; j += OUTPUTS_PER_THREAD) {
             let x4 = segment[base + j + 4u];
-            let t = tap_chunk[j];
-            part.c0 += t * x0;
-            part.c1 += t * x1;
-            part.c2 += t * x2;
-            part.c3 += t * x3;
-            part.c4 += t * x4;
-            x0 = x1;
-            x1 = x2;
-            x2 = x3;
-            x3 = x4;
+            let x5 = segment[base + j + 5u];
+            let x6 = segment[base + j + 6u];
+            let x7 = segment[base + j + 7u];
+            let x8 = segment[base + j + 8u];
+            let t0 = tap_chunk[j];
+            let t1 = tap_chunk[j + 1u];
+            let t2 = tap_chunk[j + 2u];
+            let t3 = tap_chunk[j + 3u];
+            let t4 = tap_chunk[j + 4u];
+            part.c0 += t0 * x0 + t1 * x1 + t2 * x2 + t3 * x3 + t4 * x4;
+            part.c1 += t0 * x1 + t1 * x2 + t2 * x3 + t3 * x4 + t4 * x5;
+            part.c2 += t0 * x2 + t1 * x3 + t2 * x4 + t3 * x5 + t4 * x6;
+            part.c3 += t0 * x3 + t1 * x4 + t2 * x5 + t3 * x6 + t4 * x7;
+            part.c4 += t0 * x4 + t1 * x5 + t2 * x6 + t3 * x7 + t4 * x8;
+            x0 = x5;
+            x1 = x6;
+            x2 = x7;
+            x3 = x8;
         }
         // Chunked (two-level) summation: each chunk's sum is formed apart, then added.
         acc.c0 += part.c0;

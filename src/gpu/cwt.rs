@@ -62,7 +62,7 @@ pub mod binding {
 /// The WGSL's `OUTPUTS_PER_THREAD` (checked by the naga test): samples per thread.
 pub const OUTPUTS_PER_THREAD: u32 = 5;
 /// The WGSL's `TAP_CHUNK` (checked by the naga test): taps per workgroup-memory chunk.
-pub const TAP_CHUNK: u32 = 256;
+pub const TAP_CHUNK: u32 = 260;
 /// The WGSL's `NO_INDEX`: the index of a candidate no kernel wrote.
 const NO_INDEX: u32 = u32::MAX;
 
