@@ -17,10 +17,11 @@
 #     unpacks .gl/*.deb if no libvulkan is installed, points the loader at the NVIDIA ICD if
 #     none is found, and runs the prebuilt binaries. If cargo IS there, it builds instead.
 # Exit status: the first failing step's (the steps after it still run and print).
+# DEVCHECK_DIR overrides the binaries' folder; DEVCHECK_PREBUILT=1 uses them even with cargo.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
-dev=$root/.devcheck
+dev=${DEVCHECK_DIR:-$root/.devcheck}
 
 if [[ "${1:-}" == "--prepare" ]]; then
   set -e
@@ -98,7 +99,7 @@ step "nvidia-smi" nvidia-smi --query-gpu=name,driver_version,memory.total,clocks
 
 # Brief criterion settings: the whole GPU group stays within a few minutes.
 bench_args=(--measurement-time 3 --warm-up-time 1)
-if command -v cargo >/dev/null; then
+if command -v cargo >/dev/null && [[ -z "${DEVCHECK_PREBUILT:-}" ]]; then
   step "build (release)" timeout 300 cargo build --release --all-targets
   step "driveby devices" timeout 60 cargo run --release -q -- devices
   step "GPU unit tests" timeout 120 cargo test --release --lib gpu

@@ -83,5 +83,7 @@ fn mib(name: &str, v: u64) -> String {
 
 #[cfg(not(feature = "gpu"))]
 fn adapters_section() -> String {
-    "GPU adapters: none (built without the gpu feature)\n".to_string()
+    "GPU adapters (built without the gpu feature): 0\n  none found (rebuild with the `gpu` \
+     feature)\n"
+        .to_string()
 }

@@ -572,11 +572,15 @@ impl GpuCwt {
             }
         }
         let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
-        let s_chunk = s_total.min((max_binding / row_bytes) as usize).min(max_dim);
+        let s_chunk = s_total
+            .min((max_binding / row_bytes) as usize)
+            .min(max_dim)
+            .max(1);
         let b_chunk = b_total
             .min((max_binding / (row_bytes * s_chunk as u64)) as usize)
             .min((max_binding / (4 * len as u64)) as usize)
-            .min(max_dim);
+            .min(max_dim)
+            .max(1);
         let tiles = self.dims(
             "workgroups over the window",
             w.div_ceil(self.tile() as usize),
@@ -706,7 +710,8 @@ impl GpuCwt {
         let b_chunk = b_total
             .min((max_binding / partial_bytes) as usize)
             .min((max_binding / (4 * len as u64)) as usize)
-            .min(max_dim);
+            .min(max_dim)
+            .max(1);
         let flat_total = s_total * w;
         self.with_plan(key, filters, |p| {
             let device = &self.ctx.device;

@@ -90,7 +90,7 @@ fn auto() -> Selection {
 
 #[cfg(not(feature = "gpu"))]
 fn auto() -> Selection {
-    cpu_because("built without the gpu feature")
+    cpu_because("no GPU adapter can be used: built without the gpu feature")
 }
 
 fn cpu_because(why: &str) -> Selection {
