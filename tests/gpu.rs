@@ -511,3 +511,41 @@ fn no_driver_child() {
     }
     println!("child checked: auto → {}", auto.reason);
 }
+
+#[test]
+fn auto_takes_a_hardware_adapter_and_skips_software_ones() {
+    let adapters = driveby::gpu::list_adapters();
+    if adapters.is_empty() {
+        assert!(
+            !require_gpu(),
+            "DRIVEBY_REQUIRE_GPU=1 but no adapter is listed"
+        );
+        eprintln!("skipping: no adapter");
+        return;
+    }
+    let auto = select_backend(BackendChoice::Auto).expect("auto never fails");
+    if adapters.iter().any(|a| !a.software) {
+        assert_eq!(auto.backend.name(), "gpu", "{}", auto.reason);
+        assert!(auto.reason.contains("hardware adapter"), "{}", auto.reason);
+    } else {
+        assert_eq!(auto.backend.name(), "cpu", "{}", auto.reason);
+        for a in &adapters {
+            assert!(
+                auto.reason.contains(&a.name),
+                "the reason names {}: {}",
+                a.name,
+                auto.reason
+            );
+        }
+        assert!(
+            auto.reason.contains("only software adapters"),
+            "{}",
+            auto.reason
+        );
+    }
+    // `gpu` accepts any adapter, software included, and names it.
+    let gpu = select_backend(BackendChoice::Gpu).expect("an adapter is listed");
+    assert_eq!(gpu.backend.name(), "gpu");
+    assert!(gpu.reason.contains(&adapters[0].name), "{}", gpu.reason);
+    assert!(gpu.backend.description().contains(&adapters[0].name));
+}

@@ -21,7 +21,7 @@ use crate::wavelet::CwtError;
 
 /// The backends wgpu may use here: Vulkan, Metal and DX12. GL is left out on purpose
 /// (PLATFORM.md, "the GL-fallback trap").
-pub const BACKENDS_TRIED: &str = "Vulkan, Metal, DX12 (GL is not used)";
+pub const BACKENDS_TRIED: &str = "Vulkan, Metal, DX12; GL is not used";
 
 /// A failure of the GPU backend.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
