@@ -78,10 +78,9 @@ shared_gpu!(
     }
 );
 
-// TODO(gpu): instantiate for CpuCwt once it lands.
-#[allow(dead_code)]
 fn cpu() -> Option<&'static dyn CwtBackend> {
-    None
+    static CPU: OnceLock<driveby::wavelet::cpu::CpuCwt> = OnceLock::new();
+    Some(CPU.get_or_init(driveby::wavelet::cpu::CpuCwt::new))
 }
 
 /// `b` seeded uniform signals in [−1, 1) of `len` samples.
@@ -343,6 +342,7 @@ macro_rules! cwt_suite {
 cwt_suite!(gpu_wg64, gpu64);
 cwt_suite!(gpu_wg32, gpu32);
 cwt_suite!(gpu_split_dispatches, gpu_split);
+cwt_suite!(cpu_f32, cpu);
 
 #[test]
 fn split_dispatches_give_the_same_numbers_as_one() {

@@ -1,7 +1,10 @@
 //! The integration tests: one binary, one module per area.
 
+mod cli_cwt;
 mod cli_devices;
 mod common;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod stats;
+mod study_errors;
 mod wavelet_cpu;

@@ -21,6 +21,7 @@ pub mod select;
 
 use std::ops::Range;
 
+pub use cpu::CpuCwt;
 pub use direct::DirectCwt;
 pub use scales::{ScaleSpec, pseudo_frequency_hz};
 pub use select::{Selection, select_backend};

@@ -47,8 +47,7 @@ pub fn select_backend(choice: BackendChoice) -> Result<Selection, CwtError> {
 
 /// The CPU backend.
 fn cpu_backend() -> Box<dyn CwtBackend> {
-    // TODO(gpu): `super::cpu::CpuCwt::new()` once the CPU backend lands on main.
-    Box::new(super::DirectCwt::new())
+    Box::new(super::cpu::CpuCwt::new())
 }
 
 #[cfg(feature = "gpu")]
