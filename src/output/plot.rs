@@ -558,3 +558,51 @@ pub fn write_plots(
     }
     Ok(written)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cell_edges_are_midpoints_extended_by_half_a_step() {
+        assert_eq!(edges(&[10.0, 20.0, 40.0]), vec![5.0, 15.0, 30.0, 50.0]);
+        assert_eq!(edges(&[3.0]), vec![2.5, 3.5]);
+    }
+
+    #[test]
+    fn diverging_colours_are_white_at_zero_and_saturate() {
+        assert_eq!(diverging(0.0), RGBColor(255, 255, 255));
+        assert_eq!(diverging(1.0), RGBColor(255, 0, 0));
+        assert_eq!(diverging(-2.0), RGBColor(0, 0, 255));
+    }
+
+    #[test]
+    fn a_difference_map_png_is_written_atomically_and_readable() {
+        let dir = tempfile::tempdir().unwrap();
+        let map = DifferenceMap {
+            speed_index: 0,
+            speed_mps: 120.0 / 3.6,
+            location_index: 0,
+            damage_elements: vec![22, 23],
+            damage_x_m: 5.995,
+            damage_level: 0.1,
+            noise_level: 0.0,
+            realisation: None,
+            scales: vec![10.0, 20.0],
+            dt_s: 1.25e-3,
+            window: 5..8,
+            time_s: vec![0.0, 0.1, 0.2],
+            bogie_x_m: vec![5.0, 6.0, 7.0],
+            values: vec![0.0, 1.0, -2.0, 0.5, 0.0, 0.0],
+            peak_value: 2.0,
+            peak_scale_index: 0,
+            peak_column: 2,
+        };
+        let p = dir.path().join("m.png");
+        difference_map_png(&p, &map).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        // PNG signature (ISO/IEC 15948 §5.2).
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}

@@ -1024,3 +1024,27 @@ fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noisy_example_map_uses_1_percent_else_the_smallest_noise() {
+        assert_eq!(noisy_map_level(&[0.0, 0.005, 0.01, 0.02]), Some(0.01));
+        assert_eq!(noisy_map_level(&[0.0, 0.03, 0.02]), Some(0.02));
+        assert_eq!(noisy_map_level(&[0.0]), None);
+    }
+
+    #[test]
+    fn mean_noise_is_the_average_of_the_slots() {
+        let a = unit_noise(5, Purpose::BaselineNoise, 3, 0, 7);
+        let b = unit_noise(5, Purpose::BaselineNoise, 3, 1, 7);
+        let m = mean_noise(5, Purpose::BaselineNoise, 3, 2, 7);
+        for i in 0..7 {
+            let want = (a[i] + b[i]) / 2.0;
+            assert!((m[i] - want).abs() <= 1e-15, "{i}: {} vs {want}", m[i]);
+        }
+        assert_eq!(mean_noise(5, Purpose::BaselineNoise, 3, 1, 7), a);
+    }
+}
