@@ -105,15 +105,9 @@ fn cpu_all_threads(c: &mut Criterion) {
     bench_backend(c, "cwt_cpu_all_threads", &CpuCwt::new(), false);
 }
 
-/// The GPU backend as `--backend gpu` selects it.
-///
-/// TODO(cwt): `driveby::wavelet::select_backend(BackendChoice::Gpu).map(|s| s.backend)`
-/// once the selection (branch `gpu`) is on main; until then this group reports itself
-/// skipped.
+/// The GPU backend as `--backend gpu` selects it (software adapters included).
 fn gpu_backend() -> Result<Box<dyn CwtBackend>, CwtError> {
-    Err(CwtError::NoAdapter(
-        "backend selection not merged into this branch yet".into(),
-    ))
+    driveby::wavelet::select_backend(driveby::wavelet::BackendChoice::Gpu).map(|s| s.backend)
 }
 
 fn gpu(c: &mut Criterion) {

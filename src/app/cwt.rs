@@ -88,38 +88,6 @@ fn scale_spec(args: &CwtArgs) -> Result<(ScaleSpec, &'static str), anyhow::Error
     ))
 }
 
-/// What [`driveby::wavelet::select_backend`] returns (CPU-only stand-in, see
-/// [`select_backend_cpu_only`]).
-struct Selection {
-    backend: Box<dyn driveby::wavelet::CwtBackend>,
-    reason: String,
-}
-
-/// TEMPORARY stand-in for `driveby::wavelet::select_backend` (being written on the `gpu`
-/// branch): the CPU backend for `cpu` and `auto`, an error for `gpu`. Replace the call in
-/// [`run`] with `driveby::wavelet::select_backend(choice)` once it is on main.
-fn select_backend_cpu_only(choice: BackendChoice) -> Result<Selection, driveby::wavelet::CwtError> {
-    match choice {
-        BackendChoice::Gpu => Err(driveby::wavelet::CwtError::NoAdapter(
-            "this build selects the CPU only (GPU selection not yet merged)".into(),
-        )),
-        BackendChoice::Cpu | BackendChoice::Auto => {
-            let backend: Box<dyn driveby::wavelet::CwtBackend> =
-                Box::new(driveby::wavelet::CpuCwt::new());
-            let reason = format!(
-                "{}: {}",
-                if choice == BackendChoice::Cpu {
-                    "cpu backend requested"
-                } else {
-                    "auto: no GPU selection in this build"
-                },
-                backend.description()
-            );
-            Ok(Selection { backend, reason })
-        }
-    }
-}
-
 pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
     // Arguments first, then the file, then the plan: nothing is computed or written
     // before everything checks out.
@@ -197,7 +165,7 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
         (BackendArg::Gpu, _) => BackendChoice::Gpu,
         (BackendArg::Cpu, _) => BackendChoice::Cpu,
     };
-    let selection = select_backend_cpu_only(choice).context("--backend")?;
+    let selection = driveby::wavelet::select_backend(choice).context("--backend")?;
     if args.backend == BackendArg::Auto && requested_bits == Some(64) {
         eprintln!("backend: cpu (64-bit precision requested; the GPU computes in 32 bits)");
     } else {
