@@ -367,6 +367,9 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     let path = dir.path().join("tiny.toml");
     std::fs::write(&path, &src).unwrap();
     let out = dir.path().join("out");
+    // A manifest from an earlier run into the same folder is replaced, not trusted.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), "{\"stale\": true}").unwrap();
     let o = driveby()
         .args([
             "run",
@@ -442,6 +445,8 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     for (i, row) in r.scenarios.iter().enumerate() {
         assert_eq!((pod[i], thr[i]), (row.pod, row.threshold), "row {i}");
     }
+    // The speed comes back as the study file wrote it, not 120.00000000000001.
+    assert!(column_f64(&b, "speed_kmh").iter().all(|&v| v == 120.0));
     let elements = b.column_by_name("damage_elements").unwrap();
     let list = elements
         .as_any()
@@ -452,6 +457,10 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     assert_eq!(first.values(), &[22, 23]);
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert!(
+        manifest.get("stale").is_none(),
+        "the stale manifest survived"
+    );
     assert_eq!(manifest["scenarios"], 6);
     assert_eq!(manifest["seed"], 11);
     assert!(manifest["timings_s"]["simulation"].as_f64().unwrap() >= 0.0);

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use driveby::model::{Damage, ModelParams};
+use driveby::model::{Damage, ModelParams, kmh_to_mps};
 use driveby::output::{Column, Table};
 use driveby::solver::{PassRecord, SolverError};
 use driveby::study::model_spec::{load_model_file, model_to_toml};
@@ -46,7 +46,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
     if let Some(v) = args.speed_kmh {
         match positive(v) {
             // 1 km/h = 1/3.6 m/s (exact by definition).
-            Ok(()) => model.simulation.speed_mps = v / 3.6,
+            Ok(()) => model.simulation.speed_mps = kmh_to_mps(v),
             Err(rule) => problems.push(format!("--speed-kmh: {rule}, got {v}")),
         }
     }

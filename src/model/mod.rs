@@ -11,4 +11,5 @@ pub mod vehicle;
 
 pub use params::{
     BridgeParams, Damage, DamageZone, ModelParams, SimulationParams, TrackParams, VehicleParams,
+    kmh_to_mps, mps_to_kmh,
 };

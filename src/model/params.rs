@@ -196,11 +196,22 @@ pub struct SimulationParams {
     pub gravity_mps2: f64,
 }
 
+/// km/h → m/s: 1 km/h = 1/3.6 m/s exactly, by definition.
+pub fn kmh_to_mps(v: f64) -> f64 {
+    v / 3.6
+}
+
+/// m/s → km/h for messages and output columns, rounded to 1e-9 km/h so that a speed given in
+/// km/h comes back as written (120 km/h → 33.333…336 m/s → 120, not 120.00000000000001).
+pub fn mps_to_kmh(v: f64) -> f64 {
+    (v * 3.6 * 1e9).round() / 1e9
+}
+
 impl Default for SimulationParams {
     fn default() -> Self {
         Self {
             dt_s: 1.25e-3,
-            speed_mps: 120.0 / 3.6,
+            speed_mps: kmh_to_mps(120.0),
             approach_m: 10.0,
             free_vibration_s: 1.0,
             newmark_gamma: 0.5,
@@ -282,6 +293,16 @@ impl ModelParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn speeds_given_in_kmh_come_back_as_written() {
+        for kmh in [80.0, 100.0, 120.0, 160.0, 250.0, 300.0, 72.5] {
+            assert_eq!(mps_to_kmh(kmh_to_mps(kmh)), kmh);
+        }
+        // Not the plain product, which is off by one unit in the last place.
+        assert_ne!(kmh_to_mps(120.0) * 3.6, 120.0);
+        assert_eq!(kmh_to_mps(36.0), 10.0);
+    }
 
     #[test]
     fn paper_span_and_first_frequency() {

@@ -18,6 +18,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use super::OutputError;
+use crate::model::mps_to_kmh;
 use crate::study::Study;
 use crate::study::results::{DifferenceMap, ScenarioRow, StudyResults};
 use crate::wavelet::pseudo_frequency_hz;
@@ -26,9 +27,6 @@ use crate::wavelet::pseudo_frequency_hz;
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
 static FONT_ONCE: Once = Once::new();
-
-/// 1 m/s in km/h.
-const KMH_PER_MPS: f64 = 3.6;
 
 fn register_font() {
     FONT_ONCE.call_once(|| {
@@ -136,7 +134,7 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
         let title = format!(
             "W(healthy) − W(damaged), front bogie: {:.0} % damage, {noise}, {:.0} km/h",
             100.0 * map.damage_level,
-            map.speed_mps * KMH_PER_MPS
+            mps_to_kmh(map.speed_mps)
         );
         let (y0, y1) = (ye[0], ye[ye.len() - 1]);
         let dt = map.dt_s;
@@ -284,7 +282,7 @@ fn groups(rows: &[ScenarioRow]) -> Vec<Group<'_>> {
                 location_index: r.location_index,
                 label: format!(
                     "{:.0} km/h, elements {}",
-                    r.speed_mps * KMH_PER_MPS,
+                    mps_to_kmh(r.speed_mps),
                     r.damage_elements
                         .iter()
                         .map(|e| e.to_string())

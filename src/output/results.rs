@@ -16,12 +16,10 @@ use sha2::{Digest, Sha256};
 
 use super::OutputError;
 use super::table::{Column, Table};
+use crate::model::mps_to_kmh;
 use crate::study::Study;
 use crate::study::results::StudyResults;
 use crate::wavelet::pseudo_frequency_hz;
-
-/// 1 m/s in km/h.
-const KMH_PER_MPS: f64 = 3.6;
 
 /// Lower-case hex SHA-256 of the study text.
 pub fn study_hash(study: &Study) -> String {
@@ -81,7 +79,7 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
         .with("scenario", i(|r| r.scenario))
         .with("speed_index", i(|r| r.speed_index))
         .with("speed_mps", f(|r| r.speed_mps))
-        .with("speed_kmh", f(|r| r.speed_mps * KMH_PER_MPS))
+        .with("speed_kmh", f(|r| mps_to_kmh(r.speed_mps)))
         .with("location_index", i(|r| r.location_index))
         .with(
             "damage_elements",
@@ -157,7 +155,7 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
         )
         .with(
             "speed_kmh",
-            Column::F64(rows.iter().map(|r| r.speed_mps * KMH_PER_MPS).collect()),
+            Column::F64(rows.iter().map(|r| mps_to_kmh(r.speed_mps)).collect()),
         )
         .with(
             "location_index",
@@ -244,7 +242,7 @@ pub fn signals_table(study: &Study, results: &StudyResults) -> Table {
     for s in &results.signals {
         for k in 0..s.time_s.len() {
             pass.push(s.pass as i64);
-            speed.push(s.speed_mps * KMH_PER_MPS);
+            speed.push(mps_to_kmh(s.speed_mps));
             loc.push(s.location_index.map_or(-1, |l| l as i64));
             level.push(s.damage_level);
             sample.push(k as i64);
@@ -275,7 +273,7 @@ pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
         let w = m.window.len();
         for (si, &s) in m.scales.iter().enumerate() {
             for j in 0..w {
-                c[0].push(m.speed_mps * KMH_PER_MPS);
+                c[0].push(mps_to_kmh(m.speed_mps));
                 c[1].push(m.damage_level);
                 c[2].push(m.noise_level);
                 c[3].push(s);
@@ -355,6 +353,19 @@ pub fn write_dataset(
     threads: usize,
 ) -> Result<Vec<PathBuf>, OutputError> {
     let t = std::time::Instant::now();
+    // A manifest left by an earlier run into the same folder would vouch for a mixture of
+    // old and new files if this run were interrupted; it goes first and is rewritten last.
+    let stale = dir.join("manifest.json");
+    match std::fs::remove_file(&stale) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(source) => {
+            return Err(OutputError::Io {
+                path: stale,
+                source,
+            });
+        }
+    }
     let mut files = write_tables(dir, study, results)?;
     if study.outputs.plots {
         files.extend(super::plot::write_plots(dir, study, results)?);

@@ -12,6 +12,7 @@
 //! that location's curve) but is one clean pass per speed, see [`Study::clean_passes`].
 
 use super::types::{DamageLocation, Method, Study};
+use crate::model::mps_to_kmh;
 use crate::wavelet::{BackendChoice, pseudo_frequency_hz};
 
 /// One cell of the study grid.
@@ -86,7 +87,7 @@ impl Study {
             [first, .., last] => format!("{}–{}{unit}", f(*first), f(*last)),
             [] => String::new(),
         };
-        let kmh: Vec<f64> = self.speeds_mps.iter().map(|v| v * 3.6).collect();
+        let kmh: Vec<f64> = self.speeds_mps.iter().map(|&v| mps_to_kmh(v)).collect();
         let plural =
             |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
         let locations: Vec<String> = self

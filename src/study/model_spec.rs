@@ -59,6 +59,7 @@ use toml::de::{DeTable, DeValue};
 use super::diag::{Diagnostics, StudyErrors};
 use crate::model::{
     BridgeParams, Damage, DamageZone, ModelParams, SimulationParams, TrackParams, VehicleParams,
+    kmh_to_mps,
 };
 
 type Sp<T> = Option<Spanned<T>>;
@@ -1000,7 +1001,7 @@ impl RawSimulation {
             (None, Some(kmh)) => match Rule::Positive.check(*kmh.get_ref()) {
                 Some(r) => c.problem("speed_kmh", kmh.span(), r, kmh.get_ref()),
                 // 1 km/h = 1/3.6 m/s (exact by definition).
-                None => p.speed_mps = *kmh.get_ref() / 3.6,
+                None => p.speed_mps = kmh_to_mps(*kmh.get_ref()),
             },
             _ => c.num("speed_mps", speed_mps, Positive, &mut p.speed_mps),
         }

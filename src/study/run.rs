@@ -58,7 +58,7 @@ use super::results::{
 use super::types::Method;
 use crate::detect::indicator::{damage_centre_m, is_hit, locate, peak_of_combination};
 use crate::detect::stats::{Pod, d90, d90_95, is_detected, summarize, threshold};
-use crate::model::{Damage, ModelParams};
+use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::NoiseReference;
 use crate::noise::measurement::noise_scale;
 use crate::noise::stream::{Purpose, unit_noise};
@@ -73,9 +73,6 @@ const PEAK0: Peak = Peak {
     scale_index: 0,
     sample: 0,
 };
-
-/// 1 m/s in km/h.
-const KMH_PER_MPS: f64 = 3.6;
 
 /// Engine settings that change nothing in the results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -309,10 +306,6 @@ struct Engine<'a> {
     timings: Timings,
 }
 
-fn kmh(v: f64) -> f64 {
-    v * KMH_PER_MPS
-}
-
 fn elapsed(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
@@ -390,7 +383,7 @@ fn pass_warnings(study: &Study, specs: &[PassSpec], passes: &[PassRecord]) -> Ve
         for w in &p.warnings {
             out.push(format!(
                 "pass at {:.2} km/h, damage {} at location {:?}: {w}",
-                kmh(study.speeds_mps[spec.speed_index]),
+                mps_to_kmh(study.speeds_mps[spec.speed_index]),
                 spec.level,
                 spec.location_index
             ));
@@ -421,7 +414,7 @@ impl Engine<'_> {
                     Damage::none()
                 };
                 let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
-                    speed_kmh: kmh(model.simulation.speed_mps),
+                    speed_kmh: mps_to_kmh(model.simulation.speed_mps),
                     level: spec.level,
                     elements,
                     source,
@@ -464,7 +457,7 @@ impl Engine<'_> {
         let window = h.front_bogie_on_bridge(span_m);
         if window.is_empty() {
             return Err(RunError::EmptyWindow {
-                speed_kmh: kmh(speed_mps),
+                speed_kmh: mps_to_kmh(speed_mps),
                 span_m,
             });
         }
@@ -492,7 +485,7 @@ impl Engine<'_> {
             let d = &passes[pi];
             if d.len() != n {
                 return Err(RunError::LengthMismatch {
-                    speed_kmh: kmh(speed_mps),
+                    speed_kmh: mps_to_kmh(speed_mps),
                     level: spec.level,
                     expected: n,
                     got: d.len(),

@@ -42,7 +42,7 @@ use super::spec::{
 };
 use super::types::{DamageLocation, Method, Outputs, Study};
 use crate::detect::stats::min_null_samples;
-use crate::model::ModelParams;
+use crate::model::{ModelParams, kmh_to_mps};
 use crate::noise::NoiseReference;
 use crate::wavelet::{BackendChoice, CwtError, Discretisation, ScaleSpec};
 
@@ -196,10 +196,6 @@ fn fmt_list(values: &[f64]) -> String {
 
 fn same(x: f64) -> f64 {
     x
-}
-
-fn kmh_to_mps(v: f64) -> f64 {
-    v / 3.6
 }
 
 fn pct_to_fraction(p: f64) -> f64 {

@@ -95,7 +95,7 @@ fn auto() -> Selection {
 fn cpu_because(why: &str) -> Selection {
     let backend = cpu_backend();
     let reason = format!(
-        "auto chose the CPU, {}, because {why}",
+        "auto chose the CPU because {why}; running {}",
         backend.description()
     );
     Selection { backend, reason }
