@@ -694,19 +694,14 @@ mod tests {
                 .filter_map(|d| d[1])
                 .chain([n + 1, n + 3, n + 5])
                 .collect();
-            let mut worst_rot: f64 = 0.0;
-            for (i, a) in acc.iter().enumerate() {
-                if rot.contains(&i) {
-                    worst_rot = worst_rot.max(a.abs());
-                } else {
-                    assert!(
-                        a.abs() < 1e-6,
-                        "conv {conv}: |ü(0)[{i}]| = {:e}, tol 1e-6",
-                        a.abs()
-                    );
-                }
+            // Rotations are bounded by the backward-error check below instead.
+            for (i, a) in acc.iter().enumerate().filter(|(i, _)| !rot.contains(i)) {
+                assert!(
+                    a.abs() < 1e-6,
+                    "conv {conv}: |ü(0)[{i}]| = {:e}, tol 1e-6",
+                    a.abs()
+                );
             }
-            eprintln!("max rotational |ü(0)| {worst_rot:e}");
             // Backward error: residual against |K|·|U₀| row by row (the scale of round-off).
             let kabs = k.abs() * state.abs();
             for i in 0..n + NQ {
@@ -791,10 +786,7 @@ mod tests {
     #[test]
     fn paper_pass_runs_with_weight_on_the_wheels_and_quiet_start() {
         let model = ModelParams::default();
-        let t0 = std::time::Instant::now();
         let rec = simulate_pass(&model, &Damage::none()).unwrap();
-        let el = t0.elapsed();
-        eprintln!("paper pass: {} steps in {el:?}", rec.len());
         let weight = model.vehicle.total_mass_kg() * 9.81;
         let sum0: f64 = (0..4).map(|i| rec.contact_force_n[i][0]).sum();
         assert!(
@@ -805,8 +797,6 @@ mod tests {
             .front_bogie_acc_mps2
             .iter()
             .fold(0.0f64, |a, v| a.max(v.abs()));
-        let md = rec.midspan_disp_m.iter().fold(0.0f64, |a, v| a.min(*v));
-        eprintln!("peak bogie acc {peak} m/s², min midspan disp {md} m");
         // Quiet start: until the leading wheel nears the bridge (8 m of the 10 m approach)
         // the front bogie only sees the small start transient of the moving contact.
         let before = (8.0 / model.simulation.speed_mps / model.simulation.dt_s) as usize;
@@ -817,7 +807,11 @@ mod tests {
             early < 0.1,
             "front bogie |acc| before the bridge {early} m/s²"
         );
-
+        // The crossing, not the start transient, dominates the record.
+        assert!(
+            peak > 3.0 * early,
+            "peak front bogie |acc| {peak} m/s², before the bridge {early} m/s²"
+        );
         assert!(rec.warnings.is_empty());
     }
 }
