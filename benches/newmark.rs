@@ -23,6 +23,15 @@ fn one_pass(model: &ModelParams, damage: &Damage) -> usize {
     simulate_pass(model, damage).expect("paper pass runs").len()
 }
 
+/// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`, first field).
+fn thread_cpu_ns() -> u64 {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").expect("schedstat (Linux)");
+    s.split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .expect("schedstat field 1")
+}
+
 fn newmark_ci(c: &mut Criterion) {
     let model = ModelParams::default();
     let healthy = Damage::none();
@@ -45,6 +54,20 @@ fn newmark(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("paper_pass_1core", |b| {
         b.iter(|| one.install(|| one_pass(black_box(&model), &Damage::none())))
+    });
+    // On-CPU time of the measuring thread (the pool's one worker), from
+    // /proc/thread-self/schedstat (field 1: ns on CPU; Linux sched docs), so that the other
+    // builders' load on the shared machine does not count (it still slows caches).
+    g.bench_function("paper_pass_1core_cpu", |b| {
+        b.iter_custom(|iters| {
+            one.install(|| {
+                let t0 = thread_cpu_ns();
+                for _ in 0..iters {
+                    black_box(one_pass(black_box(&model), &Damage::none()));
+                }
+                Duration::from_nanos(thread_cpu_ns() - t0)
+            })
+        })
     });
     g.bench_function("ensemble32_sequential", |b| {
         b.iter(|| levels.iter().map(|d| one_pass(&model, d)).sum::<usize>())

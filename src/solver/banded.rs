@@ -277,8 +277,9 @@ impl BandedSym {
     }
 }
 
-/// Two symmetric banded matrices of the same shape (a mass and a damping matrix), each stored
-/// as compressed rows of its own non-zeros (both triangles), for the fused product
+/// Two symmetric banded matrices of the same shape (a mass and a damping matrix), stored as
+/// compressed rows of the union of their non-zeros (both triangles; one index per entry
+/// serves both value arrays), for the fused product
 /// `y = M·x_m + C·x_c` of a Newmark right-hand side.
 ///
 /// Measured (perf, paper pass): the track + bridge band (kd = 6) is about half empty, and a
@@ -292,50 +293,12 @@ impl BandedSym {
 pub struct BandPair {
     n: usize,
     kd: usize,
-    m: Csr,
-    c: Csr,
-}
-
-/// Compressed rows of one matrix; column indices point into a padded vector.
-#[derive(Debug, Clone)]
-struct Csr {
     row_start: Vec<u32>,
+    /// Column indices (into a padded vector) of the union of both non-zero patterns.
     col: Vec<u32>,
-    val: Vec<f64>,
-}
-
-impl Csr {
-    fn new(a: &BandedSym) -> Self {
-        let (n, kd) = (a.n, a.kd);
-        let mut row_start = Vec::with_capacity(n + 1);
-        let (mut col, mut val) = (Vec::new(), Vec::new());
-        for i in 0..n {
-            row_start.push(col.len() as u32);
-            for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
-                let v = a.get(i, j);
-                if v != 0.0 {
-                    col.push((j + kd) as u32);
-                    val.push(v);
-                }
-            }
-        }
-        row_start.push(col.len() as u32);
-        Self {
-            row_start,
-            col,
-            val,
-        }
-    }
-
-    #[inline]
-    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
-        let mut s = 0.0;
-        for (&j, &v) in self.col[a..b].iter().zip(&self.val[a..b]) {
-            s += v * x[j as usize];
-        }
-        s
-    }
+    /// `M` and `C` entries at `col` (one of them may be zero).
+    val_m: Vec<f64>,
+    val_c: Vec<f64>,
 }
 
 impl BandPair {
@@ -349,11 +312,28 @@ impl BandPair {
             !m.factored && !c.factored,
             "BandPair from a factored matrix"
         );
+        let (n, kd) = (m.n, m.kd);
+        let mut row_start = Vec::with_capacity(n + 1);
+        let (mut col, mut val_m, mut val_c) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            row_start.push(col.len() as u32);
+            for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
+                let (vm, vc) = (m.get(i, j), c.get(i, j));
+                if vm != 0.0 || vc != 0.0 {
+                    col.push((j + kd) as u32);
+                    val_m.push(vm);
+                    val_c.push(vc);
+                }
+            }
+        }
+        row_start.push(col.len() as u32);
         Self {
-            n: m.n,
-            kd: m.kd,
-            m: Csr::new(m),
-            c: Csr::new(c),
+            n,
+            kd,
+            row_start,
+            col,
+            val_m,
+            val_c,
         }
     }
 
@@ -375,8 +355,18 @@ impl BandPair {
         assert_eq!(xm.len(), self.padded_len());
         assert_eq!(xc.len(), self.padded_len());
         assert_eq!(y.len(), self.n);
-        for (i, yi) in y.iter_mut().enumerate() {
-            *yi = self.m.row_dot(i, xm) + self.c.row_dot(i, xc);
+        for (yi, r) in y.iter_mut().zip(self.row_start.windows(2)) {
+            let (a, b) = (r[0] as usize, r[1] as usize);
+            let mut s = 0.0;
+            for ((&j, &vm), &vc) in self.col[a..b]
+                .iter()
+                .zip(&self.val_m[a..b])
+                .zip(&self.val_c[a..b])
+            {
+                let j = j as usize;
+                s += vm * xm[j] + vc * xc[j];
+            }
+            *yi = s;
         }
     }
 }

@@ -17,6 +17,17 @@
 //! are `kd × kd` blocks, and `L_S·D_S·L_Sᵀ = K_SS − L_SA·D_A·L_SAᵀ − L_SB·D_B·L_SBᵀ` is a small
 //! dense LDLᵀ. The forward and backward sweeps of `A` and `B` run interleaved in one loop:
 //! two independent dependency chains of length ≈ n/2 instead of one of length n.
+//!
+//! **Solve layout.** Both sweeps are written as dot products, `y_p = b_p − Σ L[p][j]·y_j`
+//! forward and `x_p = z_p − Σ L[j][p]·x_j` backward (the transposed rows stored separately),
+//! on copies of `A` and `B` padded with `kd` zeros either side, so every row is the same
+//! fixed-length product (compile-time length for `kd = 6`, the track + bridge band) with
+//! no edge cases; the newest value enters last, so a row waits on its predecessor for one
+//! multiply and one subtract only. It replaced a column-oriented backward sweep and a
+//! run-time-length forward one; together with the single-index [`super::banded::BandPair`]
+//! the paper pass went from 50.4–54.9 ms to 38.9–39.7 ms (`newmark/paper_pass_1core`, two
+//! runs on the idle 2-core machine, both builds measured back to back; BENCHMARKS.md).
+//! (`m ≤ nb` by construction, so the forward loop's tail runs `B` alone.)
 
 // Index loops mirror the matrix formulas in the docs.
 #![allow(clippy::needless_range_loop)]
@@ -33,8 +44,9 @@ pub struct TwoChain {
     m: usize,
     /// Number of DOFs of `B` (original indices `m + kd..n`, numbered from `n − 1` down).
     nb: usize,
-    la: BandedSym,
-    lb: BandedSym,
+    /// The factors of `A` and `B` in the solve layout.
+    ca: Chain,
+    cb: Chain,
     /// `L_SA[s][t]` for the last `kd` DOFs of `A` (`t` ↔ original `m − kd + t`).
     lsa: Vec<f64>,
     /// `L_SB[s][t]` for the last `kd` DOFs of `B` (`t` ↔ B position `nb − kd + t`).
@@ -147,8 +159,8 @@ impl TwoChain {
             kd,
             m,
             nb,
-            la,
-            lb,
+            ca: Chain::new(&la),
+            cb: Chain::new(&lb),
             lsa,
             lsb,
             ls,
@@ -170,49 +182,52 @@ impl TwoChain {
     }
 
     /// [`Self::solve_in_place`] with a caller-kept scratch buffer (no allocation once warm):
-    /// `B` is copied into it in its reversed numbering so both chains run on contiguous rows.
+    /// `A` and `B` (the latter in its reversed numbering) are copied into it with `kd` zeros
+    /// either side, so that every row of both chains is the same fixed-length dot product
+    /// (module docs, "Solve layout").
     ///
     /// # Panics
     /// If `b.len() != n`.
     pub fn solve_in_place_with(&self, b: &mut [f64], scratch: &mut Vec<f64>) {
+        match self.kd {
+            6 => self.solve_impl::<6>(b, scratch),
+            _ => self.solve_impl::<0>(b, scratch),
+        }
+    }
+
+    /// The solve with the half-bandwidth fixed at compile time (`K = kd`), or read at run
+    /// time (`K = 0`): the same arithmetic in the same order either way.
+    #[inline(always)]
+    fn solve_impl<const K: usize>(&self, b: &mut [f64], scratch: &mut Vec<f64>) {
         assert_eq!(b.len(), self.n);
         let (kd, m, nb) = (self.kd, self.m, self.nb);
-        let w = kd + 1;
-        let da = self.la.raw();
-        let db = self.lb.raw();
+        let k = if K > 0 { K } else { kd };
+        debug_assert_eq!(k, kd);
         let (head, rest) = b.split_at_mut(m);
         let (sep, tail) = rest.split_at_mut(kd);
+        let (la, lb) = (m + 2 * kd, nb + 2 * kd);
         scratch.clear();
-        scratch.extend(tail.iter().rev());
-        let yb = &mut scratch[..];
-        let top = m.max(nb);
+        scratch.resize(la + lb, 0.0);
+        let (ya, yb) = scratch.split_at_mut(la);
+        ya[kd..kd + m].copy_from_slice(head);
+        for (y, t) in yb[kd..kd + nb].iter_mut().zip(tail.iter().rev()) {
+            *y = *t;
+        }
+        let (ca, cb) = (&self.ca, &self.cb);
         // Forward sweeps, interleaved.
-        for p in 0..top {
-            let j0 = p.saturating_sub(kd);
-            let off = kd - (p - j0);
-            if p < m {
-                let row = &da[p * w + off..p * w + kd];
-                let mut s = head[p];
-                for (l, y) in row.iter().zip(&head[j0..p]) {
-                    s -= l * y;
-                }
-                head[p] = s;
-            }
-            if p < nb {
-                let row = &db[p * w + off..p * w + kd];
-                let mut s = yb[p];
-                for (l, y) in row.iter().zip(&yb[j0..p]) {
-                    s -= l * y;
-                }
-                yb[p] = s;
-            }
+        for p in 0..m {
+            forward_row::<K>(k, &ca.fwd, ya, p);
+            forward_row::<K>(k, &cb.fwd, yb, p);
+        }
+        for p in m..nb {
+            forward_row::<K>(k, &cb.fwd, yb, p);
         }
         // Separator: y_S = L_S⁻¹·(b_S − L_SA·y_A − L_SB·y_B).
         for s in 0..kd {
             let mut v = sep[s];
             for t in 0..kd {
-                v -= self.lsa[s * kd + t] * head[m - kd + t];
-                v -= self.lsb[s * kd + t] * yb[nb - kd + t];
+                v -= self.lsa[s * kd + t] * ya[m + t];
+                v -= self.lsb[s * kd + t] * yb[nb + t];
             }
             for q in 0..s {
                 v -= self.ls[s * kd + q] * sep[q];
@@ -220,11 +235,11 @@ impl TwoChain {
             sep[s] = v;
         }
         // Diagonal.
-        for p in 0..m {
-            head[p] *= da[p * w + kd];
+        for (y, d) in ya[kd..kd + m].iter_mut().zip(&ca.dinv) {
+            *y *= d;
         }
-        for p in 0..nb {
-            yb[p] *= db[p * w + kd];
+        for (y, d) in yb[kd..kd + nb].iter_mut().zip(&cb.dinv) {
+            *y *= d;
         }
         for s in 0..kd {
             sep[s] *= self.ls[s * kd + s];
@@ -239,33 +254,90 @@ impl TwoChain {
         for s in 0..kd {
             let xs = sep[s];
             for t in 0..kd {
-                head[m - kd + t] -= self.lsa[s * kd + t] * xs;
-                yb[nb - kd + t] -= self.lsb[s * kd + t] * xs;
+                ya[m + t] -= self.lsa[s * kd + t] * xs;
+                yb[nb + t] -= self.lsb[s * kd + t] * xs;
             }
         }
         // Backward sweeps, interleaved.
-        for p in (0..top).rev() {
-            let j0 = p.saturating_sub(kd);
-            let off = kd - (p - j0);
-            if p < m {
-                let xi = head[p];
-                let row = &da[p * w + off..p * w + kd];
-                for (l, x) in row.iter().zip(&mut head[j0..p]) {
-                    *x -= l * xi;
-                }
-            }
-            if p < nb {
-                let xi = yb[p];
-                let row = &db[p * w + off..p * w + kd];
-                for (l, x) in row.iter().zip(&mut yb[j0..p]) {
-                    *x -= l * xi;
-                }
-            }
+        for p in (m..nb).rev() {
+            backward_row::<K>(k, &cb.bwd, yb, p);
         }
-        for (t, y) in tail.iter_mut().zip(yb.iter().rev()) {
+        for p in (0..m).rev() {
+            backward_row::<K>(k, &ca.bwd, ya, p);
+            backward_row::<K>(k, &cb.bwd, yb, p);
+        }
+        head.copy_from_slice(&ya[kd..kd + m]);
+        for (t, y) in tail.iter_mut().zip(yb[kd..kd + nb].iter().rev()) {
             *t = *y;
         }
     }
+}
+
+/// One chain's factor in the solve layout (module docs): `fwd` row `p` holds
+/// `L[p][p−kd] … L[p][p−1]` (zeros before column 0), `bwd` row `p` holds
+/// `L[p+1][p] … L[p+kd][p]` (zeros past the last row), `dinv[p] = 1/D[p]`.
+#[derive(Debug, Clone)]
+struct Chain {
+    fwd: Vec<f64>,
+    bwd: Vec<f64>,
+    dinv: Vec<f64>,
+}
+
+impl Chain {
+    fn new(l: &BandedSym) -> Self {
+        let (len, kd) = (l.n(), l.kd());
+        let w = kd + 1;
+        let d = l.raw();
+        let mut fwd = vec![0.0; len * kd];
+        let mut bwd = vec![0.0; len * kd];
+        for p in 0..len {
+            fwd[p * kd..(p + 1) * kd].copy_from_slice(&d[p * w..p * w + kd]);
+            for t in 0..kd {
+                let i = p + 1 + t;
+                if i < len {
+                    // A[i][p] lives at data[i·w + kd − (i − p)] (banded.rs storage).
+                    bwd[p * kd + t] = d[i * w + kd - (1 + t)];
+                }
+            }
+        }
+        let dinv = (0..len).map(|p| d[p * w + kd]).collect();
+        Self { fwd, bwd, dinv }
+    }
+}
+
+/// `y[kd+p] ← y[kd+p] − Σₜ fwd[p][t]·y[p+t]` on a buffer padded with `kd` zeros either
+/// side; the newest value `y[kd+p−1]` is subtracted last so that the dependency from one row
+/// to the next is one multiply and one subtract.
+#[inline(always)]
+fn forward_row<const K: usize>(k: usize, fwd: &[f64], y: &mut [f64], p: usize) {
+    if k == 0 {
+        return;
+    }
+    let l = &fwd[p * k..p * k + k];
+    let win = &y[p..p + k];
+    let mut s = 0.0;
+    for t in 0..k - 1 {
+        s += l[t] * win[t];
+    }
+    let v = (y[p + k] - s) - l[k - 1] * win[k - 1];
+    y[p + k] = v;
+}
+
+/// `x[p] ← z[p] − Σₜ bwd[p][t]·x[p+1+t]` (padded buffer, offset `kd`); the newest value
+/// `x[p+1]` is subtracted last.
+#[inline(always)]
+fn backward_row<const K: usize>(k: usize, bwd: &[f64], y: &mut [f64], p: usize) {
+    if k == 0 {
+        return;
+    }
+    let u = &bwd[p * k..p * k + k];
+    let win = &y[p + k + 1..p + 2 * k + 1];
+    let mut s = 0.0;
+    for t in 1..k {
+        s += u[t] * win[t];
+    }
+    let v = (y[p + k] - s) - u[0] * win[0];
+    y[p + k] = v;
 }
 
 #[cfg(test)]
