@@ -510,7 +510,7 @@ fn fft_cost(p: usize) -> f64 {
     FFT_COST * weight * p * p.log2() + MUL_COST * p
 }
 
-/// The even 5-smooth length ≥ `n` (and ≤ 2·[`fast_fft_len`]) of least [`fft_cost`]; ties go
+/// The even 5-smooth length ≥ `n` (and ≤ 2·[`fast_fft_len`]) of least `fft_cost`; ties go
 /// to the shorter.
 pub fn fft_len_for(n: usize) -> usize {
     let first = fast_fft_len(n);

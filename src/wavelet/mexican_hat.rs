@@ -19,7 +19,7 @@
 //! sample n is `Σ_i x[i] · (−√a)(g[n+c₀+1−i] − g[n+c₀−i])`, c₀ = ⌊(L−2)/2⌋. Substituting
 //! `i = n + j − centre` gives the correlation form with
 //!
-//!   `taps[j] = √a · (f[j] − f[j − 1])`, j = 0..=L (f[−1] = f[L] = 0),
+//!   `taps[j] = √a · (f[j] − f[j − 1])`, j = 0..=L (`f[−1] = f[L] = 0`),
 //!   `centre = L − 1 − c₀`,
 //!
 //! which is the same sum PyWavelets forms, differing from it only by rounding.

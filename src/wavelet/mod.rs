@@ -264,7 +264,7 @@ pub trait CwtBackend: Send + Sync {
     ) -> Result<(), CwtError>;
 
     /// Fused reduction: for each signal b and weight k, the peak over the scales and
-    /// `window` of |reference + weights[k] · W(signal_b)| (reference S × W, zero if `None`).
+    /// `window` of `|reference + weights[k] · W(signal_b)|` (reference S × W, zero if `None`).
     /// Ties go to the first element in (scale, sample) row-major order. Whole maps are never
     /// read back.
     ///

@@ -93,7 +93,7 @@ pub fn empty_peak() -> Peak {
 }
 
 /// Folds one scale's row `row` (the coefficients of samples `window.start..`) into the
-/// peaks `peaks[k]` of |reference_row + weights[k] · row|. Rows must be folded in scale
+/// peaks `peaks[k]` of `|reference_row + weights[k] · row|`. Rows must be folded in scale
 /// order for the tie rule to hold.
 pub fn fold_row<T: Copy + Into<f64>>(
     peaks: &mut [Peak],
