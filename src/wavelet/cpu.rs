@@ -238,39 +238,72 @@ impl CwtBackend for CpuCwt {
 /// The numeric type of an engine: f32 or f64.
 trait Real: FftNum + Into<f64> + Default {
     fn round_from(v: f64) -> Self;
-    /// [`write_row`] with non-temporal stores (AVX2), for outputs larger than the caches.
-    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>);
+    /// A widening row copy in AVX2 when the CPU has it: with non-temporal stores
+    /// (`streaming`, for outputs larger than the caches) or ordinary ones. (Measured at
+    /// N = 4096 × 41, batch 1: the explicit shuffle beats the compiler's vectorisation of
+    /// the strided `c.re` / `c.im` copy by about 3 %; writing both rows of a pair in one pass
+    /// was 3 % slower than two passes.)
+    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool);
+    /// `out = a · b` (complex, elementwise), the same roundings as `multiply_plain`.
+    fn multiply_simd(out: &mut [Complex<Self>], a: &[Complex<Self>], b: &[Complex<Self>]) {
+        multiply_auto(out, a, b);
+    }
 }
 impl Real for f32 {
     fn round_from(v: f64) -> Self {
         v as f32
     }
-    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>) {
+    fn multiply_simd(out: &mut [Complex<Self>], a: &[Complex<Self>], b: &[Complex<Self>]) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
-                unsafe { stream::f32_row(dst, row) };
+                unsafe { stream::multiply_f32(out, a, b) };
                 return;
             }
         }
-        write_row(dst, row);
+        multiply_plain(out, a, b);
+    }
+    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe {
+                    if streaming {
+                        stream::f32_row::<true>(dst, row)
+                    } else {
+                        stream::f32_row::<false>(dst, row)
+                    }
+                };
+                return;
+            }
+        }
+        let _ = streaming;
+        write_row_plain(dst, row);
     }
 }
 impl Real for f64 {
     fn round_from(v: f64) -> Self {
         v
     }
-    fn write_row_streaming(dst: &mut [f64], row: Row<'_, Self>) {
+    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
-                unsafe { stream::f64_row(dst, row) };
+                unsafe {
+                    if streaming {
+                        stream::f64_row::<true>(dst, row)
+                    } else {
+                        stream::f64_row::<false>(dst, row)
+                    }
+                };
                 return;
             }
         }
-        write_row(dst, row);
+        let _ = streaming;
+        write_row_plain(dst, row);
     }
 }
 
@@ -297,8 +330,21 @@ mod stream {
         }
     }
 
+    /// An aligned 4-double store: non-temporal (`NT`, straight to memory) or ordinary.
+    #[inline(always)]
+    unsafe fn put<const NT: bool>(p: *mut f64, v: __m256d) {
+        // SAFETY: the caller passes a 32-byte aligned pointer to 4 writable doubles.
+        unsafe {
+            if NT {
+                _mm256_stream_pd(p, v)
+            } else {
+                _mm256_store_pd(p, v)
+            }
+        }
+    }
+
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn f32_row(dst: &mut [f64], row: Row<'_, f32>) {
+    pub(super) unsafe fn f32_row<const NT: bool>(dst: &mut [f64], row: Row<'_, f32>) {
         let n = dst.len();
         let h = head(dst);
         let (dh, dt) = dst.split_at_mut(h);
@@ -310,7 +356,7 @@ mod stream {
                     // SAFETY: i + 4 ≤ body ≤ len of both; dt[i] is 32-byte aligned.
                     unsafe {
                         let x = _mm_loadu_ps(v.as_ptr().add(h + i));
-                        _mm256_stream_pd(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(x));
+                        put::<NT>(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(x));
                     }
                 }
                 write_row_plain(&mut dt[body..], Row::Plain(&v[h + body..n]));
@@ -330,17 +376,44 @@ mod stream {
                         } else {
                             _mm256_castps256_ps128(p)
                         };
-                        _mm256_stream_pd(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(part));
+                        put::<NT>(dt.as_mut_ptr().add(i), _mm256_cvtps_pd(part));
                     }
                 }
                 write_row_plain(&mut dt[body..], pick(im, &v[h + body..n]));
             }
         }
-        _mm_sfence();
+        if NT {
+            _mm_sfence();
+        }
+    }
+
+    /// Complex f32 product, 4 values per step: `re = ar·br − ai·bi` and
+    /// `im = ai·br + ar·bi` (addsub of two products), the roundings of the plain loop.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn multiply_f32(
+        out: &mut [Complex<f32>],
+        a: &[Complex<f32>],
+        b: &[Complex<f32>],
+    ) {
+        let n = out.len().min(a.len()).min(b.len());
+        let body = n / 4 * 4;
+        for i in (0..body).step_by(4) {
+            // SAFETY: complex i..i+4 (8 floats) lie within out, a and b.
+            unsafe {
+                let x = _mm256_loadu_ps(a.as_ptr().add(i) as *const f32);
+                let y = _mm256_loadu_ps(b.as_ptr().add(i) as *const f32);
+                let yr = _mm256_moveldup_ps(y);
+                let yi = _mm256_movehdup_ps(y);
+                let xs = _mm256_permute_ps(x, 0b10_11_00_01);
+                let p = _mm256_addsub_ps(_mm256_mul_ps(x, yr), _mm256_mul_ps(xs, yi));
+                _mm256_storeu_ps(out.as_mut_ptr().add(i) as *mut f32, p);
+            }
+        }
+        super::multiply_plain(&mut out[body..n], &a[body..n], &b[body..n]);
     }
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn f64_row(dst: &mut [f64], row: Row<'_, f64>) {
+    pub(super) unsafe fn f64_row<const NT: bool>(dst: &mut [f64], row: Row<'_, f64>) {
         let n = dst.len();
         let h = head(dst);
         let (dh, dt) = dst.split_at_mut(h);
@@ -352,7 +425,7 @@ mod stream {
                     // SAFETY: i + 4 ≤ body; dt[i] is 32-byte aligned.
                     unsafe {
                         let x = _mm256_loadu_pd(v.as_ptr().add(h + i));
-                        _mm256_stream_pd(dt.as_mut_ptr().add(i), x);
+                        put::<NT>(dt.as_mut_ptr().add(i), x);
                     }
                 }
                 write_row_plain(&mut dt[body..], Row::Plain(&v[h + body..n]));
@@ -371,13 +444,15 @@ mod stream {
                             _mm256_unpacklo_pd(a, b)
                         };
                         let m = _mm256_permute4x64_pd(m, 0b11_01_10_00);
-                        _mm256_stream_pd(dt.as_mut_ptr().add(i), m);
+                        put::<NT>(dt.as_mut_ptr().add(i), m);
                     }
                 }
                 write_row_plain(&mut dt[body..], pick(im, &v[h + body..n]));
             }
         }
-        _mm_sfence();
+        if NT {
+            _mm_sfence();
+        }
     }
 }
 
@@ -751,11 +826,7 @@ impl<T: Real> Engine<T> {
                 |sc, (x, o)| {
                     self.signal(x, &window, sc, false, |s, row| {
                         let dst = &mut o[s * w..(s + 1) * w];
-                        if streaming {
-                            T::write_row_streaming(dst, row)
-                        } else {
-                            write_row(dst, row)
-                        }
+                        T::write_row_simd(dst, row, streaming)
                     })
                 },
             );
@@ -784,7 +855,7 @@ impl<T: Real> Engine<T> {
                         match row {
                             Row::Plain(v) => fold_row(peaks, weights, r, v, s, window.start),
                             other => {
-                                write_row(buf, other);
+                                T::write_row_simd(buf, other, false);
                                 fold_row(peaks, weights, r, buf, s, window.start);
                             }
                         }
@@ -832,18 +903,6 @@ enum Row<'a, T> {
 }
 
 /// Widens a row to f64 into `dst`.
-fn write_row<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { write_row_avx2(dst, row) };
-            return;
-        }
-    }
-    write_row_plain(dst, row);
-}
-
 #[inline(always)]
 fn write_row_plain<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
     match row {
@@ -851,12 +910,6 @@ fn write_row_plain<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
         Row::Re(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = c.re.into()),
         Row::Im(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = c.im.into()),
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn write_row_avx2<T: Real>(dst: &mut [f64], row: Row<'_, T>) {
-    write_row_plain(dst, row);
 }
 
 /// `row[n] = Σ_j taps[j] · x[n + j]` for n in 0..row.len() (x long enough).
@@ -892,6 +945,11 @@ unsafe fn direct_row_avx2<T: Real>(taps: &[T], x: &[T], row: &mut [T]) {
 
 /// `out = a · b` elementwise (complex).
 fn multiply<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
+    T::multiply_simd(out, a, b);
+}
+
+/// [`multiply`] for any `T`: AVX2 by the compiler's vectorisation.
+fn multiply_auto<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") {
@@ -919,6 +977,67 @@ unsafe fn multiply_avx2<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Seeded values in [−1, 1) with a spread of magnitudes (LCG; no `rand` needed).
+    fn values(n: usize, seed: u64) -> Vec<f32> {
+        let mut st = seed;
+        (0..n)
+            .map(|i| {
+                st = st
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                let u = (st >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
+                u * 10f32.powi((i % 7) as i32 - 3)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn simd_product_and_row_copies_equal_the_plain_loops_bit_for_bit() {
+        // Lengths that do and do not fill whole 4-value steps, offsets that misalign.
+        for (n, off) in [
+            (0usize, 0usize),
+            (3, 1),
+            (4, 0),
+            (37, 3),
+            (4608, 0),
+            (4097, 2),
+        ] {
+            let c = |seed| -> Vec<Complex<f32>> {
+                values(2 * n, seed)
+                    .chunks(2)
+                    .map(|p| Complex::new(p[0], p[1]))
+                    .collect()
+            };
+            let (a, b) = (c(1), c(2));
+            let mut simd = vec![Complex::default(); n];
+            let mut plain = vec![Complex::default(); n];
+            f32::multiply_simd(&mut simd, &a, &b);
+            multiply_plain(&mut plain, &a, &b);
+            for (i, (x, y)) in simd.iter().zip(&plain).enumerate() {
+                assert_eq!(
+                    (x.re.to_bits(), x.im.to_bits()),
+                    (y.re.to_bits(), y.im.to_bits()),
+                    "n {n}, product {i}"
+                );
+            }
+            let real = values(n, 3);
+            for streaming in [false, true] {
+                for k in 0..3 {
+                    let row = || match k {
+                        0 => Row::Plain(&real[..]),
+                        1 => Row::Re(&a[..]),
+                        _ => Row::Im(&a[..]),
+                    };
+                    let mut got = vec![f64::NAN; n + off];
+                    let mut want = vec![f64::NAN; n];
+                    f32::write_row_simd(&mut got[off..], row(), streaming);
+                    write_row_plain(&mut want, row());
+                    assert_eq!(&got[off..], &want[..], "n {n}, row kind {k}, {streaming}");
+                }
+            }
+        }
+    }
 
     fn is_fast(q: usize) -> bool {
         let mut r = q;
