@@ -9,6 +9,11 @@
 //! Groups: `cwt_cpu_1thread` (a 1-thread rayon pool), `cwt_cpu_all_threads`, `cwt_gpu`
 //! (through the backend selection with `BackendChoice::Gpu`; skipped with the reason
 //! printed when there is no adapter), and `cwt_ci`, a seconds-long smoke version for CI.
+//!
+//! `cwt_peaks_cpu` and `cwt_peaks_gpu` time the study's own workload: the fused reduction
+//! (`CwtBackend::peaks`) of B = 100 noise realisations against a clean difference map
+//! (reference S × N, one weight), N = 4096 × 41 integer scales; throughput counts the
+//! B × S × N coefficients computed, none of which is read back.
 //! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
 
 use std::hint::black_box;
@@ -16,7 +21,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use driveby::wavelet::{
-    CpuCwt, CwtBackend, CwtError, CwtPlan, Discretisation, Precision, ScaleSpec,
+    CpuCwt, CwtBackend, CwtError, CwtPlan, Discretisation, Peak, Precision, ScaleSpec,
 };
 
 const BATCH: usize = 100;
@@ -144,5 +149,54 @@ fn ci(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, ci, cpu_one_thread, cpu_all_threads, gpu);
+fn bench_peaks(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend) {
+    let mut group = c.benchmark_group(group_name);
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(5));
+    let (label, scales) = scale_sets().remove(0);
+    let n = 4096;
+    let plan =
+        CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F32).expect("valid plan");
+    let x = signals(n, BATCH);
+    let reference: Vec<f64> = signals(n, scales.len()).iter().map(|v| 0.01 * v).collect();
+    let mut peaks = vec![
+        Peak {
+            value: 0.0,
+            scale_index: 0,
+            sample: 0,
+        };
+        BATCH
+    ];
+    group.throughput(Throughput::Elements((BATCH * scales.len() * n) as u64));
+    group.bench_function(BenchmarkId::new(label, n), |b| {
+        b.iter(|| {
+            backend
+                .peaks(&plan, &x, 0..n, Some(&reference), &[0.02], &mut peaks)
+                .expect("benchmark peaks");
+            black_box(peaks[0].value)
+        })
+    });
+    group.finish();
+}
+
+fn peaks_cpu(c: &mut Criterion) {
+    bench_peaks(c, "cwt_peaks_cpu", &CpuCwt::new());
+}
+
+fn peaks_gpu(c: &mut Criterion) {
+    match gpu_backend() {
+        Ok(backend) => bench_peaks(c, "cwt_peaks_gpu", backend.as_ref()),
+        Err(e) => eprintln!("cwt_peaks_gpu: skipped ({e})"),
+    }
+}
+
+criterion_group!(
+    benches,
+    ci,
+    cpu_one_thread,
+    cpu_all_threads,
+    gpu,
+    peaks_cpu,
+    peaks_gpu
+);
 criterion_main!(benches);

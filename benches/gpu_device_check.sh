@@ -5,7 +5,8 @@
 #   1. the adapters wgpu sees (`driveby devices`) and nvidia-smi;
 #   2. the GPU test suite with DRIVEBY_REQUIRE_GPU=1 (a missing adapter fails, never skips):
 #      the naga/shader unit tests, the kernel unit tests and tests/gpu.rs;
-#   3. the GPU group of the CWT benchmarks (`cargo bench --bench cwt -- gpu`), briefly.
+#   3. the GPU groups of the CWT benchmarks (`cwt_gpu`, `cwt_peaks_gpu`) and, as the same-run
+#      baseline, `cwt_peaks_cpu` on the device machine's cores, briefly.
 #
 # The device machine has no network and, as last described, no Rust toolchain. So:
 #   * here (network, cargo):   bash benches/gpu_device_check.sh --prepare
@@ -105,7 +106,7 @@ if command -v cargo >/dev/null && [[ -z "${DEVCHECK_PREBUILT:-}" ]]; then
   step "GPU unit tests" timeout 120 cargo test --release --lib gpu
   step "GPU suite (tests/gpu.rs, tests/cli_devices.rs)" timeout 180 \
     cargo test --release --test tests -- gpu:: cli_devices
-  step "bench cwt -- gpu" timeout 300 cargo bench --bench cwt -- gpu "${bench_args[@]}"
+  step "bench cwt -- gpu|cwt_peaks_cpu" timeout 300 cargo bench --bench cwt -- "gpu|cwt_peaks_cpu" "${bench_args[@]}"
 else
   [[ -x "$dev/tests" ]] || { echo "no cargo and no .devcheck/: run --prepare here, carry .devcheck" >&2; exit 1; }
   step "driveby devices" timeout 60 "$dev/driveby" devices
@@ -113,7 +114,7 @@ else
   # tests/cli_devices.rs spawns the driveby binary at its build path, absent here: the
   # devices listing above stands in for it.
   step "GPU suite (tests/gpu.rs)" timeout 180 "$dev/tests" gpu::
-  step "bench cwt -- gpu" timeout 300 "$dev/bench_cwt" --bench gpu "${bench_args[@]}"
+  step "bench cwt -- gpu|cwt_peaks_cpu" timeout 300 "$dev/bench_cwt" --bench "gpu|cwt_peaks_cpu" "${bench_args[@]}"
 fi
 echo; echo "gpu_device_check: exit $status"
 exit $status
