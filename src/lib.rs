@@ -18,7 +18,8 @@
 //!    its WGSL kernels live in `shaders/`).
 //! 6. [`detect`] — damage indicators, null thresholds, POD with Clopper–Pearson intervals,
 //!    minimum detectable damage and localisation; pure functions of arrays.
-//! 7. [`output`] — Parquet / CSV tables (atomic writes), PNG plots, the run manifest.
+//! 7. [`output`] — Parquet / CSV tables (atomic writes), PNG plots, the run manifest, the
+//!    run journal that lets an interrupted `driveby run` resume.
 //!
 //! `src/main.rs` and `src/cli.rs` are the command-line interface only.
 //!

@@ -9,10 +9,14 @@ use std::path::Path;
 use arrow_array::{Array, Float64Array, Int64Array, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use driveby::output::journal::{self, Journal};
 use driveby::study::results::{RealisationRow, ScenarioRow, StudyResults};
-use driveby::study::run::{RunOptions, run_study};
+use driveby::study::run::{
+    ChunkKey, ChunkStore, NoProgress, NoStore, RunError, RunOptions, backend_info, run_resumable,
+    run_study,
+};
 use driveby::study::{Study, from_toml_str};
-use driveby::wavelet::BackendChoice;
+use driveby::wavelet::{BackendChoice, CpuCwt, Peak};
 
 use crate::common::driveby;
 
@@ -93,6 +97,19 @@ fn row_bits(r: &ScenarioRow) -> Vec<u64> {
         r.realisations as u64,
     ])
     .collect()
+}
+
+/// `driveby run STUDY --out OUT`.
+fn run_cli(study: &Path, out: &Path) -> std::process::Output {
+    driveby()
+        .args([
+            "run",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap()
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -511,15 +528,7 @@ fn bad_study_files_give_their_message_and_write_nothing() {
         let path = dir.path().join("bad.toml");
         std::fs::write(&path, &src).unwrap();
         let out = dir.path().join("out");
-        let o = driveby()
-            .args([
-                "run",
-                path.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .output()
-            .unwrap();
+        let o = run_cli(&path, &out);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{what}: exit code, stderr: {err}");
         assert!(
@@ -527,5 +536,120 @@ fn bad_study_files_give_their_message_and_write_nothing() {
             "{what}: stderr {err}"
         );
         assert!(!out.exists(), "{what}: {} was created", out.display());
+    }
+}
+
+/// A journal that refuses every save after the first `left`: the run stops there, as if
+/// it had been killed after `left` chunks.
+struct Interrupted {
+    inner: Journal,
+    left: std::sync::atomic::AtomicUsize,
+}
+
+impl ChunkStore for Interrupted {
+    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
+        self.inner.load(key)
+    }
+    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        use std::sync::atomic::Ordering;
+        if self
+            .left
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
+            .is_err()
+        {
+            return Err("interrupted (test)".into());
+        }
+        self.inner.save(key, peaks)
+    }
+}
+
+fn cpu_run(s: &Study, chunk: usize, store: &dyn ChunkStore) -> Result<StudyResults, RunError> {
+    let backend = CpuCwt::new();
+    let info = backend_info(&backend, "test");
+    run_resumable(s, &backend, info, &RunOptions { chunk }, &NoProgress, store)
+}
+
+#[test]
+fn an_interrupted_run_resumes_from_its_journal_with_identical_results() {
+    for method in ["crn", "direct"] {
+        let s = study(&toml(
+            "[0.0, 0.1]",
+            "[0.0, 0.02]",
+            40,
+            24,
+            &format!("method = \"{method}\""),
+        ));
+        let chunk = 8; // 3 null chunks + 5 Monte Carlo chunks
+        let whole = cpu_run(&s, chunk, &NoStore).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let info = backend_info(&CpuCwt::new(), "test");
+        let fp = journal::fingerprint(&s, &info, chunk);
+        let (j, found) = Journal::open(dir.path(), &fp).unwrap();
+        assert_eq!(found, 0);
+        let stopped = Interrupted {
+            inner: j,
+            left: 5.into(),
+        };
+        let err = cpu_run(&s, chunk, &stopped).unwrap_err();
+        assert!(matches!(err, RunError::Journal(_)), "{method}: {err}");
+        // The five chunks that finished are there, and only they are reused.
+        let (j, found) = Journal::open(dir.path(), &fp).unwrap();
+        assert_eq!(found, 5, "{method}");
+        let resumed = cpu_run(&s, chunk, &j).unwrap();
+        assert_eq!(resumed.resumed_chunks, 5, "{method}");
+        assert_eq!(whole.resumed_chunks, 0);
+        for (i, (x, y)) in whole.scenarios.iter().zip(&resumed.scenarios).enumerate() {
+            assert_eq!(row_bits(x), row_bits(y), "{method} row {i}");
+        }
+        assert_eq!(whole.realisations, resumed.realisations, "{method}");
+        // Another chunk size is another fingerprint: the journal is not reused.
+        let (_, found) = Journal::open(dir.path(), &journal::fingerprint(&s, &info, 16)).unwrap();
+        assert_eq!(found, 0, "{method}");
+    }
+}
+
+#[test]
+fn driveby_run_resumes_an_interrupted_run_and_leaves_no_journal() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = toml("[0.0, 0.1]", "[0.0, 0.02]", 200, 40, "");
+    let path = dir.path().join("tiny.toml");
+    std::fs::write(&path, &src).unwrap();
+    let s = from_toml_str(&src, &path).unwrap();
+    let out = dir.path().join("out");
+    // The CLI's chunk size and backend (the study asks for the CPU).
+    let chunk = RunOptions::default().chunk;
+    let info = backend_info(&CpuCwt::new(), "test");
+    let (j, _) = Journal::open(&out, &journal::fingerprint(&s, &info, chunk)).unwrap();
+    let stopped = Interrupted {
+        inner: j,
+        left: 2.into(),
+    };
+    assert!(cpu_run(&s, chunk, &stopped).is_err());
+    let o = run_cli(&path, &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("resuming: 2 finished chunks"),
+        "no resume line:\n{stderr}"
+    );
+    assert!(
+        !out.join(journal::JOURNAL_DIR).exists(),
+        "journal left behind"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["resumed_chunks"], 2);
+    // The same rows as an uninterrupted run.
+    let whole = cpu_run(&s, chunk, &NoStore).unwrap();
+    let bytes = std::fs::read(out.join("detectability.parquet")).unwrap();
+    let reader = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes)).unwrap();
+    let b = reader.build().unwrap().next().unwrap().unwrap();
+    let (pod, di) = (column_f64(&b, "pod"), column_f64(&b, "di_mean"));
+    for (i, row) in whole.scenarios.iter().enumerate() {
+        assert_eq!(
+            (pod[i].to_bits(), di[i].to_bits()),
+            (row.pod.to_bits(), row.di_mean.to_bits()),
+            "row {i}"
+        );
     }
 }

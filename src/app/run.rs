@@ -15,6 +15,7 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use driveby::output::journal::{self, Journal};
 use driveby::study::run::{Progress, RunOptions};
 use driveby::wavelet::BackendChoice;
 
@@ -105,14 +106,39 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             bar: Mutex::new(None),
         };
         let info = driveby::study::run::backend_info(&*selection.backend, &selection.reason);
-        let mut results = driveby::study::run::run(
+        let options = RunOptions::default();
+        // Finished chunks of an interrupted earlier run of this study are taken from the
+        // journal in the results folder (output::journal); a finished run removes it.
+        let fingerprint = journal::fingerprint(&study, &info, options.chunk);
+        let out_existed = out.exists();
+        let (journal, found) = Journal::open(&out, &fingerprint)?;
+        if found > 0 && mode != Mode::Quiet {
+            eprintln!(
+                "resuming: {found} finished chunks of an interrupted run in {}",
+                out.join(journal::JOURNAL_DIR).display()
+            );
+        }
+        let run = driveby::study::run::run_resumable(
             &study,
             &*selection.backend,
             info,
-            &RunOptions::default(),
+            &options,
             &reporter,
-        )
-        .with_context(|| format!("running {}", args.study.display()))?;
+            &journal,
+        );
+        let mut results = match run {
+            Ok(r) => r,
+            Err(e) => {
+                // Keep what finished for the next run; an empty journal is not kept.
+                if journal.is_empty() {
+                    let _ = journal.remove();
+                    if !out_existed {
+                        let _ = std::fs::remove_dir(&out);
+                    }
+                }
+                return Err(e).with_context(|| format!("running {}", args.study.display()));
+            }
+        };
         for w in &results.warnings {
             if mode != Mode::Quiet {
                 eprintln!("warning: {w}");
@@ -120,6 +146,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         }
         let t = Instant::now();
         let files = driveby::output::results::write_dataset(&out, &study, &mut results, threads)?;
+        journal.remove()?;
         if mode != Mode::Quiet {
             eprintln!(
                 "output: {} files in {} in {:.2} s",

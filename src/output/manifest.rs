@@ -49,6 +49,7 @@ pub fn manifest_json(
         "null_pairs": study.null_pairs,
         "baseline_passes": study.baseline_passes,
         "passes_simulated": results.passes_simulated,
+        "resumed_chunks": results.resumed_chunks,
         "timings_s": {
             "simulation": t.simulation_s,
             "noise": t.noise_s,

@@ -1,5 +1,6 @@
 //! Everything that becomes a file: columnar tables (Parquet / CSV, always written atomically),
 //! PNG plots and the run manifest. The only module that touches arrow, parquet and plotters.
+pub mod journal;
 pub mod manifest;
 pub mod plot;
 pub mod results;

@@ -181,6 +181,9 @@ pub struct StudyResults {
     pub maps: Vec<DifferenceMap>,
     /// Clean passes simulated.
     pub passes_simulated: usize,
+    /// Monte Carlo chunks taken from a journal of an interrupted earlier run (0 for a fresh
+    /// run; `study::run::run_resumable`).
+    pub resumed_chunks: usize,
     pub timings: Timings,
     /// Solver warnings and other non-fatal findings, one line each.
     pub warnings: Vec<String>,

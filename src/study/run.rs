@@ -43,6 +43,12 @@
 //! (and argmax when `realisations.parquet` is asked for) are kept. Within a chunk rayon maps
 //! realisations in parallel and results are collected and reduced serially in index order,
 //! so nothing depends on the thread count, the chunk size or the backend's batching.
+//!
+//! **Resuming.** Each chunk's result is the list of peaks it produced (null peaks in phase 4,
+//! indicator peaks in phase 5), named by a [`ChunkKey`]. [`run_resumable`] takes a
+//! [`ChunkStore`]: a chunk found there is not recomputed, and each newly computed chunk is
+//! saved before the next begins, so a run stopped after k chunks redoes only the rest and
+//! gives the same bits (`output::journal` keeps the chunks in the results folder).
 
 use std::ops::Range;
 use std::time::Instant;
@@ -133,6 +139,58 @@ pub enum RunError {
     EmptyWindow { speed_kmh: f64, span_m: f64 },
     #[error("wavelet transform: {0}")]
     Cwt(#[from] CwtError),
+    #[error("saving a finished chunk to the journal: {0}")]
+    Journal(String),
+}
+
+/// One chunk of Monte Carlo work, named so that a [`ChunkStore`] can keep its result: the
+/// null peaks (`null`) or the indicator peaks of realisations `start..start + len` of one
+/// speed. Within one run (one study, backend and chunk size) a key names one result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ChunkKey {
+    pub speed_index: usize,
+    pub null: bool,
+    pub start: usize,
+    pub len: usize,
+}
+
+impl ChunkKey {
+    /// A file name for the chunk, e.g. `mc-s0-r000064-n64.bin`.
+    pub fn file_name(&self) -> String {
+        format!(
+            "{}-s{}-r{:06}-n{}.bin",
+            if self.null { "null" } else { "mc" },
+            self.speed_index,
+            self.start,
+            self.len
+        )
+    }
+}
+
+/// Where finished chunks are kept so that an interrupted run resumes instead of starting
+/// over (`output::journal::Journal` keeps them in the results folder). A chunk's result is
+/// the exact list of peaks it produced, so a resumed run gives the same bits as an
+/// uninterrupted one.
+pub trait ChunkStore: Sync {
+    /// The peaks saved for `key`, if any (a damaged or foreign entry counts as none).
+    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>>;
+    /// Keeps the peaks of a finished chunk.
+    ///
+    /// # Errors
+    /// A message naming what could not be written.
+    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String>;
+}
+
+/// Keeps nothing: every chunk is computed.
+pub struct NoStore;
+
+impl ChunkStore for NoStore {
+    fn load(&self, _: &ChunkKey) -> Option<Vec<Peak>> {
+        None
+    }
+    fn save(&self, _: &ChunkKey, _: &[Peak]) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// What [`StudyResults::backend`] records for `backend`, chosen for `reason`.
@@ -176,10 +234,30 @@ pub fn run(
     options: &RunOptions,
     progress: &dyn Progress,
 ) -> Result<StudyResults, RunError> {
+    run_resumable(study, backend, backend_info, options, progress, &NoStore)
+}
+
+/// [`run`], taking finished Monte Carlo chunks from `store` and saving each new one there,
+/// so that a run interrupted after k chunks redoes only the rest. The store must belong to
+/// this study, backend and chunk size (`output::journal` checks a fingerprint of them).
+/// [`StudyResults::resumed_chunks`] says how many chunks came from the store.
+///
+/// # Errors
+/// As [`run`], plus a chunk that could not be saved.
+pub fn run_resumable(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    backend_info: BackendInfo,
+    options: &RunOptions,
+    progress: &dyn Progress,
+    store: &dyn ChunkStore,
+) -> Result<StudyResults, RunError> {
     let mut e = Engine {
         study,
         backend,
         progress,
+        store,
+        resumed: 0,
         chunk: options.chunk.max(1),
         direct: study.method == Method::Direct
             || study.noise_reference == NoiseReference::Pointwise,
@@ -238,6 +316,7 @@ pub fn run(
         signals,
         maps,
         passes_simulated: passes.len(),
+        resumed_chunks: e.resumed,
         timings: e.timings,
         warnings,
     })
@@ -270,6 +349,7 @@ struct Case {
 
 /// Everything about one speed that the Monte Carlo loop reads.
 struct SpeedSetup {
+    speed_index: usize,
     speed_mps: f64,
     n: usize,
     window: Range<usize>,
@@ -301,6 +381,9 @@ struct Engine<'a> {
     study: &'a Study,
     backend: &'a dyn CwtBackend,
     progress: &'a dyn Progress,
+    store: &'a dyn ChunkStore,
+    /// Chunks taken from the store.
+    resumed: usize,
     chunk: usize,
     direct: bool,
     timings: Timings,
@@ -521,6 +604,7 @@ impl Engine<'_> {
             }
         }
         Ok(SpeedSetup {
+            speed_index: si,
             speed_mps,
             n,
             window,
@@ -538,68 +622,45 @@ impl Engine<'_> {
         passes: &[PassRecord],
     ) -> Result<Vec<f64>, RunError> {
         let study = self.study;
-        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
         let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
         let amp_h = amplitude(study.noise_reference, y_h, setup.r_h);
         let mut null_di: Vec<Vec<f64>> =
             vec![Vec::with_capacity(study.null_pairs); study.noise_levels.len()];
         for start in (0..study.null_pairs).step_by(self.chunk) {
             let rs = start..(start + self.chunk).min(study.null_pairs);
-            let t = Instant::now();
-            // (n̄_null, n_null) unit noises, one pair per null realisation.
-            let pairs = noise_pairs(
-                seed,
-                k,
-                n,
-                rs.clone(),
-                Purpose::NullBaselineNoise,
-                Purpose::NullHealthyNoise,
-            );
-            self.timings.noise_s += elapsed(t);
-            let t = Instant::now();
-            let mut out = vec![PEAK0; pairs.len()];
+            let key = ChunkKey {
+                speed_index: setup.speed_index,
+                null: true,
+                start,
+                len: rs.len(),
+            };
+            // Direct: the peaks of every noise level, level-major; CRN: one per pair.
+            let expected = if self.direct {
+                rs.len() * study.noise_levels.len()
+            } else {
+                rs.len()
+            };
+            let peaks = match self.store.load(&key) {
+                Some(p) if p.len() == expected => {
+                    self.resumed += 1;
+                    p
+                }
+                _ => {
+                    let p = self.null_chunk(setup, &amp_h, y_h, rs.clone())?;
+                    self.store.save(&key, &p).map_err(RunError::Journal)?;
+                    p
+                }
+            };
             if self.direct {
-                for (e, &eps) in study.noise_levels.iter().enumerate() {
-                    // (y_h + ε a n̄_null) − (y_h + ε a n_null), formed literally in f64.
-                    let sig: Vec<f64> = pairs
-                        .iter()
-                        .flat_map(|(nb, nh)| {
-                            let amp_h = &amp_h;
-                            (0..n).map(move |i| {
-                                (y_h[i] + eps * amp_h[i] * nb[i])
-                                    - (y_h[i] + eps * amp_h[i] * nh[i])
-                            })
-                        })
-                        .collect();
-                    self.backend.peaks(
-                        &setup.plan,
-                        &sig,
-                        setup.window.clone(),
-                        None,
-                        &[1.0],
-                        &mut out,
-                    )?;
-                    null_di[e].extend(out.iter().map(|p| p.value));
+                for (e, per_level) in peaks.chunks(rs.len()).enumerate() {
+                    null_di[e].extend(per_level.iter().map(|p| p.value));
                 }
             } else {
-                // m = n̄_null − n_null; DI_null(ε) = ε·r_h·max|W(m)|.
-                let sig: Vec<f64> = pairs
-                    .iter()
-                    .flat_map(|(nb, nh)| nb.iter().zip(nh).map(|(a, b)| a - b))
-                    .collect();
-                self.backend.peaks(
-                    &setup.plan,
-                    &sig,
-                    setup.window.clone(),
-                    None,
-                    &[1.0],
-                    &mut out,
-                )?;
+                // DI_null(ε) = ε·r_h·max|W(m)|.
                 for (e, &eps) in study.noise_levels.iter().enumerate() {
-                    null_di[e].extend(out.iter().map(|p| eps * setup.r_h * p.value));
+                    null_di[e].extend(peaks.iter().map(|p| eps * setup.r_h * p.value));
                 }
             }
-            self.timings.cwt_s += elapsed(t);
             self.progress.advance(rs.len() as u64);
         }
         let t = Instant::now();
@@ -609,6 +670,70 @@ impl Engine<'_> {
             .collect();
         self.timings.statistics_s += elapsed(t);
         Ok(tau)
+    }
+
+    /// The peak of |W(signal)| over the window for each signal of `sig` (the fused
+    /// reduction with one weight and no reference).
+    fn peak_per_signal(
+        &self,
+        setup: &SpeedSetup,
+        sig: &[f64],
+        out: &mut [Peak],
+    ) -> Result<(), RunError> {
+        self.backend
+            .peaks(&setup.plan, sig, setup.window.clone(), None, &[1.0], out)?;
+        Ok(())
+    }
+
+    /// The null peaks of pairs `rs`: direct, every noise level's (level-major); CRN, those of
+    /// m = n̄_null − n_null, one per pair.
+    fn null_chunk(
+        &mut self,
+        setup: &SpeedSetup,
+        amp_h: &[f64],
+        y_h: &[f64],
+        rs: Range<usize>,
+    ) -> Result<Vec<Peak>, RunError> {
+        let study = self.study;
+        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
+        let t = Instant::now();
+        // (n̄_null, n_null) unit noises, one pair per null realisation.
+        let pairs = noise_pairs(
+            seed,
+            k,
+            n,
+            rs,
+            Purpose::NullBaselineNoise,
+            Purpose::NullHealthyNoise,
+        );
+        self.timings.noise_s += elapsed(t);
+        let t = Instant::now();
+        let mut out = vec![PEAK0; pairs.len()];
+        let mut all = Vec::new();
+        if self.direct {
+            for &eps in &study.noise_levels {
+                // (y_h + ε a n̄_null) − (y_h + ε a n_null), formed literally in f64.
+                let sig: Vec<f64> = pairs
+                    .iter()
+                    .flat_map(|(nb, nh)| {
+                        (0..n).map(move |i| {
+                            (y_h[i] + eps * amp_h[i] * nb[i]) - (y_h[i] + eps * amp_h[i] * nh[i])
+                        })
+                    })
+                    .collect();
+                self.peak_per_signal(setup, &sig, &mut out)?;
+                all.extend_from_slice(&out);
+            }
+        } else {
+            let sig: Vec<f64> = pairs
+                .iter()
+                .flat_map(|(nb, nh)| nb.iter().zip(nh).map(|(a, b)| a - b))
+                .collect();
+            self.peak_per_signal(setup, &sig, &mut out)?;
+            all = out;
+        }
+        self.timings.cwt_s += elapsed(t);
+        Ok(all)
     }
 
     /// Phase 5: the DIs of every realisation, case and noise level of one speed, chunk by
@@ -625,25 +750,43 @@ impl Engine<'_> {
         let mut cells = vec![Cell::default(); setup.cases.len() * n_eps];
         for start in (0..study.realisations).step_by(self.chunk) {
             let rs = start..(start + self.chunk).min(study.realisations);
-            let t = Instant::now();
-            // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
-            let noises = noise_pairs(
-                seed,
-                k,
-                n,
-                rs.clone(),
-                Purpose::BaselineNoise,
-                Purpose::DamagedNoise,
-            );
-            self.timings.noise_s += elapsed(t);
-            // peaks[i][c · E + e] for realisation rs.start + i.
-            let peaks = if self.direct {
-                self.direct_peaks(setup, passes, &noises)?
-            } else {
-                self.crn_peaks(setup, &noises)?
+            let key = ChunkKey {
+                speed_index: setup.speed_index,
+                null: false,
+                start,
+                len: rs.len(),
+            };
+            let per_realisation = setup.cases.len() * n_eps;
+            // peaks[i · C·E + c · E + e] for realisation rs.start + i.
+            let peaks = match self.store.load(&key) {
+                Some(p) if p.len() == rs.len() * per_realisation => {
+                    self.resumed += 1;
+                    p
+                }
+                _ => {
+                    let t = Instant::now();
+                    // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
+                    let noises = noise_pairs(
+                        seed,
+                        k,
+                        n,
+                        rs.clone(),
+                        Purpose::BaselineNoise,
+                        Purpose::DamagedNoise,
+                    );
+                    self.timings.noise_s += elapsed(t);
+                    let p: Vec<Peak> = if self.direct {
+                        self.direct_peaks(setup, passes, &noises)?
+                    } else {
+                        self.crn_peaks(setup, &noises)?
+                    }
+                    .concat();
+                    self.store.save(&key, &p).map_err(RunError::Journal)?;
+                    p
+                }
             };
             let t = Instant::now();
-            for per_r in &peaks {
+            for per_r in peaks.chunks(per_realisation) {
                 for (c, case) in setup.cases.iter().enumerate() {
                     for e in 0..n_eps {
                         let p = per_r[c * n_eps + e];
@@ -755,14 +898,7 @@ impl Engine<'_> {
             self.timings.noise_s += elapsed(t);
             let t = Instant::now();
             let mut out = vec![PEAK0; setup.cases.len() * study.noise_levels.len()];
-            self.backend.peaks(
-                &setup.plan,
-                &sig,
-                setup.window.clone(),
-                None,
-                &[1.0],
-                &mut out,
-            )?;
+            self.peak_per_signal(setup, &sig, &mut out)?;
             self.timings.cwt_s += elapsed(t);
             all.push(out);
         }
