@@ -11,8 +11,9 @@ f64, 1 thread and all threads) and, for the same N and scale count, times
 - PyWavelets `pywt.cwt(x, scales, 'mexh', method='fft')`, one signal per call.
 Throughput = scales × N / seconds per signal (best of R). Prints a table and ratios
 driveby / fCWT. fCWT and PyWavelets run one signal per call into a reused output; driveby
-runs both that way (batch 1, the like-for-like ratio) and with a batch of B signals per
-call (whose f64 output, B × S × N × 8 bytes, no longer fits a cache).
+runs both that way (batch 1, the like-for-like ratio; through `transform`, f64
+coefficients, and through `transform_f32`, f32 coefficients) and with a batch of B signals
+per call (whose f64 output, B × S × N × 8 bytes, no longer fits a cache).
 """
 import argparse
 import json
@@ -63,7 +64,7 @@ def time_pywt(n, count, reps):
     return count * n / dt
 
 
-def driveby(n, scales, batch, threads, bits, reps):
+def driveby(n, scales, batch, threads, bits, reps, out_bits=64):
     exe = os.path.join(
         os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target")),
         "release",
@@ -71,7 +72,7 @@ def driveby(n, scales, batch, threads, bits, reps):
         "cwt_throughput",
     )
     out = subprocess.run(
-        [exe, str(n), str(scales), str(batch), str(threads), str(bits), str(reps)],
+        [exe, str(n), str(scales), str(batch), str(threads), str(bits), str(reps), str(out_bits)],
         check=True,
         capture_output=True,
         text=True,
@@ -100,6 +101,8 @@ def main():
             # one signal per call, output reused: fCWT's conditions
             "cpu1_f32_b1": driveby(n, s, 1, 1, 32, 4 * args.reps),
             "cpu1_f64_b1": driveby(n, s, 1, 1, 64, 4 * args.reps),
+            # f32 arithmetic into f32 coefficients (transform_f32)
+            "cpu1_f32o_b1": driveby(n, s, 1, 1, 32, 4 * args.reps, 32),
             # a batch: the f64 output of B signals streams to memory
             "cpu1_f32": driveby(n, s, args.batch, 1, 32, args.reps),
             "cpuall_f32": driveby(n, s, args.batch, 0, 32, args.reps),
@@ -110,16 +113,18 @@ def main():
           f"'batch' columns: {args.batch} signals per call")
     print(
         "| N | scales | fCWT 1 thr (Morlet, c64) | PyWavelets (mexh, fft) | "
-        "driveby 1 thr f32 | driveby 1 thr f64 | driveby 1 thr f32 batch | "
-        "driveby all thr f32 batch | f32 / fCWT | f64 / fCWT | f32 batch / fCWT |"
+        "driveby 1 thr f32 | driveby 1 thr f32, f32 out | driveby 1 thr f64 | "
+        "driveby 1 thr f32 batch | driveby all thr f32 batch | f32 / fCWT | "
+        "f32 f32-out / fCWT | f64 / fCWT | f32 batch / fCWT |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         m = {k: v / 1e6 for k, v in r.items() if isinstance(v, float)}
         print(
             f"| {r['n']} | {r['scales']} | {m['fcwt']:.0f} | {m['pywt']:.1f} | "
-            f"{m['cpu1_f32_b1']:.0f} | {m['cpu1_f64_b1']:.0f} | {m['cpu1_f32']:.0f} | "
-            f"{m['cpuall_f32']:.0f} | {r['cpu1_f32_b1'] / r['fcwt']:.2f} | "
+            f"{m['cpu1_f32_b1']:.0f} | {m['cpu1_f32o_b1']:.0f} | {m['cpu1_f64_b1']:.0f} | "
+            f"{m['cpu1_f32']:.0f} | {m['cpuall_f32']:.0f} | "
+            f"{r['cpu1_f32_b1'] / r['fcwt']:.2f} | {r['cpu1_f32o_b1'] / r['fcwt']:.2f} | "
             f"{r['cpu1_f64_b1'] / r['fcwt']:.2f} | {r['cpu1_f32'] / r['fcwt']:.2f} |"
         )
 

@@ -1,8 +1,9 @@
 //! Driveby CPU CWT throughput for `benches/compare_cwt.py`: one line of JSON per run.
 //!
-//! `cargo run --release --example cwt_throughput -- N SCALES BATCH THREADS BITS REPS`
+//! `cargo run --release --example cwt_throughput -- N SCALES BATCH THREADS BITS REPS [OUT]`
 //! with SCALES `int` (41 integer scales 10..50) or a count of log-spaced scales 10..50,
-//! BITS 32 or 64. Prints the best of REPS timed runs (after one untimed warm-up that also
+//! BITS 32 or 64 (the arithmetic), OUT 64 (default: `transform`, f64 coefficients) or 32
+//! (`transform_f32`, f32 coefficients). Prints the best of REPS timed runs (after one untimed warm-up that also
 //! builds the plan's cached spectra), `sampled` discretisation.
 
 use std::time::Instant;
@@ -18,6 +19,7 @@ fn main() {
     let threads: usize = arg(3, "1").parse().expect("THREADS");
     let bits: u32 = arg(4, "32").parse().expect("BITS");
     let reps: usize = arg(5, "3").parse().expect("REPS");
+    let out_bits: u32 = arg(6, "64").parse().expect("OUT");
     let spec = if scales_arg == "int" {
         ScaleSpec::Range {
             start: 10.0,
@@ -52,20 +54,33 @@ fn main() {
         .build()
         .expect("pool");
     let cpu = CpuCwt::new();
-    let mut out = vec![0.0; batch * scales.len() * n];
+    let len = batch * scales.len() * n;
+    let (mut wide, mut narrow) = if out_bits == 32 {
+        (Vec::new(), vec![0.0f32; len])
+    } else {
+        (vec![0.0f64; len], Vec::new())
+    };
+    let mut once = || {
+        if out_bits == 32 {
+            cpu.transform_f32(&plan, &x, 0..n, &mut narrow)
+        } else {
+            cpu.transform(&plan, &x, 0..n, &mut wide)
+        }
+        .expect("transform")
+    };
     let best = pool.install(|| {
-        cpu.transform(&plan, &x, 0..n, &mut out).expect("transform");
+        once();
         (0..reps)
             .map(|_| {
                 let t = Instant::now();
-                cpu.transform(&plan, &x, 0..n, &mut out).expect("transform");
+                once();
                 t.elapsed().as_secs_f64()
             })
             .fold(f64::INFINITY, f64::min)
     });
     let coefs = (batch * scales.len() * n) as f64;
     println!(
-        "{{\"n\": {n}, \"scales\": {}, \"batch\": {batch}, \"threads\": {threads}, \"bits\": {bits}, \"seconds\": {best}, \"coef_per_s\": {}}}",
+        "{{\"n\": {n}, \"scales\": {}, \"batch\": {batch}, \"threads\": {threads}, \"bits\": {bits}, \"out_bits\": {out_bits}, \"seconds\": {best}, \"coef_per_s\": {}}}",
         scales.len(),
         coefs / best
     );

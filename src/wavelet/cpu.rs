@@ -155,6 +155,23 @@ impl CpuCwt {
         p
     }
 
+    /// [`CwtBackend::transform`] into f64 or f32 output.
+    fn transform_into<O: Out>(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [O],
+    ) -> Result<(), CwtError> {
+        let b = plan.check_batch(signals, &window)?;
+        check_transform_out(plan, b, &window, out)?;
+        match &self.prepared(plan).engine {
+            EngineKind::F32(e) => e.transform(plan, signals, window, out),
+            EngineKind::F64(e) => e.transform(plan, signals, window, out),
+        }
+        Ok(())
+    }
+
     /// Transforms with every scale forced to `method` (tests compare the FFT and direct
     /// paths with it); uncached.
     ///
@@ -208,13 +225,17 @@ impl CwtBackend for CpuCwt {
         window: Range<usize>,
         out: &mut [f64],
     ) -> Result<(), CwtError> {
-        let b = plan.check_batch(signals, &window)?;
-        check_transform_out(plan, b, &window, out)?;
-        match &self.prepared(plan).engine {
-            EngineKind::F32(e) => e.transform(plan, signals, window, out),
-            EngineKind::F64(e) => e.transform(plan, signals, window, out),
-        }
-        Ok(())
+        self.transform_into(plan, signals, window, out)
+    }
+
+    fn transform_f32(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f32],
+    ) -> Result<(), CwtError> {
+        self.transform_into(plan, signals, window, out)
     }
 
     fn peaks(
@@ -244,6 +265,18 @@ trait Real: FftNum + Into<f64> + Default {
     /// the strided `c.re` / `c.im` copy by about 3 %; writing both rows of a pair in one pass
     /// was 3 % slower than two passes.)
     fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool);
+    /// A row into f32 output ([`Out`] for f32), AVX2 when the CPU has it.
+    fn write_row_f32(dst: &mut [f32], row: Row<'_, Self>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { write_row_f32_avx2(dst, row) };
+                return;
+            }
+        }
+        write_row_f32_plain(dst, row);
+    }
     /// `out = a · b` (complex, elementwise), the same roundings as `multiply_plain`.
     fn multiply_simd(out: &mut [Complex<Self>], a: &[Complex<Self>], b: &[Complex<Self>]) {
         multiply_auto(out, a, b);
@@ -252,6 +285,18 @@ trait Real: FftNum + Into<f64> + Default {
 impl Real for f32 {
     fn round_from(v: f64) -> Self {
         v as f32
+    }
+    fn write_row_f32(dst: &mut [f32], row: Row<'_, Self>) {
+        match row {
+            Row::Plain(v) => dst.copy_from_slice(&v[..dst.len()]),
+            #[cfg(target_arch = "x86_64")]
+            Row::Re(v) | Row::Im(v) if std::is_x86_feature_detected!("avx2") => {
+                let im = matches!(row, Row::Im(_));
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { stream::f32_part(dst, v, im) }
+            }
+            other => write_row_f32_plain(dst, other),
+        }
     }
     fn multiply_simd(out: &mut [Complex<Self>], a: &[Complex<Self>], b: &[Complex<Self>]) {
         #[cfg(target_arch = "x86_64")]
@@ -305,6 +350,38 @@ impl Real for f64 {
         let _ = streaming;
         write_row_plain(dst, row);
     }
+}
+
+/// The element type of a transform's output: f64 ([`CwtBackend::transform`]) or f32
+/// ([`CwtBackend::transform_f32`]).
+trait Out: Copy + Send + Sync {
+    fn write<T: Real>(dst: &mut [Self], row: Row<'_, T>, streaming: bool);
+}
+impl Out for f64 {
+    fn write<T: Real>(dst: &mut [f64], row: Row<'_, T>, streaming: bool) {
+        T::write_row_simd(dst, row, streaming)
+    }
+}
+impl Out for f32 {
+    fn write<T: Real>(dst: &mut [f32], row: Row<'_, T>, _streaming: bool) {
+        T::write_row_f32(dst, row)
+    }
+}
+
+/// A row into f32 output: a copy for an f32 engine, a narrowing for an f64 one.
+fn write_row_f32_plain<T: Real>(dst: &mut [f32], row: Row<'_, T>) {
+    let f = |v: T| -> f32 { Into::<f64>::into(v) as f32 };
+    match row {
+        Row::Plain(v) => dst.iter_mut().zip(v).for_each(|(d, &v)| *d = f(v)),
+        Row::Re(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = f(c.re)),
+        Row::Im(v) => dst.iter_mut().zip(v).for_each(|(d, c)| *d = f(c.im)),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn write_row_f32_avx2<T: Real>(dst: &mut [f32], row: Row<'_, T>) {
+    write_row_f32_plain(dst, row);
 }
 
 /// Widening row copies with AVX2 non-temporal stores: the output of a large batch goes
@@ -384,6 +461,34 @@ mod stream {
         }
         if NT {
             _mm_sfence();
+        }
+    }
+
+    /// The real (`im = false`) or imaginary parts of a complex f32 row into `dst`, 8 values
+    /// per step.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn f32_part(dst: &mut [f32], v: &[Complex<f32>], im: bool) {
+        let n = dst.len();
+        let body = n / 8 * 8;
+        // SAFETY: plain AVX2 constant.
+        let idx = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+        for i in (0..body).step_by(8) {
+            // SAFETY: complex i..i+8 (16 floats) lie within v, i + 8 ≤ n = dst.len().
+            unsafe {
+                let p = v.as_ptr().add(i) as *const f32;
+                let a = _mm256_permutevar8x32_ps(_mm256_loadu_ps(p), idx);
+                let b = _mm256_permutevar8x32_ps(_mm256_loadu_ps(p.add(8)), idx);
+                // a = re0..3 | im0..3, b = re4..7 | im4..7.
+                let part = if im {
+                    _mm256_permute2f128_ps(a, b, 0x31)
+                } else {
+                    _mm256_permute2f128_ps(a, b, 0x20)
+                };
+                _mm256_storeu_ps(dst.as_mut_ptr().add(i), part);
+            }
+        }
+        for (d, c) in dst[body..].iter_mut().zip(&v[body..n]) {
+            *d = if im { c.im } else { c.re };
         }
     }
 
@@ -813,11 +918,17 @@ impl<T: Real> Engine<T> {
         }
     }
 
-    fn transform(&self, plan: &CwtPlan, signals: &[f64], window: Range<usize>, out: &mut [f64]) {
+    fn transform<O: Out>(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [O],
+    ) {
         let w = window.len();
         let per_signal = plan.scales().len() * w;
         // Outputs beyond the last-level cache go to memory with non-temporal stores.
-        let streaming = out.len() * 8 > STREAMING_BYTES;
+        let streaming = std::mem::size_of_val(out) > STREAMING_BYTES;
         signals
             .par_chunks_exact(self.len)
             .zip(out.par_chunks_exact_mut(per_signal))
@@ -825,8 +936,7 @@ impl<T: Real> Engine<T> {
                 || self.take_scratch(w),
                 |sc, (x, o)| {
                     self.signal(x, &window, sc, false, |s, row| {
-                        let dst = &mut o[s * w..(s + 1) * w];
-                        T::write_row_simd(dst, row, streaming)
+                        O::write(&mut o[s * w..(s + 1) * w], row, streaming)
                     })
                 },
             );
@@ -990,6 +1100,46 @@ mod tests {
                 u * 10f32.powi((i % 7) as i32 - 3)
             })
             .collect()
+    }
+
+    #[test]
+    fn f32_output_is_the_f64_output_rounded_to_f32() {
+        // Both precisions, both discretisations, direct and FFT scales, a window, odd sizes.
+        let scales = [1.0, 2.5, 10.0, 33.3, 97.0];
+        let cpu = CpuCwt::new();
+        for (n, b, window) in [
+            (37usize, 3usize, 0..37),
+            (1000, 2, 13..987),
+            (4099, 1, 0..4099),
+        ] {
+            let x: Vec<f64> = values(n * b, 9).into_iter().map(f64::from).collect();
+            for precision in [Precision::F32, Precision::F64] {
+                for disc in [
+                    Discretisation::Sampled,
+                    Discretisation::Pywt { precision: 10 },
+                ] {
+                    let plan = CwtPlan::try_new(&scales, n, disc, precision).unwrap();
+                    let len = b * scales.len() * window.len();
+                    let mut wide = vec![f64::NAN; len];
+                    let mut narrow = vec![f32::NAN; len];
+                    cpu.transform(&plan, &x, window.clone(), &mut wide).unwrap();
+                    cpu.transform_f32(&plan, &x, window.clone(), &mut narrow)
+                        .unwrap();
+                    for (i, (w, f)) in wide.iter().zip(&narrow).enumerate() {
+                        assert_eq!(
+                            (*w as f32).to_bits(),
+                            f.to_bits(),
+                            "n {n}, {precision:?}, {disc:?}, element {i}"
+                        );
+                    }
+                    let mut short = vec![0.0f32; len - 1];
+                    assert!(
+                        cpu.transform_f32(&plan, &x, window.clone(), &mut short)
+                            .is_err()
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -263,6 +263,27 @@ pub trait CwtBackend: Send + Sync {
         out: &mut [f64],
     ) -> Result<(), CwtError>;
 
+    /// [`Self::transform`] into f32 output: half the memory and bandwidth of f64, for maps
+    /// that need no more than single precision. The default transforms into f64 and
+    /// narrows; the CPU backend writes f32 directly (a copy for a `Precision::F32` plan).
+    ///
+    /// # Errors
+    /// As [`Self::transform`].
+    fn transform_f32(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f32],
+    ) -> Result<(), CwtError> {
+        let mut wide = vec![0.0; out.len()];
+        self.transform(plan, signals, window, &mut wide)?;
+        for (o, w) in out.iter_mut().zip(&wide) {
+            *o = *w as f32;
+        }
+        Ok(())
+    }
+
     /// Fused reduction: for each signal b and weight k, the peak over the scales and
     /// `window` of `|reference + weights[k] · W(signal_b)|` (reference S × W, zero if `None`).
     /// Ties go to the first element in (scale, sample) row-major order. Whole maps are never

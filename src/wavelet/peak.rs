@@ -66,11 +66,11 @@ pub fn check_peaks_args(
 ///
 /// # Errors
 /// [`CwtError::LengthMismatch`].
-pub fn check_transform_out(
+pub fn check_transform_out<O>(
     plan: &CwtPlan,
     batch: usize,
     window: &Range<usize>,
-    out: &[f64],
+    out: &[O],
 ) -> Result<(), CwtError> {
     let expected = batch * plan.scales().len() * window.len();
     if out.len() != expected {
