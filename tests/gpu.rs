@@ -301,6 +301,34 @@ fn check_peak_ties(backend: &dyn CwtBackend) {
     }
 }
 
+/// `transform_f32` gives exactly `transform`'s coefficients rounded to f32 (an f32 plan
+/// computes in f32, so the f64 output is an exact widening), and checks its length.
+fn check_f32_output(backend: &dyn CwtBackend) {
+    let scales = [1.0, 10.0, 97.0];
+    for (b, len, window) in batch_cases() {
+        let p = plan(&scales, len, Discretisation::Sampled, Precision::F32);
+        let x = signals(b, len, 5);
+        let n = b * scales.len() * window.len();
+        let mut wide = vec![f64::NAN; n];
+        let mut narrow = vec![f32::NAN; n];
+        backend
+            .transform(&p, &x, window.clone(), &mut wide)
+            .unwrap();
+        backend
+            .transform_f32(&p, &x, window.clone(), &mut narrow)
+            .unwrap();
+        for (i, (w, f)) in wide.iter().zip(&narrow).enumerate() {
+            assert_eq!(
+                (*w as f32).to_bits(),
+                f.to_bits(),
+                "(B, N) = ({b}, {len}), {i}"
+            );
+        }
+        let mut short = vec![0.0f32; n + 1];
+        assert!(backend.transform_f32(&p, &x, window, &mut short).is_err());
+    }
+}
+
 macro_rules! cwt_suite {
     ($m:ident, $make:expr) => {
         mod $m {
@@ -334,6 +362,12 @@ macro_rules! cwt_suite {
             fn peak_ties_go_to_the_first_in_row_major_order() {
                 let Some(b) = $make() else { return };
                 check_peak_ties(b);
+            }
+
+            #[test]
+            fn f32_output_equals_the_f64_output_rounded() {
+                let Some(b) = $make() else { return };
+                check_f32_output(b);
             }
         }
     };

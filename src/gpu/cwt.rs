@@ -543,15 +543,29 @@ impl GpuCwt {
         Ok(())
     }
 
+    /// [`CwtBackend::transform`] into f64 or f32 output, arguments checked.
+    fn transform_checked<O: From<f32>>(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [O],
+    ) -> Result<(), CwtError> {
+        Self::check_precision(plan)?;
+        let b = plan.check_batch(signals, &window)?;
+        check_transform_out(plan, b, &window, out)?;
+        Ok(self.transform_filters(PlanKey::of(plan), plan.filters(), signals, window, out)?)
+    }
+
     /// The transform of a batch with an explicit filter bank (the trait method supplies the
     /// plan's). `signals` is B × len, `out` B × S × W.
-    fn transform_filters(
+    fn transform_filters<O: From<f32>>(
         &self,
         key: PlanKey,
         filters: &[Fir],
         signals: &[f64],
         window: Range<usize>,
-        out: &mut [f64],
+        out: &mut [O],
     ) -> Result<(), GpuError> {
         let len = key.len;
         let b_total = signals.len() / len;
@@ -650,7 +664,7 @@ impl GpuCwt {
                                 .iter_mut()
                                 .zip(&got[src..src + ns * w])
                             {
-                                *o = f64::from(v);
+                                *o = O::from(v);
                             }
                         }
                     })?;
@@ -882,10 +896,18 @@ impl CwtBackend for GpuCwt {
         window: Range<usize>,
         out: &mut [f64],
     ) -> Result<(), CwtError> {
-        Self::check_precision(plan)?;
-        let b = plan.check_batch(signals, &window)?;
-        check_transform_out(plan, b, &window, out)?;
-        Ok(self.transform_filters(PlanKey::of(plan), plan.filters(), signals, window, out)?)
+        self.transform_checked(plan, signals, window, out)
+    }
+
+    /// The kernel's f32 coefficients as they are read back (no widening).
+    fn transform_f32(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        out: &mut [f32],
+    ) -> Result<(), CwtError> {
+        self.transform_checked(plan, signals, window, out)
     }
 
     fn peaks(
