@@ -640,17 +640,9 @@ impl Engine<'_> {
             } else {
                 rs.len()
             };
-            let peaks = match self.store.load(&key) {
-                Some(p) if p.len() == expected => {
-                    self.resumed += 1;
-                    p
-                }
-                _ => {
-                    let p = self.null_chunk(setup, &amp_h, y_h, rs.clone())?;
-                    self.store.save(&key, &p).map_err(RunError::Journal)?;
-                    p
-                }
-            };
+            let peaks = self.stored_or(&key, expected, |e| {
+                e.null_chunk(setup, &amp_h, y_h, rs.clone())
+            })?;
             if self.direct {
                 for (e, per_level) in peaks.chunks(rs.len()).enumerate() {
                     null_di[e].extend(per_level.iter().map(|p| p.value));
@@ -683,6 +675,52 @@ impl Engine<'_> {
         self.backend
             .peaks(&setup.plan, sig, setup.window.clone(), None, &[1.0], out)?;
         Ok(())
+    }
+
+    /// The peaks of chunk `key` from the store when it holds `expected` of them, else
+    /// computed by `compute` and saved before they are used.
+    fn stored_or(
+        &mut self,
+        key: &ChunkKey,
+        expected: usize,
+        compute: impl FnOnce(&mut Self) -> Result<Vec<Peak>, RunError>,
+    ) -> Result<Vec<Peak>, RunError> {
+        if let Some(p) = self.store.load(key).filter(|p| p.len() == expected) {
+            self.resumed += 1;
+            return Ok(p);
+        }
+        let p = compute(self)?;
+        self.store.save(key, &p).map_err(RunError::Journal)?;
+        Ok(p)
+    }
+
+    /// The indicator peaks of realisations `rs`, `[i · C·E + c · E + e]` for realisation
+    /// `rs.start + i`, case c, noise level e.
+    fn mc_chunk(
+        &mut self,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+        rs: Range<usize>,
+    ) -> Result<Vec<Peak>, RunError> {
+        let study = self.study;
+        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
+        let t = Instant::now();
+        // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
+        let noises = noise_pairs(
+            seed,
+            k,
+            n,
+            rs,
+            Purpose::BaselineNoise,
+            Purpose::DamagedNoise,
+        );
+        self.timings.noise_s += elapsed(t);
+        Ok(if self.direct {
+            self.direct_peaks(setup, passes, &noises)?
+        } else {
+            self.crn_peaks(setup, &noises)?
+        }
+        .concat())
     }
 
     /// The null peaks of pairs `rs`: direct, every noise level's (level-major); CRN, those of
@@ -744,7 +782,6 @@ impl Engine<'_> {
         passes: &[PassRecord],
     ) -> Result<Vec<Cell>, RunError> {
         let study = self.study;
-        let (seed, k, n) = (study.seed, study.baseline_passes as u64, setup.n);
         let n_eps = study.noise_levels.len();
         let x = &passes[setup.healthy].front_bogie_x_m;
         let mut cells = vec![Cell::default(); setup.cases.len() * n_eps];
@@ -758,33 +795,9 @@ impl Engine<'_> {
             };
             let per_realisation = setup.cases.len() * n_eps;
             // peaks[i · C·E + c · E + e] for realisation rs.start + i.
-            let peaks = match self.store.load(&key) {
-                Some(p) if p.len() == rs.len() * per_realisation => {
-                    self.resumed += 1;
-                    p
-                }
-                _ => {
-                    let t = Instant::now();
-                    // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
-                    let noises = noise_pairs(
-                        seed,
-                        k,
-                        n,
-                        rs.clone(),
-                        Purpose::BaselineNoise,
-                        Purpose::DamagedNoise,
-                    );
-                    self.timings.noise_s += elapsed(t);
-                    let p: Vec<Peak> = if self.direct {
-                        self.direct_peaks(setup, passes, &noises)?
-                    } else {
-                        self.crn_peaks(setup, &noises)?
-                    }
-                    .concat();
-                    self.store.save(&key, &p).map_err(RunError::Journal)?;
-                    p
-                }
-            };
+            let peaks = self.stored_or(&key, rs.len() * per_realisation, |e| {
+                e.mc_chunk(setup, passes, rs.clone())
+            })?;
             let t = Instant::now();
             for per_r in peaks.chunks(per_realisation) {
                 for (c, case) in setup.cases.iter().enumerate() {

@@ -264,7 +264,30 @@ trait Real: FftNum + Into<f64> + Default {
     /// N = 4096 × 41, batch 1: the explicit shuffle beats the compiler's vectorisation of
     /// the strided `c.re` / `c.im` copy by about 3 %; writing both rows of a pair in one pass
     /// was 3 % slower than two passes.)
-    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool);
+    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe {
+                    if streaming {
+                        Self::row_avx2::<true>(dst, row)
+                    } else {
+                        Self::row_avx2::<false>(dst, row)
+                    }
+                };
+                return;
+            }
+        }
+        let _ = streaming;
+        write_row_plain(dst, row);
+    }
+    /// The AVX2 kernel of [`Self::write_row_simd`] (`NT`: non-temporal stores).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn row_avx2<const NT: bool>(dst: &mut [f64], row: Row<'_, Self>);
     /// A row into f32 output ([`Out`] for f32), AVX2 when the CPU has it.
     fn write_row_f32(dst: &mut [f32], row: Row<'_, Self>) {
         #[cfg(target_arch = "x86_64")]
@@ -309,46 +332,20 @@ impl Real for f32 {
         }
         multiply_plain(out, a, b);
     }
-    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                unsafe {
-                    if streaming {
-                        stream::f32_row::<true>(dst, row)
-                    } else {
-                        stream::f32_row::<false>(dst, row)
-                    }
-                };
-                return;
-            }
-        }
-        let _ = streaming;
-        write_row_plain(dst, row);
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn row_avx2<const NT: bool>(dst: &mut [f64], row: Row<'_, Self>) {
+        // SAFETY: the caller checked AVX2.
+        unsafe { stream::f32_row::<NT>(dst, row) }
     }
 }
 impl Real for f64 {
     fn round_from(v: f64) -> Self {
         v
     }
-    fn write_row_simd(dst: &mut [f64], row: Row<'_, Self>, streaming: bool) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                unsafe {
-                    if streaming {
-                        stream::f64_row::<true>(dst, row)
-                    } else {
-                        stream::f64_row::<false>(dst, row)
-                    }
-                };
-                return;
-            }
-        }
-        let _ = streaming;
-        write_row_plain(dst, row);
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn row_avx2<const NT: bool>(dst: &mut [f64], row: Row<'_, Self>) {
+        // SAFETY: the caller checked AVX2.
+        unsafe { stream::f64_row::<NT>(dst, row) }
     }
 }
 
@@ -384,8 +381,9 @@ unsafe fn write_row_f32_avx2<T: Real>(dst: &mut [f32], row: Row<'_, T>) {
     write_row_f32_plain(dst, row);
 }
 
-/// Widening row copies with AVX2 non-temporal stores: the output of a large batch goes
-/// straight to memory instead of being read into the cache first.
+/// The explicit AVX2 kernels: widening row copies (with non-temporal stores, so that the
+/// output of a large batch goes straight to memory instead of being read into the cache
+/// first, or ordinary ones), the f32 real/imaginary row split and the complex f32 product.
 #[cfg(target_arch = "x86_64")]
 mod stream {
     use std::arch::x86_64::*;
@@ -895,7 +893,7 @@ impl<T: Real> Engine<T> {
                 } => {
                     let g = &self.groups[*group];
                     let work = &mut sc.work[..g.size];
-                    multiply(work, &sc.spectra[*group], spectrum);
+                    T::multiply_simd(work, &sc.spectra[*group], spectrum);
                     g.inverse.process_with_scratch(work, &mut sc.fft_scratch);
                     let out = &work[window.clone()];
                     emit(s, Row::Re(out));
@@ -1053,12 +1051,8 @@ unsafe fn direct_row_avx2<T: Real>(taps: &[T], x: &[T], row: &mut [T]) {
     direct_row_plain(taps, x, row);
 }
 
-/// `out = a · b` elementwise (complex).
-fn multiply<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
-    T::multiply_simd(out, a, b);
-}
-
-/// [`multiply`] for any `T`: AVX2 by the compiler's vectorisation.
+/// `out = a · b` elementwise (complex) for any `T`: AVX2 by the compiler's vectorisation
+/// (the default of [`Real::multiply_simd`]).
 fn multiply_auto<T: Real>(out: &mut [Complex<T>], a: &[Complex<T>], b: &[Complex<T>]) {
     #[cfg(target_arch = "x86_64")]
     {
