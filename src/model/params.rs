@@ -359,6 +359,23 @@ impl ModelParams {
     pub fn span_m(&self) -> f64 {
         self.bridge.elements as f64 * self.element_length_m()
     }
+
+    /// The shortest track margins (before, after the bridge), m, that a pass at up to
+    /// `max_speed_mps` of this model's train needs (the solver's own rule, `solver::pass`):
+    /// the last wheel starts `approach + train length` before the left support, the leading
+    /// wheel ends `train length + v·free_vibration` (plus a step) past the right support, and a
+    /// clearance of 4 rail elements is kept from each clamped rail end. For the paper pass:
+    /// 25.6 m and 48.9 m (the defaults are 30 and 60).
+    pub fn required_margins_m(&self, max_speed_mps: f64) -> (f64, f64) {
+        let v = &self.vehicle;
+        let cars = self.train.cars.max(1) as f64;
+        let train = (cars - 1.0) * v.car_length_m() + v.bogie_spacing_m + v.axle_spacing_m;
+        let clear = 4.0 * self.element_length_m();
+        let s = &self.simulation;
+        let before = s.approach_m + train + clear;
+        let after = train + max_speed_mps * (s.free_vibration_s + s.dt_s) + clear;
+        (before, after)
+    }
 }
 
 #[cfg(test)]

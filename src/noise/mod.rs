@@ -3,10 +3,13 @@
 //!
 //! - [`stream`]: the ChaCha8 stream of one (seed, [`Purpose`], realisation, slot) and our own
 //!   Box–Muller standard normals (values pinned by a golden test).
+//! - [`factors`]: the distributions of pass-to-pass factors (speed, payload, temperature, …)
+//!   and their draws.
 //! - [`irregularity`]: vertical rail irregularity spectra (FRA, German, tables) and their
 //!   random realisations (spectral representation).
 //! - [`measurement`]: y + ε·a·n, the [`NoiseAmplitude`] a of a clean signal for the noise
 //!   references `std | rms | peak | pointwise` (one number per signal, or one per sample).
+pub mod factors;
 pub mod irregularity;
 pub mod measurement;
 pub mod stream;

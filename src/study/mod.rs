@@ -13,6 +13,7 @@
 //! | [`damage`] | the one damage-zone rule (model files, study files, `--damage-elements`) and positions → elements |
 //! | [`diag`] | problems as `path:line:col: field: rule, got value`, and the one snippet rule |
 //! | [`types`] | the validated [`Study`] and its parts |
+//! | [`variability`] | robustness studies: `[variability]` and `[analysis]`, pass-to-pass factors, the site's rail profile, configurations |
 //! | [`grid`] | the scenario grid ([`Scenario`]) and the study's one-paragraph summary |
 //! | [`run`] | the Monte Carlo engine, one file per phase (`run/passes.rs`, `run/monte_carlo.rs`, `run/tabulate.rs`, `run/maps.rs`, `run/chunks.rs`) |
 //! | [`results`] | what a run produces, in memory |
@@ -26,6 +27,7 @@ pub mod run;
 pub mod spec;
 pub mod types;
 pub mod validate;
+pub mod variability;
 
 pub use diag::{Diagnostics, Problem, StudyErrors};
 pub use grid::Scenario;

@@ -51,6 +51,9 @@ pub struct RawStudy {
     pub noise: Option<Spanned<RawNoise>>,
     pub wavelet: Option<Spanned<RawWavelet>>,
     pub outputs: Option<Spanned<RawOutputs>>,
+    /// Robustness studies (`study::variability`).
+    pub variability: Option<Spanned<super::variability::RawVariability>>,
+    pub analysis: Option<Spanned<super::variability::RawAnalysis>>,
     // The model sections share the model-file schema and are read by its tables
     // (`study::model_spec::read_study_sections`), not here.
     pub vehicle: Option<serde::de::IgnoredAny>,

@@ -113,6 +113,9 @@ pub struct Study {
     /// The study seed of every random stream.
     pub seed: u64,
     pub outputs: Outputs,
+    /// Pass-to-pass variability (`[variability]`); `None`: every pass of a scenario is the
+    /// same clean pass and only the measurement noise is random.
+    pub variability: Option<super::variability::Variability>,
 }
 
 impl Study {

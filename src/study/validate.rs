@@ -470,6 +470,99 @@ impl Study {
         );
 
         let speeds_mps = speeds(&raw, &model, &mut c);
+        let mut model = model;
+        let study_dir = path.parent().unwrap_or(Path::new("."));
+        let variability =
+            if raw.variability.is_some() {
+                // One nominal speed: its spread is variability.speed_kmh.
+                if let Some(v) = raw.variability.as_ref()
+                    && v.get_ref().speed_kmh.is_some()
+                    && let Some(sp) = raw.speeds_kmh.as_ref().or(raw.speeds_mps.as_ref())
+                {
+                    c.at(
+                    sp,
+                    if raw.speeds_kmh.is_some() { "speeds_kmh" } else { "speeds_mps" },
+                    "a variability study has one nominal speed, given by variability.speed_kmh; \
+                     remove the grid's speeds",
+                    c.written(sp),
+                );
+                }
+                if let Some(sp) = &speeds_mps
+                    && sp.len() > 1
+                {
+                    let span = raw
+                        .speeds_kmh
+                        .as_ref()
+                        .or(raw.speeds_mps.as_ref())
+                        .map_or(0..0, |s| s.span());
+                    c.d.at(
+                        span,
+                        "speeds_kmh",
+                        "a variability study has one nominal speed (its spread is \
+                     variability.speed_kmh)",
+                        format!("{} speeds", sp.len()),
+                    );
+                }
+                let nominal = speeds_mps
+                    .as_ref()
+                    .and_then(|s| s.first().copied())
+                    .unwrap_or(model.simulation.speed_mps);
+                let cars = (model.train.cars, written.span("train", "cars").is_some());
+                let v = super::variability::validate(
+                    raw.variability.as_ref(),
+                    raw.analysis.as_ref(),
+                    nominal,
+                    cars,
+                    study_dir,
+                    &mut c.d,
+                );
+                if let Some(Some(v)) = &v {
+                    model.train.cars = v.cars;
+                }
+                v
+            } else {
+                super::variability::validate(
+                    None,
+                    raw.analysis.as_ref(),
+                    0.0,
+                    (1, false),
+                    study_dir,
+                    &mut c.d,
+                )
+            };
+        // Track margins long enough for the fastest pass and the whole train, unless the
+        // study fixes them (README "Study files").
+        let fastest = match (&variability, &speeds_mps) {
+            (Some(Some(v)), _) => Some(v.speed_mps.support().1),
+            (_, Some(sp)) => sp.iter().copied().reduce(f64::max),
+            _ => None,
+        };
+        if let Some(v_max) = fastest {
+            let (before, after) = model.required_margins_m(v_max);
+            for (field, need, margin) in [
+                ("margin_before_m", before, &mut model.track.margin_before_m),
+                ("margin_after_m", after, &mut model.track.margin_after_m),
+            ] {
+                match written.span("track", field) {
+                    None => *margin = margin.max(need.ceil()),
+                    Some(span) if *margin < need => {
+                        let got = c.d.written(span.clone());
+                        c.d.at(
+                            span,
+                            &format!("track.{field}"),
+                            &format!(
+                                "is too short for the fastest pass ({:.1} km/h) and the train: \
+                                 need at least {need:.3} m (or leave it out: it is then sized \
+                                 automatically)",
+                                crate::model::mps_to_kmh(v_max)
+                            ),
+                            got,
+                        );
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
         let (damage_levels, damage_locations) = damage(raw.damage.as_ref(), &model, &mut c);
         let (noise_levels, noise_reference, noise_window) =
             noise(raw.noise.as_ref(), &model, &mut c);
@@ -507,6 +600,7 @@ impl Study {
                 method,
                 seed,
                 outputs: outputs?,
+                variability: variability?,
             })
         })();
         // Report in the order of the file (problems without a location first).
