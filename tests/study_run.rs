@@ -750,3 +750,103 @@ fn dead_load_sag_in_a_study_raises_the_noise_free_indicator() {
         sag.scenarios[0].di_noise_free
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Variability studies (the ensemble engine).
+// ---------------------------------------------------------------------------------------------
+
+/// Every float of a row, bit for bit.
+fn rows_bits(r: &StudyResults) -> Vec<Vec<u64>> {
+    r.scenarios.iter().map(row_bits).collect()
+}
+
+/// With every factor fixed, a variability study is the plain study with K baseline passes:
+/// the same rows, bit for bit (the configuration runs on the plain engine).
+#[test]
+fn variability_with_every_factor_fixed_gives_the_plain_study() {
+    let base = toml("[0.0, 0.05, 0.1]", "[0.0, 0.02]", 30, 30, "");
+    let plain = run_in_pool(
+        &study(&base.replace("seed = 11", "seed = 11\nbaseline_passes = 3")),
+        2,
+        64,
+    );
+    let fixed = format!(
+        "{}\n[variability]\nname = \"fixed\"\nbaseline_passes = 3\nspeed_kmh = 120\n\
+         payload_kg = 0\ntemperature_c = 20\n",
+        base.replace("speeds_kmh = [120]\n", "")
+    );
+    let var = run_in_pool(&study(&fixed), 2, 64);
+    assert_eq!(var.configurations, ["fixed"]);
+    assert_eq!(rows_bits(&var), rows_bits(&plain));
+}
+
+/// The ensemble engine itself (forced by the position domain, every factor fixed, so the grid
+/// is the time samples) against the plain engine's direct path: the same DIs to rounding.
+#[test]
+fn ensemble_engine_with_fixed_factors_matches_the_plain_engine() {
+    let base = toml("[0.0, 0.05, 0.1]", "[0.0, 0.01, 0.03]", 30, 30, "method = \"direct\"");
+    let plain = run_in_pool(
+        &study(&base.replace("seed = 11", "seed = 11\nbaseline_passes = 2")),
+        2,
+        64,
+    );
+    let forced = format!(
+        "{base}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n"
+    );
+    let ens = run_in_pool(&study(&forced), 2, 64);
+    assert_eq!(ens.scenarios.len(), plain.scenarios.len());
+    for (a, b) in ens.scenarios.iter().zip(&plain.scenarios) {
+        for (what, x, y) in [
+            ("threshold", a.threshold, b.threshold),
+            ("di_mean", a.di_mean, b.di_mean),
+            ("di_max", a.di_max, b.di_max),
+            ("di_noise_free", a.di_noise_free, b.di_noise_free),
+        ] {
+            assert!(
+                (x - y).abs() <= 1e-9 * y.abs().max(1e-12),
+                "level {} noise {}: {what} {x} vs plain {y}",
+                a.damage_level,
+                a.noise_level
+            );
+        }
+        assert_eq!(a.detections, b.detections, "level {}", a.damage_level);
+        // The grid's x₀ + j·v·dt against the pass's own x(t): the same place to rounding.
+        assert!(
+            (a.noise_free_x_m - b.noise_free_x_m).abs() < 1e-9
+                || (a.noise_free_x_m.is_nan() && b.noise_free_x_m.is_nan()),
+            "noise-free x {} vs {}",
+            a.noise_free_x_m,
+            b.noise_free_x_m
+        );
+    }
+}
+
+/// A variability study with random factors gives the same bits on one thread with small
+/// chunks as on two threads with large ones.
+#[test]
+fn variability_results_do_not_depend_on_threads_or_chunks() {
+    let src = format!(
+        "{}\n[variability]\nbaseline_passes = 2\nspeed_kmh = {{ mean = 120, std = 2 }}\n\
+         payload_kg = {{ uniform = [0, 3000] }}\n[variability.track_profile]\nspectrum = \
+         {{ values = [\"fra:5\", \"fra:6\"] }}\n",
+        toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, "").replace("speeds_kmh = [120]\n", "")
+    );
+    let s = study(&src);
+    let a = run_in_pool(&s, 1, 4);
+    let b = run_in_pool(&s, 2, 64);
+    assert_eq!(rows_bits(&a), rows_bits(&b));
+    // (Debug text: NaN == NaN, every float to the last digit.)
+    assert_eq!(
+        format!("{:?}", a.realisations),
+        format!("{:?}", b.realisations)
+    );
+    // The speed, payload and profile really vary: the healthy control's noise-free DI and
+    // the tested passes' factors differ between realisations.
+    let speeds: Vec<f64> = a
+        .realisations
+        .iter()
+        .filter_map(|r| r.tested.map(|f| f.speed_mps))
+        .collect();
+    assert!(speeds.windows(2).any(|w| w[0] != w[1]), "speeds {speeds:?}");
+    assert!(a.scenarios[0].threshold > 0.0);
+}

@@ -153,6 +153,7 @@ mod tests {
 
     fn key(start: usize) -> ChunkKey {
         ChunkKey {
+            configuration: 0,
             speed_index: 1,
             null: false,
             start,

@@ -16,7 +16,7 @@ use super::table::{Column, Table};
 use super::{OutputError, meta};
 use crate::model::mps_to_kmh;
 use crate::study::Study;
-use crate::study::results::StudyResults;
+use crate::study::results::{PassFactors, StudyResults};
 use crate::wavelet::pseudo_frequency_hz;
 
 /// The key–value metadata every file of the dataset carries.
@@ -66,6 +66,14 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
     let n = rows.len();
     let t = Table::new()
         .with("scenario", i(|r| r.scenario))
+        .with(
+            "variability",
+            Column::Str(
+                rows.iter()
+                    .map(|r| results.configurations[r.configuration].clone())
+                    .collect(),
+            ),
+        )
         .with("speed_index", i(|r| r.speed_index))
         .with("speed_mps", f(|r| r.speed_mps))
         .with("speed_kmh", f(|r| mps_to_kmh(r.speed_mps)))
@@ -140,6 +148,14 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.summary;
     let n = rows.len();
     let t = Table::new()
+        .with(
+            "variability",
+            Column::Str(
+                rows.iter()
+                    .map(|r| results.configurations[r.configuration].clone())
+                    .collect(),
+            ),
+        )
         .with(
             "noise_index",
             Column::I64(rows.iter().map(|r| r.noise_index as i64).collect()),
@@ -239,7 +255,74 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
             "detected",
             Column::Bool(rows.iter().map(|r| r.detected).collect()),
         );
+    // A variability study: the tested pass's drawn factors beside each realisation.
+    let t = if rows.iter().any(|r| r.tested.is_some()) {
+        let f = |g: fn(&PassFactors) -> f64| {
+            Column::F64(
+                rows.iter()
+                    .map(|r| r.tested.as_ref().map_or(f64::NAN, g))
+                    .collect(),
+            )
+        };
+        factor_columns(t, &f, "tested_")
+    } else {
+        t
+    };
     with_meta(t, &metadata(study, results))
+}
+
+/// The columns of a pass's factors, each named `prefix` + the factor's name.
+fn factor_columns(t: Table, f: &dyn Fn(fn(&PassFactors) -> f64) -> Column, prefix: &str) -> Table {
+    t.with(&format!("{prefix}speed_kmh"), f(|p| mps_to_kmh(p.speed_mps)))
+        .with(&format!("{prefix}payload_kg"), f(|p| p.payload_kg))
+        .with(
+            &format!("{prefix}primary_stiffness_factor"),
+            f(|p| p.primary_stiffness_factor),
+        )
+        .with(
+            &format!("{prefix}secondary_stiffness_factor"),
+            f(|p| p.secondary_stiffness_factor),
+        )
+        .with(
+            &format!("{prefix}primary_damping_factor"),
+            f(|p| p.primary_damping_factor),
+        )
+        .with(
+            &format!("{prefix}secondary_damping_factor"),
+            f(|p| p.secondary_damping_factor),
+        )
+        .with(&format!("{prefix}temperature_c"), f(|p| p.temperature_c))
+        .with(&format!("{prefix}profile_rms_m"), f(|p| p.profile_rms_m))
+}
+
+/// `passes.parquet` (variability studies with `realisations.parquet`): every simulated pass
+/// with its drawn factors.
+pub fn passes_table(study: &Study, results: &StudyResults) -> Table {
+    let rows = &results.passes;
+    let t = Table::new()
+        .with(
+            "variability",
+            Column::Str(
+                rows.iter()
+                    .map(|r| results.configurations[r.configuration].clone())
+                    .collect(),
+            ),
+        )
+        .with(
+            "realisation",
+            Column::I64(rows.iter().map(|r| r.realisation as i64).collect()),
+        )
+        .with("null", Column::Bool(rows.iter().map(|r| r.null).collect()))
+        .with(
+            "role",
+            Column::Str(rows.iter().map(|r| r.role.to_string()).collect()),
+        )
+        .with(
+            "index",
+            Column::I64(rows.iter().map(|r| r.index as i64).collect()),
+        );
+    let f = |g: fn(&PassFactors) -> f64| Column::F64(rows.iter().map(|r| g(&r.factors)).collect());
+    with_meta(factor_columns(t, &f, ""), &metadata(study, results))
 }
 
 /// `signals.parquet`: the clean passes, long form (one row per pass and sample).
@@ -337,6 +420,9 @@ pub fn write_tables(
     put("summary.parquet", summary_table(study, results))?;
     if study.outputs.realisations {
         put("realisations.parquet", realisations_table(study, results))?;
+        if !results.passes.is_empty() {
+            put("passes.parquet", passes_table(study, results))?;
+        }
     }
     if study.outputs.signals {
         put("signals.parquet", signals_table(study, results))?;

@@ -9,8 +9,10 @@ use std::ops::Range;
 /// detectability statistics (DESIGN.md §4).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioRow {
-    /// Index into the study's scenario grid.
+    /// Index into the study's scenario grid (configuration-major in a variability study).
     pub scenario: usize,
+    /// Index into [`StudyResults::configurations`] (0 without variability).
+    pub configuration: usize,
     pub speed_index: usize,
     pub speed_mps: f64,
     pub location_index: usize,
@@ -55,6 +57,8 @@ pub struct ScenarioRow {
 /// Minimum detectable damage for one noise level, speed and location.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SummaryRow {
+    /// Index into [`StudyResults::configurations`].
+    pub configuration: usize,
     pub noise_index: usize,
     pub noise_level: f64,
     pub speed_index: usize,
@@ -88,6 +92,38 @@ pub struct RealisationRow {
     pub x_hat_m: f64,
     pub hit: bool,
     pub detected: bool,
+    /// The tested pass's drawn factors (variability studies).
+    pub tested: Option<PassFactors>,
+}
+
+/// The factors one pass was simulated with (drawn or nominal).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassFactors {
+    pub speed_mps: f64,
+    pub payload_kg: f64,
+    pub primary_stiffness_factor: f64,
+    pub secondary_stiffness_factor: f64,
+    pub primary_damping_factor: f64,
+    pub secondary_damping_factor: f64,
+    /// °C (NaN when the study has no temperature factor).
+    pub temperature_c: f64,
+    /// RMS of the rail profile the pass rode over, along the whole rail line, m (0 for a
+    /// level rail).
+    pub profile_rms_m: f64,
+}
+
+/// One simulated pass of a variability study, for `passes.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassDraw {
+    pub configuration: usize,
+    /// The realisation, or the null pair for a null pass.
+    pub realisation: usize,
+    pub null: bool,
+    /// `baseline` (k) or `tested`.
+    pub role: &'static str,
+    /// The baseline pass index k (0 for a tested pass).
+    pub index: usize,
+    pub factors: PassFactors,
 }
 
 /// A clean simulated pass (front bogie signal).
@@ -153,7 +189,7 @@ pub struct Timings {
 }
 
 /// Which backend ran and why.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct BackendInfo {
     /// `cpu` or `gpu`.
     pub name: String,
@@ -168,6 +204,10 @@ pub struct BackendInfo {
 /// Everything a run produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyResults {
+    /// The variability configurations, by name (`["none"]` without variability).
+    pub configurations: Vec<String>,
+    /// Every pass of a variability study with its draws (when realisations are written).
+    pub passes: Vec<PassDraw>,
     pub backend: BackendInfo,
     /// `crn` or `direct`.
     pub method: String,

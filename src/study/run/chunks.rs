@@ -14,6 +14,8 @@ use crate::wavelet::Peak;
 /// speed. Within one run (one study, backend and chunk size) a key names one result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ChunkKey {
+    /// The variability configuration (0 without variability).
+    pub configuration: usize,
     pub speed_index: usize,
     pub null: bool,
     pub start: usize,
@@ -24,6 +26,7 @@ impl ChunkKey {
     /// The key of the chunk of `realisations` (null pairs when `null`) of speed `speed_index`.
     pub fn new(speed_index: usize, null: bool, realisations: &Range<usize>) -> Self {
         Self {
+            configuration: 0,
             speed_index,
             null,
             start: realisations.start,
@@ -31,10 +34,24 @@ impl ChunkKey {
         }
     }
 
-    /// A file name for the chunk, e.g. `mc-s0-r000064-n64.bin`.
+    /// The same chunk in variability configuration `configuration`.
+    pub fn in_configuration(self, configuration: usize) -> Self {
+        Self {
+            configuration,
+            ..self
+        }
+    }
+
+    /// A file name for the chunk, e.g. `mc-s0-r000064-n64.bin` (`c2-mc-s0-…` in
+    /// configuration 2 of a variability study).
     pub fn file_name(&self) -> String {
+        let config = if self.configuration > 0 {
+            format!("c{}-", self.configuration)
+        } else {
+            String::new()
+        };
         format!(
-            "{}-s{}-r{:06}-n{}.bin",
+            "{config}{}-s{}-r{:06}-n{}.bin",
             if self.null { "null" } else { "mc" },
             self.speed_index,
             self.start,
@@ -107,5 +124,9 @@ mod tests {
         assert_eq!(chunk_ranges(0, 64).count(), 0);
         let k = ChunkKey::new(2, false, &(64..128));
         assert_eq!(k.file_name(), "mc-s2-r000064-n64.bin");
+        assert_eq!(
+            k.in_configuration(3).file_name(),
+            "c3-mc-s2-r000064-n64.bin"
+        );
     }
 }

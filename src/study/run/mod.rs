@@ -26,6 +26,7 @@
 //! gives the same bits (`output::journal` keeps the chunks in the results folder).
 
 mod chunks;
+mod ensemble;
 mod maps;
 mod monte_carlo;
 mod passes;
@@ -103,6 +104,15 @@ pub enum RunError {
     Cwt(#[from] CwtError),
     #[error("saving a finished chunk to the journal: {0}")]
     Journal(String),
+    #[error(
+        "the pass at {speed_kmh:.2} km/h ends before its sensors reach x = {x_m:.3} m; the \
+         analysis grid needs every sensor to {needed_m:.3} m (raise simulation.free_vibration_s)"
+    )]
+    Coverage {
+        speed_kmh: f64,
+        x_m: f64,
+        needed_m: f64,
+    },
 }
 
 /// What [`StudyResults::backend`] records for `backend`, chosen for `reason`.
@@ -152,6 +162,77 @@ pub fn run(
 /// # Errors
 /// As [`run`], plus a chunk that could not be saved.
 pub fn run_resumable(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    backend_info: BackendInfo,
+    options: &RunOptions,
+    progress: &dyn Progress,
+    store: &dyn ChunkStore,
+) -> Result<StudyResults, RunError> {
+    let Some(v) = &study.variability else {
+        return run_plain(study, backend, backend_info, options, progress, store);
+    };
+    let mut e = Engine {
+        study,
+        backend,
+        progress,
+        store,
+        resumed: 0,
+        chunk: options.chunk.max(1),
+        direct: true,
+        clock: Stopwatch::default(),
+    };
+    let configs = v.configurations().len() as u64;
+    progress.begin(
+        "ensemble",
+        configs * (study.realisations + study.null_pairs) as u64,
+    );
+    let before = e.clock.total();
+    let out = e.run_ensemble(v)?;
+    progress.end(
+        "ensemble",
+        e.clock.total() - before,
+        &format!(
+            "{} configurations × ({} realisations + {} null pairs)",
+            configs, study.realisations, study.null_pairs
+        ),
+    );
+    let summary = e.clock.time(Phase::Statistics, || {
+        let mut summary = Vec::new();
+        for ci in 0..out.configurations.len() {
+            let rows: Vec<_> = out
+                .rows
+                .iter()
+                .filter(|r| r.configuration == ci)
+                .cloned()
+                .collect();
+            let mut s = tabulate::summarise(study, &rows);
+            for r in &mut s {
+                r.configuration = ci;
+            }
+            summary.extend(s);
+        }
+        summary
+    });
+    Ok(StudyResults {
+        configurations: out.configurations,
+        passes: out.passes,
+        backend: backend_info,
+        method: "direct".to_string(),
+        scenarios: out.rows,
+        summary,
+        realisations: out.realisations,
+        signals: Vec::new(),
+        maps: Vec::new(),
+        passes_simulated: 0,
+        resumed_chunks: e.resumed,
+        timings: e.clock.timings(),
+        warnings: Vec::new(),
+    })
+}
+
+/// The plain engine (no variability): the phases of the module docs.
+pub(super) fn run_plain(
     study: &Study,
     backend: &dyn CwtBackend,
     backend_info: BackendInfo,
@@ -215,6 +296,8 @@ pub fn run_resumable(
         Vec::new()
     };
     Ok(StudyResults {
+        configurations: vec!["none".to_string()],
+        passes: Vec::new(),
         backend: backend_info,
         method: if e.direct { "direct" } else { "crn" }.to_string(),
         scenarios: rows,

@@ -46,6 +46,19 @@ impl Stopwatch {
         self.seconds.iter().map(Cell::get).sum()
     }
 
+    /// Adds the phases of a sub-run's `timings` (a configuration run by the plain engine).
+    pub(super) fn absorb(&self, timings: &Timings) {
+        for (phase, secs) in [
+            (Phase::Simulation, timings.simulation_s),
+            (Phase::Noise, timings.noise_s),
+            (Phase::Cwt, timings.cwt_s),
+            (Phase::Statistics, timings.statistics_s),
+        ] {
+            let slot = &self.seconds[phase as usize];
+            slot.set(slot.get() + secs);
+        }
+    }
+
     /// The phases as [`Timings`] (`output_s` is filled in by whoever writes the files).
     pub(super) fn timings(&self) -> Timings {
         Timings {

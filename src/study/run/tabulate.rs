@@ -43,6 +43,15 @@ impl Cell {
         }
     }
 
+    /// An empty tally for a case with its damage centre `x_c` (`None`: the healthy control).
+    pub fn located(x_c: Option<f64>, tolerance_m: f64) -> Self {
+        Self {
+            di: Vec::new(),
+            argmax: Vec::new(),
+            localisation: x_c.map(|x| Localisation::new(x, tolerance_m)),
+        }
+    }
+
     /// Adds one realisation's peak; `bogie_x_m` is the front bogie track of the pass.
     pub fn add(&mut self, p: Peak, bogie_x_m: &[f64], keep_argmax: bool) {
         self.di.push(p.value);
@@ -88,6 +97,7 @@ pub(super) fn scenario_rows(
         let if_located = |v: f64| if located { v } else { f64::NAN };
         rows.push(ScenarioRow {
             scenario: sc.index,
+            configuration: 0,
             speed_index: sc.speed_index,
             speed_mps: sc.speed_mps,
             location_index: sc.location_index,
@@ -134,6 +144,7 @@ pub(super) fn scenario_rows(
                     x_hat_m: x_hat,
                     hit: located && is_hit(x_hat, case.x_c, tol),
                     detected: is_detected(di, tau),
+                    tested: None,
                 });
             }
         }
@@ -156,6 +167,7 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
                 let pods: Vec<f64> = rs.iter().map(|r| r.pod).collect();
                 let lows: Vec<f64> = rs.iter().map(|r| r.pod_ci_low).collect();
                 out.push(SummaryRow {
+                    configuration: rs.first().map_or(0, |r| r.configuration),
                     noise_index: e,
                     noise_level: eps,
                     speed_index: si,

@@ -1,0 +1,924 @@
+//! The ensemble engine of variability studies: no two passes alike (`study::variability`).
+//!
+//! Per configuration (the section as written, or the factorial's none / each factor alone /
+//! all) and realisation r:
+//!
+//! 1. **The site.** The rail profile P_r of the realisation's site (`noise::irregularity`,
+//!    stream (seed, track_profile, r, 0), its spectrum drawn from (…, r, 2)) and, with a track
+//!    evolution, E_r (stream (seed, track_evolution, r, 0)). Null pair j has its own site
+//!    (slots 1 and 3).
+//! 2. **The passes.** K healthy baseline passes over P_r, pass k with its own draws of every
+//!    varying factor (stream (seed, pass_speed | pass_vehicle | pass_temperature, r, k), one
+//!    sub-slot per vehicle factor); one tested pass per damage case over P_r + E_r, whose draws
+//!    (slot K) are **shared by every damage level** (common random numbers: POD vs damage is
+//!    not jagged); null pair j: K fresh healthy passes (slots K+1 …) and one healthy tested
+//!    pass (slot 2K+1) over P'_j (+ E'_j). Factors a configuration holds are at their nominal
+//!    value (`noise::factors::Distribution::nominal`). Passes that share every matrix (same
+//!    damage and factors, different profiles: a profile-only configuration) are stepped
+//!    together four at a time (`solver::simulate_passes_over`); distinct passes run in
+//!    parallel with rayon.
+//! 3. **Signals.** The front bogie's acceleration, or the mean of every bogie's
+//!    (`signal = "every_bogie"`), each sensor with its own measurement noise y + ε·a·n (a its
+//!    noise amplitude under the study's reference, n from (seed, baseline_noise, r, k + b·2³²)
+//!    for baseline pass k and sensor b, (seed, damaged_noise, r, b·2³²) for the tested pass,
+//!    the null's purposes likewise). In the **position** domain each sensor's record is
+//!    resampled onto the front bogie's position grid x_j = x₀ + j·v₀·dt (v₀ the nominal
+//!    speed; Catmull–Rom cubic interpolation in time, exact for cubics; the records are 40×
+//!    oversampled in the 4–20 Hz band), noise included, so passes at different speeds and
+//!    sensors at different offsets are compared at the same place; in the **time** domain
+//!    (every pass at the same speed) the samples are used as they are.
+//! 4. **Indicators.** The baseline is the mean of the K noisy passes, DI = max over scales
+//!    and window of |W(baseline − tested)| for every damage case and noise level, the noisy
+//!    difference formed in f64 and transformed by the backend's fused reduction (the direct
+//!    path; the transforms cost far less than the passes here). The location estimate is the
+//!    grid position of the argmax. Null pairs give DI_null(ε) and τ(ε) as in
+//!    `monte_carlo.rs`; the statistics are those of `tabulate.rs`.
+//!
+//! A configuration in which nothing varies, read by the front bogie in the time domain, is
+//! the plain engine's study with K baseline passes, and runs there: a variability study with
+//! every factor fixed gives exactly the plain study's results.
+//!
+//! Realisations run in chunks ([`super::chunks`]); only a chunk's passes are in memory, and
+//! of each pass only its analysis signals.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use super::chunks::{ChunkKey, chunk_ranges};
+use super::stopwatch::Phase;
+use super::tabulate::Cell;
+use super::{Engine, RunError};
+use crate::detect::indicator::damage_centre_m;
+use crate::detect::stats::{Pod, is_detected, summarize, threshold};
+use crate::detect::indicator::{is_hit, locate};
+use crate::model::profile::RailProfile;
+use crate::model::{Damage, ModelParams, mps_to_kmh};
+use crate::noise::factors::Distribution;
+use crate::noise::irregularity::realise;
+use crate::noise::stream::{Purpose, fill_unit_noise, slot_stream};
+use crate::noise::{NoiseAmplitude, NoiseWindow};
+use crate::solver::{PassRecord, simulate_passes_over};
+use crate::study::Study;
+use crate::study::results::{PassDraw, PassFactors, RealisationRow, ScenarioRow};
+use crate::study::variability::{Configuration, Domain, ProfileSpec, Sensors, Variability};
+use crate::wavelet::{CwtPlan, Peak};
+
+/// Sub-slots of the vehicle factors in their stream's slot (`slot | index << 40`).
+const VEHICLE_FACTOR_SHIFT: u32 = 40;
+/// Sub-slots of the sensors in a noise stream's slot (`slot | bogie << 32`).
+const SENSOR_SHIFT: u32 = 32;
+
+/// A damage case of the grid: the healthy control (no damage) or one (location, level > 0).
+struct Case {
+    location_index: usize,
+    damage_index: usize,
+    level: f64,
+    damage: Damage,
+    /// Damage centre, m (`None` for the control).
+    x_c: Option<f64>,
+}
+
+/// One configuration's fixed setup.
+struct Setup<'a> {
+    configuration: usize,
+    config: &'a Configuration,
+    v: &'a Variability,
+    /// The study's model with every held factor at its nominal value.
+    nominal: ModelParams,
+    nominal_speed: f64,
+    /// The analysis axis: front bogie position (position domain) or time samples.
+    len: usize,
+    window: Range<usize>,
+    x_axis: Vec<f64>,
+    time_axis: Vec<f64>,
+    plan: CwtPlan,
+    cases: Vec<Case>,
+    /// The rail line every profile must cover, m.
+    site: (f64, f64),
+}
+
+/// What a pass is and where its randomness comes from.
+#[derive(Clone)]
+struct PassJob {
+    /// Index into the setup's cases; `None`: a healthy baseline or null pass.
+    case: Option<usize>,
+    factors: PassFactors,
+    profile: Arc<RailProfile>,
+    /// The noise stream of its sensors: (purpose, realisation, slot).
+    noise: (Purpose, u64, u64),
+}
+
+/// A pass reduced to what the statistics read: the clean signal and its unit-level noise on
+/// the analysis axis (the mean over the sensors).
+struct PassSignal {
+    clean: Vec<f64>,
+    noise: Vec<f64>,
+}
+
+impl Engine<'_> {
+    /// Every configuration of a variability study: the rows of each, tagged with its index.
+    pub(super) fn run_ensemble(
+        &mut self,
+        v: &Variability,
+    ) -> Result<EnsembleOutcome, RunError> {
+        let configs = v.configurations();
+        let mut out = EnsembleOutcome::default();
+        let per_config = self.study.scenarios().len();
+        for (ci, config) in configs.iter().enumerate() {
+            let (mut rows, mut realisations, draws) = if !config.varying.any()
+                && v.sensors == Sensors::FrontBogie
+                && v.domain == Domain::Time
+            {
+                self.plain_configuration(ci, config, v)?
+            } else {
+                self.ensemble_configuration(ci, config, v)?
+            };
+            for r in &mut rows {
+                r.configuration = ci;
+                r.scenario += ci * per_config;
+            }
+            for r in &mut realisations {
+                r.scenario += ci * per_config;
+            }
+            out.rows.extend(rows);
+            out.realisations.extend(realisations);
+            out.passes.extend(draws);
+        }
+        out.configurations = configs.into_iter().map(|c| c.name).collect();
+        Ok(out)
+    }
+
+    /// A configuration where nothing varies: the plain engine on the study with K baseline
+    /// passes and the nominal vehicle and bridge (module docs).
+    fn plain_configuration(
+        &mut self,
+        ci: usize,
+        config: &Configuration,
+        v: &Variability,
+    ) -> Result<(Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>), RunError> {
+        let factors = nominal_factors(v);
+        let mut study = self.study.clone();
+        study.variability = None;
+        study.baseline_passes = v.baseline_passes;
+        study.speeds_mps = vec![factors.speed_mps];
+        study.model = apply_factors(&self.study.model, v, &factors);
+        let _ = config;
+        let store = Namespaced {
+            inner: self.store,
+            configuration: ci,
+        };
+        let results = super::run_plain(
+            &study,
+            self.backend,
+            Default::default(),
+            &super::RunOptions { chunk: self.chunk },
+            self.progress,
+            &store,
+        )?;
+        self.resumed += results.resumed_chunks;
+        self.clock.absorb(&results.timings);
+        Ok((results.scenarios, results.realisations, Vec::new()))
+    }
+
+    /// A configuration with variation: the ensemble of the module docs.
+    fn ensemble_configuration(
+        &mut self,
+        ci: usize,
+        config: &Configuration,
+        v: &Variability,
+    ) -> Result<(Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>), RunError> {
+        let setup = self.ensemble_setup(ci, config, v)?;
+        let study = self.study;
+        let n_eps = study.noise_levels.len();
+        let d_count = setup.cases.len();
+        // Null pairs and τ(ε).
+        let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); n_eps];
+        for js in chunk_ranges(study.null_pairs, self.chunk) {
+            let key = ChunkKey::new(0, true, &js).in_configuration(ci);
+            let peaks = self.stored_or(&key, js.len() * n_eps, |e| {
+                e.ensemble_chunk(&setup, js.clone(), true)
+            })?;
+            for per_j in peaks.chunks(n_eps) {
+                for (e, p) in per_j.iter().enumerate() {
+                    null_di[e].push(p.value);
+                }
+            }
+            self.progress.advance(js.len() as u64);
+        }
+        let tau: Vec<f64> = null_di
+            .iter()
+            .map(|d| threshold(d, study.false_alarm_rate))
+            .collect();
+        // Indicators: per realisation (cases + noise-free) × levels.
+        let per_r = d_count * (n_eps + 1);
+        let mut cells: Vec<Cell> = setup
+            .cases
+            .iter()
+            .flat_map(|c| {
+                (0..n_eps).map(move |_| Cell::located(c.x_c, study.localisation_tolerance_m))
+            })
+            .collect();
+        let mut noise_free: Vec<Peak> = Vec::with_capacity(d_count);
+        for rs in chunk_ranges(study.realisations, self.chunk) {
+            let key = ChunkKey::new(0, false, &rs).in_configuration(ci);
+            let peaks = self.stored_or(&key, rs.len() * per_r, |e| {
+                e.ensemble_chunk(&setup, rs.clone(), false)
+            })?;
+            self.clock.time(Phase::Statistics, || {
+                for (i, per) in peaks.chunks(per_r).enumerate() {
+                    for d in 0..d_count {
+                        let base = d * (n_eps + 1);
+                        if rs.start + i == 0 {
+                            noise_free.push(per[base + n_eps]);
+                        }
+                        for e in 0..n_eps {
+                            cells[d * n_eps + e].add(
+                                per[base + e],
+                                &setup.x_axis,
+                                study.outputs.realisations,
+                            );
+                        }
+                    }
+                }
+            });
+            self.progress.advance(rs.len() as u64);
+        }
+        let (draws, tested) = if study.outputs.realisations {
+            self.ensemble_draws(&setup)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let (rows, realisations) = self.clock.time(Phase::Statistics, || {
+            ensemble_rows(&setup, study, &tau, &cells, &noise_free, &tested)
+        });
+        Ok((rows, realisations, draws))
+    }
+
+    /// The configuration's nominal model, axis, window, plan and cases.
+    fn ensemble_setup<'a>(
+        &self,
+        ci: usize,
+        config: &'a Configuration,
+        v: &'a Variability,
+    ) -> Result<Setup<'a>, RunError> {
+        let study = self.study;
+        let factors = nominal_factors(v);
+        let nominal = apply_factors(&study.model, v, &factors);
+        let span = nominal.span_m();
+        let element_m = nominal.element_length_m();
+        // The nominal healthy pass fixes the time axis (and, at v₀, the position grid).
+        let mut m0 = nominal.clone();
+        m0.simulation.speed_mps = factors.speed_mps;
+        let reference = crate::solver::simulate_pass(&m0, &Damage::none()).map_err(|source| {
+            RunError::Simulation {
+                speed_kmh: mps_to_kmh(factors.speed_mps),
+                level: 0.0,
+                elements: Vec::new(),
+                source,
+            }
+        })?;
+        let dt = nominal.simulation.dt_s;
+        let (x_axis, time_axis, window) = match v.domain {
+            Domain::Time => {
+                let w = reference.front_bogie_on_bridge(span);
+                (reference.front_bogie_x_m.clone(), reference.time_s.clone(), w)
+            }
+            Domain::Position => {
+                // Far enough past the bridge that every coefficient of the window sees all the
+                // samples its largest wavelet reaches (8·a_max, plus two).
+                let a_max = study.scales.iter().copied().fold(0.0, f64::max);
+                let dx = factors.speed_mps * dt;
+                let x0 = reference.front_bogie_x_m[0];
+                let x_end = span + ((8.0 * a_max).ceil() + 2.0) * dx;
+                let len = ((x_end - x0) / dx).ceil() as usize + 1;
+                let x: Vec<f64> = (0..len).map(|j| x0 + j as f64 * dx).collect();
+                let t: Vec<f64> = (0..len).map(|j| j as f64 * dt).collect();
+                let first = x.iter().position(|&x| x >= 0.0).unwrap_or(len);
+                let last = x.iter().rposition(|&x| x <= span).map_or(first, |i| i + 1);
+                (x, t, first..last.max(first))
+            }
+        };
+        if window.is_empty() {
+            return Err(RunError::EmptyWindow {
+                speed_kmh: mps_to_kmh(factors.speed_mps),
+                span_m: span,
+            });
+        }
+        let plan = CwtPlan::try_new(
+            &study.scales,
+            x_axis.len(),
+            study.discretisation,
+            self.backend.precision(),
+        )?;
+        let mut cases = vec![Case {
+            location_index: 0,
+            damage_index: 0,
+            level: 0.0,
+            damage: Damage::none(),
+            x_c: None,
+        }];
+        for (li, loc) in study.damage_locations.iter().enumerate() {
+            for (di, &level) in study.damage_levels.iter().enumerate() {
+                if level == 0.0 {
+                    continue;
+                }
+                cases.push(Case {
+                    location_index: li,
+                    damage_index: di,
+                    level,
+                    damage: Damage {
+                        dead_load_sag: study.dead_load_sag,
+                        ..Damage::single(level, &loc.elements)
+                    },
+                    x_c: Some(damage_centre_m(&loc.elements, element_m)),
+                });
+            }
+        }
+        let site = (
+            -nominal.track.margin_before_m - 1.0,
+            span + nominal.track.margin_after_m + 1.0,
+        );
+        Ok(Setup {
+            configuration: ci,
+            config,
+            v,
+            nominal,
+            nominal_speed: factors.speed_mps,
+            len: x_axis.len(),
+            window,
+            x_axis,
+            time_axis,
+            plan,
+            cases,
+            site,
+        })
+    }
+
+    /// The peaks of realisations (or null pairs) `rs`: per realisation, for every case and
+    /// noise level, then the noise-free peak of each case (`[d·(E+1) + e]`, e = E the
+    /// noise-free); per null pair, one peak per noise level.
+    fn ensemble_chunk(
+        &self,
+        setup: &Setup<'_>,
+        rs: Range<usize>,
+        null: bool,
+    ) -> Result<Vec<Peak>, RunError> {
+        let study = self.study;
+        let k = setup.v.baseline_passes;
+        // The jobs of every realisation of the chunk: K baseline passes, then the tested ones.
+        let jobs: Vec<Vec<PassJob>> = rs
+            .clone()
+            .map(|r| realisation_jobs(setup, study.seed, r as u64, null))
+            .collect();
+        let signals = self.clock.time(Phase::Simulation, || {
+            simulate_jobs(study, self.progress, setup, &jobs)
+        })?;
+        // Noisy differences for every case and level (the null: the healthy tested pass).
+        let n_eps = study.noise_levels.len();
+        let per_r = if null {
+            n_eps
+        } else {
+            setup.cases.len() * (n_eps + 1)
+        };
+        let mut all = Vec::with_capacity(rs.len() * per_r);
+        for sig in &signals {
+            let diffs = self.clock.time(Phase::Noise, || {
+                let (base, tested) = sig.split_at(k);
+                let len = setup.len;
+                let mut bbar = vec![0.0; len];
+                let mut mbar = vec![0.0; len];
+                for b in base {
+                    for i in 0..len {
+                        bbar[i] += b.clean[i];
+                        mbar[i] += b.noise[i];
+                    }
+                }
+                for i in 0..len {
+                    bbar[i] /= k as f64;
+                    mbar[i] /= k as f64;
+                }
+                let mut out = Vec::with_capacity(per_r * len);
+                for t in tested {
+                    for &eps in &study.noise_levels {
+                        out.extend((0..len).map(|i| {
+                            (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
+                        }));
+                    }
+                    if !null {
+                        out.extend((0..len).map(|i| bbar[i] - t.clean[i]));
+                    }
+                }
+                out
+            });
+            let mut peaks = vec![
+                Peak {
+                    value: 0.0,
+                    scale_index: 0,
+                    sample: 0
+                };
+                per_r
+            ];
+            self.clock.time(Phase::Cwt, || {
+                self.backend.peaks(
+                    &setup.plan,
+                    &diffs,
+                    setup.window.clone(),
+                    None,
+                    &[1.0],
+                    &mut peaks,
+                )
+            })?;
+            all.extend(peaks);
+        }
+        Ok(all)
+    }
+
+    /// The drawn factors of every pass of every realisation and null pair, for
+    /// `passes.parquet`, and the tested pass's factors of each realisation.
+    fn ensemble_draws(&self, setup: &Setup<'_>) -> (Vec<PassDraw>, Vec<PassFactors>) {
+        let k = setup.v.baseline_passes;
+        let mut draws = Vec::new();
+        let mut tested = Vec::with_capacity(self.study.realisations);
+        for (null, count) in [(false, self.study.realisations), (true, self.study.null_pairs)] {
+            for r in 0..count {
+                let jobs = realisation_jobs(setup, self.study.seed, r as u64, null);
+                for (i, job) in jobs.iter().enumerate().take(k + 1) {
+                    draws.push(PassDraw {
+                        configuration: setup.configuration,
+                        realisation: r,
+                        null,
+                        role: if i < k { "baseline" } else { "tested" },
+                        index: if i < k { i } else { 0 },
+                        factors: job.factors,
+                    });
+                    if !null && i == k {
+                        tested.push(job.factors);
+                    }
+                }
+            }
+        }
+        (draws, tested)
+    }
+}
+
+/// What a variability study produced, before the summaries.
+#[derive(Default)]
+pub(super) struct EnsembleOutcome {
+    pub configurations: Vec<String>,
+    pub rows: Vec<ScenarioRow>,
+    pub realisations: Vec<RealisationRow>,
+    pub passes: Vec<PassDraw>,
+}
+
+/// A [`ChunkStore`](super::ChunkStore) seen from one configuration: its keys carry the
+/// configuration, so the configurations of one study never share a chunk.
+struct Namespaced<'a> {
+    inner: &'a dyn super::ChunkStore,
+    configuration: usize,
+}
+
+impl super::ChunkStore for Namespaced<'_> {
+    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
+        self.inner.load(&key.in_configuration(self.configuration))
+    }
+    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        self.inner
+            .save(&key.in_configuration(self.configuration), peaks)
+    }
+}
+
+/// Every factor at its nominal value.
+fn nominal_factors(v: &Variability) -> PassFactors {
+    PassFactors {
+        speed_mps: v.speed_mps.nominal(),
+        payload_kg: v.payload_kg.nominal(),
+        primary_stiffness_factor: v.primary_stiffness_factor.nominal(),
+        secondary_stiffness_factor: v.secondary_stiffness_factor.nominal(),
+        primary_damping_factor: v.primary_damping_factor.nominal(),
+        secondary_damping_factor: v.secondary_damping_factor.nominal(),
+        temperature_c: v
+            .temperature_c
+            .as_ref()
+            .map_or(f64::NAN, Distribution::nominal),
+        profile_rms_m: 0.0,
+    }
+}
+
+/// The model of a pass with `factors`: the payload on the body, the suspension factors, the
+/// bridge's modulus at the temperature, the speed.
+fn apply_factors(base: &ModelParams, v: &Variability, f: &PassFactors) -> ModelParams {
+    let mut m = base.clone();
+    let veh = &mut m.vehicle;
+    veh.body_mass_kg += f.payload_kg;
+    veh.primary_stiffness_npm *= f.primary_stiffness_factor;
+    veh.secondary_stiffness_npm *= f.secondary_stiffness_factor;
+    veh.primary_damping_nspm *= f.primary_damping_factor;
+    veh.secondary_damping_nspm *= f.secondary_damping_factor;
+    if f.temperature_c.is_finite() {
+        m.bridge.youngs_modulus_pa *= v.thermal.modulus_factor(f.temperature_c);
+    }
+    m.simulation.speed_mps = f.speed_mps;
+    m
+}
+
+/// The factors of the pass in `slot` of realisation `r`: drawn where the configuration lets
+/// them vary, nominal otherwise.
+fn draw_factors(setup: &Setup<'_>, seed: u64, r: u64, slot: u64) -> PassFactors {
+    let v = setup.v;
+    let vary = setup.config.varying;
+    let mut f = nominal_factors(v);
+    if vary.speed {
+        f.speed_mps = v.speed_mps.draw(&mut slot_stream(seed, Purpose::PassSpeed, r, slot));
+    }
+    if vary.vehicle {
+        let sub = |i: u64| slot | (i << VEHICLE_FACTOR_SHIFT);
+        let draw = |d: &Distribution, i: u64| {
+            d.draw(&mut slot_stream(seed, Purpose::PassVehicle, r, sub(i)))
+        };
+        f.payload_kg = draw(&v.payload_kg, 0);
+        f.primary_stiffness_factor = draw(&v.primary_stiffness_factor, 1);
+        f.secondary_stiffness_factor = draw(&v.secondary_stiffness_factor, 2);
+        f.primary_damping_factor = draw(&v.primary_damping_factor, 3);
+        f.secondary_damping_factor = draw(&v.secondary_damping_factor, 4);
+    }
+    if vary.temperature
+        && let Some(t) = &v.temperature_c
+    {
+        f.temperature_c = t.draw(&mut slot_stream(seed, Purpose::PassTemperature, r, slot));
+    }
+    f
+}
+
+/// One realisation of `spec` for realisation `r` (null pairs: `null`), or the level rail.
+fn site_profile(
+    spec: Option<&ProfileSpec>,
+    purpose: Purpose,
+    setup: &Setup<'_>,
+    seed: u64,
+    r: u64,
+    null: bool,
+) -> RailProfile {
+    let Some(spec) = spec else {
+        return RailProfile::level();
+    };
+    let (phase_slot, choice_slot) = if null { (1, 3) } else { (0, 2) };
+    let which = if spec.spectra.len() == 1 {
+        0
+    } else {
+        let u = crate::noise::factors::uniform(&mut slot_stream(seed, purpose, r, choice_slot));
+        ((u * spec.spectra.len() as f64) as usize).min(spec.spectra.len() - 1)
+    };
+    realise(
+        &spec.spectra[which].1,
+        &spec.band,
+        setup.site.0,
+        setup.site.1,
+        spec.scale,
+        &mut slot_stream(seed, purpose, r, phase_slot),
+    )
+}
+
+/// The RMS of a profile along the rail line, m (sampled every 5 cm).
+fn profile_rms(p: &RailProfile, site: (f64, f64)) -> f64 {
+    if p.is_level() {
+        return 0.0;
+    }
+    let n = ((site.1 - site.0) / 0.05) as usize + 1;
+    let s: f64 = (0..n)
+        .map(|i| p.at(site.0 + i as f64 * 0.05)[0].powi(2))
+        .sum();
+    (s / n as f64).sqrt()
+}
+
+/// The passes of realisation `r` (or null pair `r`): K baseline passes, then the tested ones
+/// (every case; the null: one healthy).
+fn realisation_jobs(setup: &Setup<'_>, seed: u64, r: u64, null: bool) -> Vec<PassJob> {
+    let v = setup.v;
+    let k = v.baseline_passes as u64;
+    let vary = setup.config.varying;
+    let site = site_profile(
+        v.track_profile.as_ref().filter(|_| vary.track_profile),
+        Purpose::TrackProfile,
+        setup,
+        seed,
+        r,
+        null,
+    );
+    let evolution = site_profile(
+        v.track_evolution.as_ref().filter(|_| vary.track_evolution),
+        Purpose::TrackEvolution,
+        setup,
+        seed,
+        r,
+        null,
+    );
+    let site_rms = profile_rms(&site, setup.site);
+    let site = Arc::new(site);
+    let tested_profile = if evolution.is_level() {
+        site.clone()
+    } else {
+        Arc::new((*site).clone().plus(evolution))
+    };
+    let tested_rms = profile_rms(&tested_profile, setup.site);
+    let (base_noise, tested_noise) = if null {
+        (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise)
+    } else {
+        (Purpose::BaselineNoise, Purpose::DamagedNoise)
+    };
+    let slot0 = if null { k + 1 } else { 0 };
+    let mut jobs = Vec::new();
+    for i in 0..k {
+        let mut factors = draw_factors(setup, seed, r, slot0 + i);
+        factors.profile_rms_m = site_rms;
+        jobs.push(PassJob {
+            case: None,
+            factors,
+            profile: site.clone(),
+            noise: (base_noise, r, i),
+        });
+    }
+    let mut tested = draw_factors(setup, seed, r, if null { 2 * k + 1 } else { k });
+    tested.profile_rms_m = tested_rms;
+    let cases: Vec<usize> = if null {
+        vec![0]
+    } else {
+        (0..setup.cases.len()).collect()
+    };
+    for c in cases {
+        jobs.push(PassJob {
+            case: Some(c),
+            factors: tested,
+            profile: tested_profile.clone(),
+            noise: (tested_noise, r, 0),
+        });
+    }
+    jobs
+}
+
+/// Simulates every job of the chunk — those sharing their matrices (case and factors) four
+/// at a time, the groups in parallel — and reduces each to its analysis signal.
+fn simulate_jobs(
+    study: &Study,
+    progress: &dyn super::Progress,
+    setup: &Setup<'_>,
+    jobs: &[Vec<PassJob>],
+) -> Result<Vec<Vec<PassSignal>>, RunError> {
+    // Groups of (realisation, job) sharing (case, factors), in first-appearance order.
+    let mut groups: BTreeMap<(Option<usize>, [u64; 7]), Vec<(usize, usize)>> = BTreeMap::new();
+    for (ri, js) in jobs.iter().enumerate() {
+        for (ji, j) in js.iter().enumerate() {
+            let f = &j.factors;
+            let bits = [
+                f.speed_mps,
+                f.payload_kg,
+                f.primary_stiffness_factor,
+                f.secondary_stiffness_factor,
+                f.primary_damping_factor,
+                f.secondary_damping_factor,
+                f.temperature_c,
+            ]
+            .map(f64::to_bits);
+            groups.entry((j.case, bits)).or_default().push((ri, ji));
+        }
+    }
+    let groups: Vec<Vec<(usize, usize)>> = groups.into_values().collect();
+    let done: Vec<Vec<((usize, usize), PassSignal)>> = groups
+        .par_iter()
+        .map(|members| {
+            let first = &jobs[members[0].0][members[0].1];
+            let model = apply_factors(&setup.nominal, setup.v, &first.factors);
+            let damage = first
+                .case
+                .map_or_else(Damage::none, |c| setup.cases[c].damage.clone());
+            let profiles: Vec<RailProfile> = members
+                .iter()
+                .map(|&(ri, ji)| (*jobs[ri][ji].profile).clone())
+                .collect();
+            let records = simulate_passes_over(&model, &damage, &profiles).map_err(|source| {
+                RunError::Simulation {
+                    speed_kmh: mps_to_kmh(model.simulation.speed_mps),
+                    level: first.case.map_or(0.0, |c| setup.cases[c].level),
+                    elements: damage
+                        .zones
+                        .first()
+                        .map(|z| z.elements.clone())
+                        .unwrap_or_default(),
+                    source,
+                }
+            })?;
+            let _ = progress;
+            members
+                .iter()
+                .zip(records)
+                .map(|(&(ri, ji), rec)| {
+                    let sig = pass_signal(study, setup, &jobs[ri][ji], &rec)?;
+                    Ok(((ri, ji), sig))
+                })
+                .collect::<Result<Vec<_>, RunError>>()
+        })
+        .collect::<Result<_, _>>()?;
+    let mut out: Vec<Vec<Option<PassSignal>>> =
+        jobs.iter().map(|js| js.iter().map(|_| None).collect()).collect();
+    for ((ri, ji), sig) in done.into_iter().flatten() {
+        out[ri][ji] = Some(sig);
+    }
+    Ok(out
+        .into_iter()
+        .map(|js| js.into_iter().map(|s| s.expect("every job simulated")).collect())
+        .collect())
+}
+
+/// A pass's clean signal and unit-level noise on the analysis axis: each sensor's record with
+/// its noise amplitude and unit noise, resampled (position domain), averaged over sensors.
+fn pass_signal(
+    study: &Study,
+    setup: &Setup<'_>,
+    job: &PassJob,
+    rec: &PassRecord,
+) -> Result<PassSignal, RunError> {
+    let sensors: Vec<usize> = match setup.v.sensors {
+        Sensors::FrontBogie => vec![0],
+        Sensors::EveryBogie => (0..rec.bogies()).collect(),
+    };
+    let len = setup.len;
+    let mut clean = vec![0.0; len];
+    let mut noise = vec![0.0; len];
+    let span = setup.nominal.span_m();
+    let window = rec.front_bogie_on_bridge(span);
+    let over = match study.noise_window {
+        NoiseWindow::Record => 0..rec.len(),
+        NoiseWindow::Bridge => window,
+    };
+    let (purpose, r, slot) = job.noise;
+    let mut unit = vec![0.0; rec.len()];
+    for &b in &sensors {
+        let y = rec.bogie_acc_mps2(b);
+        let amplitude = NoiseAmplitude::of(study.noise_reference, y, over.clone());
+        fill_unit_noise(
+            study.seed,
+            purpose,
+            r,
+            slot | ((b as u64) << SENSOR_SHIFT),
+            &mut unit,
+        );
+        // The sensor's noise at level 1: a·n (a per signal or per sample).
+        let scaled: Vec<f64> = (0..rec.len()).map(|i| amplitude.at(i) * unit[i]).collect();
+        match setup.v.domain {
+            Domain::Time => {
+                if rec.len() != len {
+                    return Err(RunError::LengthMismatch {
+                        speed_kmh: mps_to_kmh(job.factors.speed_mps),
+                        level: job.case.map_or(0.0, |c| setup.cases[c].level),
+                        expected: len,
+                        got: rec.len(),
+                    });
+                }
+                for i in 0..len {
+                    clean[i] += y[i];
+                    noise[i] += scaled[i];
+                }
+            }
+            Domain::Position => {
+                let offset = rec.bogie_offsets_m[b];
+                let x0 = rec.front_bogie_x_m[0];
+                let (v, dt) = (job.factors.speed_mps, rec.dt_s);
+                for (j, &x) in setup.x_axis.iter().enumerate() {
+                    // The sample time at which this sensor is at x.
+                    let s = (x + offset - x0) / (v * dt);
+                    let (yc, nc) = (
+                        catmull_rom(y, s).ok_or_else(|| coverage(job, setup, x))?,
+                        catmull_rom(&scaled, s).ok_or_else(|| coverage(job, setup, x))?,
+                    );
+                    clean[j] += yc;
+                    noise[j] += nc;
+                }
+            }
+        }
+    }
+    let nb = sensors.len() as f64;
+    for i in 0..len {
+        clean[i] /= nb;
+        noise[i] /= nb;
+    }
+    Ok(PassSignal { clean, noise })
+}
+
+/// A pass whose record does not reach position `x` of the analysis grid.
+fn coverage(job: &PassJob, setup: &Setup<'_>, x: f64) -> RunError {
+    RunError::Coverage {
+        speed_kmh: mps_to_kmh(job.factors.speed_mps),
+        x_m: x,
+        needed_m: setup.x_axis.last().copied().unwrap_or(x),
+    }
+}
+
+/// `y` at fractional sample `s` by Catmull–Rom cubic interpolation (Keys 1981, a = −½: exact
+/// for quadratics, C¹), the end samples repeated beyond the record's ends; `None` when `s`
+/// is outside `[0, len − 1]`.
+fn catmull_rom(y: &[f64], s: f64) -> Option<f64> {
+    let n = y.len();
+    if !(s >= 0.0 && s <= (n - 1) as f64) {
+        return None;
+    }
+    let i = (s.floor() as usize).min(n - 2);
+    let t = s - i as f64;
+    let at = |k: isize| y[(i as isize + k).clamp(0, n as isize - 1) as usize];
+    let (p0, p1, p2, p3) = (at(-1), at(0), at(1), at(2));
+    Some(
+        p1 + 0.5
+            * t
+            * (p2 - p0 + t * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + t * (3.0 * (p1 - p2) + p3 - p0))),
+    )
+}
+
+/// The rows of a configuration: one per grid scenario (speed × location × level × noise),
+/// the noise-free columns those of realisation 0's clean passes.
+fn ensemble_rows(
+    setup: &Setup<'_>,
+    study: &Study,
+    tau: &[f64],
+    cells: &[Cell],
+    noise_free: &[Peak],
+    tested: &[PassFactors],
+) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
+    let n_eps = study.noise_levels.len();
+    let element_m = study.model.element_length_m();
+    let tol = study.localisation_tolerance_m;
+    let case_of = |li: usize, di: usize| {
+        setup
+            .cases
+            .iter()
+            .position(|c| c.x_c.is_some() && c.location_index == li && c.damage_index == di)
+            .unwrap_or(0)
+    };
+    let mut rows = Vec::new();
+    let mut realisations = Vec::new();
+    for sc in study.scenarios() {
+        let c = if sc.damage_level == 0.0 {
+            0
+        } else {
+            case_of(sc.location_index, sc.damage_index)
+        };
+        let case = &setup.cases[c];
+        let cell = &cells[c * n_eps + sc.noise_index];
+        let t = tau[sc.noise_index];
+        let p = Pod::of_indicators(&cell.di, t);
+        let sm = summarize(&cell.di);
+        let located = case.x_c.is_some();
+        let elements = study.damage_locations[sc.location_index].elements.clone();
+        let nf = noise_free.get(c).copied();
+        let if_located = |v: f64| if located { v } else { f64::NAN };
+        rows.push(ScenarioRow {
+            scenario: sc.index,
+            configuration: setup.configuration,
+            speed_index: 0,
+            speed_mps: setup.nominal_speed,
+            location_index: sc.location_index,
+            damage_x_m: damage_centre_m(&elements, element_m),
+            damage_elements: elements,
+            damage_level: sc.damage_level,
+            noise_index: sc.noise_index,
+            noise_level: sc.noise_level,
+            realisations: cell.di.len(),
+            threshold: t,
+            detections: p.detections as usize,
+            pod: p.pod,
+            pod_ci_low: p.ci_low,
+            pod_ci_high: p.ci_high,
+            di_mean: sm.mean,
+            di_std: sm.std,
+            di_p05: sm.p05,
+            di_p50: sm.p50,
+            di_p95: sm.p95,
+            di_min: sm.min,
+            di_max: sm.max,
+            di_noise_free: nf.map_or(f64::NAN, |p| p.value),
+            noise_free_x_m: nf.map_or(f64::NAN, |p| if_located(setup.x_axis[p.sample])),
+            noise_free_scale: nf.map_or(f64::NAN, |p| if_located(study.scales[p.scale_index])),
+            loc_hit_rate: cell.localisation.map_or(f64::NAN, |l| l.hit_rate()),
+            loc_error_mean_m: cell.localisation.map_or(f64::NAN, |l| l.mean_error_m()),
+        });
+        if study.outputs.realisations {
+            for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
+                let x_hat = locate(&setup.x_axis, smp as usize);
+                realisations.push(RealisationRow {
+                    scenario: sc.index,
+                    realisation: r,
+                    di,
+                    scale_index: si as usize,
+                    scale: study.scales[si as usize],
+                    sample: smp as usize,
+                    time_s: setup.time_axis[smp as usize],
+                    x_hat_m: x_hat,
+                    hit: case.x_c.is_some_and(|xc| is_hit(x_hat, xc, tol)),
+                    detected: is_detected(di, t),
+                    tested: tested.get(r).copied(),
+                });
+            }
+        }
+    }
+    (rows, realisations)
+}
