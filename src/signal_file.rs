@@ -1,6 +1,8 @@
 //! Reading one signal — a named numeric column — from a `.parquet` or `.csv` file, with the
-//! sampling period inferred from a `time_s` column when there is one (`driveby cwt
-//! --input`). The one data file driveby reads; everything it writes is [`crate::output`].
+//! sampling period inferred from a `time_s` column when there is one ([`read_signal`], `driveby
+//! cwt --input`), and several named columns of numbers or labels at once ([`read_columns`],
+//! the recordings of `driveby detect`). The data files driveby reads; everything it writes is
+//! [`crate::output`].
 //!
 //! Rules, each failure naming the file, the column and (where there is one) the row:
 //! the column must exist (else the available columns are listed); every sample must be a
@@ -13,8 +15,8 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use arrow_array::{
-    Array, Float32Array, Float64Array, Int32Array, Int64Array, RecordBatch, UInt32Array,
-    UInt64Array,
+    Array, Float32Array, Float64Array, Int32Array, Int64Array, LargeStringArray, RecordBatch,
+    StringArray, UInt32Array, UInt64Array,
 };
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
@@ -83,14 +85,16 @@ pub enum SignalFileError {
 /// # Errors
 /// See the module docs; every error names the file.
 pub fn read_signal(path: &Path, column: &str) -> Result<Signal, SignalFileError> {
-    let (values, time) = match path.extension().and_then(|e| e.to_str()) {
-        Some("parquet") => read_parquet(path, column)?,
-        Some("csv") => read_csv(path, column)?,
-        _ => {
-            return Err(SignalFileError::Extension {
-                path: path.to_path_buf(),
-            });
-        }
+    let mut requests = vec![ColumnRequest::number(column)];
+    if column != TIME_COLUMN {
+        requests.push(ColumnRequest::number(TIME_COLUMN).optional());
+    }
+    let mut read = read_columns(path, &requests)?.into_iter();
+    let values = read.next().flatten().map(ColumnValues::into_numbers);
+    let values = values.expect("a required column is always read");
+    let time = match read.next() {
+        Some(time) => time.map(ColumnValues::into_numbers),
+        None => Some(values.clone()),
     };
     if values.is_empty() {
         return Err(SignalFileError::Empty {
@@ -107,6 +111,146 @@ pub fn read_signal(path: &Path, column: &str) -> Result<Signal, SignalFileError>
         _ => None,
     };
     Ok(Signal { values, dt_s, t0_s })
+}
+
+/// How the cells of a column are read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColumnKind {
+    /// Finite numbers (any integer or float type in Parquet; a parsable number in CSV).
+    Number,
+    /// Labels: the text of each cell (a Parquet string or integer column; any CSV cell).
+    Label,
+}
+
+/// One column to read: its name, how to read it, and whether it must exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ColumnRequest<'a> {
+    pub name: &'a str,
+    pub kind: ColumnKind,
+    pub required: bool,
+}
+
+impl<'a> ColumnRequest<'a> {
+    /// A required column of numbers.
+    pub fn number(name: &'a str) -> Self {
+        Self {
+            name,
+            kind: ColumnKind::Number,
+            required: true,
+        }
+    }
+    /// A required column of labels.
+    pub fn label(name: &'a str) -> Self {
+        Self {
+            name,
+            kind: ColumnKind::Label,
+            required: true,
+        }
+    }
+    /// The same column, read only when the file has it.
+    pub fn optional(self) -> Self {
+        Self {
+            required: false,
+            ..self
+        }
+    }
+}
+
+/// The cells of one column, in row order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnValues {
+    Numbers(Vec<f64>),
+    Labels(Vec<String>),
+}
+
+impl ColumnValues {
+    /// The numbers of a [`ColumnKind::Number`] column.
+    ///
+    /// # Panics
+    /// On a column of labels (the caller asked for numbers).
+    pub fn into_numbers(self) -> Vec<f64> {
+        match self {
+            Self::Numbers(v) => v,
+            Self::Labels(_) => panic!("into_numbers: the column was read as labels"),
+        }
+    }
+    /// The labels of a [`ColumnKind::Label`] column.
+    ///
+    /// # Panics
+    /// On a column of numbers.
+    pub fn into_labels(self) -> Vec<String> {
+        match self {
+            Self::Labels(v) => v,
+            Self::Numbers(_) => panic!("into_labels: the column was read as numbers"),
+        }
+    }
+    fn new(kind: ColumnKind) -> Self {
+        match kind {
+            ColumnKind::Number => Self::Numbers(Vec::new()),
+            ColumnKind::Label => Self::Labels(Vec::new()),
+        }
+    }
+    fn len(&self) -> usize {
+        match self {
+            Self::Numbers(v) => v.len(),
+            Self::Labels(v) => v.len(),
+        }
+    }
+}
+
+/// The column names of `path` (`.parquet` or `.csv`), in file order.
+///
+/// # Errors
+/// An unreadable file or an unknown extension, naming the file.
+pub fn column_names(path: &Path) -> Result<Vec<String>, SignalFileError> {
+    match extension(path)? {
+        Format::Csv => {
+            let mut reader = csv_reader(path)?;
+            let headers = reader.headers().map_err(|e| csv_format(path, e))?;
+            Ok(headers.iter().map(String::from).collect())
+        }
+        Format::Parquet => {
+            let builder = parquet_builder(path)?;
+            Ok(builder
+                .schema()
+                .fields()
+                .iter()
+                .map(|f| f.name().clone())
+                .collect())
+        }
+    }
+}
+
+/// Reads the requested columns of `path` (`.parquet` or `.csv`), in request order: `None`
+/// for an optional column the file lacks. Every number must be finite; no cell may be null.
+///
+/// # Errors
+/// A missing required column (listing the available ones), a cell that is not a number, not
+/// finite or null (naming the column and the row, rows counted from 1 over the data), an
+/// unreadable file; every error names the file.
+pub fn read_columns(
+    path: &Path,
+    requests: &[ColumnRequest<'_>],
+) -> Result<Vec<Option<ColumnValues>>, SignalFileError> {
+    match extension(path)? {
+        Format::Csv => read_csv(path, requests),
+        Format::Parquet => read_parquet(path, requests),
+    }
+}
+
+enum Format {
+    Csv,
+    Parquet,
+}
+
+fn extension(path: &Path) -> Result<Format, SignalFileError> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("parquet") => Ok(Format::Parquet),
+        Some("csv") => Ok(Format::Csv),
+        _ => Err(SignalFileError::Extension {
+            path: path.to_path_buf(),
+        }),
+    }
 }
 
 fn uniform_step(path: &Path, t: &[f64]) -> Result<f64, SignalFileError> {
@@ -154,135 +298,194 @@ fn check_finite(path: &Path, column: &str, row: usize, v: f64) -> Result<f64, Si
     }
 }
 
-type Columns = (Vec<f64>, Option<Vec<f64>>);
-
-fn read_csv(path: &Path, column: &str) -> Result<Columns, SignalFileError> {
-    let io = |source| SignalFileError::Io {
+fn missing(path: &Path, column: &str, available: Vec<&str>) -> SignalFileError {
+    SignalFileError::MissingColumn {
         path: path.to_path_buf(),
-        source,
-    };
-    let file = File::open(path).map_err(io)?;
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(file);
-    let format = |e: csv::Error| SignalFileError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let headers = reader.headers().map_err(format)?.clone();
-    let find = |name: &str| headers.iter().position(|h| h == name);
-    let Some(ci) = find(column) else {
-        return Err(SignalFileError::MissingColumn {
-            path: path.to_path_buf(),
-            column: column.to_string(),
-            available: headers.iter().collect::<Vec<_>>().join(", "),
-        });
-    };
-    let ti = find(TIME_COLUMN).filter(|&t| t != ci);
-    let mut values = Vec::new();
-    let mut time = ti.map(|_| Vec::new());
-    for (r, record) in reader.records().enumerate() {
-        let row = r + 1;
-        let record = record.map_err(format)?;
-        let cell = |i: usize, name: &str| -> Result<f64, SignalFileError> {
-            let text = record.get(i).unwrap_or("");
-            let v: f64 = text.parse().map_err(|_| {
-                bad_value(
-                    path,
-                    name,
-                    row,
-                    format!("`{text}` is not a number (line {})", row + 1),
-                )
-            })?;
-            check_finite(path, name, row, v)
-        };
-        values.push(cell(ci, column)?);
-        if let (Some(ti), Some(t)) = (ti, time.as_mut()) {
-            t.push(cell(ti, TIME_COLUMN)?);
-        }
+        column: column.to_string(),
+        available: available.join(", "),
     }
-    if ti.is_none() && column == TIME_COLUMN {
-        time = Some(values.clone());
-    }
-    Ok((values, time))
 }
 
-fn read_parquet(path: &Path, column: &str) -> Result<Columns, SignalFileError> {
+fn csv_format(path: &Path, e: csv::Error) -> SignalFileError {
+    SignalFileError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn csv_reader(path: &Path) -> Result<csv::Reader<File>, SignalFileError> {
     let file = File::open(path).map_err(|source| SignalFileError::Io {
         path: path.to_path_buf(),
         source,
     })?;
+    Ok(csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file))
+}
+
+type Read = Vec<Option<ColumnValues>>;
+
+fn read_csv(path: &Path, requests: &[ColumnRequest<'_>]) -> Result<Read, SignalFileError> {
+    let mut reader = csv_reader(path)?;
+    let headers = reader.headers().map_err(|e| csv_format(path, e))?.clone();
+    let mut wanted = Vec::with_capacity(requests.len());
+    for r in requests {
+        match headers.iter().position(|h| h == r.name) {
+            Some(i) => wanted.push(Some(i)),
+            None if r.required => return Err(missing(path, r.name, headers.iter().collect())),
+            None => wanted.push(None),
+        }
+    }
+    let mut out: Read = requests
+        .iter()
+        .zip(&wanted)
+        .map(|(r, w)| w.map(|_| ColumnValues::new(r.kind)))
+        .collect();
+    for (r, record) in reader.records().enumerate() {
+        let row = r + 1;
+        let record = record.map_err(|e| csv_format(path, e))?;
+        for ((request, &index), values) in requests.iter().zip(&wanted).zip(out.iter_mut()) {
+            let (Some(i), Some(values)) = (index, values.as_mut()) else {
+                continue;
+            };
+            let text = record.get(i).unwrap_or("");
+            match values {
+                ColumnValues::Numbers(v) => {
+                    let x: f64 = text.parse().map_err(|_| {
+                        bad_value(
+                            path,
+                            request.name,
+                            row,
+                            format!("`{text}` is not a number (line {})", row + 1),
+                        )
+                    })?;
+                    v.push(check_finite(path, request.name, row, x)?);
+                }
+                ColumnValues::Labels(v) => v.push(text.to_string()),
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn parquet_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, SignalFileError> {
+    let file = File::open(path).map_err(|source| SignalFileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| SignalFileError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+fn read_parquet(path: &Path, requests: &[ColumnRequest<'_>]) -> Result<Read, SignalFileError> {
     let format = |message: String| SignalFileError::Format {
         path: path.to_path_buf(),
         message,
     };
-    let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format(e.to_string()))?;
+    let builder = parquet_builder(path)?;
     let schema = builder.schema().clone();
-    if schema.index_of(column).is_err() {
-        return Err(SignalFileError::MissingColumn {
-            path: path.to_path_buf(),
-            column: column.to_string(),
-            available: schema
-                .fields()
-                .iter()
-                .map(|f| f.name().as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
-    }
-    let has_time = schema.index_of(TIME_COLUMN).is_ok();
-    let reader = builder.build().map_err(|e| format(e.to_string()))?;
-    let mut values = Vec::new();
-    let mut time = has_time.then(Vec::new);
-    for batch in reader {
-        let batch = batch.map_err(|e| format(e.to_string()))?;
-        append_column(path, &batch, column, &mut values)?;
-        if let Some(t) = time.as_mut() {
-            append_column(path, &batch, TIME_COLUMN, t)?;
+    let mut out: Read = Vec::with_capacity(requests.len());
+    for r in requests {
+        if schema.index_of(r.name).is_ok() {
+            out.push(Some(ColumnValues::new(r.kind)));
+        } else if r.required {
+            let available = schema.fields().iter().map(|f| f.name().as_str()).collect();
+            return Err(missing(path, r.name, available));
+        } else {
+            out.push(None);
         }
     }
-    Ok((values, time))
+    let reader = builder.build().map_err(|e| format(e.to_string()))?;
+    for batch in reader {
+        let batch = batch.map_err(|e| format(e.to_string()))?;
+        for (request, values) in requests.iter().zip(out.iter_mut()) {
+            if let Some(values) = values.as_mut() {
+                append_column(path, &batch, request.name, values)?;
+            }
+        }
+    }
+    Ok(out)
 }
 
-/// Appends the numeric column `name` of `batch` to `out` (rows continue from `out.len()`).
+/// Appends the column `name` of `batch` to `out` (rows continue from `out`'s length).
 fn append_column(
     path: &Path,
     batch: &RecordBatch,
     name: &str,
-    out: &mut Vec<f64>,
+    out: &mut ColumnValues,
 ) -> Result<(), SignalFileError> {
     let array = batch
         .column_by_name(name)
         .expect("the schema was checked to hold the column");
     let first_row = out.len() + 1;
     let any = array.as_any();
-    let get: Box<dyn Fn(usize) -> f64> = if let Some(a) = any.downcast_ref::<Float64Array>() {
-        Box::new(move |i| a.value(i))
-    } else if let Some(a) = any.downcast_ref::<Float32Array>() {
-        Box::new(move |i| f64::from(a.value(i)))
-    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
-        Box::new(move |i| a.value(i) as f64)
-    } else if let Some(a) = any.downcast_ref::<Int32Array>() {
-        Box::new(move |i| f64::from(a.value(i)))
-    } else if let Some(a) = any.downcast_ref::<UInt64Array>() {
-        Box::new(move |i| a.value(i) as f64)
-    } else if let Some(a) = any.downcast_ref::<UInt32Array>() {
-        Box::new(move |i| f64::from(a.value(i)))
-    } else {
-        return Err(bad_value(
-            path,
-            name,
-            first_row,
-            format!("the column has type {}, not a number", array.data_type()),
-        ));
-    };
-    for i in 0..array.len() {
-        let row = first_row + i;
+    let not_null = |i: usize| {
         if array.is_null(i) {
-            return Err(bad_value(path, name, row, "the sample is null".into()));
+            Err(bad_value(
+                path,
+                name,
+                first_row + i,
+                "the sample is null".into(),
+            ))
+        } else {
+            Ok(i)
         }
-        out.push(check_finite(path, name, row, get(i))?);
+    };
+    let get: Option<Box<dyn Fn(usize) -> f64>> = if let Some(a) = any.downcast_ref::<Float64Array>()
+    {
+        Some(Box::new(move |i| a.value(i)))
+    } else if let Some(a) = any.downcast_ref::<Float32Array>() {
+        Some(Box::new(move |i| f64::from(a.value(i))))
+    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
+        Some(Box::new(move |i| a.value(i) as f64))
+    } else if let Some(a) = any.downcast_ref::<Int32Array>() {
+        Some(Box::new(move |i| f64::from(a.value(i))))
+    } else if let Some(a) = any.downcast_ref::<UInt64Array>() {
+        Some(Box::new(move |i| a.value(i) as f64))
+    } else if let Some(a) = any.downcast_ref::<UInt32Array>() {
+        Some(Box::new(move |i| f64::from(a.value(i))))
+    } else {
+        None
+    };
+    match out {
+        ColumnValues::Numbers(v) => {
+            let Some(get) = get else {
+                return Err(bad_value(
+                    path,
+                    name,
+                    first_row,
+                    format!("the column has type {}, not a number", array.data_type()),
+                ));
+            };
+            for i in 0..array.len() {
+                v.push(check_finite(path, name, first_row + i, get(not_null(i)?))?);
+            }
+        }
+        ColumnValues::Labels(v) => {
+            let text: Box<dyn Fn(usize) -> String> =
+                if let Some(a) = any.downcast_ref::<StringArray>() {
+                    Box::new(move |i| a.value(i).to_string())
+                } else if let Some(a) = any.downcast_ref::<LargeStringArray>() {
+                    Box::new(move |i| a.value(i).to_string())
+                } else if let (Some(get), false) = (get, array.data_type().is_floating()) {
+                    Box::new(move |i| format!("{}", get(i)))
+                } else {
+                    return Err(bad_value(
+                        path,
+                        name,
+                        first_row,
+                        format!(
+                            "the column has type {}, not text or an integer",
+                            array.data_type()
+                        ),
+                    ));
+                };
+            for i in 0..array.len() {
+                v.push(text(not_null(i)?));
+            }
+        }
     }
     Ok(())
 }
@@ -355,5 +558,70 @@ mod tests {
         );
         let e = read_signal(&p, "zz").unwrap_err().to_string();
         assert!(e.contains("available: time_s, v, k, name"), "{e}");
+    }
+
+    #[test]
+    fn read_columns_reads_numbers_and_labels_in_request_order() {
+        let (_d, p) = temp("r.csv", "pass,time_s,acc\n3,0,1.5\nb,0.01,2\n");
+        let got = read_columns(
+            &p,
+            &[
+                ColumnRequest::number("acc"),
+                ColumnRequest::label("pass"),
+                ColumnRequest::number("x_m").optional(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            got,
+            vec![
+                Some(ColumnValues::Numbers(vec![1.5, 2.0])),
+                Some(ColumnValues::Labels(vec!["3".into(), "b".into()])),
+                None
+            ]
+        );
+        assert_eq!(column_names(&p).unwrap(), ["pass", "time_s", "acc"]);
+        let e = read_columns(&p, &[ColumnRequest::number("x_m")]).unwrap_err();
+        assert!(e.to_string().contains("no column `x_m`"), "{e}");
+
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.parquet");
+        Table::new()
+            .with("pass", Column::I64(vec![7, 7, 8]))
+            .with(
+                "name",
+                Column::Str(vec!["a".into(), "b".into(), "c".into()]),
+            )
+            .with("v", Column::F64(vec![1.0, f64::NAN, 3.0]))
+            .write(&p)
+            .unwrap();
+        let got = read_columns(
+            &p,
+            &[ColumnRequest::label("pass"), ColumnRequest::label("name")],
+        )
+        .unwrap();
+        assert_eq!(
+            got[0],
+            Some(ColumnValues::Labels(vec![
+                "7".into(),
+                "7".into(),
+                "8".into()
+            ]))
+        );
+        assert_eq!(
+            got[1],
+            Some(ColumnValues::Labels(vec![
+                "a".into(),
+                "b".into(),
+                "c".into()
+            ]))
+        );
+        let e = read_columns(&p, &[ColumnRequest::number("v")]).unwrap_err();
+        assert!(
+            e.to_string().contains("column `v`, row 2") && e.to_string().contains("not a finite"),
+            "{e}"
+        );
+        let e = read_columns(&p, &[ColumnRequest::label("v")]).unwrap_err();
+        assert!(e.to_string().contains("not text or an integer"), "{e}");
     }
 }
