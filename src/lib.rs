@@ -24,7 +24,11 @@
 //!    minimum detectable damage and localisation; pure functions of arrays.
 //! 7. [`output`] — Parquet / CSV tables (atomic writes), PNG plots, the run manifest, the
 //!    run journal that lets an interrupted `driveby run` resume. ([`signal_file`] is the
-//!    other direction: reading the signal that `driveby cwt` transforms.)
+//!    other direction: reading the signal that `driveby cwt` transforms and the recordings
+//!    that `driveby detect` scores.)
+//! 8. [`recording`] — recorded passes (`driveby detect`): checked, resampled onto a common
+//!    position grid, scored against a healthy baseline with a null distribution taken from
+//!    that baseline (leave-one-out), so the false-alarm rate is calibrated on the user's data.
 //!
 //! `src/main.rs` and `src/cli.rs` are the command-line interface only (`src/cli.rs` also
 //! holds the value parsers of its arguments); `src/app/` has one handler per subcommand.
@@ -39,6 +43,7 @@ pub mod linalg;
 pub mod model;
 pub mod noise;
 pub mod output;
+pub mod recording;
 pub mod signal_file;
 pub mod solver;
 pub mod study;

@@ -122,6 +122,32 @@ pub fn min_null_samples(false_alarm_rate: f64) -> usize {
     n
 }
 
+/// The conformal p-value of `value` among null draws X₁ … Xₙ (sorted ascending):
+/// p = (1 + #{i : Xᵢ ≥ value}) / (n + 1), the rank of `value` among the null draws and
+/// itself, counted from the top. For a `value` exchangeable with the draws, P(p ≤ α) ≤ α
+/// (Vovk, Gammerman & Shafer 2005, §2.1), and p ≤ α ⇔ `value` > [`threshold`]`(null, α)`
+/// for a value tied with no draw: the two say the same thing, one as a decision and one as a
+/// number. 1/(n + 1) is the smallest p-value n draws can give.
+///
+/// ```
+/// use driveby::detect::stats::conformal_p_value;
+/// let null = [1.0, 2.0, 3.0, 4.0];
+/// assert_eq!(conformal_p_value(&null, 3.5), 0.4); // (1 + 1) / 5
+/// assert_eq!(conformal_p_value(&null, 9.0), 0.2); // 1 / 5, the smallest
+/// ```
+///
+/// # Panics
+/// In debug builds, if `null_ascending` is not sorted ascending.
+pub fn conformal_p_value(null_ascending: &[f64], value: f64) -> f64 {
+    debug_assert!(
+        null_ascending.windows(2).all(|w| w[0] <= w[1]),
+        "conformal_p_value: the null draws must be sorted ascending"
+    );
+    let n = null_ascending.len();
+    let at_least = n - null_ascending.partition_point(|&x| x < value);
+    (1 + at_least) as f64 / (n + 1) as f64
+}
+
 /// The p-quantile of the Beta(a, b) distribution: the x ∈ [0, 1] with I_x(a, b) = p, by
 /// bisection on statrs' regularised incomplete beta I_x (continued fraction), to a relative
 /// width of 4ε in x. Slower than a Newton iteration but never fails to bracket.
@@ -416,6 +442,24 @@ mod tests {
                 "α = {alpha}, n = {}",
                 n - 1
             );
+        }
+    }
+
+    #[test]
+    fn p_value_at_most_alpha_is_the_threshold_decision() {
+        for (n, alpha) in [(19usize, 0.05), (25, 0.05), (99, 0.01), (40, 0.1), (7, 0.3)] {
+            let mut null: Vec<f64> = (0..n).map(|i| ((i * 37) % n) as f64 + 0.5).collect();
+            let tau = threshold(&null, alpha);
+            null.sort_by(f64::total_cmp);
+            for k in 0..=4 * n {
+                let value = k as f64 / 4.0 + 0.125; // never tied with a draw
+                let p = conformal_p_value(&null, value);
+                assert_eq!(
+                    p <= alpha,
+                    is_detected(value, tau),
+                    "n = {n}, α = {alpha}, value {value}: p = {p}, τ = {tau}"
+                );
+            }
         }
     }
 
