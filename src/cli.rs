@@ -29,6 +29,8 @@ pub enum Command {
     Modes(ModesArgs),
     /// Continuous wavelet transform of one column of a signal file.
     Cwt(CwtArgs),
+    /// Score recorded passes against a healthy baseline fleet (calibrated false-alarm rate).
+    Detect(DetectArgs),
     /// List the GPU adapters found and which one `--backend auto` picks.
     Devices,
 }
@@ -169,6 +171,97 @@ pub struct CwtArgs {
     #[arg(long)]
     pub precision_bits: Option<u32>,
     /// Output file (`.parquet`).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UnitsArg {
+    /// m/s².
+    Mps2,
+    /// Standard gravities (9.80665 m/s²).
+    G,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum NullArg {
+    /// Leave-one-out: each baseline pass against the mean of the others.
+    Loo,
+    /// Leave-one-out plus leave-two-out pairs (at least 100 baseline passes).
+    #[value(name = "loo+pairs")]
+    LooPairs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MapsArg {
+    /// A difference map and its plot for every tested pass.
+    All,
+    /// Only for the passes detected.
+    Detected,
+    /// None.
+    None,
+}
+
+#[derive(Debug, Args)]
+#[command(group(
+    clap::ArgGroup::new("track").required(true).args(["position_column", "speed_kmh"])
+))]
+pub struct DetectArgs {
+    /// Healthy recordings, `.csv` or `.parquet`: one file a pass, or files with a `pass` column.
+    #[arg(long, num_args = 1.., required = true, value_name = "FILE")]
+    pub baseline: Vec<PathBuf>,
+    /// Recordings to test, as --baseline.
+    #[arg(long, num_args = 1.., required = true, value_name = "FILE")]
+    pub test: Vec<PathBuf>,
+    /// The acceleration column (default: `front_bogie_acc_mps2`, else the file's only column
+    /// named `*_mps2` or `*_g`).
+    #[arg(long)]
+    pub column: Option<String>,
+    /// The acceleration's units, for a column whose name ends in neither `_mps2` nor `_g`.
+    #[arg(long, value_enum)]
+    pub units: Option<UnitsArg>,
+    /// The time column, s.
+    #[arg(long, default_value = "time_s")]
+    pub time_column: String,
+    /// The column of positions along the track, m, increasing in the direction of travel.
+    #[arg(long)]
+    pub position_column: Option<String>,
+    /// Instead of positions: every pass at this constant speed, km/h (position = speed ×
+    /// time, so time 0 is the moment the sensor is at position 0).
+    #[arg(long)]
+    pub speed_kmh: Option<f64>,
+    /// Where the bridge starts, m (in the positions' frame).
+    #[arg(long, allow_negative_numbers = true)]
+    pub bridge_start_m: f64,
+    /// Where the bridge ends, m.
+    #[arg(long, allow_negative_numbers = true)]
+    pub bridge_end_m: f64,
+    /// Recorded track kept beyond each end of the bridge, m (default: 3 × the largest scale
+    /// in metres).
+    #[arg(long)]
+    pub margin_m: Option<f64>,
+    /// Step of the common position grid, m (default 1/24 m: the paper's 1.25 ms at 120 km/h).
+    #[arg(long)]
+    pub grid_step_m: Option<f64>,
+    /// Scales `A:B[:STEP]` in grid samples (default 10:50, the paper's).
+    #[arg(long, value_name = "A:B[:STEP]", value_parser = scale_range)]
+    pub scales: Option<ScaleSpec>,
+    /// False-alarm rate α in (0, 1).
+    #[arg(long, default_value_t = 0.05)]
+    pub false_alarm_rate: f64,
+    /// Longest step between samples, s (default: the longest that still samples the smallest
+    /// scale's band at the pass's speed).
+    #[arg(long)]
+    pub max_gap_s: Option<f64>,
+    /// How the null distribution is formed from the baseline.
+    #[arg(long, value_enum, default_value_t = NullArg::Loo)]
+    pub null: NullArg,
+    /// Which tested passes get a difference map (Parquet) and its plot (PNG).
+    #[arg(long, value_enum, default_value_t = MapsArg::All)]
+    pub maps: MapsArg,
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+    /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
 }

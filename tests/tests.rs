@@ -1,6 +1,7 @@
 //! The integration tests: one binary, one module per area.
 
 mod cli_cwt;
+mod cli_detect;
 mod cli_devices;
 mod cli_simulate;
 mod common;

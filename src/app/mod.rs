@@ -2,6 +2,7 @@
 //! and prints the result; no numerics here.
 
 mod cwt;
+mod detect;
 mod devices;
 mod modes;
 mod run;
@@ -36,6 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::run(a),
         Command::Cwt(a) => cwt::run(a),
+        Command::Detect(a) => detect::run(a),
         Command::Devices => devices::run(),
     }
 }

@@ -76,18 +76,25 @@ pub fn write_manifest(
     threads: usize,
 ) -> Result<PathBuf, OutputError> {
     let path = dir.join("manifest.json");
-    let text = serde_json::to_string_pretty(&manifest_json(study, results, files, threads))
-        .map_err(|e| OutputError::Format {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-    write_atomically(&path, |f| {
+    write_json(&path, &manifest_json(study, results, files, threads))?;
+    Ok(path)
+}
+
+/// Writes `value` as pretty-printed JSON (and a final newline) to `path`, atomically.
+///
+/// # Errors
+/// An I/O failure, naming the file.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), OutputError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| OutputError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    write_atomically(path, |f| {
         f.write_all(text.as_bytes())
             .and_then(|()| f.write_all(b"\n"))
             .map_err(|source| OutputError::Io {
-                path: path.clone(),
+                path: path.to_path_buf(),
                 source,
             })
-    })?;
-    Ok(path)
+    })
 }

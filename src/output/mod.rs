@@ -1,7 +1,8 @@
 //! Everything that becomes a file: columnar tables (Parquet / CSV, always written atomically),
 //! PNG plots, the run manifest and the resume journal. With [`crate::signal_file`] (which
-//! reads the one kind of data file driveby takes in) the only module that touches arrow and
-//! parquet; the only one that touches plotters.
+//! reads the data files driveby takes in) the only module that touches arrow and parquet;
+//! the only one that touches plotters.
+pub mod detection;
 pub mod journal;
 pub mod manifest;
 pub mod meta;

@@ -115,31 +115,68 @@ fn edges(c: &[f64]) -> Vec<f64> {
 /// # Errors
 /// A drawing or I/O failure, naming the file.
 pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), OutputError> {
+    let noise = if map.noise_level > 0.0 {
+        format!(
+            "{:.2} % noise, realisation {}",
+            100.0 * map.noise_level,
+            map.realisation.unwrap_or(0)
+        )
+    } else {
+        "0 % noise".to_string()
+    };
+    let title = format!(
+        "W(healthy) − W(damaged), front bogie: {:.0} % damage, {noise}, {:.0} km/h",
+        100.0 * map.damage_level,
+        mps_to_kmh(map.speed_mps)
+    );
+    draw_difference_map(
+        path,
+        &MapView {
+            title,
+            x_desc: "front bogie position on the bridge, m",
+            x_m: &map.bogie_x_m,
+            scales: &map.scales,
+            dt_s: map.dt_s,
+            values: &map.values,
+            peak: (map.peak_value, map.peak_scale_index, map.peak_column),
+            marker: Some((
+                map.damage_x_m,
+                format!("damage centre x = {:.2} m", map.damage_x_m),
+            )),
+        },
+    )
+}
+
+/// What a difference-map plot shows: S × W `values` (row-major) over positions `x_m` (W)
+/// and `scales` (S, samples), the pseudo-frequency axis at sampling period `dt_s`, the peak
+/// (value, scale index, column) marked with a cross, and an optional vertical line.
+pub struct MapView<'a> {
+    pub title: String,
+    pub x_desc: &'a str,
+    pub x_m: &'a [f64],
+    pub scales: &'a [f64],
+    pub dt_s: f64,
+    pub values: &'a [f64],
+    pub peak: (f64, usize, usize),
+    pub marker: Option<(f64, String)>,
+}
+
+/// Draws a [`MapView`] (the study's maps and `driveby detect`'s).
+///
+/// # Errors
+/// A drawing or I/O failure, naming the file.
+pub fn draw_difference_map(path: &Path, map: &MapView) -> Result<(), OutputError> {
     write_png(path, (1000, 600), |root| {
         let (main, bar) = root.split_horizontally(880);
-        let w = map.window.len();
-        let xe = edges(&map.bogie_x_m);
-        let ye = edges(&map.scales);
+        let w = map.x_m.len();
+        let xe = edges(map.x_m);
+        let ye = edges(map.scales);
         let vmax = map.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let scale = if vmax > 0.0 { vmax } else { 1.0 };
-        let noise = if map.noise_level > 0.0 {
-            format!(
-                "{:.2} % noise, realisation {}",
-                100.0 * map.noise_level,
-                map.realisation.unwrap_or(0)
-            )
-        } else {
-            "0 % noise".to_string()
-        };
-        let title = format!(
-            "W(healthy) − W(damaged), front bogie: {:.0} % damage, {noise}, {:.0} km/h",
-            100.0 * map.damage_level,
-            mps_to_kmh(map.speed_mps)
-        );
         let (y0, y1) = (ye[0], ye[ye.len() - 1]);
         let dt = map.dt_s;
         let mut chart = ChartBuilder::on(&main)
-            .caption(title, (FAMILY, 18))
+            .caption(&map.title, (FAMILY, 18))
             .margin(10)
             .x_label_area_size(45)
             .y_label_area_size(60)
@@ -150,7 +187,7 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc("front bogie position on the bridge, m")
+            .x_desc(map.x_desc)
             .y_desc("scale s, samples")
             .label_style((FAMILY, 14))
             .draw()
@@ -174,24 +211,21 @@ pub fn difference_map_png(path: &Path, map: &DifferenceMap) -> Result<(), Output
             })
         });
         chart.draw_series(cells).map_err(s)?;
-        chart
-            .draw_series(LineSeries::new(
-                [(map.damage_x_m, y0), (map.damage_x_m, y1)],
-                BLACK.stroke_width(2),
-            ))
-            .map_err(s)?
-            .label(format!("damage centre x = {:.2} m", map.damage_x_m))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        let (px, py) = (
-            map.bogie_x_m[map.peak_column],
-            map.scales[map.peak_scale_index],
-        );
+        if let Some((x, label)) = &map.marker {
+            chart
+                .draw_series(LineSeries::new([(*x, y0), (*x, y1)], BLACK.stroke_width(2)))
+                .map_err(s)?
+                .label(label)
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        }
+        let (peak_value, peak_scale, peak_column) = map.peak;
+        let (px, py) = (map.x_m[peak_column], map.scales[peak_scale]);
         chart
             .draw_series([Cross::new((px, py), 8, GREEN.stroke_width(3))])
             .map_err(s)?
             .label(format!(
                 "max |Δ| = {:.3e} at x = {:.2} m, s = {:.1} ({:.2} Hz)",
-                map.peak_value,
+                peak_value,
                 px,
                 py,
                 pseudo_frequency_hz(py, dt)

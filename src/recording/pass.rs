@@ -41,6 +41,14 @@ impl AccelUnits {
         }
     }
 
+    /// `m/s²` or `g`, for messages.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Self::Mps2 => "m/s²",
+            Self::G => "g",
+        }
+    }
+
     /// The factor to m/s².
     pub fn to_mps2(self) -> f64 {
         match self {
@@ -70,7 +78,7 @@ pub fn resolve_units(column: &str, given: Option<AccelUnits>) -> Result<AccelUni
     match (AccelUnits::from_column_name(column), given) {
         (Some(named), Some(g)) if named != g => Err(format!(
             "column `{column}` is in {} by its name, but --units {} was given",
-            named.name(),
+            named.symbol(),
             g.name()
         )),
         (Some(named), _) => Ok(named),

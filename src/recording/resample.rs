@@ -113,6 +113,9 @@ pub struct PassDiagnostics {
 pub struct GridPass {
     /// The pass's name ([`PassRecording::id`]).
     pub id: String,
+    /// Its file and `pass` label ([`PassRecording::file`], [`PassRecording::label`]).
+    pub file: String,
+    pub label: Option<String>,
     /// Acceleration at each grid position, m/s² (length [`PositionGrid::len`]).
     pub signal: Vec<f64>,
     pub diagnostics: PassDiagnostics,
@@ -225,7 +228,7 @@ pub fn resample_pass(
             rule: format!(
                 "the step from row {} ({} s) is a gap longer than the limit, {} s ({why})",
                 pass.rows[i - 1],
-                t[i - 1],
+                num(t[i - 1]),
                 num(limit)
             ),
             got: format!("{} s", num(t[i] - t[i - 1])),
@@ -258,6 +261,8 @@ pub fn resample_pass(
     let exit = fit.time_at(grid.bridge_end_m);
     Ok(GridPass {
         id: pass.id.clone(),
+        file: pass.file.clone(),
+        label: pass.label.clone(),
         signal,
         diagnostics: PassDiagnostics {
             samples: hi + 1 - lo,
@@ -275,9 +280,10 @@ pub fn resample_pass(
     })
 }
 
-/// `v` to 4 decimals, trailing zeros dropped (`50`, `98.5349`, `-0.25`).
+/// `v` to 6 decimals, trailing zeros dropped (`50`, `98.534886`, `0.8` for
+/// 0.7999999999999998): the numbers of the messages.
 pub(crate) fn num(v: f64) -> String {
-    let s = format!("{v:.4}");
+    let s = format!("{v:.6}");
     let s = if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.')
     } else {
@@ -305,9 +311,9 @@ fn check_order(pass: &PassRecording) -> Result<(), RecordingError> {
             format!(
                 "time must increase from one sample to the next (row {}: {} s)",
                 pass.rows[i - 1],
-                t[i - 1]
+                num(t[i - 1])
             ),
-            format!("{} s", t[i]),
+            format!("{} s", num(t[i])),
         ));
     }
     let p = &pass.position_m;
@@ -320,9 +326,9 @@ fn check_order(pass: &PassRecording) -> Result<(), RecordingError> {
                 "the position must never decrease (row {}: {} m); a pass runs towards increasing \
                  position",
                 pass.rows[i - 1],
-                p[i - 1]
+                num(p[i - 1])
             ),
-            format!("{} m", p[i]),
+            format!("{} m", num(p[i])),
         ));
     }
     Ok(())
