@@ -18,9 +18,10 @@ use anyhow::Context;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
+use driveby::backend::select_backend;
 use driveby::output::detection::{self, TestedRow};
 use driveby::output::manifest::write_json;
-use driveby::output::signal_file::{ColumnRequest, column_names, read_columns};
+use driveby::output::meta;
 use driveby::recording::grid::DEFAULT_STEP_M;
 use driveby::recording::pass::{PASS_COLUMN, RecordingColumns, accel_column, resolve_units};
 use driveby::recording::resample::min_scale;
@@ -29,10 +30,11 @@ use driveby::recording::{
     AccelUnits, GridPass, NullRule, PositionGrid, RecordingError, ResampleSettings, Track,
     estimate_fleet, resample_pass, score, split_passes,
 };
-use driveby::wavelet::{BackendChoice, CwtPlan, Discretisation, Precision, ScaleSpec};
+use driveby::signal_file::{ColumnRequest, column_names, read_columns};
+use driveby::wavelet::{CwtBackend, CwtPlan, Discretisation, Precision, ScaleSpec};
 
 use super::InputError;
-use crate::cli::{BackendArg, DetectArgs, MapsArg, NullArg, UnitsArg};
+use crate::cli::{DetectArgs, MapsArg, NullArg, UnitsArg};
 
 fn input(msg: impl Into<String>) -> anyhow::Error {
     InputError(msg.into()).into()
@@ -126,19 +128,11 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
     let tested = flat(Role::Test);
     let grid = &settings.grid;
 
-    let choice = match args.backend {
-        BackendArg::Auto => BackendChoice::Auto,
-        BackendArg::Gpu => BackendChoice::Gpu,
-        BackendArg::Cpu => BackendChoice::Cpu,
-    };
-    let selection = driveby::wavelet::select_backend(choice).context("--backend")?;
+    let selection = select_backend(args.backend.into()).context("--backend")?;
     eprintln!("backend: {}", selection.reason);
     let backend = selection.backend;
-    let precision = if backend.name() == "gpu" {
-        Precision::F32
-    } else {
-        Precision::F64
-    };
+    // What the backend computes in: the GPU f32, the CPU f64.
+    let precision = backend.precision();
     let plan = CwtPlan::try_new(
         &settings.scales,
         grid.len,
@@ -275,7 +269,7 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
             "name": backend.name(),
             "description": backend.description(),
             "selection_reason": selection.reason,
-            "precision": if precision == Precision::F32 { "f32" } else { "f64" },
+            "precision": precision.name(),
         },
         "baseline_passes": baseline.len(),
         "tested_passes": tested.len(),
@@ -594,28 +588,29 @@ fn fleet_problems(
 }
 
 /// The Parquet key–value metadata of every file written.
-fn metadata(
-    settings: &Settings,
-    backend: &dyn driveby::wavelet::CwtBackend,
-) -> Vec<(String, String)> {
+fn metadata(settings: &Settings, backend: &dyn CwtBackend) -> Vec<(String, String)> {
     let g = &settings.grid;
     let scales: Vec<String> = settings.scales.iter().map(|s| format!("{s:?}")).collect();
     [
-        ("driveby.version", driveby::VERSION.to_string()),
-        ("driveby.mode", "detect".to_string()),
-        ("driveby.backend", backend.name().to_string()),
-        ("driveby.backend_description", backend.description()),
-        ("driveby.discretisation", "sampled".to_string()),
-        ("driveby.scales", scales.join(",")),
-        ("driveby.grid_step_m", format!("{:?}", g.step_m)),
-        ("driveby.bridge_start_m", format!("{:?}", g.bridge_start_m)),
-        ("driveby.bridge_end_m", format!("{:?}", g.bridge_end_m)),
-        ("driveby.margin_m", format!("{:?}", g.margin_m)),
+        (meta::VERSION, driveby::VERSION.to_string()),
+        (meta::MODE, "detect".to_string()),
+        (meta::BACKEND, backend.name().to_string()),
+        (meta::BACKEND_DESCRIPTION, backend.description()),
+        (meta::PRECISION, backend.precision().name().to_string()),
         (
-            "driveby.false_alarm_rate",
+            meta::DISCRETISATION,
+            Discretisation::Sampled.name().to_string(),
+        ),
+        (meta::SCALES, scales.join(",")),
+        (meta::GRID_STEP_M, format!("{:?}", g.step_m)),
+        (meta::BRIDGE_START_M, format!("{:?}", g.bridge_start_m)),
+        (meta::BRIDGE_END_M, format!("{:?}", g.bridge_end_m)),
+        (meta::MARGIN_M, format!("{:?}", g.margin_m)),
+        (
+            meta::FALSE_ALARM_RATE,
             format!("{:?}", settings.false_alarm_rate),
         ),
-        ("driveby.null", settings.null.name().to_string()),
+        (meta::NULL, settings.null.name().to_string()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))

@@ -695,7 +695,7 @@ mod tests {
             .to_string();
         assert!(
             e.contains("does not cover the bridge")
-                && e.contains("from -6.25 m to 26.4167 m")
+                && e.contains("from -6.25 m to 26.416667 m")
                 && e.contains("runs from -12 m to 20.967 m"),
             "{e}"
         );
@@ -704,7 +704,7 @@ mod tests {
         let e = resample_pass(&slow, &g, &SETTINGS).unwrap_err().to_string();
         // k = 0.622064 / (10/24) = 1.493 cycles/m; 2 · 1.493 · 33 = 98.5 Hz.
         assert!(
-            e.contains("sampled at 50 Hz") && e.contains("at least 98.5349 Hz"),
+            e.contains("sampled at 50 Hz") && e.contains("at least 98.534938 Hz"),
             "{e}"
         );
 
@@ -716,7 +716,7 @@ mod tests {
         let e = resample_pass(&p, &g, &SETTINGS).unwrap_err().to_string();
         assert!(
             e.starts_with("p.csv: column `time_s`, row 521: the step from row 500")
-                && e.contains("gap longer than the limit, 0.0101 s")
+                && e.contains("gap longer than the limit, 0.010149 s")
                 && e.ends_with("got 0.021 s"),
             "{e}"
         );
