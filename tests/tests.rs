@@ -8,6 +8,7 @@ mod common;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod physics;
+mod recording;
 mod stats;
 mod study_errors;
 mod study_run;

@@ -30,7 +30,7 @@
 //! information while the conformal rank treats the K(K − 1) values as that many draws: the
 //! finite-sample margin is lost and the realised rate exceeds α. Measured at α = 0.05 over
 //! 1500 synthetic fleets × 20 healthy tested passes each
-//! (`cargo test --release --lib far_experiment -- --ignored --nocapture`; 95 % intervals
+//! (`cargo test --release --test tests far_experiment -- --ignored --nocapture`; 95 % intervals
 //! ±0.0025): leave-one-out 0.0484, 0.0338, 0.0505, 0.0487, 0.0487, 0.0507 at K = 20, 30, 40,
 //! 60, 100, 200 (the conformal values 0.0476, 0.0323, 0.0488, 0.0492, 0.0495, 0.0498); with
 //! pairs 0.0645, 0.0557, 0.0527, 0.0511, 0.0520 at K = 30, 40, 60, 100, 200. From 100 passes
