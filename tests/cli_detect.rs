@@ -41,53 +41,36 @@ fn batches(path: &Path) -> Vec<RecordBatch> {
         .collect()
 }
 
-fn f64s(path: &Path, name: &str) -> Vec<f64> {
+/// Column `name` of a Parquet file, read as arrays of type `A`, each value through `get`.
+fn column<A: Array + 'static, T>(path: &Path, name: &str, get: impl Fn(&A, usize) -> T) -> Vec<T> {
     let mut out = Vec::new();
     for b in batches(path) {
         let a = b
             .column_by_name(name)
-            .unwrap_or_else(|| panic!("no column {name}"));
-        if let Some(a) = a.as_any().downcast_ref::<Float64Array>() {
-            out.extend_from_slice(a.values());
-        } else {
-            let a = a
-                .as_any()
-                .downcast_ref::<Int64Array>()
-                .expect("numeric column");
-            out.extend(a.values().iter().map(|&v| v as f64));
-        }
+            .unwrap_or_else(|| panic!("{}: no column {name}", path.display()));
+        let a = a
+            .as_any()
+            .downcast_ref::<A>()
+            .unwrap_or_else(|| panic!("column {name} has type {}", a.data_type()));
+        out.extend((0..a.len()).map(|i| get(a, i)));
     }
     out
+}
+
+fn f64s(path: &Path, name: &str) -> Vec<f64> {
+    column(path, name, |a: &Float64Array, i| a.value(i))
+}
+
+fn i64s(path: &Path, name: &str) -> Vec<i64> {
+    column(path, name, |a: &Int64Array, i| a.value(i))
 }
 
 fn strs(path: &Path, name: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    for b in batches(path) {
-        let a = b
-            .column_by_name(name)
-            .unwrap_or_else(|| panic!("no column {name}"));
-        let a = a
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .expect("string column");
-        out.extend((0..a.len()).map(|i| a.value(i).to_string()));
-    }
-    out
+    column(path, name, |a: &StringArray, i| a.value(i).to_string())
 }
 
 fn bools(path: &Path, name: &str) -> Vec<bool> {
-    let mut out = Vec::new();
-    for b in batches(path) {
-        let a = b
-            .column_by_name(name)
-            .unwrap_or_else(|| panic!("no column {name}"));
-        let a = a
-            .as_any()
-            .downcast_ref::<BooleanArray>()
-            .expect("bool column");
-        out.extend((0..a.len()).map(|i| a.value(i)));
-    }
-    out
+    column(path, name, |a: &BooleanArray, i| a.value(i))
 }
 
 /// A clean simulated pass: time, front bogie position and acceleration.
@@ -319,7 +302,7 @@ fn detect_flags_recorded_passes_at_the_rate_the_study_engine_predicts() {
     assert!(o.status.success(), "study: {}", stderr(&o));
     let scenario_level = f64s(&results.join("detectability.parquet"), "damage_level");
     let real = results.join("realisations.parquet");
-    let (sc, di) = (f64s(&real, "scenario"), f64s(&real, "di"));
+    let (sc, di) = (i64s(&real, "scenario"), f64s(&real, "di"));
     let of_level = |l: f64| -> Vec<f64> {
         let mut v: Vec<f64> = sc
             .iter()
