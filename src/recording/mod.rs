@@ -1,5 +1,5 @@
 //! Recorded passes → calibrated detections: the numerics of `driveby detect`, pure functions
-//! of arrays (files are read by [`crate::output::signal_file`] and written by
+//! of arrays (files are read by [`crate::signal_file`] and written by
 //! [`crate::output`]; nothing here touches a file or prints).
 //!
 //! A user with an instrumented fleet has recordings — a bogie accelerometer sampled at some
@@ -21,7 +21,7 @@
 //! 4. [`null`]: the null distribution from the baseline itself — each baseline pass against
 //!    the mean of the others (leave-one-out), plus leave-two-out pairs when the fleet is
 //!    large — scaled to the tested pass's baseline size.
-//! 5. [`score`]: the baseline mean's transform, the null indicators, and per tested pass its
+//! 5. [`score`](mod@score): the baseline mean's transform, the null indicators, and per tested pass its
 //!    DI = max |W(baseline mean) − W(pass)| over the scales and the window (paper Eq. 7),
 //!    its conformal p-value, the decision at the requested false-alarm rate, the location
 //!    (grid position at the argmax) and the scale.
@@ -30,7 +30,7 @@
 //!
 //! Errors name the pass (its file, and its `pass` label for a file of several), and where a
 //! sample is at fault the column and the file row (counted from 1 over the data, as
-//! [`crate::output::signal_file`] does).
+//! [`crate::signal_file`] does).
 pub mod calibrate;
 pub mod grid;
 pub mod null;
