@@ -498,7 +498,7 @@ fn resample_clean(c: &Clean, fs: f64, phase: f64) -> (Vec<f64>, Vec<f64>, Vec<f6
 /// fixes at 10 Hz with a 5 cm bias per pass and 10 cm jitter per fix, linearly interpolated.
 /// The baseline is one CSV file per pass; the tested passes (healthy, and with 30 % damage)
 /// one Parquet file with a `pass` column. No study prediction exists for scattered speeds
-/// (the variability options of the study engine do not exist yet), so: the false alarms must
+/// (the study engine does not run its `[variability]` section yet), so: the false alarms must
 /// lie in the exact conformal law's 99 % range at the requested rate, the damaged passes must
 /// be detected with a 95 % lower confidence bound above 0.8 (measured: 40 of 40), and three
 /// in four located within a metre of the damage (measured: 33 of 40; the other 7 peak at

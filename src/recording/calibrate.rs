@@ -18,8 +18,10 @@
 //! noise, but also the speed's effect on the response, temperature, load. A study given both
 //! ε̂ and the speed spread counts the speed effect twice (conservatively), and σ̂ is the
 //! scatter after the anti-alias filter, so white noise above its cut-off is not in it. Both
-//! points are for the variability study that will take this estimate (its schema does not
-//! exist yet): there, simulate the fleet's speeds and fit the remaining noise level.
+//! points are for the variability study that will take this estimate (`[variability]
+//! speed_kmh = { mean, std }`, `baseline_passes`, `[analysis] domain = "position"`, `[noise]
+//! levels`; the engine does not run that section yet): there, simulate the fleet's speeds and
+//! fit the remaining noise level.
 
 use std::ops::Range;
 
