@@ -1,12 +1,14 @@
 //! The integration tests: one binary, one module per area.
 
 mod cli_cwt;
+mod cli_detect;
 mod cli_devices;
 mod cli_simulate;
 mod common;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod physics;
+mod recording;
 mod stats;
 mod study_errors;
 mod study_run;
