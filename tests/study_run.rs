@@ -784,15 +784,20 @@ fn variability_with_every_factor_fixed_gives_the_plain_study() {
 /// is the time samples) against the plain engine's direct path: the same DIs to rounding.
 #[test]
 fn ensemble_engine_with_fixed_factors_matches_the_plain_engine() {
-    let base = toml("[0.0, 0.05, 0.1]", "[0.0, 0.01, 0.03]", 30, 30, "method = \"direct\"");
+    let base = toml(
+        "[0.0, 0.05, 0.1]",
+        "[0.0, 0.01, 0.03]",
+        30,
+        30,
+        "method = \"direct\"",
+    );
     let plain = run_in_pool(
         &study(&base.replace("seed = 11", "seed = 11\nbaseline_passes = 2")),
         2,
         64,
     );
-    let forced = format!(
-        "{base}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n"
-    );
+    let forced =
+        format!("{base}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n");
     let ens = run_in_pool(&study(&forced), 2, 64);
     assert_eq!(ens.scenarios.len(), plain.scenarios.len());
     for (a, b) in ens.scenarios.iter().zip(&plain.scenarios) {

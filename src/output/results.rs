@@ -273,26 +273,29 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
 
 /// The columns of a pass's factors, each named `prefix` + the factor's name.
 fn factor_columns(t: Table, f: &dyn Fn(fn(&PassFactors) -> f64) -> Column, prefix: &str) -> Table {
-    t.with(&format!("{prefix}speed_kmh"), f(|p| mps_to_kmh(p.speed_mps)))
-        .with(&format!("{prefix}payload_kg"), f(|p| p.payload_kg))
-        .with(
-            &format!("{prefix}primary_stiffness_factor"),
-            f(|p| p.primary_stiffness_factor),
-        )
-        .with(
-            &format!("{prefix}secondary_stiffness_factor"),
-            f(|p| p.secondary_stiffness_factor),
-        )
-        .with(
-            &format!("{prefix}primary_damping_factor"),
-            f(|p| p.primary_damping_factor),
-        )
-        .with(
-            &format!("{prefix}secondary_damping_factor"),
-            f(|p| p.secondary_damping_factor),
-        )
-        .with(&format!("{prefix}temperature_c"), f(|p| p.temperature_c))
-        .with(&format!("{prefix}profile_rms_m"), f(|p| p.profile_rms_m))
+    t.with(
+        &format!("{prefix}speed_kmh"),
+        f(|p| mps_to_kmh(p.speed_mps)),
+    )
+    .with(&format!("{prefix}payload_kg"), f(|p| p.payload_kg))
+    .with(
+        &format!("{prefix}primary_stiffness_factor"),
+        f(|p| p.primary_stiffness_factor),
+    )
+    .with(
+        &format!("{prefix}secondary_stiffness_factor"),
+        f(|p| p.secondary_stiffness_factor),
+    )
+    .with(
+        &format!("{prefix}primary_damping_factor"),
+        f(|p| p.primary_damping_factor),
+    )
+    .with(
+        &format!("{prefix}secondary_damping_factor"),
+        f(|p| p.secondary_damping_factor),
+    )
+    .with(&format!("{prefix}temperature_c"), f(|p| p.temperature_c))
+    .with(&format!("{prefix}profile_rms_m"), f(|p| p.profile_rms_m))
 }
 
 /// `passes.parquet` (variability studies with `realisations.parquet`): every simulated pass

@@ -499,8 +499,10 @@ fn filter_zero_phase(x: &[f64], h: &[f64]) -> Vec<f64> {
 /// Band-limited interpolation of `y` at fractional index `u` (Smith & Gossett 1984, "A
 /// flexible sampling-rate conversion method", ICASSP): Σ y[i]·sinc(u − i)·w(u − i) over the
 /// [`INTERP_HALF_WIDTH`] samples either side, w the Blackman window over that span (indices
-/// clamped at the ends of the series).
-fn sinc_interpolate(y: &[f64], u: f64) -> f64 {
+/// clamped at the ends of the series). Also how the study engine puts simulated passes on
+/// its position grid (`study::run::ensemble`), so recorded and simulated signals are
+/// resampled alike.
+pub(crate) fn sinc_interpolate(y: &[f64], u: f64) -> f64 {
     let last = y.len() as isize - 1;
     let k = u.floor() as isize;
     let half = INTERP_HALF_WIDTH as isize;

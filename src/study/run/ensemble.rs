@@ -23,8 +23,8 @@
 //!    for baseline pass k and sensor b, (seed, damaged_noise, r, b·2³²) for the tested pass,
 //!    the null's purposes likewise). In the **position** domain each sensor's record is
 //!    resampled onto the front bogie's position grid x_j = x₀ + j·v₀·dt (v₀ the nominal
-//!    speed; Catmull–Rom cubic interpolation in time, exact for cubics; the records are 40×
-//!    oversampled in the 4–20 Hz band), noise included, so passes at different speeds and
+//!    speed; the band-limited windowed-sinc interpolation of recorded passes,
+//!    `recording::resample`), noise included, so passes at different speeds and
 //!    sensors at different offsets are compared at the same place; in the **time** domain
 //!    (every pass at the same speed) the samples are used as they are.
 //! 4. **Indicators.** The baseline is the mean of the K noisy passes, DI = max over scales
@@ -52,14 +52,15 @@ use super::stopwatch::Phase;
 use super::tabulate::Cell;
 use super::{Engine, RunError};
 use crate::detect::indicator::damage_centre_m;
-use crate::detect::stats::{Pod, is_detected, summarize, threshold};
 use crate::detect::indicator::{is_hit, locate};
+use crate::detect::stats::{Pod, is_detected, summarize, threshold};
 use crate::model::profile::RailProfile;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::factors::Distribution;
 use crate::noise::irregularity::realise;
 use crate::noise::stream::{Purpose, fill_unit_noise, slot_stream};
 use crate::noise::{NoiseAmplitude, NoiseWindow};
+use crate::recording::resample::sinc_interpolate;
 use crate::solver::{PassRecord, simulate_passes_over};
 use crate::study::Study;
 use crate::study::results::{PassDraw, PassFactors, RealisationRow, ScenarioRow};
@@ -120,10 +121,7 @@ struct PassSignal {
 
 impl Engine<'_> {
     /// Every configuration of a variability study: the rows of each, tagged with its index.
-    pub(super) fn run_ensemble(
-        &mut self,
-        v: &Variability,
-    ) -> Result<EnsembleOutcome, RunError> {
+    pub(super) fn run_ensemble(&mut self, v: &Variability) -> Result<EnsembleOutcome, RunError> {
         let configs = v.configurations();
         let mut out = EnsembleOutcome::default();
         let per_config = self.study.scenarios().len();
@@ -284,7 +282,11 @@ impl Engine<'_> {
         let (x_axis, time_axis, window) = match v.domain {
             Domain::Time => {
                 let w = reference.front_bogie_on_bridge(span);
-                (reference.front_bogie_x_m.clone(), reference.time_s.clone(), w)
+                (
+                    reference.front_bogie_x_m.clone(),
+                    reference.time_s.clone(),
+                    w,
+                )
             }
             Domain::Position => {
                 // Far enough past the bridge that every coefficient of the window sees all the
@@ -385,34 +387,35 @@ impl Engine<'_> {
         };
         let mut all = Vec::with_capacity(rs.len() * per_r);
         for sig in &signals {
-            let diffs = self.clock.time(Phase::Noise, || {
-                let (base, tested) = sig.split_at(k);
-                let len = setup.len;
-                let mut bbar = vec![0.0; len];
-                let mut mbar = vec![0.0; len];
-                for b in base {
+            let diffs =
+                self.clock.time(Phase::Noise, || {
+                    let (base, tested) = sig.split_at(k);
+                    let len = setup.len;
+                    let mut bbar = vec![0.0; len];
+                    let mut mbar = vec![0.0; len];
+                    for b in base {
+                        for i in 0..len {
+                            bbar[i] += b.clean[i];
+                            mbar[i] += b.noise[i];
+                        }
+                    }
                     for i in 0..len {
-                        bbar[i] += b.clean[i];
-                        mbar[i] += b.noise[i];
+                        bbar[i] /= k as f64;
+                        mbar[i] /= k as f64;
                     }
-                }
-                for i in 0..len {
-                    bbar[i] /= k as f64;
-                    mbar[i] /= k as f64;
-                }
-                let mut out = Vec::with_capacity(per_r * len);
-                for t in tested {
-                    for &eps in &study.noise_levels {
-                        out.extend((0..len).map(|i| {
-                            (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
-                        }));
+                    let mut out = Vec::with_capacity(per_r * len);
+                    for t in tested {
+                        for &eps in &study.noise_levels {
+                            out.extend((0..len).map(|i| {
+                                (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
+                            }));
+                        }
+                        if !null {
+                            out.extend((0..len).map(|i| bbar[i] - t.clean[i]));
+                        }
                     }
-                    if !null {
-                        out.extend((0..len).map(|i| bbar[i] - t.clean[i]));
-                    }
-                }
-                out
-            });
+                    out
+                });
             let mut peaks = vec![
                 Peak {
                     value: 0.0,
@@ -442,7 +445,10 @@ impl Engine<'_> {
         let k = setup.v.baseline_passes;
         let mut draws = Vec::new();
         let mut tested = Vec::with_capacity(self.study.realisations);
-        for (null, count) in [(false, self.study.realisations), (true, self.study.null_pairs)] {
+        for (null, count) in [
+            (false, self.study.realisations),
+            (true, self.study.null_pairs),
+        ] {
             for r in 0..count {
                 let jobs = realisation_jobs(setup, self.study.seed, r as u64, null);
                 for (i, job) in jobs.iter().enumerate().take(k + 1) {
@@ -531,7 +537,9 @@ fn draw_factors(setup: &Setup<'_>, seed: u64, r: u64, slot: u64) -> PassFactors 
     let vary = setup.config.varying;
     let mut f = nominal_factors(v);
     if vary.speed {
-        f.speed_mps = v.speed_mps.draw(&mut slot_stream(seed, Purpose::PassSpeed, r, slot));
+        f.speed_mps = v
+            .speed_mps
+            .draw(&mut slot_stream(seed, Purpose::PassSpeed, r, slot));
     }
     if vary.vehicle {
         let sub = |i: u64| slot | (i << VEHICLE_FACTOR_SHIFT);
@@ -720,14 +728,20 @@ fn simulate_jobs(
                 .collect::<Result<Vec<_>, RunError>>()
         })
         .collect::<Result<_, _>>()?;
-    let mut out: Vec<Vec<Option<PassSignal>>> =
-        jobs.iter().map(|js| js.iter().map(|_| None).collect()).collect();
+    let mut out: Vec<Vec<Option<PassSignal>>> = jobs
+        .iter()
+        .map(|js| js.iter().map(|_| None).collect())
+        .collect();
     for ((ri, ji), sig) in done.into_iter().flatten() {
         out[ri][ji] = Some(sig);
     }
     Ok(out
         .into_iter()
-        .map(|js| js.into_iter().map(|s| s.expect("every job simulated")).collect())
+        .map(|js| {
+            js.into_iter()
+                .map(|s| s.expect("every job simulated"))
+                .collect()
+        })
         .collect())
 }
 
@@ -789,8 +803,8 @@ fn pass_signal(
                     // The sample time at which this sensor is at x.
                     let s = (x + offset - x0) / (v * dt);
                     let (yc, nc) = (
-                        catmull_rom(y, s).ok_or_else(|| coverage(job, setup, x))?,
-                        catmull_rom(&scaled, s).ok_or_else(|| coverage(job, setup, x))?,
+                        interpolate(y, s).ok_or_else(|| coverage(job, setup, x))?,
+                        interpolate(&scaled, s).ok_or_else(|| coverage(job, setup, x))?,
                     );
                     clean[j] += yc;
                     noise[j] += nc;
@@ -815,23 +829,12 @@ fn coverage(job: &PassJob, setup: &Setup<'_>, x: f64) -> RunError {
     }
 }
 
-/// `y` at fractional sample `s` by Catmull–Rom cubic interpolation (Keys 1981, a = −½: exact
-/// for quadratics, C¹), the end samples repeated beyond the record's ends; `None` when `s`
-/// is outside `[0, len − 1]`.
-fn catmull_rom(y: &[f64], s: f64) -> Option<f64> {
-    let n = y.len();
-    if !(s >= 0.0 && s <= (n - 1) as f64) {
-        return None;
-    }
-    let i = (s.floor() as usize).min(n - 2);
-    let t = s - i as f64;
-    let at = |k: isize| y[(i as isize + k).clamp(0, n as isize - 1) as usize];
-    let (p0, p1, p2, p3) = (at(-1), at(0), at(1), at(2));
-    Some(
-        p1 + 0.5
-            * t
-            * (p2 - p0 + t * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + t * (3.0 * (p1 - p2) + p3 - p0))),
-    )
+/// `y` at fractional sample `s` by the band-limited interpolation of recorded passes
+/// (`recording::resample`: a Blackman-windowed sinc over 16 samples, error ≤ 3·10⁻⁴ of a
+/// tone's amplitude from 4 samples per period; these records have 40 per period of the
+/// band's highest frequency); `None` when `s` is outside `[0, len − 1]`.
+fn interpolate(y: &[f64], s: f64) -> Option<f64> {
+    (s >= 0.0 && s <= (y.len() - 1) as f64).then(|| sinc_interpolate(y, s))
 }
 
 /// The rows of a configuration: one per grid scenario (speed × location × level × noise),
