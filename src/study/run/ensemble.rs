@@ -156,7 +156,7 @@ impl Engine<'_> {
         ci: usize,
         config: &Configuration,
         v: &Variability,
-    ) -> Result<(Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>), RunError> {
+    ) -> Result<ConfigurationRows, RunError> {
         let factors = nominal_factors(v);
         let mut study = self.study.clone();
         study.variability = None;
@@ -187,7 +187,7 @@ impl Engine<'_> {
         ci: usize,
         config: &Configuration,
         v: &Variability,
-    ) -> Result<(Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>), RunError> {
+    ) -> Result<ConfigurationRows, RunError> {
         let setup = self.ensemble_setup(ci, config, v)?;
         let study = self.study;
         let n_eps = study.noise_levels.len();
@@ -497,6 +497,10 @@ impl super::ChunkStore for Namespaced<'_> {
 }
 
 /// Every factor at its nominal value.
+/// What one configuration contributes to the results: its scenarios, realisations and drawn
+/// passes.
+type ConfigurationRows = (Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>);
+
 fn nominal_factors(v: &Variability) -> PassFactors {
     PassFactors {
         speed_mps: v.speed_mps.nominal(),
@@ -666,6 +670,10 @@ fn realisation_jobs(setup: &Setup<'_>, seed: u64, r: u64, null: bool) -> Vec<Pas
     jobs
 }
 
+/// Jobs that share their matrices: the damage case and the bits of the vehicle and bridge
+/// factors.
+type GroupKey = (Option<usize>, [u64; 7]);
+
 /// Simulates every job of the chunk — those sharing their matrices (case and factors) four
 /// at a time, the groups in parallel — and reduces each to its analysis signal.
 fn simulate_jobs(
@@ -675,7 +683,7 @@ fn simulate_jobs(
     jobs: &[Vec<PassJob>],
 ) -> Result<Vec<Vec<PassSignal>>, RunError> {
     // Groups of (realisation, job) sharing (case, factors), in first-appearance order.
-    let mut groups: BTreeMap<(Option<usize>, [u64; 7]), Vec<(usize, usize)>> = BTreeMap::new();
+    let mut groups: BTreeMap<GroupKey, Vec<(usize, usize)>> = BTreeMap::new();
     for (ri, js) in jobs.iter().enumerate() {
         for (ji, j) in js.iter().enumerate() {
             let f = &j.factors;
