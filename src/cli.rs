@@ -102,9 +102,37 @@ pub struct SimulateArgs {
     /// (no track, no vehicle).
     #[arg(long)]
     pub moving_force: Option<f64>,
+    #[command(flatten)]
+    pub variation: PassVariationArgs,
     /// Output file, `.parquet` or `.csv`.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// One pass of a robustness study, set by hand: what `[variability]` draws per pass.
+#[derive(Debug, Args)]
+pub struct PassVariationArgs {
+    /// A vertical rail irregularity drawn from a standard spectrum: `fra:1` to `fra:6`,
+    /// `german-low`, `german-high`, or `psd:FILE.csv` (a PSD table, header
+    /// `wavenumber_rad_per_m,psd_m2_per_rad_per_m` or `wavenumber_cycles_per_m,psd_m3`).
+    #[arg(long)]
+    pub track_profile: Option<String>,
+    /// Seed of the profile's random phases (the same seed gives the same profile).
+    #[arg(long, default_value_t = 0, requires = "track_profile")]
+    pub profile_seed: u64,
+    /// The profile's wavelength band, m: MIN,MAX.
+    #[arg(long, value_delimiter = ',', num_args = 2, requires = "track_profile")]
+    pub profile_band_m: Option<Vec<f64>>,
+    /// Bridge temperature, °C: the modulus follows E(T) = E·(1 − 0.003·(T − 20)) (concrete,
+    /// Xia et al. 2006; docs/MODEL.md).
+    #[arg(long, allow_negative_numbers = true)]
+    pub temperature_c: Option<f64>,
+    /// Payload added to each car's body mass, kg.
+    #[arg(long, allow_negative_numbers = true)]
+    pub payload_kg: Option<f64>,
+    /// Identical cars in the train (the model's `[train] cars`).
+    #[arg(long)]
+    pub cars: Option<usize>,
 }
 
 #[derive(Debug, Args)]

@@ -629,3 +629,130 @@ fn dead_load_sag_flag_puts_the_damaged_sag_under_the_wheels() {
     assert_eq!(o.status.code(), Some(1), "stderr: {}", stderr(&o));
     assert!(stderr(&o).contains("--dead-load-sag"), "{}", stderr(&o));
 }
+
+/// The number written for `key` in a TOML text (`key = value` on its own line).
+fn toml_number(text: &str, key: &str) -> f64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key} = ")))
+        .unwrap_or_else(|| panic!("{key} missing in\n{text}"))
+        .trim()
+        .parse()
+        .expect("a number")
+}
+
+#[test]
+fn simulate_rides_a_drawn_profile_with_hand_set_factors() {
+    use driveby::model::ModelParams;
+    use driveby::noise::irregularity::{TrackSpectrum, WavelengthBand};
+    let dir = tempfile::tempdir().unwrap();
+    let pass = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["simulate", "--dt", "0.0025", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        read_parquet(&out)
+    };
+    let varied = [
+        "--track-profile",
+        "fra:5",
+        "--profile-seed",
+        "11",
+        "--temperature-c",
+        "0",
+        "--payload-kg",
+        "4000",
+        "--cars",
+        "2",
+    ];
+    let (cols, meta) = pass("a.parquet", &varied);
+    let col = |c: &Columns, name: &str| c.iter().find(|(n, _)| n == name).unwrap().1.clone();
+
+    // The factors reach the model written with the pass: E(0 °C) = E·(1 − 0.003·(0 − 20)),
+    // the payload on the body, two cars.
+    let paper = ModelParams::default();
+    let model = meta_value(&meta, "driveby.model");
+    let e = toml_number(model, "youngs_modulus_pa");
+    assert!(
+        (e / paper.bridge.youngs_modulus_pa - 1.06).abs() < 1e-12,
+        "E = {e}"
+    );
+    assert_eq!(
+        toml_number(model, "body_mass_kg"),
+        paper.vehicle.body_mass_kg + 4000.0
+    );
+    assert_eq!(toml_number(model, "cars"), 2.0);
+    let variation = meta_value(&meta, "driveby.pass_variation");
+    assert!(
+        variation.contains("\"track_profile\":\"fra:5\""),
+        "{variation}"
+    );
+    assert!(variation.contains("\"profile_seed\":11"), "{variation}");
+
+    // The leading wheel rode over a profile of the FRA class-5 spectrum's size: its RMS along
+    // the line against √(∫ S dΩ) over the 1–100 m band. One realisation over ~150 m of line
+    // holds few of the longest waves, so only the size is fixed here (cm for m would move it
+    // tenfold); the spectrum's shape and variance are checked against Welch estimates over
+    // many realisations in `noise::irregularity`.
+    let profile = col(&cols, "wheel1_profile_m");
+    let rms = (profile.iter().map(|r| r * r).sum::<f64>() / profile.len() as f64).sqrt();
+    let sigma = TrackSpectrum::Fra(5)
+        .variance_m2(&WavelengthBand::default())
+        .sqrt();
+    assert!(
+        rms > 0.4 * sigma && rms < 2.5 * sigma,
+        "rms {rms} vs σ {sigma}"
+    );
+
+    // Same seed, same profile; another seed, another; no profile, a level rail.
+    let (again, _) = pass("b.parquet", &varied);
+    assert_eq!(col(&again, "wheel1_profile_m"), profile);
+    let mut other = varied;
+    other[3] = "12";
+    let (other, _) = pass("c.parquet", &other);
+    assert_ne!(col(&other, "wheel1_profile_m"), profile);
+    let (level, _) = pass("d.parquet", &[]);
+    assert!(col(&level, "wheel1_profile_m").iter().all(|&r| r == 0.0));
+}
+
+#[test]
+fn simulate_names_every_bad_variation_argument_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.parquet");
+    let o = run(&[
+        "simulate",
+        "--track-profile",
+        "fra:9",
+        "--temperature-c",
+        "400",
+        "--payload-kg",
+        "-1",
+        "--cars",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    for needle in [
+        "--track-profile: the FRA class must be 1 to 6",
+        "--temperature-c: must be finite",
+        "--payload-kg: must be a finite number ≥ 0, got -1",
+        "--cars: must be an integer ≥ 1, got 0",
+    ] {
+        assert!(err.contains(needle), "missing {needle:?} in\n{err}");
+    }
+    assert!(!out.exists());
+    let o = run(&[
+        "simulate",
+        "--moving-force",
+        "1e5",
+        "--track-profile",
+        "fra:4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--track-profile: a moving force crosses the bare beam"));
+    assert!(!out.exists());
+}

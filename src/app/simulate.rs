@@ -11,14 +11,19 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use driveby::model::profile::RailProfile;
+use driveby::model::temperature::ThermalLaw;
 use driveby::model::{Damage, ModelParams, kmh_to_mps};
+use driveby::noise::irregularity::{WavelengthBand, realise};
+use driveby::noise::stream::{Purpose, slot_stream};
 use driveby::output::{Column, Table, meta};
 use driveby::solver::{PassRecord, SolverError};
 use driveby::study::damage::zone_elements;
 use driveby::study::model_spec::{load_model_file, model_to_toml};
+use driveby::study::variability::spectrum;
 
 use super::InputError;
-use crate::cli::{DamageArgs, SimulateArgs};
+use crate::cli::{DamageArgs, PassVariationArgs, SimulateArgs};
 
 /// The columns of a vehicle pass, in file order.
 const PASS_COLUMNS: [&str; 10] = [
@@ -77,6 +82,21 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
             "--dead-load-sag: a moving force crosses the bare beam, which has no rail".into(),
         );
     }
+    let profile = pass_variation(&args.variation, &mut model, &mut problems);
+    if args.moving_force.is_some() {
+        let v = &args.variation;
+        for (flag, set) in [
+            ("--track-profile", v.track_profile.is_some()),
+            ("--payload-kg", v.payload_kg.is_some()),
+            ("--cars", v.cars.is_some()),
+        ] {
+            if set {
+                problems.push(format!(
+                    "{flag}: a moving force crosses the bare beam, which has no vehicle or rail"
+                ));
+            }
+        }
+    }
     match args.out.extension().and_then(|e| e.to_str()) {
         Some("parquet" | "csv") => {}
         _ => problems.push(format!(
@@ -90,18 +110,104 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
 
     let record = match args.moving_force {
         Some(force_n) => driveby::solver::simulate_moving_force(&model, &damage, force_n),
-        None => driveby::solver::simulate_pass(&model, &damage),
+        None => driveby::solver::simulate_pass_over(&model, &damage, &profile()),
     }
     .map_err(solver_error)?;
     for w in &record.warnings {
         eprintln!("warning: {w}");
     }
 
-    let table = pass_table(&record, &model, &damage, args.moving_force);
+    let v = &args.variation;
+    let variation = serde_json::json!({
+        "track_profile": v.track_profile,
+        "profile_seed": v.track_profile.as_ref().map(|_| v.profile_seed),
+        "profile_band_m": v.track_profile.as_ref().map(|_| v.profile_band_m.clone().unwrap_or(vec![1.0, 100.0])),
+        "temperature_c": v.temperature_c,
+        "payload_kg": v.payload_kg,
+        "cars": model.train.cars,
+    });
+    let table = pass_table(&record, &model, &damage, args.moving_force)
+        .meta(meta::PASS_VARIATION, variation.to_string());
     table
         .write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Applies `--temperature-c`, `--payload-kg` and `--cars` to `model` (growing the track
+/// margins to what the train needs, as a study does) and checks `--track-profile`; returns the
+/// profile to ride over, realised once the model is final (its extent is the track's).
+/// Problems are appended to `problems`.
+fn pass_variation(
+    args: &PassVariationArgs,
+    model: &mut ModelParams,
+    problems: &mut Vec<String>,
+) -> impl FnOnce() -> RailProfile + use<> {
+    if let Some(t) = args.temperature_c {
+        let law = ThermalLaw::default();
+        if t.is_finite() && law.is_usable_at(t) {
+            model.bridge.youngs_modulus_pa *= law.modulus_factor(t);
+        } else {
+            problems.push(format!(
+                "--temperature-c: must be finite and leave E(T) ≥ 0.1·E (T < {:.0} °C), got {t}",
+                law.reference_c + 0.9 / -law.coefficient_per_c
+            ));
+        }
+    }
+    if let Some(m) = args.payload_kg {
+        if m.is_finite() && m >= 0.0 {
+            model.vehicle.body_mass_kg += m;
+        } else {
+            problems.push(format!(
+                "--payload-kg: must be a finite number ≥ 0, got {m}"
+            ));
+        }
+    }
+    if let Some(n) = args.cars {
+        if n >= 1 {
+            model.train.cars = n;
+        } else {
+            // The model file's `[train] cars` rule.
+            problems.push(format!("--cars: must be an integer ≥ 1, got {n}"));
+        }
+    }
+    let (before, after) = model.required_margins_m(model.simulation.speed_mps);
+    let track = &mut model.track;
+    track.margin_before_m = track.margin_before_m.max(before.ceil());
+    track.margin_after_m = track.margin_after_m.max(after.ceil());
+
+    let band = match args.profile_band_m.as_deref() {
+        Some(&[min_m, max_m]) => WavelengthBand { min_m, max_m },
+        _ => WavelengthBand::default(),
+    };
+    let spectrum = args.track_profile.as_ref().and_then(|name| {
+        let checked = spectrum(name, Path::new(".")).and_then(|s| {
+            s.check()
+                .and(s.check_band(&band))
+                .map(|()| s)
+                .map_err(|e| e.to_string())
+        });
+        checked
+            .map_err(|rule| problems.push(format!("--track-profile: {rule}")))
+            .ok()
+    });
+    let extent = (
+        -model.track.margin_before_m - 1.0,
+        model.span_m() + model.track.margin_after_m + 1.0,
+    );
+    let seed = args.profile_seed;
+    move || match spectrum {
+        // Realisation 0 of a study with this seed: the same stream (noise::stream).
+        Some(s) => realise(
+            &s,
+            &band,
+            extent.0,
+            extent.1,
+            1.0,
+            &mut slot_stream(seed, Purpose::TrackProfile, 0, 0),
+        ),
+        None => RailProfile::level(),
+    }
 }
 
 /// The paper's model, or a model file's (with its damage, if any).

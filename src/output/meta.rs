@@ -17,6 +17,7 @@
 //! | `driveby.dt_s`, `driveby.input`, `driveby.column` | `cwt` | the sampling period, the signal's file and column |
 //! | `driveby.mode`, `driveby.model`, `driveby.dt_s`, `driveby.speed_mps`, `driveby.damage`, `driveby.moving_force_n` | `simulate` | the run (see README) |
 //! | `driveby.scales`, `driveby.grid_step_m`, `driveby.bridge_start_m`, `driveby.bridge_end_m`, `driveby.margin_m`, `driveby.false_alarm_rate`, `driveby.null` | `detect` | the scales (grid samples, comma-separated), the position grid, the rate and the null rule (`loo`/`loo+pairs`) |
+//! | `driveby.pass_variation` | `simulate` | JSON: the rail profile (spectrum, seed, band), temperature, payload and cars set by hand |
 //! | `driveby.displacement_reference` | `simulate` | `dead_load_state` (the default: displacements from the dead-load state), or the undeformed structure with `structure_self_weight` |
 
 pub const VERSION: &str = "driveby.version";
@@ -42,6 +43,9 @@ pub const SPEED_MPS: &str = "driveby.speed_mps";
 pub const DAMAGE: &str = "driveby.damage";
 pub const MOVING_FORCE_N: &str = "driveby.moving_force_n";
 pub const DISPLACEMENT_REFERENCE: &str = "driveby.displacement_reference";
+/// `simulate`: the pass's variation set by hand (JSON: `track_profile`, `profile_seed`,
+/// `profile_band_m`, `temperature_c`, `payload_kg`, `cars`; absent ones null).
+pub const PASS_VARIATION: &str = "driveby.pass_variation";
 pub const SCALES: &str = "driveby.scales";
 pub const GRID_STEP_M: &str = "driveby.grid_step_m";
 pub const BRIDGE_START_M: &str = "driveby.bridge_start_m";

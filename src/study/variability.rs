@@ -510,8 +510,11 @@ fn factor(
 }
 
 /// One spectrum by name (`fra:N`, `german-low`, `german-high`, `psd:FILE`), PSD files read
-/// relative to `study_dir`.
-fn spectrum(name: &str, study_dir: &Path) -> Result<TrackSpectrum, String> {
+/// relative to `study_dir` (the study file's folder; the working directory on the CLI).
+///
+/// # Errors
+/// The rule the name breaks, or the PSD file's problem (naming file and line).
+pub fn spectrum(name: &str, study_dir: &Path) -> Result<TrackSpectrum, String> {
     if let Some(class) = name.strip_prefix("fra:") {
         return match class.parse::<u8>() {
             Ok(c @ 1..=6) => Ok(TrackSpectrum::Fra(c)),
