@@ -15,7 +15,9 @@
 //!    pass (slot 2K+1) over P'_j (+ E'_j). Factors a configuration holds are at their nominal
 //!    value (`noise::factors::Distribution::nominal`). Passes that share every matrix (same
 //!    damage and factors, different profiles: a profile-only configuration) are stepped
-//!    together four at a time (`solver::simulate_passes_over`); distinct passes run in
+//!    together four at a time (`solver::simulate_passes_over`), and passes that are the same
+//!    in everything but their noise (a realisation's baseline passes when only the site
+//!    varies; every pass when nothing does) are simulated once; distinct passes run in
 //!    parallel with rayon.
 //! 3. **Signals.** The front bogie's acceleration, or the mean of every bogie's
 //!    (`signal = "every_bogie"`), each sensor with its own measurement noise y + ε·a·n (a its
@@ -709,10 +711,22 @@ fn simulate_jobs(
             let damage = first
                 .case
                 .map_or_else(Damage::none, |c| setup.cases[c].damage.clone());
-            let profiles: Vec<RailProfile> = members
+            // Members over the same profile (a realisation's baseline passes when only the
+            // site varies, every pass when nothing does) are one pass: simulated once.
+            let mut unique: Vec<&Arc<RailProfile>> = Vec::new();
+            let which: Vec<usize> = members
                 .iter()
-                .map(|&(ri, ji)| (*jobs[ri][ji].profile).clone())
+                .map(|&(ri, ji)| {
+                    let p = &jobs[ri][ji].profile;
+                    let same =
+                        |u: &&Arc<RailProfile>| Arc::ptr_eq(u, p) || (u.is_level() && p.is_level());
+                    unique.iter().position(same).unwrap_or_else(|| {
+                        unique.push(p);
+                        unique.len() - 1
+                    })
+                })
                 .collect();
+            let profiles: Vec<RailProfile> = unique.iter().map(|p| (***p).clone()).collect();
             let records = simulate_passes_over(&model, &damage, &profiles).map_err(|source| {
                 RunError::Simulation {
                     speed_kmh: mps_to_kmh(model.simulation.speed_mps),
@@ -728,9 +742,9 @@ fn simulate_jobs(
             let _ = progress;
             members
                 .iter()
-                .zip(records)
-                .map(|(&(ri, ji), rec)| {
-                    let sig = pass_signal(study, setup, &jobs[ri][ji], &rec)?;
+                .zip(which)
+                .map(|(&(ri, ji), u)| {
+                    let sig = pass_signal(study, setup, &jobs[ri][ji], &records[u])?;
                     Ok(((ri, ji), sig))
                 })
                 .collect::<Result<Vec<_>, RunError>>()
