@@ -78,6 +78,58 @@ impl Study {
         self.speeds_mps.len() * (1 + self.damage_locations.len() * damaged)
     }
 
+    /// The passes a run simulates: the clean passes of the grid, or, with `[variability]`,
+    /// per configuration K baseline passes and one tested pass per damage case for every
+    /// realisation and K + 1 passes per null pair (a configuration where nothing varies:
+    /// the grid's clean passes; where only the site varies, a realisation's K baseline
+    /// passes are one pass — `study::run::ensemble`).
+    pub fn passes_to_simulate(&self) -> usize {
+        let Some(v) = &self.variability else {
+            return self.clean_passes();
+        };
+        let k = v.baseline_passes;
+        let cases = self.clean_passes();
+        v.configurations()
+            .iter()
+            .map(|c| {
+                let per_pass_draws = c.varying.speed || c.varying.vehicle || c.varying.temperature;
+                if !c.varying.any() {
+                    cases
+                } else if per_pass_draws {
+                    self.realisations * (k + cases) + self.null_pairs * (k + 1)
+                } else {
+                    self.realisations * (1 + cases) + self.null_pairs * 2
+                }
+            })
+            .sum()
+    }
+
+    /// The variability sentence of [`Study::summary`], empty without `[variability]`.
+    fn describe_variability(&self) -> String {
+        let Some(v) = &self.variability else {
+            return String::new();
+        };
+        let names: Vec<String> = v.configurations().into_iter().map(|c| c.name).collect();
+        let signal = match v.sensors {
+            super::variability::Sensors::FrontBogie => "the front bogie's signal",
+            super::variability::Sensors::EveryBogie => "every bogie's signal, averaged",
+        };
+        let domain = super::fields::Named::name(&v.domain);
+        format!(
+            " Variability: {n} configuration{s} ({list}); per realisation {k} baseline passes \
+             and {cases} tested passes sharing their draws, per null pair {k1} passes; a train \
+             of {cars} car{cs}, {signal}, compared in the {domain} domain.",
+            n = names.len(),
+            s = if names.len() == 1 { "" } else { "s" },
+            list = names.join(", "),
+            k = v.baseline_passes,
+            cases = self.clean_passes(),
+            k1 = v.baseline_passes + 1,
+            cars = v.cars,
+            cs = if v.cars == 1 { "" } else { "s" },
+        )
+    }
+
     /// A one-paragraph description of the study: the grid, the Monte Carlo effort, the
     /// scales and the backend (what `driveby validate` prints).
     pub fn summary(&self) -> String {
@@ -110,15 +162,20 @@ impl Study {
             Method::CommonRandomNumbers => "crn (common random numbers)",
             Method::Direct => "direct",
         };
-        let indicators = self.scenario_count() * self.realisations
-            + self.speeds_mps.len() * self.noise_levels.len() * self.null_pairs;
+        let configurations = self
+            .variability
+            .as_ref()
+            .map_or(1, |v| v.configurations().len());
+        let indicators = configurations
+            * (self.scenario_count() * self.realisations
+                + self.speeds_mps.len() * self.noise_levels.len() * self.null_pairs);
         format!(
             "study `{name}` ({path}): {n} scenarios = {speeds} ({kmh} km/h) × {locs} ({loc_list}) \
-             × {levels} ({lv} %) × {noises} ({nv} %, {reference} reference); {passes} clean \
+             × {levels} ({lv} %) × {noises} ({nv} %, {reference} reference); {passes} \
              passes to simulate at dt = {dt} s; {real} per scenario and {nulls} \
              (false-alarm rate {alpha}, baseline of {baseline}, localisation tolerance {tol} m): \
              {indicators} damage indicators; {scales} ({sv} samples, {freqs}), {disc} \
-             discretisation; backend {backend}, method {method}; seed {seed}.",
+             discretisation; backend {backend}, method {method}; seed {seed}.{variability}",
             name = self.name,
             path = self.source_path.display(),
             n = self.scenario_count(),
@@ -135,16 +192,26 @@ impl Study {
             noises = plural(self.noise_levels.len(), "noise level", "noise levels"),
             nv = span(&self.noise_levels, &pct, ""),
             reference = self.noise_reference.name(),
-            passes = self.clean_passes(),
+            passes = match self.variability {
+                None => format!("{} clean", self.clean_passes()),
+                Some(_) => format!("about {}", self.passes_to_simulate()),
+            },
             real = plural(self.realisations, "realisation", "realisations"),
             nulls = plural(self.null_pairs, "null pair", "null pairs"),
             alpha = self.false_alarm_rate,
-            baseline = plural(self.baseline_passes, "pass", "passes"),
+            baseline = plural(
+                self.variability
+                    .as_ref()
+                    .map_or(self.baseline_passes, |v| v.baseline_passes),
+                "pass",
+                "passes"
+            ),
             tol = self.localisation_tolerance_m,
             scales = plural(self.scales.len(), "scale", "scales"),
             sv = span(&self.scales, &|v| format!("{}", tidy3(v)), ""),
             disc = self.discretisation.name(),
             seed = self.seed,
+            variability = self.describe_variability(),
         )
     }
 }
@@ -221,6 +288,30 @@ mod tests {
         }
         // Per speed: one healthy pass + 2 locations × 2 non-zero levels.
         assert_eq!(s.clean_passes(), 2 * (1 + 2 * 2));
+    }
+
+    #[test]
+    fn a_variability_study_counts_its_passes_per_configuration() {
+        let s = study(
+            "realisations = 3\nnull_pairs = 20\n[damage]\nlevels = [0, 0.1, 0.2]\n\
+             locations = [[22, 23]]\n[variability]\nbaseline_passes = 2\nfactorial = true\n\
+             speed_kmh = { mean = 120, std = 2 }\n[variability.track_profile]\n\
+             spectrum = \"fra:5\"\n",
+        );
+        // Tested passes per realisation: healthy + 2 damaged.
+        let none = 3;
+        // R·(K + 3) + N·(K + 1).
+        let speed = 3 * (2 + 3) + 20 * (2 + 1);
+        // The K baseline passes over one site are one pass: R·(1 + 3) + N·2.
+        let profile = 3 * (1 + 3) + 20 * 2;
+        assert_eq!(s.passes_to_simulate(), none + speed + profile + speed);
+        let text = s.summary();
+        assert!(text.contains("about 205 passes to simulate"), "{text}");
+        assert!(
+            text.contains("4 configurations (none, speed, track_profile, all)"),
+            "{text}"
+        );
+        assert!(text.contains("baseline of 2 passes"), "{text}");
     }
 
     #[test]
