@@ -6,7 +6,9 @@
 //!   line at the damage centre and a cross at the maximum |difference|;
 //! - maximum difference vs damage level, noise-free (Figure 7);
 //! - POD vs damage level per noise level with the 95 % Clopper–Pearson band;
-//! - a damage × noise detectability map (colour = POD).
+//! - a damage × noise detectability map (colour = POD);
+//! - with several variability configurations: those three per configuration (its name in the
+//!   title and the file name), and d90 per configuration at each noise level.
 //!
 //! Each PNG is drawn into a temporary file beside its destination and renamed into place.
 
@@ -20,7 +22,7 @@ use plotters::style::FontStyle;
 use super::OutputError;
 use crate::model::mps_to_kmh;
 use crate::study::Study;
-use crate::study::results::{DifferenceMap, ScenarioRow, StudyResults};
+use crate::study::results::{DifferenceMap, ScenarioRow, StudyResults, SummaryRow};
 use crate::wavelet::pseudo_frequency_hz;
 
 /// DejaVu Sans 2.37 (Debian `fonts-dejavu-core`; licence in `assets/DejaVuSans-LICENSE.txt`).
@@ -295,39 +297,53 @@ fn series_colour(k: usize) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
-/// One (speed, location) group of scenario rows.
+/// One (configuration, speed, location) group of scenario rows.
 struct Group<'a> {
+    configuration: usize,
     speed_index: usize,
     location_index: usize,
     label: String,
     rows: Vec<&'a ScenarioRow>,
 }
 
-fn groups(rows: &[ScenarioRow]) -> Vec<Group<'_>> {
+/// The rows grouped by (configuration, speed, location), in first-appearance order;
+/// `configurations` names them (a label carries the name when there are several).
+fn groups<'a>(rows: &'a [ScenarioRow], configurations: &[String]) -> Vec<Group<'a>> {
     let mut out: Vec<Group> = Vec::new();
     for r in rows {
-        match out
-            .iter_mut()
-            .find(|g| g.speed_index == r.speed_index && g.location_index == r.location_index)
-        {
+        match out.iter_mut().find(|g| {
+            g.configuration == r.configuration
+                && g.speed_index == r.speed_index
+                && g.location_index == r.location_index
+        }) {
             Some(g) => g.rows.push(r),
             None => out.push(Group {
+                configuration: r.configuration,
                 speed_index: r.speed_index,
                 location_index: r.location_index,
                 label: format!(
-                    "{:.0} km/h, elements {}",
+                    "{}{:.0} km/h, elements {}",
+                    match configurations {
+                        [_, _, ..] => format!("{}: ", configurations[r.configuration]),
+                        _ => String::new(),
+                    },
                     mps_to_kmh(r.speed_mps),
-                    r.damage_elements
-                        .iter()
-                        .map(|e| e.to_string())
-                        .collect::<Vec<_>>()
-                        .join(",")
+                    elements_label(&r.damage_elements, ",")
                 ),
                 rows: vec![r],
             }),
         }
     }
     out
+}
+
+/// Damage elements joined by `sep` (`22,23`).
+fn elements_label(elements: &[usize], sep: &str) -> String {
+    elements
+        .iter()
+        .map(|e| e.to_string())
+        .collect::<Vec<_>>()
+        .join(sep)
 }
 
 fn sorted_levels(rows: &[&ScenarioRow]) -> Vec<f64> {
@@ -344,12 +360,17 @@ fn sorted_noise(rows: &[&ScenarioRow]) -> Vec<f64> {
     v
 }
 
-/// Figure 7: noise-free maximum difference vs damage level, one line per (speed, location).
+/// Figure 7: noise-free maximum difference vs damage level, one line per (configuration,
+/// speed, location).
 ///
 /// # Errors
 /// A drawing or I/O failure.
-pub fn max_difference_png(path: &Path, rows: &[ScenarioRow]) -> Result<(), OutputError> {
-    let gs = groups(rows);
+pub fn max_difference_png(
+    path: &Path,
+    rows: &[ScenarioRow],
+    configurations: &[String],
+) -> Result<(), OutputError> {
+    let gs = groups(rows, configurations);
     write_png(path, (900, 600), |root| {
         let mut ymax = 0.0f64;
         let mut xmax = 0.0f64;
@@ -542,12 +563,142 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
     })
 }
 
-fn file_stem_for(base: &str, g: &Group, many: bool) -> String {
+/// `base.png`, or with the group's indices (and configuration name) when there are several.
+fn file_stem_for(base: &str, g: &Group, many: bool, configurations: &[String]) -> String {
+    let config = match configurations {
+        [_, _, ..] => {
+            // A user's configuration name, safe in a file name.
+            let name: String = configurations[g.configuration]
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            format!("_{name}")
+        }
+        _ => String::new(),
+    };
     if many {
-        format!("{base}_speed{}_loc{}.png", g.speed_index, g.location_index)
+        format!(
+            "{base}{config}_speed{}_loc{}.png",
+            g.speed_index, g.location_index
+        )
     } else {
-        format!("{base}.png")
+        format!("{base}{config}.png")
     }
+}
+
+/// The minimum detectable damage d90 of every variability configuration, one series per
+/// noise level (markers; a d90 the grid does not reach drawn as an open triangle at the top
+/// of the axis), for the (speed, location) of `rows` (summary rows).
+fn d90_by_configuration_png(
+    path: &Path,
+    rows: &[&SummaryRow],
+    configurations: &[String],
+    max_level: f64,
+) -> Result<(), OutputError> {
+    write_png(path, (900, 640), |root| {
+        let n = configurations.len();
+        let top = 100.0 * max_level * 1.08;
+        let first = rows[0];
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "Minimum detectable damage d90 per variability configuration ({:.0} km/h, \
+                     elements {})",
+                    mps_to_kmh(first.speed_mps),
+                    elements_label(&first.damage_elements, ",")
+                ),
+                (FAMILY, 17),
+            )
+            .margin(15)
+            .margin_bottom(40)
+            .x_label_area_size(55)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..top)
+            .map_err(s)?;
+        let names = configurations.to_vec();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&move |x| {
+                let k = x.round();
+                if (x - k).abs() < 1e-6 && k >= 0.0 {
+                    names.get(k as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("variability configuration")
+            .y_desc("d90 (loss of section depth), %")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        chart
+            .draw_series(LineSeries::new(
+                [
+                    (-0.5, 100.0 * max_level),
+                    (n as f64 - 0.5, 100.0 * max_level),
+                ],
+                BLACK.mix(0.4).stroke_width(1),
+            ))
+            .map_err(s)?;
+        let mut noise: Vec<f64> = rows.iter().map(|r| r.noise_level).collect();
+        noise.sort_by(f64::total_cmp);
+        noise.dedup();
+        let width = 0.5 / noise.len().max(1) as f64;
+        for (k, &eps) in noise.iter().enumerate() {
+            let c = series_colour(k);
+            let dx = (k as f64 - (noise.len() as f64 - 1.0) / 2.0) * width;
+            let pts: Vec<(f64, f64, bool)> = rows
+                .iter()
+                .filter(|r| r.noise_level == eps)
+                .map(|r| {
+                    let x = r.configuration as f64 + dx;
+                    if r.d90.is_finite() {
+                        (x, 100.0 * r.d90, true)
+                    } else {
+                        (x, top * 0.97, false)
+                    }
+                })
+                .collect();
+            chart
+                .draw_series(
+                    pts.iter()
+                        .filter(|p| p.2)
+                        .map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())),
+                )
+                .map_err(s)?
+                .label(format!("noise {:.2} %", 100.0 * eps))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+            chart
+                .draw_series(
+                    pts.iter()
+                        .filter(|p| !p.2)
+                        .map(|&(x, y, _)| TriangleMarker::new((x, y), 7, c.stroke_width(2))),
+                )
+                .map_err(s)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .draw()
+            .map_err(s)?;
+        root.draw(&Text::new(
+            "▵ not reached on the damage grid; line: the grid's largest level",
+            (70, 618),
+            (FAMILY, 13).into_font(),
+        ))
+        .map_err(s)
+    })
 }
 
 /// Writes every plot of the study into `dir`; returns the paths written.
@@ -575,18 +726,44 @@ pub fn write_plots(
     if results.scenarios.is_empty() {
         return Ok(written);
     }
+    let configs = &results.configurations;
     let p = dir.join("max_difference_vs_damage.png");
-    max_difference_png(&p, &results.scenarios)?;
+    max_difference_png(&p, &results.scenarios, configs)?;
     written.push(p);
-    let gs = groups(&results.scenarios);
-    let many = gs.len() > 1;
+    let gs = groups(&results.scenarios, configs);
+    let places = |g: &Group| (g.speed_index, g.location_index);
+    let mut seen: Vec<(usize, usize)> = gs.iter().map(places).collect();
+    seen.sort_unstable();
+    seen.dedup();
+    let many = seen.len() > 1;
     for g in &gs {
-        let p = dir.join(file_stem_for("pod_vs_damage", g, many));
+        let p = dir.join(file_stem_for("pod_vs_damage", g, many, configs));
         pod_curves_png(&p, g, study.false_alarm_rate)?;
         written.push(p);
-        let p = dir.join(file_stem_for("detectability_map", g, many));
+        let p = dir.join(file_stem_for("detectability_map", g, many, configs));
         detectability_map_png(&p, g)?;
         written.push(p);
+    }
+    if configs.len() > 1 {
+        let max_level = study.damage_levels.iter().copied().fold(0.0, f64::max);
+        for &(si, li) in &seen {
+            let rows: Vec<&SummaryRow> = results
+                .summary
+                .iter()
+                .filter(|r| r.speed_index == si && r.location_index == li)
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let name = if many {
+                format!("d90_by_configuration_speed{si}_loc{li}.png")
+            } else {
+                "d90_by_configuration.png".to_string()
+            };
+            let p = dir.join(name);
+            d90_by_configuration_png(&p, &rows, configs, max_level)?;
+            written.push(p);
+        }
     }
     Ok(written)
 }
@@ -606,6 +783,95 @@ mod tests {
         assert_eq!(diverging(0.0), RGBColor(255, 255, 255));
         assert_eq!(diverging(1.0), RGBColor(255, 0, 0));
         assert_eq!(diverging(-2.0), RGBColor(0, 0, 255));
+    }
+
+    #[test]
+    fn d90_per_configuration_is_drawn_with_censored_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let configs: Vec<String> = ["none", "speed", "all"].map(String::from).to_vec();
+        let rows: Vec<SummaryRow> = (0..3)
+            .flat_map(|c| {
+                [0.0, 0.02]
+                    .into_iter()
+                    .enumerate()
+                    .map(move |(n, eps)| SummaryRow {
+                        configuration: c,
+                        noise_index: n,
+                        noise_level: eps,
+                        speed_index: 0,
+                        speed_mps: 120.0 / 3.6,
+                        location_index: 0,
+                        damage_elements: vec![22, 23],
+                        damage_x_m: 5.995,
+                        threshold: 1e-3,
+                        // "all" at 2 % never reaches POD 0.9 on the grid.
+                        d90: if c == 2 && n == 1 {
+                            f64::NAN
+                        } else {
+                            0.05 * (c + n + 1) as f64
+                        },
+                        d90_95: f64::NAN,
+                    })
+            })
+            .collect();
+        let refs: Vec<&SummaryRow> = rows.iter().collect();
+        let p = dir.path().join("d.png");
+        d90_by_configuration_png(&p, &refs, &configs, 0.5).unwrap();
+        if let Ok(keep) = std::env::var("DRIVEBY_KEEP_PLOT") {
+            std::fs::copy(&p, keep).unwrap();
+        }
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    }
+
+    #[test]
+    fn configurations_are_grouped_and_named_apart() {
+        let row = |configuration: usize| ScenarioRow {
+            scenario: configuration,
+            configuration,
+            speed_index: 0,
+            speed_mps: 120.0 / 3.6,
+            location_index: 0,
+            damage_elements: vec![22, 23],
+            damage_x_m: 5.995,
+            damage_level: 0.1,
+            noise_index: 0,
+            noise_level: 0.0,
+            realisations: 1,
+            threshold: 0.0,
+            detections: 1,
+            pod: 1.0,
+            pod_ci_low: 0.0,
+            pod_ci_high: 1.0,
+            di_mean: 0.0,
+            di_std: 0.0,
+            di_p05: 0.0,
+            di_p50: 0.0,
+            di_p95: 0.0,
+            di_min: 0.0,
+            di_max: 0.0,
+            di_noise_free: 0.0,
+            noise_free_x_m: 0.0,
+            noise_free_scale: 0.0,
+            loc_hit_rate: 0.0,
+            loc_error_mean_m: 0.0,
+        };
+        let rows = [row(0), row(1)];
+        let configs: Vec<String> = ["none", "speed"].map(String::from).to_vec();
+        let gs = groups(&rows, &configs);
+        assert_eq!(gs.len(), 2);
+        assert_eq!(gs[1].label, "speed: 120 km/h, elements 22,23");
+        assert_eq!(
+            file_stem_for("pod_vs_damage", &gs[1], false, &configs),
+            "pod_vs_damage_speed.png"
+        );
+        // One configuration: the names of a plain study.
+        let gs = groups(&rows[..1], &configs[..1]);
+        assert_eq!(gs[0].label, "120 km/h, elements 22,23");
+        assert_eq!(
+            file_stem_for("pod_vs_damage", &gs[0], false, &configs[..1]),
+            "pod_vs_damage.png"
+        );
     }
 
     #[test]
