@@ -4,6 +4,13 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+use driveby::output::journal::Journal;
+use driveby::study::Study;
+use driveby::study::results::StudyResults;
+use driveby::study::run::{
+    ChunkKey, ChunkStore, NoProgress, RunError, RunOptions, backend_info, run_resumable,
+};
+use driveby::wavelet::{CpuCwt, Peak};
 use realfft::RealFftPlanner;
 
 /// The built `driveby` binary.
@@ -48,4 +55,35 @@ pub fn low_pass(x: &[f64], dt: f64, cutoff_hz: f64) -> Vec<f64> {
     let mut out = inverse.make_output_vec();
     inverse.process(&mut spectrum, &mut out).unwrap();
     out.iter().map(|v| v / n as f64).collect()
+}
+
+/// A journal that refuses every save after the first `left`: the run stops there, as if
+/// it had been killed after `left` chunks.
+pub struct Interrupted {
+    pub inner: Journal,
+    pub left: std::sync::atomic::AtomicUsize,
+}
+
+impl ChunkStore for Interrupted {
+    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
+        self.inner.load(key)
+    }
+    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        use std::sync::atomic::Ordering;
+        if self
+            .left
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
+            .is_err()
+        {
+            return Err("interrupted (test)".into());
+        }
+        self.inner.save(key, peaks)
+    }
+}
+
+/// Runs `s` on the CPU with chunks of `chunk` realisations, keeping them in `store`.
+pub fn cpu_run(s: &Study, chunk: usize, store: &dyn ChunkStore) -> Result<StudyResults, RunError> {
+    let backend = CpuCwt::new();
+    let info = backend_info(&backend, "test");
+    run_resumable(s, &backend, info, &RunOptions { chunk }, &NoProgress, store)
 }

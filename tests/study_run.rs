@@ -12,14 +12,11 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use driveby::backend::{BackendChoice, select_backend};
 use driveby::output::journal::{self, Journal};
 use driveby::study::results::{RealisationRow, ScenarioRow, StudyResults};
-use driveby::study::run::{
-    ChunkKey, ChunkStore, NoProgress, NoStore, RunError, RunOptions, backend_info, run_resumable,
-    run_study,
-};
+use driveby::study::run::{NoStore, RunError, RunOptions, backend_info, run_study};
 use driveby::study::{Study, from_toml_str};
-use driveby::wavelet::{CpuCwt, Peak};
+use driveby::wavelet::CpuCwt;
 
-use crate::common::driveby;
+use crate::common::{Interrupted, cpu_run, driveby};
 
 /// A tiny study on the paper's model: one speed, elements 22–23, coarse scales.
 fn toml(levels: &str, noise: &str, realisations: usize, null_pairs: usize, extra: &str) -> String {
@@ -538,36 +535,6 @@ fn bad_study_files_give_their_message_and_write_nothing() {
         );
         assert!(!out.exists(), "{what}: {} was created", out.display());
     }
-}
-
-/// A journal that refuses every save after the first `left`: the run stops there, as if
-/// it had been killed after `left` chunks.
-struct Interrupted {
-    inner: Journal,
-    left: std::sync::atomic::AtomicUsize,
-}
-
-impl ChunkStore for Interrupted {
-    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
-        self.inner.load(key)
-    }
-    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
-        use std::sync::atomic::Ordering;
-        if self
-            .left
-            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
-            .is_err()
-        {
-            return Err("interrupted (test)".into());
-        }
-        self.inner.save(key, peaks)
-    }
-}
-
-fn cpu_run(s: &Study, chunk: usize, store: &dyn ChunkStore) -> Result<StudyResults, RunError> {
-    let backend = CpuCwt::new();
-    let info = backend_info(&backend, "test");
-    run_resumable(s, &backend, info, &RunOptions { chunk }, &NoProgress, store)
 }
 
 #[test]
