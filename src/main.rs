@@ -23,7 +23,7 @@ fn main() -> ExitCode {
     match app::run(cli) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", app::error_message(&err));
             app::exit_code_for(&err)
         }
     }

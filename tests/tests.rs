@@ -9,6 +9,7 @@ mod common;
 mod gpu;
 mod physics;
 mod recording;
+mod safety;
 mod stats;
 mod study_errors;
 mod study_run;

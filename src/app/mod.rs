@@ -42,6 +42,24 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// The message of `err` and of each of its sources, joined by `: `, each said once: a
+/// source whose text the message so far already ends with (an error that prints its source
+/// itself, `"{path}: {source}"`, and also returns it from `source()`) is not repeated.
+pub fn error_message(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for e in err.chain() {
+        let text = e.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
 /// 1 for invalid input (a study/model file problem or an [`InputError`]), 2 otherwise.
 pub fn exit_code_for(err: &anyhow::Error) -> ExitCode {
     let input = err
@@ -51,5 +69,31 @@ pub fn exit_code_for(err: &anyhow::Error) -> ExitCode {
         ExitCode::from(1)
     } else {
         ExitCode::from(2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An error that prints its source and also returns it (`"{path}: {source}"`).
+    #[derive(Debug, thiserror::Error)]
+    #[error("out/x: {source}")]
+    struct Embeds {
+        #[source]
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn r15_each_source_of_an_error_chain_is_printed_once() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let err = anyhow::Error::new(Embeds { source: io() }).context("running s.toml");
+        assert_eq!(error_message(&err), "running s.toml: out/x: no such file");
+        // A source that the message does not print is still said.
+        let err = anyhow::Error::new(io()).context("reading s.toml");
+        assert_eq!(error_message(&err), "reading s.toml: no such file");
+        // anyhow's own `{:#}` says it twice: the reason for error_message.
+        let err = anyhow::Error::new(Embeds { source: io() });
+        assert_eq!(format!("{err:#}"), "out/x: no such file: no such file");
     }
 }
