@@ -208,3 +208,25 @@ fn r15_each_error_source_is_printed_once() {
     assert_eq!(err.matches("margin_after_m = 2 m").count(), 1, "{err}");
 }
 
+#[test]
+fn r15_cwt_refuses_repeated_scales_and_scales_at_nyquist_like_a_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("x.csv");
+    signal_csv(&input, 1.0);
+    let out = dir.path().join("w.parquet");
+    for (scales, needle) in [
+        (&["--scales-list", "10,20,10"][..], "scale 10 is repeated"),
+        (&["--scales-list", "0.4,10"][..], "Nyquist"),
+        (&["--scales", "0.25:2:0.25"][..], "Nyquist"),
+        (
+            &["--band-hz", "100:500", "--scale-count", "4"][..],
+            "Nyquist",
+        ),
+    ] {
+        let o = cwt(&input, &out, scales);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{scales:?}: {err}");
+        assert!(err.contains(needle), "{scales:?}: {err}");
+        assert!(!out.exists());
+    }
+}

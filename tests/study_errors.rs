@@ -100,6 +100,45 @@ const CASES: &[(&str, &[&[&str]])] = &[
         ]],
     ),
     (
+        "scales_below_nyquist.toml",
+        &[&[
+            "scales_below_nyquist.toml:3:10: wavelet.scales: scale 0.4 (pseudo-frequency 500 Hz) \
+             reaches the Nyquist frequency 400 Hz: scales must exceed 0.5 samples",
+        ]],
+    ),
+    (
+        "duplicate_scales.toml",
+        &[&[
+            "duplicate_scales.toml:2:10: wavelet.scales: scale 10 is repeated (scales must be \
+             distinct)",
+        ]],
+    ),
+    (
+        "duplicate_locations.toml",
+        &[&[
+            "duplicate_locations.toml:3:34: damage.locations[2]: must differ from \
+             damage.locations[0] (the same elements), got [22, 23]",
+        ]],
+    ),
+    (
+        "duplicate_positions.toml",
+        &[&[
+            "duplicate_positions.toml:3:27: damage.positions_m: selects the same elements as \
+             damage.positions_m[0] = 5.9 m (each location once), got 6.0",
+        ]],
+    ),
+    (
+        "duplicate_key.toml",
+        &[&["duplicate_key.toml:3:1: duplicate key `wavelet.backend` (each key is written once)"]],
+    ),
+    (
+        "unknown_section.toml",
+        &[&[
+            "unknown_section.toml:2:2: vehicles: unknown field `vehicles`, expected one of",
+            "`vehicle`, `track`, `bridge`, `simulation`, `train`",
+        ]],
+    ),
+    (
         "unknown_variant.toml",
         &[&["unknown_variant.toml:2:11: wavelet.backend: unknown variant `cuda`"]],
     ),

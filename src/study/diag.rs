@@ -122,7 +122,7 @@ impl<'a> Diagnostics<'a> {
         });
     }
 
-    /// Records a TOML syntax / type error, keeping toml's own message.
+    /// Records a TOML syntax / type error, keeping toml's own message ([`toml_message`]).
     pub fn toml(&mut self, err: &toml::de::Error) {
         let (line, col) = err.span().map_or((0, 0), |s| self.line_col(s.start));
         self.problems.push(Problem {
@@ -130,7 +130,7 @@ impl<'a> Diagnostics<'a> {
             line,
             col,
             field: String::new(),
-            rule: err.message().trim().to_string(),
+            rule: toml_message(self.src, err),
             got: String::new(),
         });
     }
@@ -169,9 +169,114 @@ impl<'a> Diagnostics<'a> {
     }
 }
 
+/// toml's message for `err` in `src`, with the key named where toml does not: its
+/// `duplicate key` becomes ``duplicate key `wavelet.backend` (each key is written once)``,
+/// or ``duplicate section `[wavelet]` …`` for a table header written twice.
+pub fn toml_message(src: &str, err: &toml::de::Error) -> String {
+    let msg = err.message().trim();
+    match err.span() {
+        Some(span) if msg == "duplicate key" => duplicate_key(src, span).unwrap_or(msg.into()),
+        _ => msg.to_string(),
+    }
+}
+
+/// The message for the duplicate key at `span` (toml gives the span of its last part).
+fn duplicate_key(src: &str, span: Range<usize>) -> Option<String> {
+    let line_start = src[..span.start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = src[span.start..]
+        .find('\n')
+        .map_or(src.len(), |i| span.start + i);
+    let line = src[line_start..line_end].trim();
+    if let Some(header) = line.strip_prefix('[') {
+        // `[a.b]` or `[[a.b]]`: the header is the whole name.
+        let name = header.trim_start_matches('[');
+        let name = name.split(']').next()?.trim();
+        return Some(format!(
+            "duplicate section `[{name}]` (each section is written once)"
+        ));
+    }
+    // `a.b = …` up to the duplicate part, inside the table the lines above it opened: the
+    // key's table is where a probe key written in its place lands.
+    let dotted = src[line_start..span.end].trim();
+    let inline = dotted.contains(['=', '{', ',', '[']);
+    if inline {
+        // Inside an inline table: the part toml points at is all that is sure.
+        return Some(format!(
+            "duplicate key `{}` (each key is written once)",
+            src.get(span)?.trim()
+        ));
+    }
+    let key = dotted;
+    let probe = format!("{}\n__driveby_probe__ = 0\n", &src[..line_start]);
+    let table = toml::de::DeTable::parse(&probe)
+        .ok()
+        .and_then(|doc| probe_path(doc.get_ref(), ""));
+    let full = match table.as_deref() {
+        Some("") | None => key.to_string(),
+        Some(t) => format!("{t}.{key}"),
+    };
+    Some(format!("duplicate key `{full}` (each key is written once)"))
+}
+
+/// The dotted name of the table holding `__driveby_probe__`, `""` at the top level.
+fn probe_path(table: &toml::de::DeTable<'_>, prefix: &str) -> Option<String> {
+    use toml::de::DeValue;
+    if table
+        .iter()
+        .any(|(k, _)| k.get_ref() == "__driveby_probe__")
+    {
+        return Some(prefix.to_string());
+    }
+    table.iter().find_map(|(k, v)| {
+        let name = if prefix.is_empty() {
+            k.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", k.get_ref())
+        };
+        match v.get_ref() {
+            DeValue::Table(t) => probe_path(t, &name),
+            // An array of tables: the probe is in its last one.
+            DeValue::Array(a) => a.last().and_then(|last| match last.get_ref() {
+                DeValue::Table(t) => probe_path(t, &name),
+                _ => None,
+            }),
+            _ => None,
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn duplicate(src: &str) -> String {
+        let err = toml::de::DeTable::parse(src).unwrap_err();
+        toml_message(src, &err)
+    }
+
+    #[test]
+    fn r15_a_duplicate_key_is_named() {
+        assert_eq!(
+            duplicate("seed = 1\nseed = 2\n"),
+            "duplicate key `seed` (each key is written once)"
+        );
+        assert_eq!(
+            duplicate("[noise]\nlevels = [0]\n[wavelet]\nbackend = \"cpu\"\nbackend = \"gpu\"\n"),
+            "duplicate key `wavelet.backend` (each key is written once)"
+        );
+        assert_eq!(
+            duplicate("[wavelet]\nmethod = \"crn\"\n[noise]\n[wavelet]\n"),
+            "duplicate section `[wavelet]` (each section is written once)"
+        );
+        assert_eq!(
+            duplicate("damage = { levels = [0], levels = [1] }\n"),
+            "duplicate key `levels` (each key is written once)"
+        );
+        assert_eq!(
+            duplicate("[bridge]\na.b = 1\na.b = 2\n"),
+            "duplicate key `bridge.a.b` (each key is written once)"
+        );
+    }
 
     #[test]
     fn written_text_is_one_short_line() {

@@ -131,10 +131,10 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
         }
         None => (0, 0, None),
     };
-    let msg = err.message().trim();
+    let msg = super::diag::toml_message(src, err);
     let rule = match field {
         Some(f) => format!("{f}: {msg}"),
-        None => msg.to_string(),
+        None => msg,
     };
     StudyErrors {
         problems: vec![Problem {
@@ -734,7 +734,16 @@ fn damage(
                 .enumerate()
                 .map(|(i, l)| location(l, &format!("damage.locations[{i}]"), n_el, c))
                 .collect();
-            all.into_iter().collect()
+            let all: Option<Vec<DamageLocation>> = all.into_iter().collect();
+            all.and_then(|all| {
+                let spans: Vec<_> = locs.get_ref().iter().map(|l| l.span()).collect();
+                distinct_locations(all, &spans, c, |i, earlier| {
+                    (
+                        format!("damage.locations[{i}]"),
+                        format!("must differ from damage.locations[{earlier}] (the same elements)"),
+                    )
+                })
+            })
         }
     } else if let Some(pos) = &g.positions_m {
         positions(pos, g.length_m.as_ref(), model, c)
@@ -840,7 +849,42 @@ fn positions(
             }
         }
     }
-    good.then_some(out)
+    if !good {
+        return None;
+    }
+    let spans: Vec<_> = pos.get_ref().iter().map(|p| p.span()).collect();
+    let xs: Vec<f64> = pos.get_ref().iter().map(|p| *p.get_ref()).collect();
+    distinct_locations(out, &spans, c, |_, earlier| {
+        (
+            "damage.positions_m".to_string(),
+            format!(
+                "selects the same elements as damage.positions_m[{earlier}] = {} m (each \
+                 location once)",
+                xs[earlier]
+            ),
+        )
+    })
+}
+
+/// `locations` when no two have the same elements (they would be the same scenarios twice);
+/// otherwise each repeat is reported at its span, with the field and rule that `name`
+/// gives for (its index, the index of the earlier one).
+fn distinct_locations(
+    locations: Vec<DamageLocation>,
+    spans: &[Range<usize>],
+    c: &mut Checker<'_>,
+    name: impl Fn(usize, usize) -> (String, String),
+) -> Option<Vec<DamageLocation>> {
+    let mut good = true;
+    for (i, l) in locations.iter().enumerate() {
+        if let Some(earlier) = locations[..i].iter().position(|e| e.elements == l.elements) {
+            let (field, rule) = name(i, earlier);
+            let got = c.d.written(spans[i].clone());
+            c.d.at(spans[i].clone(), &field, &rule, got);
+            good = false;
+        }
+    }
+    good.then_some(locations)
 }
 
 type NoiseAxes = (

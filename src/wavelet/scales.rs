@@ -25,13 +25,54 @@ pub enum ScaleSpec {
     },
 }
 
+/// The smallest scale a transform takes is above this, in samples: the pseudo-frequency
+/// F = F_c/(s·Δ) of a scale s ≤ 2·F_c = 0.5 reaches the Nyquist frequency 1/(2Δ), the rule
+/// a band at Nyquist breaks too.
+pub const NYQUIST_SCALE: f64 = 2.0 * CENTRE_FREQUENCY;
+
 impl ScaleSpec {
     /// The scales, in samples, ascending as given.
     ///
     /// # Errors
     /// Non-positive or non-finite bounds, `end < start`, a zero count, a band outside
-    /// (0, Nyquist) for this `dt_s`, or `dt_s ≤ 0`.
+    /// (0, Nyquist) for this `dt_s`, or `dt_s ≤ 0`; a scale at or below
+    /// [`NYQUIST_SCALE`] (its pseudo-frequency reaches Nyquist) or one given twice (within
+    /// 1e-12 relative, the rule of a study's grid axes), whatever the form.
     pub fn resolve(&self, dt_s: f64) -> Result<Vec<f64>, CwtError> {
+        let scales = self.expand(dt_s)?;
+        let bad = |m: String| Err(CwtError::InvalidScaleSpec(m));
+        if let Some(&s) = scales.iter().find(|&&s| s <= NYQUIST_SCALE) {
+            // Hz to the millihertz, as the study summary prints them.
+            let hz = |f: f64| (f * 1e3).round() / 1e3;
+            let freq = if dt_s.is_finite() && dt_s > 0.0 {
+                format!(
+                    " (pseudo-frequency {} Hz) reaches the Nyquist frequency {} Hz",
+                    hz(pseudo_frequency_hz(s, dt_s)),
+                    hz(0.5 / dt_s)
+                )
+            } else {
+                " reaches the Nyquist frequency".to_string()
+            };
+            return bad(format!(
+                "scale {s}{freq}: scales must exceed {NYQUIST_SCALE} samples"
+            ));
+        }
+        let mut sorted = scales.clone();
+        sorted.sort_by(f64::total_cmp);
+        if let Some(w) = sorted
+            .windows(2)
+            .find(|w| (w[1] - w[0]).abs() <= 1e-12 * w[1].abs().max(1.0))
+        {
+            return bad(format!(
+                "scale {} is repeated (scales must be distinct)",
+                w[0]
+            ));
+        }
+        Ok(scales)
+    }
+
+    /// The scales of the form, before the rules every form shares.
+    fn expand(&self, dt_s: f64) -> Result<Vec<f64>, CwtError> {
         let bad = |m: String| Err(CwtError::InvalidScaleSpec(m));
         let positive = |v: f64| v.is_finite() && v > 0.0;
         match *self {
@@ -144,6 +185,67 @@ mod tests {
             "{s:?}"
         );
         assert!((pseudo_frequency_hz(10.0, 1.25e-3) - 20.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn r15_scales_at_or_below_nyquist_and_repeated_scales_are_rejected_in_every_form() {
+        let dt = 1e-3;
+        let nyquist = |spec: ScaleSpec| {
+            let r = spec.resolve(dt);
+            assert!(
+                matches!(&r, Err(CwtError::InvalidScaleSpec(m)) if m.contains("Nyquist")),
+                "{r:?}"
+            );
+        };
+        nyquist(ScaleSpec::List(vec![0.4, 10.0]));
+        nyquist(ScaleSpec::List(vec![10.0, 0.5]));
+        nyquist(ScaleSpec::Range {
+            start: 0.25,
+            end: 2.0,
+            step: 0.25,
+        });
+        nyquist(ScaleSpec::LogSpaced {
+            start: 0.1,
+            end: 10.0,
+            count: 5,
+        });
+        // Just above the limit is a scale.
+        assert!(ScaleSpec::List(vec![0.5 + 1e-9]).resolve(dt).is_ok());
+        let repeated = |spec: ScaleSpec, s: &str| {
+            let r = spec.resolve(dt);
+            assert!(
+                matches!(&r, Err(CwtError::InvalidScaleSpec(m)) if m.starts_with(&format!("scale {s}")) && m.contains("is repeated")),
+                "{r:?}"
+            );
+        };
+        repeated(ScaleSpec::List(vec![10.0, 20.0, 10.0]), "10");
+        repeated(
+            ScaleSpec::LogSpaced {
+                start: 8.0,
+                end: 8.0,
+                count: 3,
+            },
+            // exp(ln 8) = 7.999999999999998
+            "",
+        );
+        repeated(
+            ScaleSpec::BandHz {
+                low_hz: 20.0,
+                high_hz: 20.0,
+                count: 2,
+            },
+            "12.5",
+        );
+        // One log-spaced scale from a point is not a repeat.
+        assert!(
+            ScaleSpec::LogSpaced {
+                start: 8.0,
+                end: 8.0,
+                count: 1
+            }
+            .resolve(dt)
+            .is_ok()
+        );
     }
 
     #[test]
