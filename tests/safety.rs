@@ -209,6 +209,58 @@ fn r15_each_error_source_is_printed_once() {
 }
 
 #[test]
+fn r15_a_study_file_over_the_size_cap_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // A valid study with a 2 MiB comment.
+    let mut text = study_text(1, 16, 32, FEW_OUTPUTS);
+    text.push_str(&format!("# {}\n", "x".repeat(2 << 20)));
+    let big = write(dir.path(), "big.toml", &text);
+    let o = driveby().arg("validate").arg(&big).output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("big.toml") && err.contains("1 MiB"), "{err}");
+    // An endless file is read no further than the cap.
+    if Path::new("/dev/zero").exists() {
+        let mut child = driveby()
+            .args(["validate", "/dev/zero"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let done = wait_for(Duration::from_secs(20), || {
+            child.try_wait().unwrap().is_some()
+        });
+        if !done {
+            stop(&mut child);
+        }
+        assert!(done, "validate /dev/zero did not stop");
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        assert!(stderr(&o).contains("1 MiB"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn r15_a_large_study_text_is_kept_once_in_the_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = study_text(1, 16, 32, FEW_OUTPUTS);
+    text.push_str(&format!("# {}\n", "x".repeat(100_000)));
+    let s = write(dir.path(), "s.toml", &text);
+    let out = dir.path().join("out");
+    let o = run(&s, &out, &["--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&out);
+    assert_eq!(m["study"]["text"].as_str(), Some(text.as_str()));
+    let sha = m["study"]["sha256"].as_str().unwrap().to_string();
+    for f in ["detectability.parquet", "summary.parquet"] {
+        let len = std::fs::metadata(out.join(f)).unwrap().len();
+        assert!(len < 50_000, "{f} holds {len} bytes: the study text again?");
+        let bytes = std::fs::read(out.join(f)).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(text.contains(&sha), "{f} does not name the study's hash");
+    }
+}
+
+#[test]
 fn r15_cwt_refuses_repeated_scales_and_scales_at_nyquist_like_a_study() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("x.csv");

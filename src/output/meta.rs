@@ -6,7 +6,7 @@
 //! | key | written by | value |
 //! |---|---|---|
 //! | `driveby.version` | every file | the crate version |
-//! | `driveby.study_name`, `driveby.study`, `driveby.study_sha256`, `driveby.seed` | a study's dataset | the study's name, text, SHA-256, seed |
+//! | `driveby.study_name`, `driveby.study`, `driveby.study_sha256`, `driveby.seed` | a study's dataset | the study's name, text, SHA-256, seed (a text over 64 KiB is kept once, in `manifest.json`, and `driveby.study` says so: `see manifest.json: study.text (N bytes, SHA-256 …)`) |
 //! | `driveby.backend`, `driveby.backend_description` | a study's dataset, `cwt` | `cpu`/`gpu`, what ran |
 //! | `driveby.precision` | a study's dataset, `cwt` | `f32`/`f64`, the transform's arithmetic |
 //! | `driveby.method`, `driveby.noise_reference` | a study's dataset | `crn`/`direct`, `std`/`rms`/`peak`/`pointwise`/`absolute` |

@@ -19,13 +19,34 @@ use crate::study::Study;
 use crate::study::results::{PassFactors, StudyResults};
 use crate::wavelet::pseudo_frequency_hz;
 
+/// The longest study text every file of the dataset carries itself, bytes **(choice)**:
+/// 64 KiB, 17 times the paper's study written out with its comments (3.7 kB). A longer one is
+/// kept once, in `manifest.json`, and the tables' `driveby.study` names it there
+/// ([`study_text_or_reference`]).
+pub const STUDY_TEXT_INLINE_MAX: usize = 64 << 10;
+
+/// `driveby.study` of the dataset's tables: the study's text, or when it is longer than
+/// [`STUDY_TEXT_INLINE_MAX`] where to find it (`see manifest.json: study.text (N bytes,
+/// SHA-256 …)`; not TOML, so nothing mistakes it for a study).
+pub fn study_text_or_reference(study: &Study) -> String {
+    if study.source_text.len() <= STUDY_TEXT_INLINE_MAX {
+        study.source_text.clone()
+    } else {
+        format!(
+            "see manifest.json: study.text ({} bytes, SHA-256 {})",
+            study.source_text.len(),
+            study.sha256()
+        )
+    }
+}
+
 /// The key–value metadata every file of the dataset carries.
 pub fn metadata(study: &Study, results: &StudyResults) -> Vec<(String, String)> {
     let b = &results.backend;
     [
         (meta::VERSION, crate::VERSION.to_string()),
         (meta::STUDY_NAME, study.name.clone()),
-        (meta::STUDY, study.source_text.clone()),
+        (meta::STUDY, study_text_or_reference(study)),
         (meta::STUDY_SHA256, study.sha256()),
         (meta::SEED, study.seed.to_string()),
         (meta::BACKEND, b.name.clone()),

@@ -361,11 +361,11 @@ fn damage_rules(_: &mut Draft, written: &Written, diag: &mut Diagnostics) {
 /// # Errors
 /// Every problem found (a missing or unreadable file is one problem naming the path).
 pub fn load_model_file(path: &Path) -> Result<(ModelParams, Option<Damage>), StudyErrors> {
-    match std::fs::read_to_string(path) {
+    match super::validate::read_input_file(path, "model file") {
         Ok(src) => load_model_str(&src, path),
-        Err(e) => {
+        Err(rule) => {
             let mut diag = Diagnostics::new(path, "");
-            diag.whole("", &format!("cannot read model file: {e}"), "");
+            diag.whole("", &rule, "");
             Err(diag.finish(()).unwrap_err())
         }
     }

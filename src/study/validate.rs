@@ -76,18 +76,53 @@ pub const DEFAULT_SCALOGRAM_LEVELS: [f64; 2] = [0.10, 0.20];
 /// Most values a range form may expand to (a guard against a mistyped step).
 const MAX_RANGE_VALUES: usize = 100_000;
 
+/// The largest study or model file read, bytes **(choice)**: 1 MiB, about 280 times the
+/// paper's study written out in full with its comments (`studies/bowe2015.toml`, 3.7 kB). A
+/// larger file is not a study, and an endless one (`/dev/zero`) is not read until memory
+/// runs out.
+pub const MAX_INPUT_FILE_BYTES: u64 = 1 << 20;
+
+/// The text of a study or model file (`what` names it in messages), reading at most
+/// [`MAX_INPUT_FILE_BYTES`] + 1 bytes.
+///
+/// # Errors
+/// The rule broken, as a message: the file cannot be read, is larger than the cap, or is
+/// not UTF-8.
+pub(crate) fn read_input_file(path: &Path, what: &str) -> Result<String, String> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| format!("cannot read the {what}: {e}");
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_INPUT_FILE_BYTES {
+        return Err(format!(
+            "the {what} is larger than 1 MiB ({MAX_INPUT_FILE_BYTES} bytes), the most driveby \
+             reads (a study or model file is a few kB of TOML): is it the right file?"
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "cannot read the {what}: not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
 /// Reads and validates the study file at `path`.
 ///
 /// # Errors
-/// The file cannot be read, or any problem [`from_toml_str`] reports.
+/// The file cannot be read or is larger than [`MAX_INPUT_FILE_BYTES`], or any problem
+/// [`from_toml_str`] reports.
 pub fn load(path: &Path) -> Result<Study, StudyErrors> {
-    let src = std::fs::read_to_string(path).map_err(|e| StudyErrors {
+    let src = read_input_file(path, "study file").map_err(|rule| StudyErrors {
         problems: vec![Problem {
             path: path.to_path_buf(),
             line: 0,
             col: 0,
             field: String::new(),
-            rule: format!("cannot read the study file: {e}"),
+            rule,
             got: String::new(),
         }],
     })?;
