@@ -249,6 +249,16 @@ impl Engine<'_> {
         } else {
             (Vec::new(), Vec::new())
         };
+        let levels: Vec<f64> = setup.cases.iter().map(|c| c.level).collect();
+        let clean: Vec<f64> = noise_free.iter().map(|p| p.value).collect();
+        super::finite::check_numbers(
+            study,
+            &format!("in configuration {ci}"),
+            &tau,
+            &levels,
+            &clean,
+            &cells,
+        )?;
         let (rows, realisations) = self.clock.time(Phase::Statistics, || {
             ensemble_rows(&setup, study, &tau, &cells, &noise_free, &tested)
         });

@@ -27,6 +27,7 @@
 
 mod chunks;
 mod ensemble;
+mod finite;
 mod maps;
 mod monte_carlo;
 mod passes;
@@ -113,6 +114,12 @@ pub enum RunError {
         x_m: f64,
         needed_m: f64,
     },
+    /// A threshold or indicator overflowed (`finite`).
+    #[error(
+        "{what} is not finite ({value}): it overflows f64 (is a noise level or a signal far \
+         too large?)"
+    )]
+    NonFinite { what: String, value: f64 },
 }
 
 /// What [`StudyResults::backend`] records for `backend`, chosen for `reason`.
@@ -143,7 +150,7 @@ pub fn run_study(
 ///
 /// # Errors
 /// A failed pass, an inconsistent pass length, a pass whose bogie never reaches the bridge,
-/// a transform failure.
+/// a transform failure, a threshold or indicator that is not finite.
 pub fn run(
     study: &Study,
     backend: &dyn CwtBackend,
@@ -267,7 +274,9 @@ pub(super) fn run_plain(
     for setup in &setups {
         let tau = e.thresholds(setup, &passes)?;
         let cells = e.indicators(setup, &passes)?;
-        outcomes.push(SpeedOutcome { tau, cells });
+        let outcome = SpeedOutcome { tau, cells };
+        finite::check(study, setup, &outcome)?;
+        outcomes.push(outcome);
     }
     let scenarios = study.scenarios();
     progress.end(
