@@ -5,6 +5,12 @@
 //! the reason), runs the Monte Carlo engine with a progress bar on a terminal (one log line
 //! per phase otherwise, nothing with `--quiet`), then writes the dataset, the plots and the
 //! manifest into DIR (default `results/<study name>`).
+//!
+//! DIR is held by this run alone from the moment the study is valid (`output::folder`):
+//! its lock is taken, the temporaries of an interrupted run are removed, the journal's
+//! sound chunks of this very run are resumed (one line names any chunk that failed
+//! verification; it is recomputed), and once the dataset is written every older driveby
+//! output the new manifest does not list is removed.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -15,6 +21,7 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use driveby::output::folder::{self, RunLock};
 use driveby::output::journal::{self, Journal};
 use driveby::study::run::{Progress, RunOptions};
 
@@ -78,6 +85,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(&study.name));
+    // The folder is this run's from here on (output::folder): a second run into it is
+    // refused, and what an interrupted run left there can be cleaned up safely.
+    let out_existed = out.exists();
+    let lock = RunLock::acquire(&out)?;
+    let partials = folder::remove_partials(&out)?;
     let mode = if args.quiet {
         Mode::Quiet
     } else if std::io::stderr().is_terminal() {
@@ -90,7 +102,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .build()
         .context("building the worker pool")?;
     let threads = pool.current_num_threads();
-    pool.install(|| -> anyhow::Result<ExitCode> {
+    let result = pool.install(|| -> anyhow::Result<ExitCode> {
         let selection =
             driveby::backend::select_backend(study.backend).context("selecting the CWT backend")?;
         if mode != Mode::Quiet {
@@ -105,8 +117,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         // Finished chunks of an interrupted earlier run of this study are taken from the
         // journal in the results folder (output::journal); a finished run removes it.
         let fingerprint = journal::fingerprint(&study, &info, options.chunk);
-        let out_existed = out.exists();
         let (journal, found) = Journal::open(&out, &fingerprint)?;
+        let rejected = journal.rejected();
+        if mode != Mode::Quiet {
+            if partials > 0 {
+                eprintln!("removed {partials} temporary files of an interrupted run");
+            }
+            if !rejected.is_empty() {
+                eprintln!(
+                    "warning: {} journal chunks failed verification and are recomputed ({})",
+                    rejected.len(),
+                    rejected.join("; ")
+                );
+            }
+        }
         if found > 0 && mode != Mode::Quiet {
             eprintln!(
                 "resuming: {found} finished chunks of an interrupted run in {}",
@@ -127,6 +151,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 // Keep what finished for the next run; an empty journal is not kept.
                 if journal.is_empty() {
                     let _ = journal.remove();
+                    drop(lock);
                     if !out_existed {
                         let _ = std::fs::remove_dir(&out);
                     }
@@ -134,6 +159,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 return Err(e).with_context(|| format!("running {}", args.study.display()));
             }
         };
+        let late = journal.rejected();
+        if late.len() > rejected.len() && mode != Mode::Quiet {
+            eprintln!(
+                "warning: journal chunks failed verification and were recomputed ({})",
+                late[rejected.len()..].join("; ")
+            );
+        }
         for w in &results.warnings {
             if mode != Mode::Quiet {
                 eprintln!("warning: {w}");
@@ -142,6 +174,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         let t = Instant::now();
         let files = driveby::output::results::write_dataset(&out, &study, &mut results, threads)?;
         journal.remove()?;
+        drop(lock);
         if mode != Mode::Quiet {
             eprintln!(
                 "output: {} files in {} in {:.2} s",
@@ -151,5 +184,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             );
         }
         Ok(ExitCode::SUCCESS)
-    })
+    });
+    // A folder this run created and left empty (a failure before the first chunk) goes.
+    if result.is_err() && !out_existed {
+        let _ = std::fs::remove_dir(&out);
+    }
+    result
 }

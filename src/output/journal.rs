@@ -1,21 +1,57 @@
 //! The run journal: finished Monte Carlo chunks kept in the results folder, so that a
 //! `driveby run` interrupted (Ctrl-C, a killed job, a crash) resumes where it stopped instead
-//! of starting over.
+//! of starting over. This module owns the chunk file format and its verification; the
+//! sharded runs of issue 10 write the same files and `merge` checks them with
+//! [`read_chunk`] / [`verify_chunk`].
 //!
-//! Layout: `DIR/.driveby-journal/` holds `FINGERPRINT` (what the chunks belong to) and one
-//! file per finished chunk ([`crate::study::run::ChunkKey::file_name`]), each written
-//! atomically (temporary file, then rename), so a chunk file is either whole or absent.
-//! A chunk file is the magic `DBYJRNL1`, the number of peaks (u64) and per peak its value
-//! (f64 bits), scale index and sample (u32 each), little-endian.
+//! # Layout
 //!
-//! The fingerprint is the study text's SHA-256, the engine version, the backend name and
-//! precision, and the chunk size: everything a chunk's result depends on. A journal with
-//! another fingerprint (the study was edited, another backend, another version) is
-//! discarded when opened. After the dataset and its manifest are written the journal is
-//! removed, so a finished run leaves none.
+//! `DIR/.driveby-journal/` holds `FINGERPRINT` (the full text of what the chunks belong to,
+//! for people; the chunks carry its hash) and one file per finished chunk, named
+//! [`ChunkKey::file_name`] (`mc-s0-r000064-n64.bin`, `c2-null-s0-r000000-n64.bin`), each
+//! written atomically (temporary file, then rename). The folder and `FINGERPRINT` appear
+//! with the first saved chunk, so a run stopped before any chunk finished leaves no journal;
+//! a journal holding no chunk is removed when opened. After the dataset and its manifest are
+//! written the journal is removed, so a finished run leaves none. Only the run holding the
+//! folder's lock (`output::folder`) opens it.
+//!
+//! # The fingerprint
+//!
+//! The study text's SHA-256, the engine version, the backend name and precision, and the
+//! chunk size: everything a chunk's result depends on ([`fingerprint`]). Its SHA-256 in hex
+//! is the **run id** ([`run_id`]) written into every chunk.
+//!
+//! # A chunk file (version 2)
+//!
+//! ```text
+//! DBYCHUNK                      8 bytes, the magic
+//! H                             u32 little-endian: length of the header text
+//! header                        H bytes of UTF-8, one `name value` per line, in this order:
+//!   format driveby-chunk 2
+//!   configuration 0             the key (ChunkKey), in full
+//!   speed_index 1
+//!   null false
+//!   start 64
+//!   len 64
+//!   run <64 hex digits>         run_id(fingerprint) of the run that computed it
+//!   peaks 192                   number of peaks in the payload
+//!   payload_sha256 <64 hex>     SHA-256 of the payload bytes
+//! payload                       16 bytes per peak: value (f64 bits, u64), scale index (u32),
+//!                               sample (u32), all little-endian
+//! ```
+//!
+//! [`read_chunk`] checks a file on its own (magic, every header line, payload length,
+//! checksum) and returns its header and peaks; [`verify_chunk`] also checks that it is the
+//! chunk wanted (its key) of the run wanted (its run id). A chunk that fails any check is
+//! never used: [`Journal::open`] removes it and reports it ([`Journal::rejected`]), and the
+//! run recomputes it. A chunk of another run (another fingerprint) is removed silently, as
+//! a journal of an edited study always was.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use sha2::{Digest, Sha256};
 
 use super::OutputError;
 use super::table::write_atomically;
@@ -24,16 +60,17 @@ use crate::study::results::BackendInfo;
 use crate::study::run::{ChunkKey, ChunkStore};
 use crate::wavelet::Peak;
 
-const MAGIC: &[u8; 8] = b"DBYJRNL1";
+/// The first 8 bytes of a chunk file.
+pub const MAGIC: &[u8; 8] = b"DBYCHUNK";
+/// The header's first line: the format and its version.
+const FORMAT_LINE: &str = "format driveby-chunk 2";
 const FINGERPRINT: &str = "FINGERPRINT";
 /// Name of the journal folder inside the results folder.
 pub const JOURNAL_DIR: &str = ".driveby-journal";
-
-/// A journal folder opened for one run.
-#[derive(Debug)]
-pub struct Journal {
-    dir: PathBuf,
-}
+/// Bytes per peak in the payload.
+const PEAK_BYTES: usize = 16;
+/// A header longer than this is not one (the real ones are under 300 bytes).
+const MAX_HEADER: usize = 4096;
 
 /// What a chunk's result depends on (module docs).
 pub fn fingerprint(study: &Study, backend: &BackendInfo, chunk: usize) -> String {
@@ -46,36 +83,329 @@ pub fn fingerprint(study: &Study, backend: &BackendInfo, chunk: usize) -> String
     )
 }
 
+/// The run id of `fingerprint`: its SHA-256 in lower-case hex, as chunk headers carry it.
+pub fn run_id(fingerprint: &str) -> String {
+    hex(&Sha256::digest(fingerprint.as_bytes()))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The header of a chunk file (module docs).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChunkHeader {
+    /// Which chunk it is.
+    pub key: ChunkKey,
+    /// [`run_id`] of the run that computed it.
+    pub run: String,
+    /// The number of peaks in the payload.
+    pub peaks: usize,
+    /// SHA-256 of the payload, hex.
+    pub payload_sha256: String,
+}
+
+/// Why a chunk file is not used.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChunkFault {
+    #[error("not a driveby chunk (no {} magic)", String::from_utf8_lossy(MAGIC))]
+    Magic,
+    #[error("bad header: {0}")]
+    Header(String),
+    #[error("payload of {got} bytes, the header announces {expected}")]
+    Length { expected: usize, got: usize },
+    #[error("payload checksum mismatch (SHA-256 {got}, the header says {expected})")]
+    Checksum { expected: String, got: String },
+    #[error("it holds chunk {found}, not {wanted}")]
+    Key { found: String, wanted: String },
+    #[error("it belongs to another run (run id {found})")]
+    Run { found: String },
+}
+
+/// The bytes of chunk `key` of run `run` (a [`run_id`]) holding `peaks` (module docs).
+pub fn encode_chunk(key: &ChunkKey, run: &str, peaks: &[Peak]) -> Vec<u8> {
+    let mut payload = Vec::with_capacity(PEAK_BYTES * peaks.len());
+    for p in peaks {
+        payload.extend_from_slice(&p.value.to_bits().to_le_bytes());
+        payload.extend_from_slice(&(p.scale_index as u32).to_le_bytes());
+        payload.extend_from_slice(&(p.sample as u32).to_le_bytes());
+    }
+    let header = format!(
+        "{FORMAT_LINE}\nconfiguration {}\nspeed_index {}\nnull {}\nstart {}\nlen {}\nrun {run}\n\
+         peaks {}\npayload_sha256 {}\n",
+        key.configuration,
+        key.speed_index,
+        key.null,
+        key.start,
+        key.len,
+        peaks.len(),
+        hex(&Sha256::digest(&payload))
+    );
+    let mut b = Vec::with_capacity(12 + header.len() + payload.len());
+    b.extend_from_slice(MAGIC);
+    b.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    b.extend_from_slice(header.as_bytes());
+    b.extend_from_slice(&payload);
+    b
+}
+
+/// Parses `text`, the header's lines in their fixed order.
+fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
+    let bad = |m: String| ChunkFault::Header(m);
+    let mut lines = text.split_terminator('\n');
+    if lines.next() != Some(FORMAT_LINE) {
+        return Err(bad(format!("the first line is not `{FORMAT_LINE}`")));
+    }
+    let mut field = |name: &str| -> Result<&str, ChunkFault> {
+        let line = lines
+            .next()
+            .ok_or_else(|| bad(format!("no `{name}` line")))?;
+        line.strip_prefix(name)
+            .and_then(|v| v.strip_prefix(' '))
+            .ok_or_else(|| bad(format!("expected `{name} …`, got `{line}`")))
+    };
+    let number = |name: &str, v: &str| -> Result<usize, ChunkFault> {
+        // `parse` accepts a leading `+`; the writer never writes one.
+        if v.is_empty() || !v.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad(format!("{name}: not a number: `{v}`")));
+        }
+        v.parse()
+            .map_err(|_| bad(format!("{name}: out of range: `{v}`")))
+    };
+    let sha = |name: &str, v: &str| -> Result<String, ChunkFault> {
+        if v.len() == 64 && v.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')) {
+            Ok(v.to_string())
+        } else {
+            Err(bad(format!("{name}: not a SHA-256 in hex: `{v}`")))
+        }
+    };
+    let configuration = number("configuration", field("configuration")?)?;
+    let speed_index = number("speed_index", field("speed_index")?)?;
+    let null = match field("null")? {
+        "true" => true,
+        "false" => false,
+        v => return Err(bad(format!("null: not true or false: `{v}`"))),
+    };
+    let start = number("start", field("start")?)?;
+    let len = number("len", field("len")?)?;
+    let run = sha("run", field("run")?)?;
+    let peaks = number("peaks", field("peaks")?)?;
+    let payload_sha256 = sha("payload_sha256", field("payload_sha256")?)?;
+    if let Some(extra) = lines.next() {
+        return Err(bad(format!("unexpected line `{extra}`")));
+    }
+    if !text.ends_with('\n') {
+        return Err(bad("the last line is not terminated".into()));
+    }
+    Ok(ChunkHeader {
+        key: ChunkKey {
+            configuration,
+            speed_index,
+            null,
+            start,
+            len,
+        },
+        run,
+        peaks,
+        payload_sha256,
+    })
+}
+
+/// Reads a chunk file on its own: magic, header, payload length and checksum. Returns the
+/// header and the peaks; says nothing about whose chunk it is (see [`verify_chunk`]).
+///
+/// # Errors
+/// The first check that fails, as a [`ChunkFault`].
+pub fn read_chunk(bytes: &[u8]) -> Result<(ChunkHeader, Vec<Peak>), ChunkFault> {
+    let rest = bytes.strip_prefix(MAGIC).ok_or(ChunkFault::Magic)?;
+    let (len, rest) = rest
+        .split_first_chunk::<4>()
+        .ok_or_else(|| ChunkFault::Header("no header length".into()))?;
+    let len = u32::from_le_bytes(*len) as usize;
+    if len > MAX_HEADER || len > rest.len() {
+        return Err(ChunkFault::Header(format!(
+            "a header of {len} bytes in a file of {}",
+            bytes.len()
+        )));
+    }
+    let (text, payload) = rest.split_at(len);
+    let text = std::str::from_utf8(text).map_err(|_| ChunkFault::Header("not UTF-8".into()))?;
+    let header = parse_header(text)?;
+    let expected = header.peaks.saturating_mul(PEAK_BYTES);
+    if payload.len() != expected {
+        return Err(ChunkFault::Length {
+            expected,
+            got: payload.len(),
+        });
+    }
+    let got = hex(&Sha256::digest(payload));
+    if got != header.payload_sha256 {
+        return Err(ChunkFault::Checksum {
+            expected: header.payload_sha256,
+            got,
+        });
+    }
+    let word = |c: &[u8]| u32::from_le_bytes(c.try_into().expect("4 bytes")) as usize;
+    let peaks = payload
+        .chunks_exact(PEAK_BYTES)
+        .map(|c| Peak {
+            value: f64::from_bits(u64::from_le_bytes(c[..8].try_into().expect("8 bytes"))),
+            scale_index: word(&c[8..12]),
+            sample: word(&c[12..16]),
+        })
+        .collect();
+    Ok((header, peaks))
+}
+
+/// The peaks of `bytes` when it is a sound chunk ([`read_chunk`]) of run `run` (a
+/// [`run_id`]) and, when `key` is given, that chunk.
+///
+/// # Errors
+/// The first check that fails, as a [`ChunkFault`].
+pub fn verify_chunk(
+    bytes: &[u8],
+    key: Option<&ChunkKey>,
+    run: &str,
+) -> Result<Vec<Peak>, ChunkFault> {
+    let (header, peaks) = read_chunk(bytes)?;
+    if let Some(k) = key
+        && header.key != *k
+    {
+        return Err(ChunkFault::Key {
+            found: header.key.file_name(),
+            wanted: k.file_name(),
+        });
+    }
+    if header.run != run {
+        return Err(ChunkFault::Run { found: header.run });
+    }
+    Ok(peaks)
+}
+
+/// A journal folder opened for one run.
+#[derive(Debug)]
+pub struct Journal {
+    dir: PathBuf,
+    fingerprint: String,
+    run: String,
+    /// Set once the folder and `FINGERPRINT` exist (the first save creates them).
+    created: OnceLock<()>,
+    /// Chunks that failed a check: `file: fault`.
+    rejected: Mutex<Vec<String>>,
+}
+
 impl Journal {
-    /// Opens (creating if needed) the journal of `out_dir` for `fingerprint`; returns it
-    /// with the number of chunks already there. A journal with another fingerprint is
-    /// emptied first.
+    /// Opens the journal of `out_dir` for `fingerprint`; returns it with the number of sound
+    /// chunks of this run already there. Chunks of another run are removed; chunks that fail
+    /// a check are removed and listed in [`Journal::rejected`]; leftover temporary files are
+    /// removed; a journal left with no chunk is removed. Creates nothing.
     ///
     /// # Errors
-    /// The folder or the fingerprint file cannot be created, read or written.
+    /// The folder cannot be read, or a file in it cannot be read or removed.
     pub fn open(out_dir: &Path, fingerprint: &str) -> Result<(Self, usize), OutputError> {
         let dir = out_dir.join(JOURNAL_DIR);
+        let journal = Self {
+            dir: dir.clone(),
+            fingerprint: fingerprint.to_string(),
+            run: run_id(fingerprint),
+            created: OnceLock::new(),
+            rejected: Mutex::new(Vec::new()),
+        };
         let io = |path: &Path| {
             let path = path.to_path_buf();
             move |source| OutputError::Io { path, source }
         };
-        let stamp = dir.join(FINGERPRINT);
-        let same = std::fs::read_to_string(&stamp).is_ok_and(|s| s == fingerprint);
-        if !same && dir.exists() {
+        let entries = match std::fs::read_dir(&dir) {
+            Ok(e) => e,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((journal, 0)),
+            Err(source) => return Err(OutputError::Io { path: dir, source }),
+        };
+        let mut found = 0;
+        for entry in entries {
+            let entry = entry.map_err(io(&dir))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let path = entry.path();
+            if name.starts_with(super::folder::PARTIAL_PREFIX) {
+                super::folder::remove_file(&path)?;
+                continue;
+            }
+            if !name.ends_with(".bin") {
+                continue;
+            }
+            let bytes = std::fs::read(&path).map_err(io(&path))?;
+            let fault = match read_chunk(&bytes) {
+                Err(f) => Some(f),
+                Ok((h, _)) if h.run != journal.run => {
+                    // Another run's chunk (the study or backend changed): not a fault.
+                    super::folder::remove_file(&path)?;
+                    continue;
+                }
+                Ok((h, _)) if h.key.file_name() != name => Some(ChunkFault::Key {
+                    found: h.key.file_name(),
+                    wanted: name.clone(),
+                }),
+                Ok(_) => None,
+            };
+            match fault {
+                Some(f) => {
+                    super::folder::remove_file(&path)?;
+                    journal.reject(&name, &f);
+                }
+                None => found += 1,
+            }
+        }
+        if found == 0 {
+            // Nothing to resume: no journal (a stale FINGERPRINT included).
             std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
+        } else {
+            let _ = journal.created.set(());
+            journal.write_fingerprint()?;
         }
-        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        if !same {
-            write_atomically(&stamp, |f| {
-                f.write_all(fingerprint.as_bytes()).map_err(io(&stamp))
-            })?;
+        Ok((journal, found))
+    }
+
+    fn reject(&self, name: &str, fault: &ChunkFault) {
+        self.rejected
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(format!("{name}: {fault}"));
+    }
+
+    /// The chunks found unsound so far (`file: reason`), to be recomputed; each appears once.
+    pub fn rejected(&self) -> Vec<String> {
+        self.rejected
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// `FINGERPRINT`, written (atomically) unless it already says this run's fingerprint.
+    fn write_fingerprint(&self) -> Result<(), OutputError> {
+        let stamp = self.dir.join(FINGERPRINT);
+        if std::fs::read_to_string(&stamp).is_ok_and(|s| s == self.fingerprint) {
+            return Ok(());
         }
-        let found = std::fs::read_dir(&dir)
-            .map_err(io(&dir))?
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".bin"))
-            .count();
-        Ok((Self { dir }, found))
+        write_atomically(&stamp, |f| {
+            f.write_all(self.fingerprint.as_bytes())
+                .map_err(|source| OutputError::Io {
+                    path: stamp.clone(),
+                    source,
+                })
+        })
+    }
+
+    /// The folder and `FINGERPRINT`, made once, before the first chunk is saved.
+    fn create(&self) -> Result<(), OutputError> {
+        if self.created.get().is_some() {
+            return Ok(());
+        }
+        std::fs::create_dir_all(&self.dir).map_err(|source| OutputError::Io {
+            path: self.dir.clone(),
+            source,
+        })?;
+        self.write_fingerprint()?;
+        let _ = self.created.set(());
+        Ok(())
     }
 
     /// Whether no chunk has been saved.
@@ -91,53 +421,36 @@ impl Journal {
     /// # Errors
     /// The folder cannot be removed.
     pub fn remove(self) -> Result<(), OutputError> {
-        std::fs::remove_dir_all(&self.dir).map_err(|source| OutputError::Io {
-            path: self.dir.clone(),
-            source,
-        })
+        match std::fs::remove_dir_all(&self.dir) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(source) => Err(OutputError::Io {
+                path: self.dir.clone(),
+                source,
+            }),
+        }
     }
-}
-
-fn encode(peaks: &[Peak]) -> Vec<u8> {
-    let mut b = Vec::with_capacity(16 + 16 * peaks.len());
-    b.extend_from_slice(MAGIC);
-    b.extend_from_slice(&(peaks.len() as u64).to_le_bytes());
-    for p in peaks {
-        b.extend_from_slice(&p.value.to_bits().to_le_bytes());
-        b.extend_from_slice(&(p.scale_index as u32).to_le_bytes());
-        b.extend_from_slice(&(p.sample as u32).to_le_bytes());
-    }
-    b
-}
-
-fn decode(b: &[u8]) -> Option<Vec<Peak>> {
-    let rest = b.strip_prefix(MAGIC)?;
-    let (count, body) = rest.split_first_chunk::<8>()?;
-    let count = usize::try_from(u64::from_le_bytes(*count)).ok()?;
-    if body.len() != count.checked_mul(16)? {
-        return None;
-    }
-    let word = |c: &[u8]| u32::from_le_bytes(c.try_into().expect("4 bytes")) as usize;
-    Some(
-        body.chunks_exact(16)
-            .map(|c| Peak {
-                value: f64::from_bits(u64::from_le_bytes(c[..8].try_into().expect("8 bytes"))),
-                scale_index: word(&c[8..12]),
-                sample: word(&c[12..16]),
-            })
-            .collect(),
-    )
 }
 
 impl ChunkStore for Journal {
     fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
-        decode(&std::fs::read(self.dir.join(key.file_name())).ok()?)
+        let name = key.file_name();
+        let bytes = std::fs::read(self.dir.join(&name)).ok()?;
+        match verify_chunk(&bytes, Some(key), &self.run) {
+            Ok(p) => Some(p),
+            Err(f) => {
+                // Damaged after `open` checked it: recomputed (and overwritten) as well.
+                self.reject(&name, &f);
+                None
+            }
+        }
     }
 
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        self.create().map_err(|e| e.to_string())?;
         let path = self.dir.join(key.file_name());
         write_atomically(&path, |f| {
-            f.write_all(&encode(peaks))
+            f.write_all(&encode_chunk(key, &self.run, peaks))
                 .map_err(|source| OutputError::Io {
                     path: path.clone(),
                     source,
@@ -153,7 +466,7 @@ mod tests {
 
     fn key(start: usize) -> ChunkKey {
         ChunkKey {
-            configuration: 0,
+            configuration: 2,
             speed_index: 1,
             null: false,
             start,
@@ -181,34 +494,116 @@ mod tests {
         ]
     }
 
-    #[test]
-    fn chunks_round_trip_bit_for_bit_and_damage_reads_as_missing() {
-        let dir = tempfile::tempdir().unwrap();
-        let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
-        assert_eq!(found, 0);
-        assert!(j.load(&key(0)).is_none());
-        j.save(&key(0), &peaks()).unwrap();
-        let back = j.load(&key(0)).unwrap();
-        assert_eq!(back.len(), 3);
-        for (a, b) in back.iter().zip(peaks()) {
+    fn same(a: &[Peak], b: &[Peak]) {
+        assert_eq!(a.len(), b.len());
+        for (a, b) in a.iter().zip(b) {
             assert_eq!(a.value.to_bits(), b.value.to_bits());
             assert_eq!((a.scale_index, a.sample), (b.scale_index, b.sample));
         }
-        // A truncated file is not a result.
-        let path = dir.path().join(JOURNAL_DIR).join(key(0).file_name());
-        let bytes = std::fs::read(&path).unwrap();
-        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+    }
+
+    #[test]
+    fn a_chunk_reads_back_bit_for_bit_with_its_header() {
+        let run = run_id("fp 1\n");
+        let bytes = encode_chunk(&key(6), &run, &peaks());
+        let (h, back) = read_chunk(&bytes).unwrap();
+        same(&back, &peaks());
+        assert_eq!(h.key, key(6));
+        assert_eq!(h.run, run);
+        assert_eq!(h.peaks, 3);
+        // The header is text a person (or `merge`) can read.
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(
+            text.contains("format driveby-chunk 2\nconfiguration 2\n"),
+            "{text}"
+        );
+        assert!(verify_chunk(&bytes, Some(&key(6)), &run).is_ok());
+        assert!(matches!(
+            verify_chunk(&bytes, Some(&key(3)), &run),
+            Err(ChunkFault::Key { .. })
+        ));
+        assert!(matches!(
+            verify_chunk(&bytes, None, &run_id("fp 2\n")),
+            Err(ChunkFault::Run { .. })
+        ));
+    }
+
+    #[test]
+    fn every_flipped_byte_and_every_truncation_is_caught() {
+        let run = run_id("fp 1\n");
+        let bytes = encode_chunk(&key(6), &run, &peaks());
+        for i in 0..bytes.len() {
+            for bit in [0x01u8, 0x80] {
+                let mut b = bytes.clone();
+                b[i] ^= bit;
+                assert!(
+                    verify_chunk(&b, Some(&key(6)), &run).is_err(),
+                    "byte {i} ^ {bit:#x} went unnoticed"
+                );
+            }
+        }
+        for n in 0..bytes.len() {
+            assert!(read_chunk(&bytes[..n]).is_err(), "truncated to {n}");
+        }
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert!(matches!(
+            read_chunk(&longer),
+            Err(ChunkFault::Length { .. })
+        ));
+    }
+
+    #[test]
+    fn the_journal_keeps_sound_chunks_of_its_run_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let jdir = dir.path().join(JOURNAL_DIR);
+        let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        assert_eq!(found, 0);
+        assert!(!jdir.exists(), "opening created the journal");
         assert!(j.load(&key(0)).is_none());
+        j.save(&key(0), &peaks()).unwrap();
+        j.save(&key(3), &peaks()).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(jdir.join(FINGERPRINT)).unwrap(),
+            "fp 1\n"
+        );
+        same(&j.load(&key(0)).unwrap(), &peaks());
+        // A damaged chunk is rejected (and said) when opened; the sound one is kept.
+        let path = jdir.join(key(0).file_name());
+        let mut bytes = std::fs::read(&path).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
         std::fs::write(&path, &bytes).unwrap();
-        // Reopened with the same fingerprint: the chunk is still there.
+        std::fs::write(jdir.join(".driveby-partial-x"), b"").unwrap();
         let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
         assert_eq!(found, 1);
-        assert!(j.load(&key(0)).is_some());
-        // Another fingerprint: emptied.
+        let rejected = j.rejected();
+        assert_eq!(rejected.len(), 1, "{rejected:?}");
+        assert!(
+            rejected[0].starts_with(&key(0).file_name()) && rejected[0].contains("checksum"),
+            "{rejected:?}"
+        );
+        assert!(!path.exists() && !jdir.join(".driveby-partial-x").exists());
+        assert!(j.load(&key(3)).is_some());
+        // A chunk renamed to another key's name is not that chunk.
+        std::fs::rename(jdir.join(key(3).file_name()), &path).unwrap();
+        assert!(j.load(&key(0)).is_none());
+        std::fs::rename(&path, jdir.join(key(3).file_name())).unwrap();
+        // Another fingerprint: its chunks are not used, and an empty journal goes.
         let (j, found) = Journal::open(dir.path(), "fp 2\n").unwrap();
         assert_eq!(found, 0);
-        assert!(j.load(&key(0)).is_none());
+        assert!(j.rejected().is_empty());
+        assert!(j.load(&key(3)).is_none());
+        assert!(!jdir.exists());
+        // A journal holding only a FINGERPRINT (a run stopped before its first chunk) does
+        // not trouble the next one.
+        std::fs::create_dir_all(&jdir).unwrap();
+        std::fs::write(jdir.join(FINGERPRINT), "garbage").unwrap();
+        let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        assert_eq!(found, 0);
+        assert!(!jdir.exists());
+        j.save(&key(0), &peaks()).unwrap();
         j.remove().unwrap();
-        assert!(!dir.path().join(JOURNAL_DIR).exists());
+        assert!(!jdir.exists());
     }
 }

@@ -3,6 +3,7 @@
 //! reads the data files driveby takes in) the only module that touches arrow and parquet;
 //! the only one that touches plotters.
 pub mod detection;
+pub mod folder;
 pub mod journal;
 pub mod manifest;
 pub mod meta;
@@ -25,6 +26,14 @@ pub enum OutputError {
     },
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
+    /// Another run holds the folder's lock (`folder::RunLock`).
+    #[error(
+        "{dir}: another driveby run (pid {pid}) is writing into this folder; wait for it to \
+         finish or give another --out (lock file {lock})",
+        dir = dir.display(),
+        lock = dir.join(folder::LOCK_FILE).display()
+    )]
+    Busy { dir: PathBuf, pid: String },
     #[error("{path}: unsupported file extension (use .parquet or .csv)")]
     Extension { path: PathBuf },
 }

@@ -542,6 +542,55 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
     })
 }
 
+/// Whether `name` is the name of a plot [`write_plots`] writes (the formats below).
+pub fn is_plot_name(name: &str) -> bool {
+    let Some(stem) = name.strip_suffix(".png") else {
+        return false;
+    };
+    // `{base}` or `{base}_speed{s}_loc{l}`.
+    let group = |stem: &str, base: &str| {
+        stem.strip_prefix(base).is_some_and(|rest| {
+            rest.is_empty() || speed_loc(rest).is_some_and(|tail| tail.is_empty())
+        })
+    };
+    if stem == "max_difference_vs_damage"
+        || group(stem, "pod_vs_damage")
+        || group(stem, "detectability_map")
+    {
+        return true;
+    }
+    // difference_map_speed{s}_loc{l}_damage{d}pct_noise{e}pct
+    let Some(tail) = stem.strip_prefix("difference_map").and_then(speed_loc) else {
+        return false;
+    };
+    let Some((damage, noise)) = tail
+        .strip_prefix("_damage")
+        .and_then(|t| t.split_once("pct_noise"))
+    else {
+        return false;
+    };
+    let decimal = |v: &str| {
+        let mut parts = v.splitn(2, '.');
+        let digits = |p: Option<&str>| {
+            p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()))
+        };
+        digits(parts.next()) && digits(parts.next())
+    };
+    decimal(damage) && noise.strip_suffix("pct").is_some_and(decimal)
+}
+
+/// What follows `_speed{s}_loc{l}` at the start of `rest`.
+fn speed_loc(rest: &str) -> Option<&str> {
+    let number = |t: &str| -> Option<usize> {
+        let n = t.bytes().take_while(u8::is_ascii_digit).count();
+        (n > 0).then_some(n)
+    };
+    let t = rest.strip_prefix("_speed")?;
+    let t = &t[number(t)?..];
+    let t = t.strip_prefix("_loc")?;
+    Some(&t[number(t)?..])
+}
+
 fn file_stem_for(base: &str, g: &Group, many: bool) -> String {
     if many {
         format!("{base}_speed{}_loc{}.png", g.speed_index, g.location_index)

@@ -458,7 +458,9 @@ pub fn write_tables(
 }
 
 /// Writes the whole dataset into `dir`: the tables, the plots (when the study asks for
-/// them), then `manifest.json` last, so a folder with a manifest is complete. Fills
+/// them), removes every older driveby output this run did not write
+/// ([`super::folder::remove_stale`]), then writes `manifest.json` last, so a folder with a
+/// manifest is complete and holds nothing it does not list. Fills
 /// `results.timings.output_s` (tables and plots). Returns every path written.
 ///
 /// # Errors
@@ -487,6 +489,10 @@ pub fn write_dataset(
     if study.outputs.plots {
         files.extend(super::plot::write_plots(dir, study, results)?);
     }
+    // What an earlier run wrote and this one did not (a smaller study's missing tables,
+    // plots of damage levels it no longer has) goes before the manifest vouches for the
+    // folder; files driveby did not write stay (output::folder).
+    super::folder::remove_stale(dir, &files)?;
     results.timings.output_s = t.elapsed().as_secs_f64();
     let manifest = super::manifest::write_manifest(dir, study, results, &files, threads)?;
     files.push(manifest);
