@@ -9,6 +9,10 @@
 //! `time_s` column; `time_s` of the output is `t₀ + n·Δ` with t₀ the file's first time (0
 //! without a `time_s` column).
 //!
+//! No output is written over the input (`--out` naming the `--input` file, after links, is
+//! refused) and none holds a non-finite number: a transform that overflows is an error
+//! naming its first scale and sample.
+//!
 //! Precision: `--precision-bits` 32 or 64; by default what the chosen backend computes in
 //! (`CwtBackend::precision`: GPU 32, CPU 64). `--backend gpu --precision-bits 64` is an error; `--backend auto
 //! --precision-bits 64` runs the CPU.
@@ -94,6 +98,13 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
             )));
         }
     }
+    if super::same_file(&args.input, &args.out) {
+        return Err(input(format!(
+            "--out {}: is the input file (--input {}); give another path",
+            args.out.display(),
+            args.input.display()
+        )));
+    }
 
     let Signal {
         values,
@@ -145,6 +156,20 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
     backend
         .transform(&plan, &values, 0..n, &mut coef)
         .context("the transform failed")?;
+    // Finite input can still overflow (|x| near f64::MAX); nothing non-finite is written.
+    if let Some(k) = coef.iter().position(|c| !c.is_finite()) {
+        let (row, sample) = (k / n, k % n);
+        let largest = values.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        return Err(input(format!(
+            "--input {}: column {}: the coefficient at scale {} (scale row {row}), sample \
+             {sample} is {}: the transform overflows (the largest |value| is {largest:e}); \
+             scale the signal down; nothing was written",
+            args.input.display(),
+            args.column,
+            scales[row],
+            coef[k]
+        )));
+    }
 
     let mut scale_col = Vec::with_capacity(s * n);
     let mut freq_col = Vec::with_capacity(s * n);

@@ -7,7 +7,9 @@
 //! pass twice, enough baseline passes for the rate). Every problem found is reported at once,
 //! one per line, exit code 1. Only then is a backend selected, the passes scored and the
 //! output folder written: `detect.parquet`, `null.parquet`, the maps and plots, and
-//! `manifest.json` last.
+//! `manifest.json` last. The folder is held by one command at a time (`output::folder`),
+//! older driveby outputs the new manifest does not list are removed, and an input that is
+//! one of the outputs (inside `--out`, after links) is refused.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -20,6 +22,7 @@ use sha2::{Digest, Sha256};
 
 use driveby::backend::select_backend;
 use driveby::output::detection::{self, TestedRow};
+use driveby::output::folder;
 use driveby::output::manifest::write_json;
 use driveby::output::meta;
 use driveby::recording::grid::DEFAULT_STEP_M;
@@ -165,6 +168,11 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
     let out = &args.out;
     let maps_dir = out.join("maps");
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // One command at a time per folder; an interrupted one's temporaries go (output::folder).
+    let _lock = folder::RunLock::acquire(out)?;
+    folder::remove_partials(out)?;
+    // An older manifest would vouch for a mixture if this run were interrupted.
+    folder::remove_file(&out.join("manifest.json"))?;
     let meta = metadata(&settings, &*backend);
     let wanted: Vec<bool> = scores
         .tests
@@ -298,6 +306,9 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
         },
         "files": files_written,
     });
+    // Older driveby outputs this run did not write (a bigger fleet's maps) go first.
+    let keep: Vec<PathBuf> = files_written.iter().map(|f| out.join(f)).collect();
+    folder::remove_stale(out, &keep)?;
     write_json(&out.join("manifest.json"), &manifest)?;
     eprintln!(
         "{} tested passes against {} baseline passes: {detections} detected at a false-alarm \
@@ -370,6 +381,12 @@ fn settings(args: &DetectArgs) -> anyhow::Result<Settings> {
     }
     for (flag, files) in [("--baseline", &args.baseline), ("--test", &args.test)] {
         for f in files {
+            if let Some(output) = written_over(f, &args.out) {
+                problems.push(format!(
+                    "{flag}: {}: is {output}, which this command writes; move it out of --out",
+                    f.display()
+                ));
+            }
             match f.extension().and_then(|e| e.to_str()) {
                 Some("csv" | "parquet") => {}
                 _ => problems.push(format!(
@@ -647,4 +664,22 @@ fn settings_json(args: &DetectArgs, s: &Settings) -> serde_json::Value {
             that Nyquist frequency, -74 dB); band-limited interpolation (Blackman-windowed sinc, \
             16 samples) at the times the fit puts the sensor at each grid position",
     })
+}
+
+/// The output of `driveby detect` into `out` that `input` is, if it is one: a driveby output
+/// name inside `out` (after links), or the same file as one of the fixed outputs.
+fn written_over(input: &Path, out: &Path) -> Option<String> {
+    if let (Ok(i), Ok(o)) = (input.canonicalize(), out.canonicalize())
+        && let Ok(rel) = i.strip_prefix(&o)
+    {
+        let rel = rel.to_string_lossy().replace('\\', "/");
+        if folder::is_driveby_output(&rel) {
+            return Some(o.join(rel).display().to_string());
+        }
+    }
+    ["detect.parquet", "null.parquet", "manifest.json"]
+        .iter()
+        .map(|n| out.join(n))
+        .find(|p| super::same_file(input, p))
+        .map(|p| p.display().to_string())
 }

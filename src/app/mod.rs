@@ -42,6 +42,26 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// Whether `a` and `b` are one file (after symbolic links; hard links too on Unix); false
+/// when either does not exist. Outputs are refused when they are one of the inputs.
+pub fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        }
+    }
+}
+
 /// The message of `err` and of each of its sources, joined by `: `, each said once: a
 /// source whose text the message so far already ends with (an error that prints its source
 /// itself, `"{path}: {source}"`, and also returns it from `source()`) is not repeated.

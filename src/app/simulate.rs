@@ -84,6 +84,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
             args.out.display()
         )),
     }
+    if let Some(m) = &args.model
+        && super::same_file(m, &args.out)
+    {
+        problems.push(format!(
+            "--out {}: is the model file (--model {}); give another path",
+            args.out.display(),
+            m.display()
+        ));
+    }
     if !problems.is_empty() {
         return Err(InputError(problems.join("\n")).into());
     }
@@ -98,6 +107,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
     }
 
     let table = pass_table(&record, &model, &damage, args.moving_force);
+    // The solver stops on a non-finite state; this catches anything derived after it.
+    if let Some((column, row, value)) = table.first_non_finite() {
+        anyhow::bail!(
+            "{column} is {value} at row {row} (t = {} s): nothing was written",
+            record.time_s.get(row).copied().unwrap_or(f64::NAN)
+        );
+    }
     table
         .write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;

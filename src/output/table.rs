@@ -108,6 +108,19 @@ impl Table {
         self
     }
 
+    /// The first non-finite number of the f64 columns, in column order: (column, row,
+    /// value). The commands whose outputs must be finite (`cwt`, `simulate`) check it
+    /// before writing.
+    pub fn first_non_finite(&self) -> Option<(&str, usize, f64)> {
+        self.columns.iter().find_map(|(name, c)| match c {
+            Column::F64(v) => v
+                .iter()
+                .position(|x| !x.is_finite())
+                .map(|row| (name.as_str(), row, v[row])),
+            _ => None,
+        })
+    }
+
     /// Number of rows (0 for a table without columns).
     pub fn rows(&self) -> usize {
         self.columns.first().map_or(0, |(_, c)| c.len())
