@@ -384,6 +384,8 @@ fn bad_inputs_are_exit_1_naming_the_argument_and_write_nothing() {
             "--discretisation",
             "pywt",
         ]),
-        &["--scales", "too small"],
+        // Below 0.5 samples the Nyquist rule refuses a scale first (issue 15, defect 9); a
+        // scale ≥ 0.5 has at least two pywt taps at every allowed precision.
+        &["--scales", "Nyquist"],
     );
 }

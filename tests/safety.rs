@@ -5,7 +5,7 @@
 //! two real processes on one folder.
 
 use std::collections::BTreeSet;
-use std::io::{BufRead, BufReader};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -17,9 +17,8 @@ use driveby::wavelet::CpuCwt;
 
 use crate::common::{Interrupted, cpu_run, driveby};
 
-/// The journal folder and its lock file inside a results folder.
+/// The journal folder inside a results folder.
 const JOURNAL: &str = ".driveby-journal";
-const LOCK: &str = "LOCK";
 
 /// A small study on the paper's model (CPU, coarse scales); `outputs` is the body of its
 /// `[outputs]` section.
@@ -204,8 +203,9 @@ fn r15_each_error_source_is_printed_once() {
     );
     let o = run(&short, &dir.path().join("out"), &["--quiet"]);
     let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert_eq!(err.matches("margin_after_m = 2 m").count(), 1, "{err}");
+    // Refused when the study is validated (since the physics branch sizes the margins).
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("margin_after_m").count(), 1, "{err}");
 }
 
 #[test]
@@ -280,5 +280,283 @@ fn r15_cwt_refuses_repeated_scales_and_scales_at_nyquist_like_a_study() {
         assert_eq!(o.status.code(), Some(1), "{scales:?}: {err}");
         assert!(err.contains(needle), "{scales:?}: {err}");
         assert!(!out.exists());
+    }
+}
+
+#[test]
+fn r15_a_second_run_into_a_held_folder_is_refused_with_the_holders_pid() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = write(dir.path(), "s.toml", &study_text(1, 16, 32, FEW_OUTPUTS));
+    let out = dir.path().join("out");
+    // This test process holds the folder as a running `driveby run` does: an advisory lock
+    // on DIR/.driveby-lock holding its pid.
+    std::fs::create_dir_all(&out).unwrap();
+    let held = std::fs::File::create(out.join(".driveby-lock")).unwrap();
+    held.try_lock().unwrap();
+    writeln!(&held, "{}", std::process::id()).unwrap();
+    let before = names(&out);
+    let o = run(&s, &out, &["--quiet"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let pid = std::process::id().to_string();
+    assert!(
+        err.contains(&format!("pid {pid}")) && err.contains("another driveby run"),
+        "{err}"
+    );
+    assert_eq!(names(&out), before, "the refused run wrote into the folder");
+    drop(held);
+    std::fs::remove_file(out.join(".driveby-lock")).unwrap();
+    // Released: the next run goes ahead and leaves no lock behind.
+    let o = run(&s, &out, &["--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join(".driveby-lock").exists());
+    assert_eq!(names(&out), vouched(&out));
+}
+
+#[test]
+fn r15_two_real_runs_into_one_folder_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = write(dir.path(), "s.toml", &study_text(1, 64, 64, FEW_OUTPUTS));
+    let out = dir.path().join("out");
+    let mut a = driveby()
+        .args(run_args(&s, &out))
+        .arg("--quiet")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = a.id().to_string();
+    let lock = out.join(".driveby-lock");
+    let held = wait_for(Duration::from_secs(20), || {
+        std::fs::read_to_string(&lock).is_ok_and(|p| p.trim() == pid)
+    });
+    // The study takes seconds; B starts while A is still in its Monte Carlo phase.
+    let a_running = a.try_wait().unwrap().is_none();
+    let b = run(&s, &out, &["--quiet"]);
+    if !(held && a_running) {
+        stop(&mut a);
+    }
+    assert!(held, "run A never wrote its pid into {}", lock.display());
+    assert!(
+        a_running,
+        "run A finished before run B started: the test proves nothing"
+    );
+    assert_eq!(b.status.code(), Some(2), "{}", stderr(&b));
+    assert!(stderr(&b).contains(&format!("pid {pid}")), "{}", stderr(&b));
+    let a_out = a.wait_with_output().unwrap();
+    assert!(a_out.status.success(), "{}", stderr(&a_out));
+    assert_eq!(names(&out), vouched(&out));
+}
+
+#[test]
+fn r15_chunks_of_another_run_are_not_used_even_under_its_fingerprint() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = write(dir.path(), "a.toml", &study_text(2017, 16, 32, FEW_OUTPUTS));
+    let b = write(dir.path(), "b.toml", &study_text(2016, 16, 32, FEW_OUTPUTS));
+    let out = dir.path().join("out");
+    // Run A's chunks under run B's FINGERPRINT: what the race of two runs left behind.
+    interrupted_journal(&a, &out, 3);
+    let src = std::fs::read_to_string(&b).unwrap();
+    let sb = from_toml_str(&src, &b).unwrap();
+    let info = backend_info(&CpuCwt::new(), "test");
+    let fp = journal::fingerprint(&sb, &info, RunOptions::default().chunk);
+    std::fs::write(out.join(JOURNAL).join("FINGERPRINT"), fp).unwrap();
+    assert_eq!(chunk_files(&out).len(), 3);
+    let o = run(&b, &out, &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("resuming"), "{err}");
+    assert_eq!(manifest(&out)["resumed_chunks"], 0);
+    let clean = dir.path().join("clean");
+    assert!(run(&b, &clean, &["--quiet"]).status.success());
+    assert!(
+        tables(&out) == tables(&clean),
+        "B's tables differ from a clean run of B"
+    );
+}
+
+#[test]
+fn r15_a_chunk_with_a_flipped_byte_is_recomputed_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = write(dir.path(), "s.toml", &study_text(7, 16, 32, FEW_OUTPUTS));
+    let out = dir.path().join("out");
+    interrupted_journal(&s, &out, 3);
+    let chunks = chunk_files(&out);
+    assert_eq!(chunks.len(), 3);
+    // One bit of one peak's value, in the middle of the payload.
+    let victim = &chunks[1];
+    let mut bytes = std::fs::read(victim).unwrap();
+    let i = bytes.len() - 8 * 16 + 3;
+    bytes[i] ^= 0x10;
+    std::fs::write(victim, &bytes).unwrap();
+    let o = run(&s, &out, &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    let name = victim.file_name().unwrap().to_string_lossy().into_owned();
+    let said: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("failed verification"))
+        .collect();
+    assert_eq!(said.len(), 1, "{err}");
+    assert!(
+        said[0].contains(&name) && said[0].contains("checksum"),
+        "{err}"
+    );
+    assert!(err.contains("resuming: 2 finished chunks"), "{err}");
+    assert_eq!(manifest(&out)["resumed_chunks"], 2);
+    let clean = dir.path().join("clean");
+    assert!(run(&s, &clean, &["--quiet"]).status.success());
+    assert!(
+        tables(&out) == tables(&clean),
+        "the tables differ from a clean run"
+    );
+}
+
+#[test]
+fn r15_a_smaller_rerun_leaves_only_what_its_manifest_lists_and_foreign_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let big = write(dir.path(), "big.toml", &study_text(3, 16, 32, ALL_OUTPUTS));
+    let out = dir.path().join("out");
+    let o = run(&big, &out, &["--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = names(&out);
+    assert!(
+        first.len() > 8 && first.contains("scalograms.parquet"),
+        "{first:?}"
+    );
+    let foreign = ["notes.txt", "my_plot.png", "summary.csv"];
+    for f in foreign {
+        std::fs::write(out.join(f), f).unwrap();
+    }
+    let small_text = study_text(3, 16, 32, FEW_OUTPUTS).replace("[0.0, 0.1, 0.2]", "[0.0, 0.1]");
+    let small = write(dir.path(), "small.toml", &small_text);
+    let o = run(&small, &out, &["--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut expected = vouched(&out);
+    assert_eq!(expected.len(), 3, "{expected:?}");
+    expected.extend(foreign.iter().map(|f| f.to_string()));
+    assert_eq!(names(&out), expected);
+    for f in foreign {
+        assert_eq!(std::fs::read_to_string(out.join(f)).unwrap(), f);
+    }
+}
+
+#[test]
+fn r15_a_run_killed_in_its_output_phase_leaves_nothing_after_the_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = write(dir.path(), "s.toml", &study_text(5, 16, 32, ALL_OUTPUTS));
+    let out = dir.path().join("out");
+    let partial = |d: &Path| {
+        std::fs::read_dir(d).is_ok_and(|r| {
+            r.filter_map(|e| e.ok()).any(|e| {
+                e.file_name()
+                    .to_string_lossy()
+                    .starts_with(".driveby-partial-")
+            })
+        })
+    };
+    // Killed (SIGKILL: no destructor runs) while a temporary output file exists; a few tries
+    // in case one finishes between two looks.
+    let mut caught = false;
+    for _ in 0..5 {
+        let mut child = driveby()
+            .args(run_args(&s, &out))
+            .arg("--quiet")
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        caught = wait_for(Duration::from_secs(60), || {
+            partial(&out) || child.try_wait().unwrap().is_some()
+        }) && partial(&out);
+        stop(&mut child);
+        if caught && partial(&out) {
+            break;
+        }
+        caught = false;
+    }
+    assert!(caught, "never saw the output phase's temporary files");
+    assert!(
+        !out.join("manifest.json").exists(),
+        "a manifest vouches for a partial folder"
+    );
+    let o = run(&s, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!partial(&out), "{:?}", names(&out));
+    assert_eq!(names(&out), vouched(&out));
+}
+
+#[test]
+fn r15_a_run_killed_before_its_first_chunk_leaves_no_journal() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = write(dir.path(), "s.toml", &study_text(5, 64, 64, FEW_OUTPUTS));
+    let out = dir.path().join("out");
+    let mut child = driveby()
+        .args(run_args(&s, &out))
+        .arg("--quiet")
+        .spawn()
+        .unwrap();
+    // As soon as the folder exists: the run is past validation, before any chunk.
+    assert!(wait_for(Duration::from_secs(20), || out.exists()));
+    stop(&mut child);
+    let journal = out.join(JOURNAL);
+    if journal.exists() {
+        assert!(
+            !chunk_files(&out).is_empty(),
+            "a journal without a chunk: {:?}",
+            names(&journal)
+        );
+    }
+    // And the next run is not troubled by whatever is left.
+    let o = run(&s, &out, &["--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(names(&out), vouched(&out));
+}
+
+#[test]
+fn r15_cwt_refuses_an_overflowing_transform_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("x.csv");
+    signal_csv(&input, 1e308);
+    let out = dir.path().join("w.parquet");
+    let o = cwt(&input, &out, &["--scales", "10:20:5"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("x.csv") && err.contains("scale 10") && err.contains("sample"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    assert!(names(dir.path()).iter().all(|n| !n.starts_with(".driveby")));
+    // The same signal at an ordinary size is fine.
+    signal_csv(&input, 1.0);
+    let o = cwt(&input, &out, &["--scales", "10:20:5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn r15_an_output_that_is_the_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("x.csv");
+    signal_csv(&input, 1.0);
+    let original = std::fs::read(&input).unwrap();
+    let mut outs = vec![input.clone(), dir.path().join(".").join("x.csv")];
+    #[cfg(unix)]
+    {
+        let link = dir.path().join("link.csv");
+        std::os::unix::fs::symlink(&input, &link).unwrap();
+        let hard = dir.path().join("hard.csv");
+        std::fs::hard_link(&input, &hard).unwrap();
+        outs.extend([link, hard]);
+    }
+    for out in &outs {
+        let o = cwt(&input, out, &["--scales", "10:20:5"]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{}: {err}", out.display());
+        assert!(err.contains("is the input file"), "{err}");
+        assert_eq!(
+            std::fs::read(&input).unwrap(),
+            original,
+            "{}",
+            out.display()
+        );
     }
 }
