@@ -563,6 +563,78 @@ fn detectability_map_png(path: &Path, g: &Group) -> Result<(), OutputError> {
     })
 }
 
+/// The configuration names of a factorial variability study (`study::variability`).
+const FACTORIAL_NAMES: [&str; 7] = [
+    "none",
+    "speed",
+    "vehicle",
+    "temperature",
+    "track_profile",
+    "track_evolution",
+    "all",
+];
+
+/// Whether `name` is the name of a plot [`write_plots`] writes (the formats below).
+pub fn is_plot_name(name: &str) -> bool {
+    let Some(stem) = name.strip_suffix(".png") else {
+        return false;
+    };
+    // `{base}`, `{base}_speed{s}_loc{l}`, or either after a factorial's configuration name
+    // (several configurations only come from a factorial, whose names are fixed).
+    let group = |stem: &str, base: &str| {
+        let places = |rest: &str| rest.is_empty() || speed_loc(rest).is_some_and(str::is_empty);
+        stem.strip_prefix(base).is_some_and(|rest| {
+            places(rest)
+                || FACTORIAL_NAMES.iter().any(|n| {
+                    rest.strip_prefix('_')
+                        .and_then(|r| r.strip_prefix(n))
+                        .is_some_and(places)
+                })
+        })
+    };
+    if stem == "max_difference_vs_damage"
+        || group(stem, "pod_vs_damage")
+        || group(stem, "detectability_map")
+        || stem == "d90_by_configuration"
+        || stem
+            .strip_prefix("d90_by_configuration")
+            .and_then(speed_loc)
+            .is_some_and(str::is_empty)
+    {
+        return true;
+    }
+    // difference_map_speed{s}_loc{l}_damage{d}pct_noise{e}pct
+    let Some(tail) = stem.strip_prefix("difference_map").and_then(speed_loc) else {
+        return false;
+    };
+    let Some((damage, noise)) = tail
+        .strip_prefix("_damage")
+        .and_then(|t| t.split_once("pct_noise"))
+    else {
+        return false;
+    };
+    let decimal = |v: &str| {
+        let mut parts = v.splitn(2, '.');
+        let digits = |p: Option<&str>| {
+            p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()))
+        };
+        digits(parts.next()) && digits(parts.next())
+    };
+    decimal(damage) && noise.strip_suffix("pct").is_some_and(decimal)
+}
+
+/// What follows `_speed{s}_loc{l}` at the start of `rest`.
+fn speed_loc(rest: &str) -> Option<&str> {
+    let number = |t: &str| -> Option<usize> {
+        let n = t.bytes().take_while(u8::is_ascii_digit).count();
+        (n > 0).then_some(n)
+    };
+    let t = rest.strip_prefix("_speed")?;
+    let t = &t[number(t)?..];
+    let t = t.strip_prefix("_loc")?;
+    Some(&t[number(t)?..])
+}
+
 /// `base.png`, or with the group's indices (and configuration name) when there are several.
 fn file_stem_for(base: &str, g: &Group, many: bool, configurations: &[String]) -> String {
     let config = match configurations {

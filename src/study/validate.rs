@@ -76,18 +76,53 @@ pub const DEFAULT_SCALOGRAM_LEVELS: [f64; 2] = [0.10, 0.20];
 /// Most values a range form may expand to (a guard against a mistyped step).
 const MAX_RANGE_VALUES: usize = 100_000;
 
+/// The largest study or model file read, bytes **(choice)**: 1 MiB, about 280 times the
+/// paper's study written out in full with its comments (`studies/bowe2015.toml`, 3.7 kB). A
+/// larger file is not a study, and an endless one (`/dev/zero`) is not read until memory
+/// runs out.
+pub const MAX_INPUT_FILE_BYTES: u64 = 1 << 20;
+
+/// The text of a study or model file (`what` names it in messages), reading at most
+/// [`MAX_INPUT_FILE_BYTES`] + 1 bytes.
+///
+/// # Errors
+/// The rule broken, as a message: the file cannot be read, is larger than the cap, or is
+/// not UTF-8.
+pub(crate) fn read_input_file(path: &Path, what: &str) -> Result<String, String> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| format!("cannot read the {what}: {e}");
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_INPUT_FILE_BYTES {
+        return Err(format!(
+            "the {what} is larger than 1 MiB ({MAX_INPUT_FILE_BYTES} bytes), the most driveby \
+             reads (a study or model file is a few kB of TOML): is it the right file?"
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "cannot read the {what}: not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
 /// Reads and validates the study file at `path`.
 ///
 /// # Errors
-/// The file cannot be read, or any problem [`from_toml_str`] reports.
+/// The file cannot be read or is larger than [`MAX_INPUT_FILE_BYTES`], or any problem
+/// [`from_toml_str`] reports.
 pub fn load(path: &Path) -> Result<Study, StudyErrors> {
-    let src = std::fs::read_to_string(path).map_err(|e| StudyErrors {
+    let src = read_input_file(path, "study file").map_err(|rule| StudyErrors {
         problems: vec![Problem {
             path: path.to_path_buf(),
             line: 0,
             col: 0,
             field: String::new(),
-            rule: format!("cannot read the study file: {e}"),
+            rule,
             got: String::new(),
         }],
     })?;
@@ -131,10 +166,10 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
         }
         None => (0, 0, None),
     };
-    let msg = err.message().trim();
+    let msg = super::diag::toml_message(src, err);
     let rule = match field {
         Some(f) => format!("{f}: {msg}"),
-        None => msg.to_string(),
+        None => msg,
     };
     StudyErrors {
         problems: vec![Problem {
@@ -734,7 +769,16 @@ fn damage(
                 .enumerate()
                 .map(|(i, l)| location(l, &format!("damage.locations[{i}]"), n_el, c))
                 .collect();
-            all.into_iter().collect()
+            let all: Option<Vec<DamageLocation>> = all.into_iter().collect();
+            all.and_then(|all| {
+                let spans: Vec<_> = locs.get_ref().iter().map(|l| l.span()).collect();
+                distinct_locations(all, &spans, c, |i, earlier| {
+                    (
+                        format!("damage.locations[{i}]"),
+                        format!("must differ from damage.locations[{earlier}] (the same elements)"),
+                    )
+                })
+            })
         }
     } else if let Some(pos) = &g.positions_m {
         positions(pos, g.length_m.as_ref(), model, c)
@@ -840,7 +884,42 @@ fn positions(
             }
         }
     }
-    good.then_some(out)
+    if !good {
+        return None;
+    }
+    let spans: Vec<_> = pos.get_ref().iter().map(|p| p.span()).collect();
+    let xs: Vec<f64> = pos.get_ref().iter().map(|p| *p.get_ref()).collect();
+    distinct_locations(out, &spans, c, |_, earlier| {
+        (
+            "damage.positions_m".to_string(),
+            format!(
+                "selects the same elements as damage.positions_m[{earlier}] = {} m (each \
+                 location once)",
+                xs[earlier]
+            ),
+        )
+    })
+}
+
+/// `locations` when no two have the same elements (they would be the same scenarios twice);
+/// otherwise each repeat is reported at its span, with the field and rule that `name`
+/// gives for (its index, the index of the earlier one).
+fn distinct_locations(
+    locations: Vec<DamageLocation>,
+    spans: &[Range<usize>],
+    c: &mut Checker<'_>,
+    name: impl Fn(usize, usize) -> (String, String),
+) -> Option<Vec<DamageLocation>> {
+    let mut good = true;
+    for (i, l) in locations.iter().enumerate() {
+        if let Some(earlier) = locations[..i].iter().position(|e| e.elements == l.elements) {
+            let (field, rule) = name(i, earlier);
+            let got = c.d.written(spans[i].clone());
+            c.d.at(spans[i].clone(), &field, &rule, got);
+            good = false;
+        }
+    }
+    good.then_some(locations)
 }
 
 type NoiseAxes = (
