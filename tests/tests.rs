@@ -4,6 +4,7 @@ mod cli_cwt;
 mod cli_detect;
 mod cli_devices;
 mod cli_simulate;
+mod combine;
 mod common;
 #[cfg(feature = "gpu")]
 mod gpu;

@@ -40,6 +40,7 @@ use rayon::prelude::*;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftNum, FftPlanner};
 
+use super::combine::{Combinations, ReduceScratch, reduce_maps};
 use super::peak::{empty_peak, fold_row};
 use super::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
 
@@ -251,6 +252,25 @@ impl CwtBackend for CpuCwt {
         match &self.prepared(plan).engine {
             EngineKind::F32(e) => e.peaks(plan, signals, window, reference, weights, out),
             EngineKind::F64(e) => e.peaks(plan, signals, window, reference, weights, out),
+        }
+        Ok(())
+    }
+
+    /// Per realisation (rayon over realisations): its M maps transformed into a per-thread
+    /// tile (M × S × W f64, 320 KB for CRN at 41 × 484: L2-resident), then every row of the
+    /// table reduced against it block by block ([`reduce_maps`]); equal to the plain
+    /// definition bit for bit.
+    fn combination_peaks_unchecked(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        match &self.prepared(plan).engine {
+            EngineKind::F32(e) => e.combination_peaks(signals, window, table, out),
+            EngineKind::F64(e) => e.combination_peaks(signals, window, table, out),
         }
         Ok(())
     }
@@ -968,6 +988,41 @@ impl<T: Real> Engine<T> {
                             }
                         }
                     })
+                },
+            );
+    }
+}
+
+impl<T: Real> Engine<T> {
+    /// The kernel of [`CwtBackend::combination_peaks`] (arguments checked by the caller).
+    fn combination_peaks(
+        &self,
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) {
+        let w = window.len();
+        let (m, l) = (table.signals(), table.map_len());
+        signals
+            .par_chunks_exact(m * self.len)
+            .zip(out.par_chunks_exact_mut(table.rows()))
+            .for_each_init(
+                || {
+                    (
+                        self.take_scratch(w),
+                        vec![0.0f64; m * l],
+                        ReduceScratch::default(),
+                    )
+                },
+                |(sc, maps, reduce), (x, peaks)| {
+                    for (j, xj) in x.chunks_exact(self.len).enumerate() {
+                        let map = &mut maps[j * l..(j + 1) * l];
+                        self.signal(xj, &window, sc, false, |s, row| {
+                            T::write_row_simd(&mut map[s * w..(s + 1) * w], row, false)
+                        });
+                    }
+                    reduce_maps(table, maps, w, window.start, reduce, peaks);
                 },
             );
     }

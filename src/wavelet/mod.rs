@@ -15,6 +15,11 @@
 //!   a sample window; fused peak reductions ([`Peak`]). Its public methods check every
 //!   argument ([`CwtPlan::check_transform`], [`CwtPlan::check_peaks`]) and then call the
 //!   backend's `*_unchecked` kernel, so a backend implements kernels only.
+//! - [`combine`]: **the fused combination reduction** ([`CwtBackend::combination_peaks`]):
+//!   batches of realisations × M unit-noise signals against a resident table of reference
+//!   maps and weights ([`Combinations`]), one peak per realisation × row, no map read back;
+//!   the whole Monte Carlo reduction of a study in one call.
+pub mod combine;
 pub mod cpu;
 pub mod direct;
 pub mod mexican_hat;
@@ -23,6 +28,7 @@ pub mod scales;
 
 use std::ops::Range;
 
+pub use combine::Combinations;
 pub use cpu::CpuCwt;
 pub use direct::DirectCwt;
 pub use scales::{ScaleSpec, pseudo_frequency_hz};
@@ -345,6 +351,47 @@ impl CwtPlan {
         }
         Ok(b)
     }
+
+    /// Checks the arguments of [`CwtBackend::combination_peaks`]; returns the number of
+    /// realisations B.
+    ///
+    /// # Errors
+    /// As [`Self::check_batch`], plus signals that are not B × M, a table whose maps are not
+    /// S × W, an output of `out_len` ≠ B × K.
+    pub fn check_combinations(
+        &self,
+        signals: &[f64],
+        window: &Range<usize>,
+        table: &Combinations,
+        out_len: usize,
+    ) -> Result<usize, CwtError> {
+        let count = self.check_batch(signals, window)?;
+        let m = table.signals();
+        if !count.is_multiple_of(m) {
+            return Err(CwtError::LengthMismatch {
+                what: "signals (realisations × signals per realisation)",
+                expected: (count / m + 1) * m,
+                got: count,
+            });
+        }
+        let map_len = self.scales.len() * window.len();
+        if table.map_len() != map_len {
+            return Err(CwtError::LengthMismatch {
+                what: "combination maps (scales × window)",
+                expected: map_len,
+                got: table.map_len(),
+            });
+        }
+        let b = count / m;
+        if out_len != b * table.rows() {
+            return Err(CwtError::LengthMismatch {
+                what: "combination peaks output (realisations × rows)",
+                expected: b * table.rows(),
+                got: out_len,
+            });
+        }
+        Ok(b)
+    }
 }
 
 /// The CPU/GPU seam. Host slices in, host slices out; device buffers never leave `gpu/`.
@@ -427,6 +474,48 @@ pub trait CwtBackend: Send + Sync {
         check_supported(self, plan)?;
         plan.check_peaks(signals, &window, reference, weights, out.len())?;
         self.peaks_unchecked(plan, signals, window, reference, weights, out)
+    }
+
+    /// The fused combination reduction ([`combine`]): `signals` holds B realisations × M
+    /// unit-noise signals × N samples; for each realisation b and row k of `table`, `out[b ·
+    /// K + k]` is the peak over the scales and `window` of |R_ref(k) + Σ_m w_{k,m} ·
+    /// W(x_{b,m})|, summed in that order in f64, ties to the first element in (scale, sample)
+    /// order. No map is read back; the table's references stay resident between calls.
+    ///
+    /// # Errors
+    /// As [`Self::transform`], plus a table that does not fit the plan and window, an output
+    /// that is not B × K.
+    fn combination_peaks(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        check_supported(self, plan)?;
+        plan.check_combinations(signals, &window, table, out.len())?;
+        self.combination_peaks_unchecked(plan, signals, window, table, out)
+    }
+
+    /// The kernel of [`Self::combination_peaks`], called only after its checks passed. The
+    /// default is the plain definition, [`combine::transform_then_reduce`] (maps through
+    /// [`Self::transform`], then every element); backends override it with a fused kernel.
+    ///
+    /// # Errors
+    /// A device failure.
+    ///
+    /// # Panics
+    /// May panic on arguments that [`Self::combination_peaks`] would have rejected.
+    fn combination_peaks_unchecked(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        combine::transform_then_reduce(self, plan, signals, window, table, out)
     }
 
     /// The kernel of [`Self::transform`], called only after its checks passed (call

@@ -18,8 +18,10 @@
 //! 5. **Indicators** ([`Engine::indicators`]). Common random numbers (the default):
 //!    W(baseline − damaged) = R_d + ε·[r_h·W(n̄_b) − r_d·W(n_d)]; per realisation the two unit
 //!    noise signals are transformed once (window maps A, B), and for every damage case and
-//!    noise level DI = max |R_d + ε r_h A − ε r_d B| with its argmax (t*, s*)
-//!    ([`peak_of_combination`]). The direct path ([`Method::Direct`](crate::study::Method),
+//!    noise level DI = max |R_d + ε r_h A − ε r_d B| with its argmax (t*, s*): one call of
+//!    the backend's fused combination reduction per chunk ([`crate::wavelet::combine`]; the
+//!    table of R_d and weights built once per speed, [`Engine::crn_table`]), so the maps
+//!    never leave the backend. The direct path ([`Method::Direct`](crate::study::Method),
 //!    and always for `pointwise` noise) forms every noisy baseline and damaged signal in f64
 //!    and transforms their difference; both give the same DIs to rounding.
 //!
@@ -35,12 +37,11 @@ use super::passes::{Case, SpeedSetup};
 use super::stopwatch::Phase;
 use super::tabulate::Cell;
 use super::{Engine, RunError};
-use crate::detect::indicator::peak_of_combination;
 use crate::detect::stats::threshold;
 use crate::noise::NoiseAmplitude;
 use crate::noise::stream::{Purpose, mean_unit_noise, unit_noise};
 use crate::solver::PassRecord;
-use crate::wavelet::Peak;
+use crate::wavelet::{Combinations, Peak};
 
 /// A placeholder peak for output buffers.
 const PEAK0: Peak = Peak {
@@ -167,11 +168,16 @@ impl Engine<'_> {
             .flat_map(|case| (0..n_eps).map(move |_| Cell::new(case, study)))
             .collect();
         let per_realisation = setup.cases.len() * n_eps;
+        let crn = if self.direct {
+            None
+        } else {
+            Some(self.crn_table(setup)?)
+        };
         for rs in chunk_ranges(study.realisations, self.chunk) {
             let key = ChunkKey::new(setup.speed_index, false, &rs);
             // peaks[i · C·E + c · E + e] for realisation rs.start + i.
             let peaks = self.stored_or(&key, rs.len() * per_realisation, |e| {
-                e.indicator_chunk(setup, passes, rs.clone())
+                e.indicator_chunk(setup, passes, crn.as_ref(), rs.clone())
             })?;
             self.clock.time(Phase::Statistics, || {
                 for per_r in peaks.chunks(per_realisation) {
@@ -191,76 +197,90 @@ impl Engine<'_> {
         &self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
+        crn: Option<&Combinations>,
         rs: Range<usize>,
     ) -> Result<Vec<Peak>, RunError> {
         // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
         let noises = self.noise_pairs(setup, rs, Purpose::BaselineNoise, Purpose::DamagedNoise);
-        Ok(if self.direct {
-            self.direct_peaks(setup, passes, &noises)?
-        } else {
-            self.crn_peaks(setup, &noises)?
+        Ok(match crn {
+            None => self.direct_peaks(setup, passes, &noises)?,
+            Some(table) => self.crn_peaks(setup, table, &noises)?,
         }
         .concat())
     }
 
-    /// Common random numbers: transform (n̄_b, n_d) of each realisation once, then
-    /// DI = max |R_d + ε r_h A − ε r_d B| for every case and noise level.
+    /// The table of the common-random-numbers reduction of one speed ([`crate::wavelet::
+    /// combine`]): the clean difference maps R_d as references, and one row (R_d; ε r_h,
+    /// −ε r_d) per damage case and noise level ε ≠ 0, case-major (ε = 0 is the noise-free
+    /// peak itself). Built once per speed and kept resident by the backend.
+    pub(super) fn crn_table(&self, setup: &SpeedSetup) -> Result<Combinations, RunError> {
+        let study = self.study;
+        let sw = study.scales.len() * setup.window.len();
+        let mut references = Vec::with_capacity(setup.cases.len().saturating_sub(1) * sw);
+        let mut rows = Vec::new();
+        for case in &setup.cases {
+            let reference = (!case.map.is_empty()).then(|| {
+                references.extend_from_slice(&case.map);
+                references.len() / sw - 1
+            });
+            let w = |a: &NoiseAmplitude, eps| a.linear_weight(eps).expect(CRN_NEEDS_PER_SIGNAL);
+            for &eps in study.noise_levels.iter().filter(|&&e| e != 0.0) {
+                rows.push((
+                    reference,
+                    vec![w(&setup.amp_h, eps), -w(&case.amplitude, eps)],
+                ));
+            }
+        }
+        if rows.is_empty() {
+            // Only ε = 0: nothing to reduce, but a table needs a row.
+            rows.push((None, vec![0.0, 0.0]));
+        }
+        Ok(Combinations::try_new(2, sw, references.into(), &rows)?)
+    }
+
+    /// Common random numbers: DI = max |R_d + ε r_h W(n̄_b) − ε r_d W(n_d)| for every case and
+    /// noise level, by the backend's fused combination reduction (`table` from
+    /// [`Self::crn_table`]): the noise maps never leave it.
     fn crn_peaks(
         &self,
         setup: &SpeedSetup,
+        table: &Combinations,
         noises: &[(Vec<f64>, Vec<f64>)],
     ) -> Result<Vec<Vec<Peak>>, RunError> {
         let study = self.study;
-        let (s_count, w) = (study.scales.len(), setup.window.len());
-        let sw = s_count * w;
-        let maps = self.clock.time(Phase::Cwt, || -> Result<_, RunError> {
-            let mut sig = Vec::with_capacity(2 * noises.len() * setup.n);
-            for (nb, nd) in noises {
-                sig.extend_from_slice(nb);
-                sig.extend_from_slice(nd);
-            }
-            let mut maps = vec![0.0; 2 * noises.len() * sw];
-            self.backend
-                .transform(&setup.plan, &sig, setup.window.clone(), &mut maps)?;
-            Ok(maps)
+        let mut sig = Vec::with_capacity(2 * noises.len() * setup.n);
+        for (nb, nd) in noises {
+            sig.extend_from_slice(nb);
+            sig.extend_from_slice(nd);
+        }
+        let k = table.rows();
+        let mut peaks = vec![PEAK0; noises.len() * k];
+        self.clock.time(Phase::Statistics, || {
+            self.backend.combination_peaks(
+                &setup.plan,
+                &sig,
+                setup.window.clone(),
+                table,
+                &mut peaks,
+            )
         })?;
-        // (ε r_h, −ε r_d) per case and noise level; ε = 0 is the noise-free peak itself.
-        let weights: Vec<Vec<(f64, f64)>> = setup
-            .cases
-            .iter()
-            .map(|case| {
-                let w = |a: &NoiseAmplitude, eps| a.linear_weight(eps).expect(CRN_NEEDS_PER_SIGNAL);
-                study
-                    .noise_levels
-                    .iter()
-                    .map(|&eps| (w(&setup.amp_h, eps), -w(&case.amplitude, eps)))
-                    .collect()
-            })
-            .collect();
-        Ok(self.clock.time(Phase::Statistics, || {
-            (0..noises.len())
-                .into_par_iter()
-                .map(|i| {
-                    let a = &maps[2 * i * sw..(2 * i + 1) * sw];
-                    let b = &maps[(2 * i + 1) * sw..(2 * i + 2) * sw];
-                    let mut v = Vec::with_capacity(setup.cases.len() * study.noise_levels.len());
-                    for (case, case_weights) in setup.cases.iter().zip(&weights) {
-                        let reference = (!case.map.is_empty()).then_some(case.map.as_slice());
-                        for (&eps, &(w_h, w_d)) in study.noise_levels.iter().zip(case_weights) {
-                            if eps == 0.0 {
-                                v.push(case.peak);
-                                continue;
-                            }
-                            let mut p =
-                                peak_of_combination(reference, &[(w_h, a), (w_d, b)], s_count, w);
-                            p.sample += setup.window.start;
-                            v.push(p);
-                        }
+        Ok(peaks
+            .chunks_exact(k)
+            .map(|per_r| {
+                let mut rows = per_r.iter();
+                let mut v = Vec::with_capacity(setup.cases.len() * study.noise_levels.len());
+                for case in &setup.cases {
+                    for &eps in &study.noise_levels {
+                        v.push(if eps == 0.0 {
+                            case.peak
+                        } else {
+                            *rows.next().expect("a row per case and noise level ε ≠ 0")
+                        });
                     }
-                    v
-                })
-                .collect()
-        }))
+                }
+                v
+            })
+            .collect())
     }
 
     /// The direct path: form baseline − damaged for every case and noise level in f64 and
