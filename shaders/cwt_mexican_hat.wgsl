@@ -9,9 +9,13 @@
 // Entry points (bindings in group 0; the numbers are checked against src/gpu/cwt.rs by the
 // naga test in src/gpu/shaders.rs):
 // - `transform`: one workgroup per (tile of TILE samples, scale, signal); writes the map.
-// - `peaks_partial`: the same sums, never stored: per weight k the max of
-//   |reference[s][n - w0] + weights[k] * W[b][s][n]| and its argmax over the workgroup's tile.
-// - `peaks_final`: one workgroup per (weight, signal) reduces the partials to one peak.
+// - `peaks_final`: one workgroup per (row, realisation) reduces the partials to one peak.
+// - `combine_partial`: the fused combination reduction (src/wavelet/combine.rs). One
+//   workgroup per (tile, scale, realisation) computes the M = combine_signals maps of the
+//   realisation's unit-noise signals for its tile (kept in registers, never stored), then
+//   per row k of the table the max of |R_ref(k)[s][n - w0] + sum_m w_km * W_m[s][n]| (summed
+//   in that order; ref(k) = NO_INDEX: no reference) and its argmax over the tile, one partial
+//   per (realisation, k, scale, tile); `peaks_final` (weight_count = K) then reduces them.
 // Ties go to the smaller flat index s * W + (n - w0): the first in (scale, sample) order.
 //
 // Tiling: each thread owns OUTPUTS_PER_THREAD = 5 consecutive samples (register blocking:
@@ -36,6 +40,12 @@ struct Params {
     weight_count: u32,
     // Tiles per window, ceil(W / TILE) (the x extent of the grid).
     tiles: u32,
+    // combine_partial: signals per realisation M (at most MAX_COMBINE_SIGNALS).
+    combine_signals: u32,
+    // Padding to the uniform's 16-byte size.
+    unused0: u32,
+    unused1: u32,
+    unused2: u32,
 }
 
 // One scale of the filter bank: x = offset of its first tap in `taps`, y = number of taps,
@@ -62,6 +72,9 @@ struct Candidate {
 @group(0) @binding(6) var<storage, read> weights: array<f32>;
 @group(0) @binding(7) var<storage, read_write> partials: array<Candidate>;
 @group(0) @binding(8) var<storage, read_write> peaks: array<Candidate>;
+// combine_partial: per row k the index of its reference map in `reference` (NO_INDEX: none);
+// `reference` then holds the stack of maps and `weights` the K × M weights.
+@group(0) @binding(9) var<storage, read> row_reference: array<u32>;
 
 // Threads per workgroup; set by the host from the adapter's limits (pipeline constant).
 override WORKGROUP_SIZE: u32 = 64u;
@@ -73,6 +86,8 @@ const TAP_CHUNK: u32 = 260u;
 override TILE: u32 = WORKGROUP_SIZE * OUTPUTS_PER_THREAD;
 // Sentinel index of "no candidate yet": loses every comparison against a real one.
 const NO_INDEX: u32 = 0xffffffffu;
+// Signals per realisation combine_partial holds in registers.
+const MAX_COMBINE_SIGNALS: u32 = 4u;
 
 var<workgroup> segment: array<f32, TILE + TAP_CHUNK - 1u>;
 var<workgroup> tap_chunk: array<f32, TAP_CHUNK>;
@@ -210,44 +225,6 @@ fn reduce_workgroup(lid: u32) {
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
-fn peaks_partial(
-    @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let tile = wg.x;
-    let scale = wg.y;
-    let signal = wg.z;
-    let tile_start = params.window_start + tile * TILE;
-    let w = correlate(signal, scale, tile_start, lid);
-    let window_end = params.window_start + params.window_len;
-    let partial_count = params.scale_count * params.tiles;
-    for (var k = 0u; k < params.weight_count; k++) {
-        let weight = weights[k];
-        var value = -1.0;
-        var index = NO_INDEX;
-        for (var r = 0u; r < OUTPUTS_PER_THREAD; r++) {
-            let n = tile_start + lid * OUTPUTS_PER_THREAD + r;
-            if (n < window_end) {
-                let flat = scale * params.window_len + (n - params.window_start);
-                let v = abs(reference[flat] + weight * five_at(w, r));
-                if (beats(v, flat, value, index)) {
-                    value = v;
-                    index = flat;
-                }
-            }
-        }
-        best_value[lid] = value;
-        best_index[lid] = index;
-        reduce_workgroup(lid);
-        if (lid == 0u) {
-            let slot = (signal * params.weight_count + k) * partial_count
-                + scale * params.tiles + tile;
-            partials[slot] = Candidate(best_value[0], best_index[0]);
-        }
-    }
-}
-
-@compute @workgroup_size(WORKGROUP_SIZE)
 fn peaks_final(
     @builtin(workgroup_id) wg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
@@ -270,5 +247,55 @@ fn peaks_final(
     reduce_workgroup(lid);
     if (lid == 0u) {
         peaks[signal * params.weight_count + k] = Candidate(best_value[0], best_index[0]);
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn combine_partial(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let tile = wg.x;
+    let scale = wg.y;
+    let realisation = wg.z;
+    let tile_start = params.window_start + tile * TILE;
+    let m_count = min(params.combine_signals, MAX_COMBINE_SIGNALS);
+    var maps: array<Five, MAX_COMBINE_SIGNALS>;
+    for (var m = 0u; m < m_count; m++) {
+        maps[m] = correlate(realisation * m_count + m, scale, tile_start, lid);
+    }
+    let window_end = params.window_start + params.window_len;
+    let map_len = params.scale_count * params.window_len;
+    let partial_count = params.scale_count * params.tiles;
+    for (var k = 0u; k < params.weight_count; k++) {
+        let ref_index = row_reference[k];
+        var value = -1.0;
+        var index = NO_INDEX;
+        for (var r = 0u; r < OUTPUTS_PER_THREAD; r++) {
+            let n = tile_start + lid * OUTPUTS_PER_THREAD + r;
+            if (n < window_end) {
+                let flat = scale * params.window_len + (n - params.window_start);
+                var v = 0.0;
+                if (ref_index != NO_INDEX) {
+                    v = reference[ref_index * map_len + flat];
+                }
+                for (var m = 0u; m < m_count; m++) {
+                    v = v + weights[k * m_count + m] * five_at(maps[m], r);
+                }
+                let a = abs(v);
+                if (beats(a, flat, value, index)) {
+                    value = a;
+                    index = flat;
+                }
+            }
+        }
+        best_value[lid] = value;
+        best_index[lid] = index;
+        reduce_workgroup(lid);
+        if (lid == 0u) {
+            let slot = (realisation * params.weight_count + k) * partial_count
+                + scale * params.tiles + tile;
+            partials[slot] = Candidate(best_value[0], best_index[0]);
+        }
     }
 }

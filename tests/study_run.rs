@@ -334,8 +334,9 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
     let cpu = run_in_pool(&cpu_study, 2, 64);
     assert_eq!(gpu.backend.name, "gpu");
     let tol = 1e-5;
-    // f32 maps on the GPU: the DIs themselves agree to f32 rounding of the map sums.
-    let di_tol = 1e-4;
+    // f32 maps on the GPU (the fused combination kernel): the DIs agree to f32 rounding.
+    let di_tol = 1e-5;
+    let mut near_threshold = 0;
     assert_eq!(cpu.realisations.len(), gpu.realisations.len());
     for (a, b) in cpu.realisations.iter().zip(&gpu.realisations) {
         let r = rel(a.di, b.di);
@@ -350,6 +351,7 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
         );
         let tau = cpu.scenarios[a.scenario].threshold;
         if a.detected != b.detected {
+            near_threshold += 1;
             assert!(
                 rel(a.di, tau) <= tol,
                 "scenario {} realisation {}: cpu DI {} ({}) vs gpu DI {} ({}), τ {tau}, tol {tol:e}",
@@ -362,6 +364,10 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
             );
         }
     }
+    eprintln!(
+        "cpu vs gpu: {near_threshold} of {} detections differ, each with |DI − τ| ≤ {tol:e}·τ",
+        cpu.realisations.len()
+    );
 }
 
 fn column_f64(b: &RecordBatch, name: &str) -> Vec<f64> {

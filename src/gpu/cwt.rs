@@ -14,8 +14,14 @@
 //! [`GpuCwtOptions::max_dispatch_bytes`]); a transform whose map of one signal does not fit is
 //! split over scales as well.
 //!
-//! `peaks` runs `peaks_partial` (per workgroup tile: max |ref + w_k·W| and argmax) and
-//! `peaks_final` (per signal and weight) on the device; only B × K candidates are read back.
+//! `combination_peaks` (the fused combination reduction, [`crate::wavelet::combine`]) runs
+//! `combine_partial` (per workgroup: one tile of one scale of one realisation, its M maps in
+//! registers, every row of the table reduced against them: max |R + Σ w·W| and argmax) and
+//! `peaks_final` (per realisation and row); only B × K candidates are read back, the
+//! reference stack is uploaded once per table. `peaks` is the same kernel with one signal
+//! per realisation. Every read-back waits for its own submission with a timeout
+//! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
+//! dispatch.
 
 use std::ops::Range;
 use std::sync::Mutex;
@@ -27,7 +33,9 @@ use wgpu::util::DeviceExt;
 use super::GpuError;
 use super::context::{AdapterPolicy, GpuContext};
 use super::shaders;
-use crate::wavelet::{CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision};
+use crate::wavelet::{
+    Combinations, CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision,
+};
 
 /// The bind group every entry point uses.
 pub const GROUP: u32 = 0;
@@ -43,6 +51,7 @@ pub const BINDINGS: &[(&str, u32)] = &[
     ("weights", binding::WEIGHTS),
     ("partials", binding::PARTIALS),
     ("peaks", binding::PEAKS),
+    ("row_reference", binding::ROW_REFERENCE),
 ];
 
 /// Binding numbers in group [`GROUP`] (see the WGSL's declarations).
@@ -56,12 +65,16 @@ pub mod binding {
     pub const WEIGHTS: u32 = 6;
     pub const PARTIALS: u32 = 7;
     pub const PEAKS: u32 = 8;
+    pub const ROW_REFERENCE: u32 = 9;
 }
 
 /// The WGSL's `OUTPUTS_PER_THREAD` (checked by the naga test): samples per thread.
 pub const OUTPUTS_PER_THREAD: u32 = 5;
 /// The WGSL's `TAP_CHUNK` (checked by the naga test): taps per workgroup-memory chunk.
 pub const TAP_CHUNK: u32 = 260;
+/// The WGSL's `MAX_COMBINE_SIGNALS` (checked by the naga test): signals per realisation the
+/// fused combination kernel holds in registers; more go through the default path.
+pub const MAX_COMBINE_SIGNALS: u32 = 4;
 /// The WGSL's `NO_INDEX`: the index of a candidate no kernel wrote.
 const NO_INDEX: u32 = u32::MAX;
 
@@ -77,6 +90,10 @@ pub struct Params {
     pub signal_count: u32,
     pub weight_count: u32,
     pub tiles: u32,
+    pub combine_signals: u32,
+    pub unused0: u32,
+    pub unused1: u32,
+    pub unused2: u32,
 }
 
 /// The WGSL's `ScaleInfo`: one scale's slice of the tap array.
@@ -108,6 +125,9 @@ pub struct GpuCwtOptions {
     /// Fill the device's coefficient buffer with NaN before every transform dispatch, so a
     /// kernel that never ran shows up as NaN rather than zeros (tests; costs an upload).
     pub poison_outputs: bool,
+    /// The longest a read-back waits for its submission before it fails with
+    /// [`GpuError::Map`] (a hung or lost device is an error, never a wait forever).
+    pub poll_timeout: std::time::Duration,
 }
 
 impl Default for GpuCwtOptions {
@@ -120,6 +140,9 @@ impl Default for GpuCwtOptions {
             // room on a shared device (the same size as the PLATFORM.md example batch).
             max_dispatch_bytes: 256 << 20,
             poison_outputs: false,
+            // Far above any one submission here (lavapipe's largest test batch takes
+            // seconds), short enough that a hung device ends a run.
+            poll_timeout: std::time::Duration::from_secs(120),
         }
     }
 }
@@ -181,11 +204,16 @@ struct Prepared {
     params: wgpu::Buffer,
     signals: Slot,
     coefficients: Slot,
-    reference: Slot,
     weights: Slot,
     partials: Slot,
     peaks: Slot,
     staging: Slot,
+    /// The fused combination reduction's reference stack (f32) and row table.
+    stack: Slot,
+    row_reference: Slot,
+    /// The stack now in `stack`: the table's shared allocation (kept, so the pointer
+    /// cannot be reused by another), uploaded once for every batch of its group.
+    resident: Option<std::sync::Arc<[f64]>>,
 }
 
 /// Plans kept on the device at once (a study uses one or two).
@@ -193,8 +221,8 @@ const CACHED_PLANS: usize = 4;
 
 struct Pipelines {
     transform: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
-    partial: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     last: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    combine: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
 }
 
 /// The GPU CWT backend (f32).
@@ -330,19 +358,6 @@ impl GpuCwt {
                 layout_entry(COEFFICIENTS, WRITE),
             ],
         );
-        let partial = make(
-            "cwt peaks_partial",
-            "peaks_partial",
-            &[
-                layout_entry(PARAMS, UNIFORM),
-                layout_entry(SIGNALS, READ),
-                layout_entry(TAPS, READ),
-                layout_entry(SCALE_INFO, READ),
-                layout_entry(REFERENCE, READ),
-                layout_entry(WEIGHTS, READ),
-                layout_entry(PARTIALS, WRITE),
-            ],
-        );
         let last = make(
             "cwt peaks_final",
             "peaks_final",
@@ -352,10 +367,24 @@ impl GpuCwt {
                 layout_entry(PEAKS, WRITE),
             ],
         );
+        let combine = make(
+            "cwt combine_partial",
+            "combine_partial",
+            &[
+                layout_entry(PARAMS, UNIFORM),
+                layout_entry(SIGNALS, READ),
+                layout_entry(TAPS, READ),
+                layout_entry(SCALE_INFO, READ),
+                layout_entry(REFERENCE, READ),
+                layout_entry(WEIGHTS, READ),
+                layout_entry(PARTIALS, WRITE),
+                layout_entry(ROW_REFERENCE, READ),
+            ],
+        );
         Pipelines {
             transform,
-            partial,
             last,
+            combine,
         }
     }
 
@@ -437,7 +466,6 @@ impl GpuCwt {
             }),
             signals: Slot::new("cwt signals", storage),
             coefficients: Slot::new("cwt coefficients", storage | wgpu::BufferUsages::COPY_SRC),
-            reference: Slot::new("cwt reference", storage),
             weights: Slot::new("cwt weights", storage),
             partials: Slot::new("cwt partial peaks", storage),
             peaks: Slot::new("cwt peaks", storage | wgpu::BufferUsages::COPY_SRC),
@@ -445,6 +473,9 @@ impl GpuCwt {
                 "cwt readback",
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             ),
+            stack: Slot::new("cwt combination references", storage),
+            row_reference: Slot::new("cwt combination rows", storage),
+            resident: None,
         })
     }
 
@@ -498,9 +529,9 @@ impl GpuCwt {
         bytes: u64,
         read: impl FnOnce(&[u8]),
     ) -> Result<(), GpuError> {
-        self.ctx.scoped(stage, || {
-            self.ctx.queue.submit([encoder.finish()]);
-        })?;
+        let index = self
+            .ctx
+            .scoped(stage, || self.ctx.queue.submit([encoder.finish()]))?;
         self.submissions.fetch_add(1, Ordering::Relaxed);
         let slice = staging.slice(..bytes);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -510,7 +541,10 @@ impl GpuCwt {
         });
         self.ctx
             .device
-            .poll(wgpu::PollType::wait_indefinitely())
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: Some(self.options.poll_timeout),
+            })
             .map_err(|e| GpuError::Map {
                 what: stage,
                 reason: e.to_string(),
@@ -611,6 +645,7 @@ impl GpuCwt {
                         signal_count: nb as u32,
                         weight_count: 0,
                         tiles,
+                        ..Params::zeroed()
                     };
                     let bytes = 4 * (nb * ns * w) as u64;
                     self.ctx
@@ -670,8 +705,9 @@ impl GpuCwt {
         })
     }
 
-    /// The fused peaks of a batch with an explicit filter bank. `reference` is S × W f32,
-    /// `out` B × K.
+    /// The fused peaks of a batch with an explicit filter bank, `out` B × K: the combination
+    /// reduction with one signal per realisation, `reference` (or none) as its only map and
+    /// one row per weight — the same arithmetic, |reference + w·W| in f32.
     #[allow(clippy::too_many_arguments)]
     fn peaks_filters(
         &self,
@@ -683,10 +719,41 @@ impl GpuCwt {
         weights: &[f64],
         out: &mut [Peak],
     ) -> Result<(), GpuError> {
+        let map_len = filters.len() * window.len();
+        let stack: std::sync::Arc<[f64]> = reference.map_or_else(|| [].into(), Into::into);
+        let rows: Vec<_> = weights
+            .iter()
+            .map(|&w| (reference.map(|_| 0), vec![w]))
+            .collect();
+        let table =
+            Combinations::try_new(1, map_len, stack, &rows).map_err(|e| GpuError::Dispatch {
+                stage: "the CWT peaks",
+                kind: "argument",
+                message: e.to_string(),
+            })?;
+        self.combination_filters(key, filters, signals, window, &table, out)
+    }
+
+    /// The fused combination reduction on the device ([`crate::wavelet::combine`]): per
+    /// dispatch chunk of realisations, `combine_partial` transforms each realisation's M
+    /// signals tile by tile in registers and reduces every row of the table against them,
+    /// `peaks_final` reduces the partials; only B × K candidates are read back. The
+    /// reference stack is uploaded once per table (recognised by its shared allocation).
+    #[allow(clippy::too_many_arguments)]
+    fn combination_filters(
+        &self,
+        key: PlanKey,
+        filters: &[Fir],
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) -> Result<(), GpuError> {
         let len = key.len;
-        let b_total = signals.len() / len;
+        let m = table.signals();
+        let b_total = signals.len() / (len * m);
         let s_total = filters.len();
-        let k_total = weights.len();
+        let k_total = table.rows();
         let w = window.len();
         let max_binding = self.dispatch_cap();
         let tiles = self.dims(
@@ -694,67 +761,78 @@ impl GpuCwt {
             w.div_ceil(self.tile() as usize),
         )?;
         let scales = self.dims("scales (workgroups)", s_total)?;
-        let weight_count = self.dims("weights (workgroups)", k_total)?;
-        let reference_bytes = 4 * (s_total * w) as u64;
+        let weight_count = self.dims("combination rows (workgroups)", k_total)?;
+        let stack_bytes = 4 * table.references().len() as u64;
         let partial_bytes = 8 * (k_total * s_total) as u64 * u64::from(tiles);
-        if reference_bytes > self.adapter_binding() {
-            return Err(GpuError::TooLarge {
-                what: "the reference map (scales × window × 4 bytes)",
-                needed: reference_bytes,
-                limit: self.adapter_binding(),
-            });
-        }
-        for (what, needed) in [
-            ("one signal's partial peaks", partial_bytes),
-            ("one signal (samples × 4 bytes)", 4 * len as u64),
+        let signal_bytes = 4 * (m * len) as u64;
+        for (what, needed, limit) in [
+            (
+                "the reference stack (maps × scales × window × 4 bytes)",
+                stack_bytes,
+                self.adapter_binding(),
+            ),
+            (
+                "one realisation's partial peaks",
+                partial_bytes,
+                max_binding,
+            ),
+            ("one realisation's signals", signal_bytes, max_binding),
         ] {
-            if needed > max_binding {
+            if needed > limit {
                 return Err(GpuError::TooLarge {
                     what,
                     needed,
-                    limit: max_binding,
+                    limit,
                 });
             }
         }
         let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
         let b_chunk = b_total
             .min((max_binding / partial_bytes) as usize)
-            .min((max_binding / (4 * len as u64)) as usize)
+            .min((max_binding / signal_bytes) as usize)
             .min(max_dim)
             .max(1);
         let flat_total = s_total * w;
         self.with_plan(key, filters, |p| {
             let device = &self.ctx.device;
-            let reference32: Vec<f32> = match reference {
-                Some(r) => r.iter().map(|&v| v as f32).collect(),
-                None => vec![0.0; s_total * w],
-            };
-            let weights32: Vec<f32> = weights.iter().map(|&v| v as f32).collect();
-            let reference_buf = p.reference.ensure(device, reference_bytes).clone();
-            self.ctx
-                .queue
-                .write_buffer(&reference_buf, 0, bytemuck::cast_slice(&reference32));
-            let weights_buf = p.weights.ensure(device, 4 * k_total as u64).clone();
-            self.ctx
-                .queue
-                .write_buffer(&weights_buf, 0, bytemuck::cast_slice(&weights32));
+            let queue = &self.ctx.queue;
+            let resident = p
+                .resident
+                .as_ref()
+                .is_some_and(|r| std::sync::Arc::ptr_eq(r, table.references()));
+            let stack = p.stack.ensure(device, stack_bytes).clone();
+            if !resident && !table.references().is_empty() {
+                let stack32: Vec<f32> = table.references().iter().map(|&v| v as f32).collect();
+                queue.write_buffer(&stack, 0, bytemuck::cast_slice(&stack32));
+                p.resident = Some(table.references().clone());
+            }
+            let rows: Vec<u32> = (0..k_total)
+                .map(|k| table.reference_of(k).map_or(NO_INDEX, |r| r as u32))
+                .collect();
+            let weights32: Vec<f32> = (0..k_total)
+                .flat_map(|k| table.weights(k).iter().map(|&v| v as f32))
+                .collect();
+            let rows_buf = p.row_reference.ensure(device, 4 * k_total as u64).clone();
+            queue.write_buffer(&rows_buf, 0, bytemuck::cast_slice(&rows));
+            let weights_buf = p.weights.ensure(device, 4 * weights32.len() as u64).clone();
+            queue.write_buffer(&weights_buf, 0, bytemuck::cast_slice(&weights32));
             for b0 in (0..b_total).step_by(b_chunk) {
                 let b1 = (b0 + b_chunk).min(b_total);
                 let nb = b1 - b0;
-                self.upload_signals(p, &signals[b0 * len..b1 * len]);
+                self.upload_signals(p, &signals[b0 * m * len..b1 * m * len]);
                 let params = Params {
                     len: len as u32,
                     window_start: window.start as u32,
                     window_len: w as u32,
                     scale_count: scales,
                     scale_begin: 0,
-                    signal_count: nb as u32,
+                    signal_count: (nb * m) as u32,
                     weight_count,
                     tiles,
+                    combine_signals: m as u32,
+                    ..Params::zeroed()
                 };
-                self.ctx
-                    .queue
-                    .write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
+                queue.write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
                 let partials = p.partials.ensure(device, partial_bytes * nb as u64).clone();
                 let bytes = 8 * (nb * k_total) as u64;
                 let peaks = p.peaks.ensure(device, bytes).clone();
@@ -766,23 +844,22 @@ impl GpuCwt {
                     };
                     nb * k_total
                 ];
-                self.ctx
-                    .queue
-                    .write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
+                queue.write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
                 let staging = p.staging.ensure(device, bytes).clone();
                 let signals_buf = p.signals.buffer.clone().expect("uploaded above");
-                let encoder = self.ctx.scoped("encoding the CWT peaks", || {
-                    let partial_bind = self.bind(
-                        "cwt peaks_partial bind group",
-                        &self.pipelines.partial.1,
+                let encoder = self.ctx.scoped("encoding the combination reduction", || {
+                    let combine_bind = self.bind(
+                        "cwt combine_partial bind group",
+                        &self.pipelines.combine.1,
                         &[
                             (binding::PARAMS, &p.params),
                             (binding::SIGNALS, &signals_buf),
                             (binding::TAPS, &p.taps),
                             (binding::SCALE_INFO, &p.scale_info),
-                            (binding::REFERENCE, &reference_buf),
+                            (binding::REFERENCE, &stack),
                             (binding::WEIGHTS, &weights_buf),
                             (binding::PARTIALS, &partials),
+                            (binding::ROW_REFERENCE, &rows_buf),
                         ],
                     );
                     let final_bind = self.bind(
@@ -794,14 +871,14 @@ impl GpuCwt {
                             (binding::PEAKS, &peaks),
                         ],
                     );
-                    let mut encoder = self.encoder("cwt peaks");
+                    let mut encoder = self.encoder("cwt combination reduction");
                     {
                         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                            label: Some("cwt peaks pass"),
+                            label: Some("cwt combination pass"),
                             timestamp_writes: None,
                         });
-                        pass.set_pipeline(&self.pipelines.partial.0);
-                        pass.set_bind_group(GROUP, &partial_bind, &[]);
+                        pass.set_pipeline(&self.pipelines.combine.0);
+                        pass.set_bind_group(GROUP, &combine_bind, &[]);
                         pass.dispatch_workgroups(tiles, scales, nb as u32);
                         pass.set_pipeline(&self.pipelines.last.0);
                         pass.set_bind_group(GROUP, &final_bind, &[]);
@@ -811,24 +888,30 @@ impl GpuCwt {
                     encoder
                 })?;
                 let mut bad = None;
-                self.submit_and_read("the CWT peaks", encoder, &staging, bytes, |raw| {
-                    let got: &[Candidate] = bytemuck::cast_slice(raw);
-                    for (i, c) in got.iter().enumerate() {
-                        let flat = c.index as usize;
-                        if !c.value.is_finite() || flat >= flat_total {
-                            bad.get_or_insert(b0 * k_total + i);
-                            continue;
+                self.submit_and_read(
+                    "the combination reduction",
+                    encoder,
+                    &staging,
+                    bytes,
+                    |raw| {
+                        let got: &[Candidate] = bytemuck::cast_slice(raw);
+                        for (i, c) in got.iter().enumerate() {
+                            let flat = c.index as usize;
+                            if !c.value.is_finite() || flat >= flat_total {
+                                bad.get_or_insert(b0 * k_total + i);
+                                continue;
+                            }
+                            out[b0 * k_total + i] = Peak {
+                                value: f64::from(c.value),
+                                scale_index: flat / w,
+                                sample: window.start + flat % w,
+                            };
                         }
-                        out[b0 * k_total + i] = Peak {
-                            value: f64::from(c.value),
-                            scale_index: flat / w,
-                            sample: window.start + flat % w,
-                        };
-                    }
-                })?;
+                    },
+                )?;
                 if let Some(index) = bad {
                     return Err(GpuError::Unwritten {
-                        kernel: "peaks",
+                        kernel: "combine",
                         index,
                     });
                 }
@@ -921,6 +1004,31 @@ impl CwtBackend for GpuCwt {
             window,
             reference,
             weights,
+            out,
+        )?)
+    }
+
+    /// `combine_partial` + `peaks_final` (maps never leave the device); more than
+    /// [`MAX_COMBINE_SIGNALS`] signals per realisation go through the default path.
+    fn combination_peaks_unchecked(
+        &self,
+        plan: &CwtPlan,
+        signals: &[f64],
+        window: Range<usize>,
+        table: &Combinations,
+        out: &mut [Peak],
+    ) -> Result<(), CwtError> {
+        if table.signals() > MAX_COMBINE_SIGNALS as usize {
+            return crate::wavelet::combine::transform_then_reduce(
+                self, plan, signals, window, table, out,
+            );
+        }
+        Ok(self.combination_filters(
+            PlanKey::of(plan),
+            plan.filters(),
+            signals,
+            window,
+            table,
             out,
         )?)
     }

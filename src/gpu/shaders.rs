@@ -12,7 +12,7 @@ pub struct Shader {
     pub source: &'static str,
 }
 
-/// The Mexican-hat CWT: `transform`, `peaks_partial`, `peaks_final`.
+/// The Mexican-hat CWT: `transform`, `combine_partial`, `peaks_final`.
 pub const CWT_MEXICAN_HAT: Shader = Shader {
     name: "cwt_mexican_hat.wgsl",
     source: include_str!("../../shaders/cwt_mexican_hat.wgsl"),
@@ -24,7 +24,9 @@ pub const ALL: &[Shader] = &[CWT_MEXICAN_HAT];
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gpu::cwt::{BINDINGS, GROUP, OUTPUTS_PER_THREAD, Params, TAP_CHUNK};
+    use crate::gpu::cwt::{
+        BINDINGS, GROUP, MAX_COMBINE_SIGNALS, OUTPUTS_PER_THREAD, Params, TAP_CHUNK,
+    };
     use wgpu::naga;
 
     fn parse(shader: &Shader) -> naga::Module {
@@ -96,6 +98,7 @@ mod tests {
             ("OUTPUTS_PER_THREAD", OUTPUTS_PER_THREAD),
             ("TAP_CHUNK", TAP_CHUNK),
             ("NO_INDEX", u32::MAX),
+            ("MAX_COMBINE_SIGNALS", MAX_COMBINE_SIGNALS),
         ] {
             let (_, c) = module
                 .constants

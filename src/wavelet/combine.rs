@@ -250,15 +250,19 @@ pub fn transform_then_reduce<B: CwtBackend + ?Sized>(
 pub struct ReduceScratch {
     /// Per map, max |W_m| over each block.
     map_block_max: Vec<f64>,
-    /// Per row, the running peak value and flat index.
-    best: Vec<(f64, usize)>,
+    /// Per row and block, max |V| over the block (−∞ where the block was skipped).
+    block_best: Vec<f64>,
+    /// Per row, the running maximum of |V|.
+    top: Vec<f64>,
     /// Per row, a value V attains (the lower bound that lets blocks be skipped).
     floor: Vec<f64>,
 }
 
 /// The CPU's fused reduction of one realisation: `maps` are its M transforms (M × S × W,
-/// f64), `out` its K peaks; the bounded block scan of the module docs. Equal to
-/// [`transform_then_reduce`] bit for bit.
+/// f64), `out` its K peaks; the bounded block scan of the module docs, then the argmax
+/// located in the first block that holds the maximum. Equal to [`transform_then_reduce`]
+/// bit for bit. Runs the AVX-512 or AVX2 build of the same loops when the CPU has them
+/// (the arithmetic is the same: no fused multiply–add is formed).
 ///
 /// # Panics
 /// If `maps` is not M × S × W or `out` not K long (programmer error).
@@ -270,78 +274,132 @@ pub fn reduce_maps(
     scratch: &mut ReduceScratch,
     out: &mut [Peak],
 ) {
+    assert_eq!(
+        maps.len(),
+        table.signals * table.map_len,
+        "reduce_maps: maps vs M × S × W"
+    );
+    assert_eq!(out.len(), table.rows(), "reduce_maps: output vs rows");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            unsafe { reduce_avx512(table, maps, width, window_start, scratch, out) };
+            return;
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { reduce_avx2(table, maps, width, window_start, scratch, out) };
+            return;
+        }
+    }
+    reduce_impl(table, maps, width, window_start, scratch, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn reduce_avx512(
+    table: &Combinations,
+    maps: &[f64],
+    width: usize,
+    window_start: usize,
+    scratch: &mut ReduceScratch,
+    out: &mut [Peak],
+) {
+    reduce_impl(table, maps, width, window_start, scratch, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn reduce_avx2(
+    table: &Combinations,
+    maps: &[f64],
+    width: usize,
+    window_start: usize,
+    scratch: &mut ReduceScratch,
+    out: &mut [Peak],
+) {
+    reduce_impl(table, maps, width, window_start, scratch, out);
+}
+
+/// |((r + w₀·W₀) + w₁·W₁) + …| at element `i` of a block (`r` the block's reference).
+#[inline(always)]
+fn value(r: &[f64], weights: &[f64], maps: &[f64], l: usize, start: usize, i: usize) -> f64 {
+    let mut v = r[i];
+    for (m, &w) in weights.iter().enumerate() {
+        v += w * maps[m * l + start + i];
+    }
+    v.abs()
+}
+
+#[inline(always)]
+fn reduce_impl(
+    table: &Combinations,
+    maps: &[f64],
+    width: usize,
+    window_start: usize,
+    scratch: &mut ReduceScratch,
+    out: &mut [Peak],
+) {
     let (m_count, l, k_count) = (table.signals, table.map_len, table.rows());
-    assert_eq!(maps.len(), m_count * l, "reduce_maps: maps vs M × S × W");
-    assert_eq!(out.len(), k_count, "reduce_maps: output vs rows");
     let blocks = l.div_ceil(BLOCK);
-    // Block maxima of the maps and each map's own peak.
     let ReduceScratch {
         map_block_max,
-        best,
+        block_best,
+        top,
         floor,
     } = scratch;
+    // Block maxima of the maps and each map's own peak: candidates for the floor.
     map_block_max.clear();
-    let mut map_peaks = [0usize; 4];
-    let mut extra_peaks = Vec::new();
-    for (m, map) in maps.chunks_exact(l).enumerate() {
-        let (mut top, mut at) = (f64::NEG_INFINITY, 0);
+    let mut candidates = Vec::with_capacity(m_count + 1);
+    for map in maps.chunks_exact(l) {
+        let (mut best, mut at) = (f64::NEG_INFINITY, 0);
         for (j, b) in map.chunks(BLOCK).enumerate() {
             let v = max_abs(b);
             map_block_max.push(v);
-            if v > top {
-                top = v;
+            if v > best {
+                best = v;
                 at = j * BLOCK + b.iter().position(|x| x.abs() == v).unwrap_or(0);
             }
         }
-        if m < map_peaks.len() {
-            map_peaks[m] = at;
-        } else {
-            extra_peaks.push(at);
-        }
+        candidates.push(at);
     }
-    let candidates: Vec<usize> = map_peaks[..m_count.min(4)]
-        .iter()
-        .chain(&extra_peaks)
-        .copied()
-        .collect();
-    best.clear();
-    best.resize(k_count, (f64::NEG_INFINITY, 0));
+    let zeros = [0.0f64; BLOCK];
     floor.clear();
     for k in 0..k_count {
         let reference = table.reference_of[k].map(|r| table.reference(r));
         let weights = table.weights(k);
-        let value_at = |i: usize| {
-            let mut v = reference.map_or(0.0, |r| r[i]);
-            for (j, &w) in weights.iter().enumerate() {
-                v += w * maps[j * l + i];
-            }
-            v.abs()
+        let at = |i: usize| match reference {
+            Some(r) => value(r, weights, maps, l, 0, i),
+            None => value(&zeros, weights, maps, l, i - i % BLOCK, i % BLOCK),
         };
-        let mut f = candidates.iter().map(|&i| value_at(i)).fold(0.0, f64::max);
+        let mut f = candidates.iter().map(|&i| at(i)).fold(0.0, f64::max);
         if let Some(r) = table.reference_of[k] {
-            f = f.max(value_at(table.peak_at[r]));
+            f = f.max(at(table.peak_at[r]));
         }
         floor.push(f);
     }
-    let zeros = [0.0f64; BLOCK];
+    // Pass 1: every block's maximum, blocks that cannot reach the maximum skipped.
+    top.clear();
+    top.resize(k_count, f64::NEG_INFINITY);
+    block_best.clear();
+    block_best.resize(k_count * blocks, f64::NEG_INFINITY);
     for j in 0..blocks {
         let start = j * BLOCK;
         let end = (start + BLOCK).min(l);
-        let len = end - start;
         for k in 0..k_count {
             let weights = table.weights(k);
-            let r_max = table.reference_of[k].map_or(0.0, |r| table.block_max[r * blocks + j]);
-            let mut bound = r_max;
+            let reference = table.reference_of[k];
+            let mut bound = reference.map_or(0.0, |r| table.block_max[r * blocks + j]);
             for (m, &w) in weights.iter().enumerate() {
                 bound += w.abs() * map_block_max[m * blocks + j];
             }
-            let (top, _) = best[k];
-            if bound * BOUND_SLACK < floor[k].max(top) {
+            if bound * BOUND_SLACK < floor[k].max(top[k]) {
                 continue;
             }
-            let r = match table.reference_of[k] {
+            let r = match reference {
                 Some(r) => &table.reference(r)[start..end],
-                None => &zeros[..len],
+                None => &zeros[..end - start],
             };
             let map = |m: usize| &maps[m * l + start..m * l + end];
             let v = match m_count {
@@ -349,24 +407,29 @@ pub fn reduce_maps(
                 2 => max_abs2(r, weights[0], map(0), weights[1], map(1)),
                 _ => max_abs_n(r, weights, maps, l, start),
             };
-            if v > top {
-                // Strictly greater: an equal maximum in a later block loses.
-                let at = (0..len)
-                    .position(|i| {
-                        let mut x = r[i];
-                        for (m, &w) in weights.iter().enumerate() {
-                            x += w * maps[m * l + start + i];
-                        }
-                        x.abs() == v
-                    })
-                    .unwrap_or(0);
-                best[k] = (v, start + at);
-            }
+            block_best[k * blocks + j] = v;
+            top[k] = keep_max(top[k], v);
         }
     }
-    for (o, &(value, i)) in out.iter_mut().zip(best.iter()) {
+    // Pass 2: the argmax, the first element of the first block that holds the maximum.
+    for (k, o) in out.iter_mut().enumerate() {
+        let t = top[k];
+        let j = block_best[k * blocks..(k + 1) * blocks]
+            .iter()
+            .position(|&v| v == t)
+            .unwrap_or(0);
+        let (start, end) = (j * BLOCK, ((j + 1) * BLOCK).min(l));
+        let r = match table.reference_of[k] {
+            Some(r) => &table.reference(r)[start..end],
+            None => &zeros[..end - start],
+        };
+        let weights = table.weights(k);
+        let i = start
+            + (0..end - start)
+                .position(|i| value(r, weights, maps, l, start, i) == t)
+                .unwrap_or(0);
         *o = Peak {
-            value,
+            value: t,
             scale_index: i / width,
             sample: window_start + i % width,
         };
@@ -389,7 +452,7 @@ fn fold_lanes(lanes: [f64; LANES], tail: f64) -> f64 {
 }
 
 /// max |x| over a block.
-#[inline]
+#[inline(always)]
 fn max_abs(x: &[f64]) -> f64 {
     let mut lanes = [f64::NEG_INFINITY; LANES];
     let q = x.chunks_exact(LANES);
@@ -406,7 +469,7 @@ fn max_abs(x: &[f64]) -> f64 {
 }
 
 /// max |r + c·a| over a block.
-#[inline]
+#[inline(always)]
 fn max_abs1(r: &[f64], c: f64, a: &[f64]) -> f64 {
     let a = &a[..r.len()];
     let mut lanes = [f64::NEG_INFINITY; LANES];
@@ -424,7 +487,7 @@ fn max_abs1(r: &[f64], c: f64, a: &[f64]) -> f64 {
 }
 
 /// max |(r + c₁·a) + c₂·b| over a block.
-#[inline]
+#[inline(always)]
 fn max_abs2(r: &[f64], c1: f64, a: &[f64], c2: f64, b: &[f64]) -> f64 {
     let n = r.len();
     let (a, b) = (&a[..n], &b[..n]);
@@ -452,6 +515,7 @@ fn max_abs2(r: &[f64], c1: f64, a: &[f64], c2: f64, b: &[f64]) -> f64 {
 }
 
 /// max |((r + w₀·W₀) + w₁·W₁) + …| over the block at `start` of M maps of `l` elements.
+#[inline(always)]
 fn max_abs_n(r: &[f64], weights: &[f64], maps: &[f64], l: usize, start: usize) -> f64 {
     let mut best = f64::NEG_INFINITY;
     for (i, &x) in r.iter().enumerate() {
