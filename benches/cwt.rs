@@ -14,6 +14,12 @@
 //! (`CwtBackend::peaks`) of B = 100 noise realisations against a clean difference map
 //! (reference S × N, one weight), N = 4096 × 41 integer scales; throughput counts the
 //! B × S × N coefficients computed, none of which is read back.
+//! `cwt_combination_cpu` and `cwt_combination_gpu` time the fused combination reduction
+//! (`CwtBackend::combination_peaks`) at bowe2015's shape: B = 256 realisations × M = 2
+//! unit-noise signals of N = 2272 samples, window W = 484, 41 scales, a resident stack of
+//! 30 reference maps and K = 155 rows (31 cases × 5 noise levels); throughput counts the
+//! B × M × S × W noise coefficients formed (each then reduced against every row), none read
+//! back.
 //! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
 
 use std::hint::black_box;
@@ -179,6 +185,61 @@ fn bench_peaks(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend) {
     group.finish();
 }
 
+fn bench_combination(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend) {
+    use driveby::wavelet::Combinations;
+    let mut group = c.benchmark_group(group_name);
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(5));
+    let (label, scales) = scale_sets().remove(0);
+    let (n, b, m) = (2272, 256, 2);
+    let window = 900..1384;
+    let l = scales.len() * window.len();
+    let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, backend.precision())
+        .expect("valid plan");
+    let x = signals(n, b * m);
+    // Clean difference maps growing with the damage case, as in a study.
+    let noise = signals(l, 1);
+    let stack: Vec<f64> = (1..=30)
+        .flat_map(|c| noise.iter().map(move |v| 0.002 * c as f64 * v))
+        .collect();
+    let rows: Vec<_> = (0..31)
+        .flat_map(|c: usize| {
+            [0.005, 0.01, 0.02, 0.03, 0.05]
+                .map(|eps| (c.checked_sub(1), vec![eps * 0.3, -eps * 0.3]))
+        })
+        .collect();
+    let table = Combinations::try_new(m, l, stack.into(), &rows).expect("table");
+    let mut peaks = vec![
+        Peak {
+            value: 0.0,
+            scale_index: 0,
+            sample: 0,
+        };
+        b * table.rows()
+    ];
+    group.throughput(Throughput::Elements((b * m * l) as u64));
+    group.bench_function(BenchmarkId::new(label, n), |bench| {
+        bench.iter(|| {
+            backend
+                .combination_peaks(&plan, &x, window.clone(), &table, &mut peaks)
+                .expect("benchmark combination");
+            black_box(peaks[0].value)
+        })
+    });
+    group.finish();
+}
+
+fn combination_cpu(c: &mut Criterion) {
+    bench_combination(c, "cwt_combination_cpu", &CpuCwt::new());
+}
+
+fn combination_gpu(c: &mut Criterion) {
+    match gpu_backend() {
+        Ok(backend) => bench_combination(c, "cwt_combination_gpu", backend.as_ref()),
+        Err(e) => eprintln!("cwt_combination_gpu: skipped ({e})"),
+    }
+}
+
 fn peaks_cpu(c: &mut Criterion) {
     bench_peaks(c, "cwt_peaks_cpu", &CpuCwt::new());
 }
@@ -197,6 +258,8 @@ criterion_group!(
     cpu_all_threads,
     gpu,
     peaks_cpu,
-    peaks_gpu
+    peaks_gpu,
+    combination_cpu,
+    combination_gpu
 );
 criterion_main!(benches);

@@ -5,8 +5,13 @@
 #   1. the adapters wgpu sees (`driveby devices`) and nvidia-smi;
 #   2. the GPU test suite with DRIVEBY_REQUIRE_GPU=1 (a missing adapter fails, never skips):
 #      the naga/shader unit tests, the kernel unit tests and tests/gpu.rs;
-#   3. the GPU groups of the CWT benchmarks (`cwt_gpu`, `cwt_peaks_gpu`) and, as the same-run
-#      baseline, `cwt_peaks_cpu` on the device machine's cores, briefly.
+#   3. the GPU groups of the CWT benchmarks (`cwt_gpu`, `cwt_peaks_gpu`,
+#      `cwt_combination_gpu`: the fused combination reduction) and, as the same-run baselines,
+#      `cwt_peaks_cpu` and `cwt_combination_cpu` on the device machine's cores, briefly;
+#   4. the whole bowe2015 study, `--backend gpu` then `--backend cpu` on the same machine,
+#      with each run's phase timings (manifest.json) and a comparison of their detections.
+#      The GPU suite of step 2 includes the fused reduction against the CPU oracle
+#      (tests/combine.rs) and a quick study on both backends (study_run::cpu_and_gpu_…).
 #
 # The device machine has no network and, as last described, no Rust toolchain. So:
 #   * here (network, cargo):   bash benches/gpu_device_check.sh --prepare
@@ -104,17 +109,37 @@ if command -v cargo >/dev/null && [[ -z "${DEVCHECK_PREBUILT:-}" ]]; then
   step "build (release)" timeout 300 cargo build --release --all-targets
   step "driveby devices" timeout 60 cargo run --release -q -- devices
   step "GPU unit tests" timeout 120 cargo test --release --lib gpu
-  step "GPU suite (tests/gpu.rs, tests/cli_devices.rs)" timeout 180 \
-    cargo test --release --test tests -- gpu:: cli_devices
-  step "bench cwt -- gpu|cwt_peaks_cpu" timeout 300 cargo bench --bench cwt -- "gpu|cwt_peaks_cpu" "${bench_args[@]}"
+  step "GPU suite (tests/gpu.rs, tests/combine.rs, tests/cli_devices.rs)" timeout 180 \
+    cargo test --release --test tests -- gpu:: combine:: cpu_and_gpu cli_devices
+  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" timeout 300 cargo bench --bench cwt -- "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
+  driveby=(cargo run --release -q --)
 else
   [[ -x "$dev/tests" ]] || { echo "no cargo and no .devcheck/: run --prepare here, carry .devcheck" >&2; exit 1; }
   step "driveby devices" timeout 60 "$dev/driveby" devices
   step "GPU unit tests" timeout 120 "$dev/unit" gpu
   # tests/cli_devices.rs spawns the driveby binary at its build path, absent here: the
   # devices listing above stands in for it.
-  step "GPU suite (tests/gpu.rs)" timeout 180 "$dev/tests" gpu::
-  step "bench cwt -- gpu|cwt_peaks_cpu" timeout 300 "$dev/bench_cwt" --bench "gpu|cwt_peaks_cpu" "${bench_args[@]}"
+  step "GPU suite (tests/gpu.rs, tests/combine.rs, quick study cpu vs gpu)" timeout 180 \
+    "$dev/tests" gpu:: combine:: cpu_and_gpu
+  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" timeout 300 "$dev/bench_cwt" --bench "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
+  driveby=("$dev/driveby")
 fi
+# The whole paper study on each backend of this machine: wall time and phase timings.
+bowe() { # bowe BACKEND
+  rm -rf "/tmp/devcheck-bowe-$1"
+  /usr/bin/time -f "bowe2015 --backend $1: wall %e s, user %U s, peak RSS %M kB" \
+    "${driveby[@]}" run studies/bowe2015.toml --out "/tmp/devcheck-bowe-$1" --backend "$1" --quiet &&
+    python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["timings_s"])' \
+      "/tmp/devcheck-bowe-$1/manifest.json"
+}
+step "bowe2015 --backend gpu" timeout 120 bowe gpu
+step "bowe2015 --backend cpu" timeout 120 bowe cpu
+step "bowe2015 gpu vs cpu detections" python3 - <<'PY'
+import pyarrow.parquet as pq
+a = pq.read_table("/tmp/devcheck-bowe-cpu/detectability.parquet").to_pydict()
+b = pq.read_table("/tmp/devcheck-bowe-gpu/detectability.parquet").to_pydict()
+diff = sum(x != y for x, y in zip(a["detections"], b["detections"]))
+print(f"{len(a['detections'])} scenarios, {diff} with different detection counts")
+PY
 echo; echo "gpu_device_check: exit $status"
 exit $status
