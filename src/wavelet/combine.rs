@@ -256,6 +256,15 @@ pub struct ReduceScratch {
     top: Vec<f64>,
     /// Per row, a value V attains (the lower bound that lets blocks be skipped).
     floor: Vec<f64>,
+    /// Blocks skipped so far (all rows and calls): how a test sees the bound at work.
+    skipped: usize,
+}
+
+impl ReduceScratch {
+    /// Blocks of rows that [`reduce_maps`] skipped so far with this scratch.
+    pub fn skipped(&self) -> usize {
+        self.skipped
+    }
 }
 
 /// The CPU's fused reduction of one realisation: `maps` are its M transforms (M × S × W,
@@ -348,6 +357,7 @@ fn reduce_impl(
         block_best,
         top,
         floor,
+        skipped,
     } = scratch;
     // Block maxima of the maps and each map's own peak: candidates for the floor.
     map_block_max.clear();
@@ -395,6 +405,7 @@ fn reduce_impl(
                 bound += w.abs() * map_block_max[m * blocks + j];
             }
             if bound * BOUND_SLACK < floor[k].max(top[k]) {
+                *skipped += 1;
                 continue;
             }
             let r = match reference {
@@ -549,5 +560,84 @@ mod tests {
                 "{m} {l} {rows:?}"
             );
         }
+    }
+
+    /// Seeded values in [−1, 1) (an LCG; no `rand` here).
+    fn values(n: usize, seed: u64) -> Vec<f64> {
+        let mut st = seed | 1;
+        (0..n)
+            .map(|_| {
+                st = st
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                (st >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn skipped_blocks_change_nothing_and_are_skipped() {
+        // A study's shape in miniature: a reference with a peak well above the noise terms,
+        // at a block past the first, so the bound lets most blocks go unvisited; rows of
+        // small and large weights, and equal maxima in two blocks (the first must win).
+        let (width, scales) = (97, 7);
+        let l = width * scales;
+        let mut refs = values(2 * l, 3);
+        refs.iter_mut().for_each(|v| *v *= 0.01);
+        refs[300] = 4.0;
+        refs[l + 200] = 2.0;
+        refs[l + 500] = -2.0;
+        let maps = values(2 * l, 4);
+        let rows: Vec<_> = [0.0, 0.01, 0.1, 3.0]
+            .iter()
+            .flat_map(|&e| {
+                [
+                    (Some(0), vec![e, -e]),
+                    (Some(1), vec![0.0, e]),
+                    (None, vec![e, e]),
+                ]
+            })
+            .collect();
+        let t = Combinations::try_new(2, l, refs.clone().into(), &rows).unwrap();
+        let mut scratch = ReduceScratch::default();
+        let mut out = vec![
+            Peak {
+                value: f64::NAN,
+                scale_index: 0,
+                sample: 0
+            };
+            rows.len()
+        ];
+        reduce_maps(&t, &maps, width, 11, &mut scratch, &mut out);
+        for (k, (reference, w)) in rows.iter().enumerate() {
+            let (mut best, mut at) = (f64::NEG_INFINITY, 0);
+            for i in 0..l {
+                let mut v = reference.map_or(0.0, |r| refs[r * l + i]);
+                v += w[0] * maps[i];
+                v += w[1] * maps[l + i];
+                if v.abs() > best {
+                    (best, at) = (v.abs(), i);
+                }
+            }
+            let want = Peak {
+                value: best,
+                scale_index: at / width,
+                sample: 11 + at % width,
+            };
+            assert_eq!(out[k], want, "row {k}: {reference:?} {w:?}");
+        }
+        // Row 4 (ε = 0.01, reference 1): the tie of ±2.0 at 200 and 500 goes to 200.
+        let flat = |p: &Peak| p.scale_index * width + p.sample - 11;
+        assert_eq!(
+            flat(&out[4]),
+            200,
+            "tie: first in (scale, sample) order wins"
+        );
+        let blocks = l.div_ceil(BLOCK) * rows.len();
+        assert!(
+            scratch.skipped() * 3 > blocks,
+            "only {} of {blocks} blocks skipped",
+            scratch.skipped()
+        );
     }
 }
