@@ -827,4 +827,8 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
         .collect();
     assert!(speeds.windows(2).any(|w| w[0] != w[1]), "speeds {speeds:?}");
     assert!(a.scenarios[0].threshold > 0.0);
+    // Every pass is distinct (its own speed and payload): R·(K + cases) + N·(K + 1) with
+    // R = 6, N = 20, K = 2 and the healthy and 10 % cases, on any thread count and chunking.
+    assert_eq!(a.passes_simulated, 6 * (2 + 2) + 20 * (2 + 1));
+    assert_eq!(b.passes_simulated, a.passes_simulated);
 }

@@ -48,7 +48,10 @@ pub fn manifest_json(
         "scenarios": results.scenarios.len(),
         "realisations": study.realisations,
         "null_pairs": study.null_pairs,
-        "baseline_passes": study.baseline_passes,
+        "baseline_passes": study
+            .variability
+            .as_ref()
+            .map_or(study.baseline_passes, |v| v.baseline_passes),
         "passes_simulated": results.passes_simulated,
         "resumed_chunks": results.resumed_chunks,
         "timings_s": {

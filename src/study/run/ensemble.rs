@@ -87,6 +87,8 @@ struct Case {
 /// One configuration's fixed setup.
 struct Setup<'a> {
     configuration: usize,
+    /// Passes this configuration simulated (not those of resumed chunks).
+    simulated: std::sync::atomic::AtomicUsize,
     config: &'a Configuration,
     v: &'a Variability,
     /// The study's model with every held factor at its nominal value.
@@ -179,6 +181,7 @@ impl Engine<'_> {
             &store,
         )?;
         self.resumed += results.resumed_chunks;
+        self.simulated += results.passes_simulated;
         self.clock.absorb(&results.timings);
         Ok((results.scenarios, results.realisations, Vec::new()))
     }
@@ -264,6 +267,7 @@ impl Engine<'_> {
         let (rows, realisations) = self.clock.time(Phase::Statistics, || {
             ensemble_rows(&setup, study, &tau, &cells, &noise_free, &tested)
         });
+        self.simulated += setup.simulated.load(std::sync::atomic::Ordering::Relaxed);
         Ok((rows, realisations, draws))
     }
 
@@ -357,6 +361,7 @@ impl Engine<'_> {
         );
         Ok(Setup {
             configuration: ci,
+            simulated: Default::default(),
             config,
             v,
             nominal,
@@ -737,6 +742,9 @@ fn simulate_jobs(
                 })
                 .collect();
             let profiles: Vec<RailProfile> = unique.iter().map(|p| (***p).clone()).collect();
+            setup
+                .simulated
+                .fetch_add(profiles.len(), std::sync::atomic::Ordering::Relaxed);
             let records = simulate_passes_over(&model, &damage, &profiles).map_err(|source| {
                 RunError::Simulation {
                     speed_kmh: mps_to_kmh(model.simulation.speed_mps),

@@ -185,6 +185,7 @@ pub fn run_resumable(
         progress,
         store,
         resumed: 0,
+        simulated: 0,
         chunk: options.chunk.max(1),
         direct: true,
         clock: Stopwatch::default(),
@@ -231,7 +232,7 @@ pub fn run_resumable(
         realisations: out.realisations,
         signals: Vec::new(),
         maps: Vec::new(),
-        passes_simulated: 0,
+        passes_simulated: e.simulated,
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings: Vec::new(),
@@ -253,6 +254,7 @@ pub(super) fn run_plain(
         progress,
         store,
         resumed: 0,
+        simulated: 0,
         chunk: options.chunk.max(1),
         // Common random numbers need one noise amplitude per signal.
         direct: study.method == super::Method::Direct || !study.noise_reference.is_per_signal(),
@@ -329,6 +331,8 @@ struct Engine<'a> {
     store: &'a dyn ChunkStore,
     /// Chunks taken from the store.
     resumed: usize,
+    /// Passes simulated by the variability engine's configurations.
+    simulated: usize,
     /// Realisations (or null pairs) per chunk.
     chunk: usize,
     /// The direct path instead of common random numbers.
