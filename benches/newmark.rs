@@ -2,7 +2,8 @@
 //! passes (32 damage levels) on all cores with rayon against the same 32 run sequentially —
 //! the baseline in the same run.
 //!
-//! `cargo bench --bench newmark -- newmark_ci` runs the short CI group only.
+//! `cargo bench --bench newmark -- newmark_ci` runs the short CI group only;
+//! `-- variability` the pass costs of robustness studies (issue 9).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -83,5 +84,96 @@ fn newmark(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, newmark_ci, newmark);
+/// On-CPU time of `iters` calls of `f` on `pool`'s one worker (see `paper_pass_1core_cpu`).
+fn on_cpu(pool: &rayon::ThreadPool, iters: u64, f: impl Fn() -> usize + Sync) -> Duration {
+    pool.install(|| {
+        let t0 = thread_cpu_ns();
+        for _ in 0..iters {
+            black_box(f());
+        }
+        Duration::from_nanos(thread_cpu_ns() - t0)
+    })
+}
+
+/// The variability ensemble's pass costs (issue 9), on-CPU time of one thread: the paper
+/// pass and a 3-car train's; four passes over four rail profiles stepped together against the
+/// same four one at a time; eight passes at distinct speeds on a 1-thread and a 2-thread pool.
+fn variability(c: &mut Criterion) {
+    use driveby::model::profile::RailProfile;
+    use driveby::noise::irregularity::{TrackSpectrum, WavelengthBand, realise};
+    use driveby::noise::stream::{Purpose, slot_stream};
+    use driveby::solver::{simulate_pass_over, simulate_passes_over};
+
+    let paper = ModelParams::default();
+    let mut train = paper.clone();
+    train.train.cars = 3;
+    let (before, after) = train.required_margins_m(train.simulation.speed_mps);
+    train.track.margin_before_m = train.track.margin_before_m.max(before.ceil());
+    train.track.margin_after_m = train.track.margin_after_m.max(after.ceil());
+    let profiles: Vec<RailProfile> = (0..4)
+        .map(|r| {
+            realise(
+                &TrackSpectrum::Fra(5),
+                &WavelengthBand::default(),
+                -paper.track.margin_before_m - 1.0,
+                paper.span_m() + paper.track.margin_after_m + 1.0,
+                1.0,
+                &mut slot_stream(1, Purpose::TrackProfile, r, 0),
+            )
+        })
+        .collect();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("1-thread pool");
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("2-thread pool");
+    let none = Damage::none();
+    let mut g = c.benchmark_group("variability");
+    g.sample_size(10);
+    g.bench_function("paper_pass_1core_cpu", |b| {
+        b.iter_custom(|n| on_cpu(&one, n, || one_pass(&paper, &none)))
+    });
+    g.bench_function("train3_pass_1core_cpu", |b| {
+        b.iter_custom(|n| on_cpu(&one, n, || one_pass(&train, &none)))
+    });
+    g.bench_function("profiles4_separate_1core_cpu", |b| {
+        b.iter_custom(|n| {
+            on_cpu(&one, n, || {
+                profiles
+                    .iter()
+                    .map(|p| simulate_pass_over(&paper, &none, p).expect("pass").len())
+                    .sum()
+            })
+        })
+    });
+    g.bench_function("profiles4_together_1core_cpu", |b| {
+        b.iter_custom(|n| {
+            on_cpu(&one, n, || {
+                simulate_passes_over(&paper, &none, &profiles)
+                    .expect("passes")
+                    .len()
+            })
+        })
+    });
+    let speeds: Vec<ModelParams> = (0..8)
+        .map(|k| {
+            let mut m = paper.clone();
+            m.simulation.speed_mps = (115.0 + 1.5 * k as f64) / 3.6;
+            m
+        })
+        .collect();
+    let ensemble = |m: &[ModelParams]| m.par_iter().map(|m| one_pass(m, &none)).sum::<usize>();
+    g.bench_function("speeds8_1thread", |b| {
+        b.iter(|| one.install(|| ensemble(&speeds)))
+    });
+    g.bench_function("speeds8_2threads", |b| {
+        b.iter(|| two.install(|| ensemble(&speeds)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, newmark_ci, newmark, variability);
 criterion_main!(benches);
