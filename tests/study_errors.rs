@@ -12,6 +12,67 @@ use crate::common::{data, driveby};
 /// the files.
 const CASES: &[(&str, &[&[&str]])] = &[
     (
+        "variability_bad_factors.toml",
+        &[
+            &[
+                "variability_bad_factors.toml:3:33: variability.speed_kmh.std: must be finite and ≥ 0, got -5",
+            ],
+            &[
+                "variability_bad_factors.toml:4:26: variability.payload_kg.uniform: needs a ≤ b, got [2000, 1000]",
+            ],
+            &[
+                "variability_bad_factors.toml:5:28: variability.temperature_c.values: must not be empty, got []",
+            ],
+            &[
+                "variability_bad_factors.toml:6:28: variability.primary_stiffness_factor: must be > 0 (a scale factor), got 0",
+            ],
+        ],
+    ),
+    (
+        "variability_bad_profile.toml",
+        &[
+            &[
+                "variability_bad_profile.toml:3:12: variability.track_profile.spectrum: the FRA class must be 1 to 6",
+                "got fra:7",
+            ],
+            &[
+                "variability_bad_profile.toml:4:21: variability.track_profile.wavelength_band_m: must be [min, max] with 0 < min < max",
+                "got [100, 1]",
+            ],
+            &[
+                "variability_bad_profile.toml:7:12: variability.track_evolution.spectrum: cannot read the PSD table",
+                "missing.csv",
+                "got psd:missing.csv",
+            ],
+        ],
+    ),
+    (
+        "variability_speed_twice.toml",
+        &[
+            &[
+                "variability_speed_twice.toml:1:14: speeds_kmh: a variability study has one nominal speed",
+                "got [80, 120]",
+            ],
+            &[
+                "variability_speed_twice.toml:6:10: analysis.domain: must be \"position\" when the speed varies",
+                "got time",
+            ],
+        ],
+    ),
+    (
+        "variability_every_bogie_in_time.toml",
+        &[
+            &[
+                "variability_every_bogie_in_time.toml:3:8: variability.train.cars: must be at least 1, got 0",
+            ],
+            &[
+                "variability_every_bogie_in_time.toml:6:10: analysis.domain: must be \"position\"",
+                "every_bogie",
+                "got time",
+            ],
+        ],
+    ),
+    (
         "unknown_field.toml",
         &[&["unknown_field.toml:3:1: realisation: unknown field `realisation`, expected one of"]],
     ),

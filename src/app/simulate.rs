@@ -204,7 +204,7 @@ fn pass_variation(
                 .map_err(|e| e.to_string())
         });
         checked
-            .map_err(|rule| problems.push(format!("--track-profile: {rule}")))
+            .map_err(|rule| problems.push(format!("--track-profile: {rule}, got {name}")))
             .ok()
     });
     let extent = (

@@ -522,8 +522,14 @@ impl Study {
                     c.written(sp),
                 );
                 }
+                // (Reported once: the rule above already names the grid's speeds.)
+                let speed_in_both = raw
+                    .variability
+                    .as_ref()
+                    .is_some_and(|v| v.get_ref().speed_kmh.is_some());
                 if let Some(sp) = &speeds_mps
                     && sp.len() > 1
+                    && !speed_in_both
                 {
                     let span = raw
                         .speeds_kmh

@@ -518,9 +518,7 @@ pub fn spectrum(name: &str, study_dir: &Path) -> Result<TrackSpectrum, String> {
     if let Some(class) = name.strip_prefix("fra:") {
         return match class.parse::<u8>() {
             Ok(c @ 1..=6) => Ok(TrackSpectrum::Fra(c)),
-            _ => Err(format!(
-                "the FRA class must be 1 to 6 (\"fra:4\"), got \"{name}\""
-            )),
+            _ => Err("the FRA class must be 1 to 6 (\"fra:4\")".to_string()),
         };
     }
     match name {
@@ -532,10 +530,10 @@ pub fn spectrum(name: &str, study_dir: &Path) -> Result<TrackSpectrum, String> {
         let path = study_dir.join(file);
         return read_psd_table(&path).map(TrackSpectrum::Table);
     }
-    Err(format!(
-        "must be \"fra:1\" to \"fra:6\", \"german-low\", \"german-high\" or \"psd:FILE.csv\", got \
-         \"{name}\""
-    ))
+    Err(
+        "must be \"fra:1\" to \"fra:6\", \"german-low\", \"german-high\" or \"psd:FILE.csv\""
+            .to_string(),
+    )
 }
 
 /// A PSD table: a CSV with the header `wavenumber_rad_per_m,psd_m2_per_rad_per_m` (or
