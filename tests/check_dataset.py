@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """Opens a `driveby run` results folder with pyarrow (a real Parquet client, not ours) and
-checks the dataset's schema (columns and types) and a few invariants.
+checks the dataset's schema (columns and types), that every column states its unit in its
+field metadata, that "not applicable" is NULL (never NaN or -1), that every table carries the
+study and its scenario keys, and a few invariants.
 
     python3 tests/check_dataset.py DIR
 
@@ -12,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
@@ -19,8 +22,8 @@ F64, I64, STR, BOOL = pa.float64(), pa.int64(), pa.string(), pa.bool_()
 LIST_I64 = pa.list_(pa.int64())
 
 DETECTABILITY = {
-    "scenario": I64, "speed_index": I64, "speed_mps": F64, "speed_kmh": F64,
-    "location_index": I64, "damage_elements": LIST_I64, "damage_x_m": F64,
+    "study": STR, "scenario": I64, "speed_index": I64, "speed_mps": F64, "speed_kmh": F64,
+    "location_index": I64, "damage_elements": LIST_I64, "damage_label": STR, "damage_x_m": F64,
     "damage_level": F64, "noise_index": I64, "noise_level": F64, "noise_reference": STR,
     "realisations": I64, "null_pairs": I64, "baseline_passes": I64, "false_alarm_rate": F64,
     "threshold": F64, "detections": I64, "pod": F64, "pod_ci_low": F64, "pod_ci_high": F64,
@@ -30,21 +33,27 @@ DETECTABILITY = {
     "loc_error_mean_m": F64, "method": STR, "backend": STR,
 }
 SUMMARY = {
-    "noise_index": I64, "noise_level": F64, "noise_reference": STR, "speed_index": I64,
-    "speed_kmh": F64, "location_index": I64, "damage_elements": LIST_I64, "damage_x_m": F64,
-    "false_alarm_rate": F64, "threshold": F64, "d90": F64, "d90_95": F64, "backend": STR,
+    "study": STR, "noise_index": I64, "noise_level": F64, "noise_reference": STR,
+    "speed_index": I64, "speed_kmh": F64, "location_index": I64, "damage_elements": LIST_I64,
+    "damage_label": STR, "damage_x_m": F64, "false_alarm_rate": F64, "threshold": F64,
+    "d90": F64, "d90_status": STR, "d90_lower_level": F64, "d90_upper_level": F64,
+    "d90_95": F64, "d90_95_status": STR, "d90_95_lower_level": F64, "d90_95_upper_level": F64,
+    "backend": STR,
 }
 REALISATIONS = {
-    "scenario": I64, "realisation": I64, "di": F64, "scale_index": I64, "scale": F64,
+    "study": STR, "scenario": I64, "speed_kmh": F64, "location_index": I64,
+    "damage_label": STR, "damage_x_m": F64, "damage_level": F64, "noise_level": F64,
+    "realisation": I64, "di": F64, "scale_index": I64, "scale": F64,
     "pseudo_freq_hz": F64, "sample": I64, "time_s": F64, "x_hat_m": F64, "hit": BOOL,
     "detected": BOOL,
 }
 SIGNALS = {
-    "pass": I64, "speed_kmh": F64, "location_index": I64, "damage_level": F64, "sample": I64,
+    "study": STR, "pass": I64, "speed_kmh": F64, "location_index": I64, "damage_level": F64, "sample": I64,
     "time_s": F64, "front_bogie_x_m": F64, "front_bogie_acc_mps2": F64, "in_window": BOOL,
 }
 SCALOGRAMS = {
-    "speed_kmh": F64, "location_index": I64, "damage_level": F64, "noise_level": F64,
+    "study": STR, "speed_kmh": F64, "location_index": I64, "damage_label": STR,
+    "damage_level": F64, "noise_level": F64,
     "realisation": I64, "scale_index": I64, "scale": F64, "pseudo_freq_hz": F64,
     "sample": I64, "time_s": F64, "bogie_x_m": F64, "coefficient_diff": F64,
 }
@@ -71,6 +80,26 @@ def check_schema(path, expected):
         same = got == typ or (pa.types.is_list(got) and pa.types.is_list(typ)
                               and got.value_type == typ.value_type)
         check(same, f"{path.name}: column {name} is {got}, expected {typ}")
+    # Every column states its unit (`1` dimensionless, `none` for labels and flags).
+    for field in schema:
+        unit = (field.metadata or {}).get(b"unit")
+        check(unit is not None and unit != b"", f"{path.name}: column {field.name} has no unit")
+    # NULL, not NaN or -1, for "not applicable".
+    table = pq.read_table(path)
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_floating(col.type):
+            nans = pc.sum(pc.is_nan(col).cast(pa.int64())).as_py() or 0
+            check(nans == 0, f"{path.name}: column {name} holds {nans} NaN (NULL expected)")
+        if pa.types.is_integer(col.type):
+            low = pc.min(col).as_py()
+            check(low is None or low >= 0, f"{path.name}: column {name} holds {low} (a sentinel?)")
+        if name in ("damage_level", "noise_level"):
+            # Grid values as the study wrote them: no 0.009000000000000001.
+            for v in pc.unique(col).to_pylist():
+                check(v is None or v == round(v, 12), f"{path.name}: {name} {v!r} unrounded")
+    check(table.num_rows == 0 or pc.count_distinct(table.column("study")).as_py() == 1,
+          f"{path.name}: study column missing or mixed")
     # Parquet key-value metadata of the file (not the Arrow schema's).
     kv = pq.read_metadata(path).metadata or {}
     meta = {k.decode(): v.decode() for k, v in kv.items()}
@@ -114,12 +143,47 @@ def main(argv):
                   f"{tag}: noise-free DI {r['di_noise_free']} != mean {r['di_mean']}")
         if r["damage_level"] > 0.0:
             check(0.0 <= r["loc_hit_rate"] <= 1.0, f"{tag}: hit rate {r['loc_hit_rate']}")
+        else:
+            # A healthy row has no localisation: NULL.
+            check(r["loc_hit_rate"] is None and r["noise_free_x_m"] is None,
+                  f"{tag}: a healthy row with a localisation")
+        els = r["damage_elements"]
+        check(r["damage_label"] == (f"{els[0]}-{els[-1]}" if len(els) > 1 else str(els[0]))
+              or "+" in r["damage_label"], f"{tag}: label {r['damage_label']} vs {els}")
+    # d90 is a number only when two damaged grid levels bracket it; otherwise NULL with the
+    # bound. Recomputed here from the detectability rows, independently of the engine.
+    by_key = {}
+    for r in det:
+        key = (r["noise_index"], r["speed_index"], r["location_index"])
+        by_key.setdefault(key, []).append((r["damage_level"], r["pod"]))
     for r in ds.dataset(d / "summary.parquet", format="parquet").to_table().to_pylist():
-        for k in ("d90", "d90_95"):
-            v = r[k]
-            check(v is None or math.isnan(v) or 0.0 <= v < 1.0, f"summary: {k} = {v}")
-        if not (math.isnan(r["d90"]) or math.isnan(r["d90_95"])):
-            check(r["d90"] <= r["d90_95"] + 1e-12, f"summary: d90 {r['d90']} > d90/95")
+        tag = f"summary noise {r['noise_level']} speed {r['speed_kmh']} loc {r['location_index']}"
+        curve = sorted(c for c in by_key[(r["noise_index"], r["speed_index"],
+                                           r["location_index"])] if c[0] > 0)
+        first = next((i for i, (_, p) in enumerate(curve) if p >= 0.9), None)
+        if first is None:
+            want = ("above_grid", None, curve[-1][0] if curve else None, None)
+        elif first == 0:
+            want = ("below_grid", None, None, curve[0][0])
+        else:
+            (d0, p0), (d1, p1) = curve[first - 1], curve[first]
+            want = ("interpolated", d0 + (0.9 - p0) * (d1 - d0) / (p1 - p0), d0, d1)
+        got = (r["d90_status"], r["d90"], r["d90_lower_level"], r["d90_upper_level"])
+        same = got[0] == want[0] and got[2:] == want[2:] and (
+            (got[1] is None and want[1] is None)
+            or (got[1] is not None and want[1] is not None and math.isclose(got[1], want[1])))
+        check(same, f"{tag}: d90 {got} != {want}")
+        if r["d90"] is not None and r["d90_95"] is not None:
+            check(r["d90"] <= r["d90_95"] + 1e-12, f"{tag}: d90 {r['d90']} > d90/95")
+    # realisations.parquet carries its scenario's keys: equal to the detectability row's.
+    if (d / "realisations.parquet").exists():
+        rs = pq.read_table(d / "realisations.parquet").to_pylist()
+        by_scn = {r["scenario"]: r for r in det}
+        for r in rs[:: max(1, len(rs) // 500)]:
+            s = by_scn[r["scenario"]]
+            for k in ("speed_kmh", "location_index", "damage_label", "damage_level",
+                      "noise_level", "study"):
+                check(r[k] == s[k], f"realisation of scenario {r['scenario']}: {k} {r[k]} != {s[k]}")
     for f in manifest["files"]:
         check((d / f).exists(), f"manifest lists {f}, which is missing")
     if failures:

@@ -133,9 +133,18 @@ fn same_study_and_seed_give_identical_rows_at_1_and_4_threads() {
     assert_eq!(a.realisations, b.realisations);
     assert_eq!(a.summary.len(), b.summary.len());
     for (x, y) in a.summary.iter().zip(&b.summary) {
+        // Bit for bit: Option<f64> equality would let -0.0 == 0.0 pass.
+        let bits = |c: &driveby::detect::GridCrossing| {
+            (
+                c.status,
+                c.value.map(f64::to_bits),
+                c.lower_level.map(f64::to_bits),
+                c.upper_level.map(f64::to_bits),
+            )
+        };
         assert_eq!(
-            (x.d90.to_bits(), x.d90_95.to_bits()),
-            (y.d90.to_bits(), y.d90_95.to_bits())
+            (bits(&x.d90), bits(&x.d90_95)),
+            (bits(&y.d90), bits(&y.d90_95))
         );
     }
 }
@@ -473,6 +482,29 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     let first = list.value(0);
     let first = first.as_any().downcast_ref::<Int64Array>().unwrap();
     assert_eq!(first.values(), &[22, 23]);
+    // Issue 13: every field of every table states its unit; a healthy row's localisation
+    // is NULL (not NaN); every table names the study.
+    for f in std::fs::read_dir(&out).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().and_then(|e| e.to_str()) != Some("parquet") {
+            continue;
+        }
+        let r = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&p).unwrap()).unwrap();
+        for field in r.schema().fields() {
+            let unit = field.metadata().get("unit");
+            assert!(
+                unit.is_some_and(|u| !u.is_empty()),
+                "{}: {} has no unit",
+                p.display(),
+                field.name()
+            );
+        }
+        assert_eq!(r.schema().field(0).name(), "study", "{}", p.display());
+    }
+    let hit = b.column_by_name("loc_hit_rate").unwrap();
+    for (i, row) in r.scenarios.iter().enumerate() {
+        assert_eq!(hit.is_null(i), row.damage_level == 0.0, "row {i}");
+    }
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert!(

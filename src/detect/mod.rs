@@ -29,6 +29,6 @@ pub mod stats;
 
 pub use indicator::{Localisation, damage_centre_m, is_hit, locate, peak_of_combination};
 pub use stats::{
-    Pod, Summary, clopper_pearson, d90, d90_95, empirical_quantile, is_detected, summarize,
-    threshold,
+    CrossingStatus, GridCrossing, Pod, Summary, clopper_pearson, crossing_on_damage_grid, d90,
+    d90_95, empirical_quantile, is_detected, summarize, threshold,
 };

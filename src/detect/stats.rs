@@ -22,7 +22,11 @@
 //! d₀ < d₁ < …, with POD values p₀, p₁, …, let i be the first index with pᵢ ≥ 0.9. Then
 //! d90 = d₀ if i = 0, else the linear interpolation d_{i−1} + (0.9 − p_{i−1})(dᵢ − d_{i−1}) /
 //! (pᵢ − p_{i−1}) between the two grid points bracketing that first crossing; none when no
-//! pᵢ ≥ 0.9. d90/95 applies the same rule to the 95 % lower bounds (a90/95).
+//! pᵢ ≥ 0.9. d90/95 applies the same rule to the 95 % lower bounds (a90/95). A study's
+//! summary reads it on the *damaged* levels only ([`crossing_on_damage_grid`]): the healthy
+//! control is never a bracket, a first damaged level that already reaches 0.9 gives
+//! `below_grid` (no value, the level as the bound) and a grid that never reaches it
+//! `above_grid`.
 //!
 //! **Summaries** use numpy's default quantile (Hyndman & Fan 1996 type 7, linear
 //! interpolation): h = (n − 1)p, Q = x₍⌊h⌋₎ + (h − ⌊h⌋)(x₍⌊h⌋+1₎ − x₍⌊h⌋₎), 0-based order
@@ -302,6 +306,85 @@ pub fn d90(levels: &[f64], pod: &[f64]) -> Option<f64> {
 /// As [`first_crossing`].
 pub fn d90_95(levels: &[f64], pod_ci_low: &[f64]) -> Option<f64> {
     first_crossing(levels, pod_ci_low, POD_TARGET)
+}
+
+/// How a [`GridCrossing`] relates to the damage grid it was read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CrossingStatus {
+    /// Two damaged grid levels bracket the first crossing; the value is interpolated between
+    /// them.
+    Interpolated,
+    /// The smallest damaged level already reaches the target: the crossing is at or below
+    /// it, and the grid says no more (left-censored).
+    BelowGrid,
+    /// No level of the grid reaches the target: the crossing is above the largest level
+    /// (right-censored).
+    AboveGrid,
+}
+
+impl CrossingStatus {
+    /// The word written to `summary.parquet` (`d90_status`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Interpolated => "interpolated",
+            Self::BelowGrid => "below_grid",
+            Self::AboveGrid => "above_grid",
+        }
+    }
+}
+
+/// The first crossing of a POD target on a damage grid, honest about censoring: a value
+/// only when two damaged grid levels bracket it, and the bracketing (or bounding) levels
+/// always.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridCrossing {
+    pub status: CrossingStatus,
+    /// The interpolated crossing ([`CrossingStatus::Interpolated`] only).
+    pub value: Option<f64>,
+    /// The largest damaged level known to be below the crossing: the lower bracket, or the
+    /// largest level of an [`CrossingStatus::AboveGrid`] grid; `None` below the grid.
+    pub lower_level: Option<f64>,
+    /// The smallest damaged level known to reach the target: the upper bracket, or the
+    /// smallest level of a [`CrossingStatus::BelowGrid`] grid; `None` above the grid.
+    pub upper_level: Option<f64>,
+}
+
+/// The first damaged level at which `values` reaches `target`, on the damaged levels of a
+/// grid only: levels ≤ 0 (the healthy control, whose POD is the false-alarm rate) are left
+/// out, so nothing is ever interpolated between the control and the first damaged level.
+/// Interpolated linearly between the two damaged levels that bracket the first crossing
+/// (the rule of [`first_crossing`]); [`CrossingStatus::BelowGrid`] when the smallest
+/// damaged level already reaches it, [`CrossingStatus::AboveGrid`] when none does (or the
+/// grid has no damaged level).
+///
+/// # Panics
+/// As [`first_crossing`].
+pub fn crossing_on_damage_grid(levels: &[f64], values: &[f64], target: f64) -> GridCrossing {
+    let damaged = levels.iter().position(|&d| d > 0.0).unwrap_or(levels.len());
+    let (levels, values) = (&levels[damaged..], &values[damaged..]);
+    let Some(value) = first_crossing(levels, values, target) else {
+        return GridCrossing {
+            status: CrossingStatus::AboveGrid,
+            value: None,
+            lower_level: levels.last().copied(),
+            upper_level: None,
+        };
+    };
+    // The first crossing i: values[i − 1] < target ≤ values[i] when i ≥ 1.
+    match values.iter().position(|&p| p >= target) {
+        Some(i) if i > 0 => GridCrossing {
+            status: CrossingStatus::Interpolated,
+            value: Some(value),
+            lower_level: Some(levels[i - 1]),
+            upper_level: Some(levels[i]),
+        },
+        _ => GridCrossing {
+            status: CrossingStatus::BelowGrid,
+            value: None,
+            lower_level: None,
+            upper_level: Some(levels[0]),
+        },
+    }
 }
 
 /// Sample statistics of one scenario's damage indicators (units of the values).
@@ -586,6 +669,44 @@ mod tests {
         // d90/95 on lower bounds: crosses between 0.03 (0.8) and 0.04 (0.92): 0.03 + 0.1/0.12·0.01.
         let got = d90_95(&levels, &[0.0, 0.1, 0.5, 0.8, 0.92]).unwrap();
         close("d90/95", got, 0.03 + 0.1 / 0.12 * 0.01, 1e-12);
+    }
+
+    #[test]
+    fn r13_d90_on_a_damage_grid_is_censored_not_extrapolated_into_the_control() {
+        let levels = [0.0, 0.05, 0.10, 0.15];
+        // quick at 0 % noise: the control at the false-alarm rate, the first damaged level
+        // already at 1. The old rule printed 0 + 0.85/0.95 · 0.05 = 0.0447 (a number the
+        // grid does not support); now: below the grid, bounded by 0.05.
+        let c = crossing_on_damage_grid(&levels, &[0.05, 1.0, 1.0, 1.0], POD_TARGET);
+        assert_eq!(c.status, CrossingStatus::BelowGrid);
+        assert_eq!(
+            (c.value, c.lower_level, c.upper_level),
+            (None, None, Some(0.05))
+        );
+        // Bracketed by two damaged levels: 0.05 + (0.9 − 0.5)/(0.95 − 0.5) · 0.05.
+        let c = crossing_on_damage_grid(&levels, &[0.05, 0.5, 0.95, 1.0], POD_TARGET);
+        assert_eq!(c.status, CrossingStatus::Interpolated);
+        close(
+            "bracketed d90",
+            c.value.unwrap(),
+            0.05 + 0.4 / 0.45 * 0.05,
+            1e-15,
+        );
+        assert_eq!((c.lower_level, c.upper_level), (Some(0.05), Some(0.10)));
+        assert_eq!(c.status.name(), "interpolated");
+        // Never reached: above the grid, bounded below by its largest level.
+        let c = crossing_on_damage_grid(&levels, &[0.05, 0.2, 0.5, 0.89], POD_TARGET);
+        assert_eq!(c.status, CrossingStatus::AboveGrid);
+        assert_eq!(
+            (c.value, c.lower_level, c.upper_level),
+            (None, Some(0.15), None)
+        );
+        // A grid without the control: its first level is the first damaged level.
+        let c = crossing_on_damage_grid(&levels[1..], &[0.95, 1.0, 1.0], POD_TARGET);
+        assert_eq!(c.status, CrossingStatus::BelowGrid);
+        // Only the control: nothing damaged reaches it.
+        let c = crossing_on_damage_grid(&[0.0], &[0.05], POD_TARGET);
+        assert_eq!((c.status, c.lower_level), (CrossingStatus::AboveGrid, None));
     }
 
     #[test]

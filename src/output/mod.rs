@@ -9,6 +9,7 @@ pub mod meta;
 pub mod plot;
 pub mod results;
 pub mod table;
+pub mod units;
 
 pub use table::{Column, Table};
 

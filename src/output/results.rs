@@ -2,21 +2,32 @@
 //! the same key–value metadata (study text and hash, seed, engine version, backend, noise
 //! reference), written atomically into one folder that pyarrow, Polars and DuckDB open as is.
 //!
-//! Files (DESIGN.md §5):
+//! Files:
 //! - `detectability.parquet`: a row per scenario ([`detectability_table`]);
-//! - `summary.parquet`: a row per (noise level, speed, location): `d90`, `d90_95`, NaN where
-//!   the grid never reaches POD 0.9 ([`summary_table`]);
-//! - `realisations.parquet` (optional): DI, argmax, hit, detection per realisation;
+//! - `summary.parquet`: a row per (noise level, speed, location): `d90`, `d90_95` with their
+//!   `*_status` (`interpolated`, `below_grid`, `above_grid`) and bracketing levels; NULL
+//!   where censored ([`summary_table`]);
+//! - `realisations.parquet` (optional): DI, argmax, hit, detection per realisation, with
+//!   its scenario's keys;
 //! - `signals.parquet` (optional): the clean front-bogie signals, long form;
 //! - `scalograms.parquet`: the chosen difference maps, long form.
+//!
+//! Every table starts with a `study` column (the study's name), so a glob over several
+//! results folders needs no file names; damaged elements come as a list (`damage_elements`)
+//! and a flat label (`damage_label`, `22-23`). "Not applicable" is NULL, never NaN or −1
+//! (a healthy row has no localisation; a noise-free map no realisation). Grid values are
+//! written as the study wrote them: fractions rounded to 1e-12 (`0.9 %` is `0.009`, not
+//! `0.009000000000000001`), km/h and positions to 1e-9 (no `1.78e-15 m`). Each field's
+//! unit is in its metadata ([`super::units`]).
 
 use std::path::{Path, PathBuf};
 
 use super::table::{Column, Table};
 use super::{OutputError, meta};
+use crate::detect::GridCrossing;
 use crate::model::mps_to_kmh;
 use crate::study::Study;
-use crate::study::results::{PassFactors, StudyResults};
+use crate::study::results::{PassFactors, StudyResults, SummaryRow};
 use crate::wavelet::pseudo_frequency_hz;
 
 /// The key–value metadata every file of the dataset carries.
@@ -54,6 +65,59 @@ fn elements(v: &[usize]) -> Vec<i64> {
     v.iter().map(|&e| e as i64).collect()
 }
 
+/// The flat label of a set of elements: runs of consecutive numbers as `a-b`, joined by
+/// `+` (`[22, 23]` → `22-23`, `[22, 23, 50]` → `22-23+50`).
+pub fn damage_label(elements: &[usize]) -> String {
+    let mut v = elements.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    let mut runs: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        runs.push(if i == j {
+            v[i].to_string()
+        } else {
+            format!("{}-{}", v[i], v[j])
+        });
+        i = j + 1;
+    }
+    runs.join("+")
+}
+
+/// A fraction as the study wrote it: rounded to 1e-12 (levels given in per cent are divided
+/// by 100, which leaves `0.009000000000000001` for `0.9`).
+fn fraction(v: f64) -> f64 {
+    round_to(v, 1e12)
+}
+
+/// A speed in km/h or a position in m rounded to 1e-9 (a km/h → m/s → km/h round trip, or
+/// a position that is 0 up to rounding, `1.78e-15`).
+fn nano(v: f64) -> f64 {
+    round_to(v, 1e9)
+}
+
+fn round_to(v: f64, per_unit: f64) -> f64 {
+    if v.is_finite() && (v * per_unit).abs() < 9e15 {
+        // +0.0 turns a rounded −0 into 0.
+        (v * per_unit).round() / per_unit + 0.0
+    } else {
+        v
+    }
+}
+
+/// NaN (what the engine computes for "not applicable") as NULL.
+fn opt(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
+fn study_column(study: &Study, n: usize) -> Column {
+    Column::Str(vec![study.name.clone(); n])
+}
+
 /// `detectability.parquet`: one row per scenario.
 pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.scenarios;
@@ -63,8 +127,12 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
     let i = |g: fn(&crate::study::results::ScenarioRow) -> usize| {
         Column::I64(rows.iter().map(|r| g(r) as i64).collect())
     };
+    let o = |g: fn(&crate::study::results::ScenarioRow) -> f64| {
+        Column::OptF64(rows.iter().map(|r| opt(g(r))).collect())
+    };
     let n = rows.len();
     let t = Table::new()
+        .with("study", study_column(study, n))
         .with("scenario", i(|r| r.scenario))
         .with(
             "variability",
@@ -76,16 +144,24 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
         )
         .with("speed_index", i(|r| r.speed_index))
         .with("speed_mps", f(|r| r.speed_mps))
-        .with("speed_kmh", f(|r| mps_to_kmh(r.speed_mps)))
+        .with("speed_kmh", f(|r| nano(mps_to_kmh(r.speed_mps))))
         .with("location_index", i(|r| r.location_index))
         .with(
             "damage_elements",
             Column::ListI64(rows.iter().map(|r| elements(&r.damage_elements)).collect()),
         )
-        .with("damage_x_m", f(|r| r.damage_x_m))
-        .with("damage_level", f(|r| r.damage_level))
+        .with(
+            "damage_label",
+            Column::Str(
+                rows.iter()
+                    .map(|r| damage_label(&r.damage_elements))
+                    .collect(),
+            ),
+        )
+        .with("damage_x_m", f(|r| nano(r.damage_x_m)))
+        .with("damage_level", f(|r| fraction(r.damage_level)))
         .with("noise_index", i(|r| r.noise_index))
-        .with("noise_level", f(|r| r.noise_level))
+        .with("noise_level", f(|r| fraction(r.noise_level)))
         .with(
             "noise_reference",
             Column::Str(vec![study.noise_reference.name().to_string(); n]),
@@ -110,21 +186,21 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
         .with("pod_ci_low", f(|r| r.pod_ci_low))
         .with("pod_ci_high", f(|r| r.pod_ci_high))
         .with("di_mean", f(|r| r.di_mean))
-        .with("di_std", f(|r| r.di_std))
+        .with("di_std", o(|r| r.di_std))
         .with("di_p05", f(|r| r.di_p05))
         .with("di_p50", f(|r| r.di_p50))
         .with("di_p95", f(|r| r.di_p95))
         .with("di_min", f(|r| r.di_min))
         .with("di_max", f(|r| r.di_max))
         .with("di_noise_free", f(|r| r.di_noise_free))
-        .with("noise_free_x_m", f(|r| r.noise_free_x_m))
-        .with("noise_free_scale", f(|r| r.noise_free_scale))
+        .with("noise_free_x_m", o(|r| r.noise_free_x_m))
+        .with("noise_free_scale", o(|r| r.noise_free_scale))
         .with(
             "localisation_tolerance_m",
             Column::F64(vec![study.localisation_tolerance_m; n]),
         )
-        .with("loc_hit_rate", f(|r| r.loc_hit_rate))
-        .with("loc_error_mean_m", f(|r| r.loc_error_mean_m))
+        .with("loc_hit_rate", o(|r| r.loc_hit_rate))
+        .with("loc_error_mean_m", o(|r| r.loc_error_mean_m))
         .with("method", Column::Str(vec![results.method.clone(); n]))
         .with(
             "backend",
@@ -147,7 +223,38 @@ fn noise_window_name(study: &Study) -> &'static str {
 pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.summary;
     let n = rows.len();
+    let crossing = |t: Table, name: &str, g: fn(&SummaryRow) -> &GridCrossing| {
+        t.with(
+            name,
+            Column::OptF64(rows.iter().map(|r| g(r).value).collect()),
+        )
+        .with(
+            &format!("{name}_status"),
+            Column::Str(
+                rows.iter()
+                    .map(|r| g(r).status.name().to_string())
+                    .collect(),
+            ),
+        )
+        .with(
+            &format!("{name}_lower_level"),
+            Column::OptF64(
+                rows.iter()
+                    .map(|r| g(r).lower_level.map(fraction))
+                    .collect(),
+            ),
+        )
+        .with(
+            &format!("{name}_upper_level"),
+            Column::OptF64(
+                rows.iter()
+                    .map(|r| g(r).upper_level.map(fraction))
+                    .collect(),
+            ),
+        )
+    };
     let t = Table::new()
+        .with("study", study_column(study, n))
         .with(
             "variability",
             Column::Str(
@@ -162,7 +269,7 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
         )
         .with(
             "noise_level",
-            Column::F64(rows.iter().map(|r| r.noise_level).collect()),
+            Column::F64(rows.iter().map(|r| fraction(r.noise_level)).collect()),
         )
         .with(
             "noise_reference",
@@ -178,7 +285,7 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
         )
         .with(
             "speed_kmh",
-            Column::F64(rows.iter().map(|r| mps_to_kmh(r.speed_mps)).collect()),
+            Column::F64(rows.iter().map(|r| nano(mps_to_kmh(r.speed_mps))).collect()),
         )
         .with(
             "location_index",
@@ -189,8 +296,16 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
             Column::ListI64(rows.iter().map(|r| elements(&r.damage_elements)).collect()),
         )
         .with(
+            "damage_label",
+            Column::Str(
+                rows.iter()
+                    .map(|r| damage_label(&r.damage_elements))
+                    .collect(),
+            ),
+        )
+        .with(
             "damage_x_m",
-            Column::F64(rows.iter().map(|r| r.damage_x_m).collect()),
+            Column::F64(rows.iter().map(|r| nano(r.damage_x_m)).collect()),
         )
         .with(
             "false_alarm_rate",
@@ -199,26 +314,63 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
         .with(
             "threshold",
             Column::F64(rows.iter().map(|r| r.threshold).collect()),
-        )
-        .with("d90", Column::F64(rows.iter().map(|r| r.d90).collect()))
-        .with(
-            "d90_95",
-            Column::F64(rows.iter().map(|r| r.d90_95).collect()),
-        )
-        .with(
-            "backend",
-            Column::Str(vec![results.backend.name.clone(); n]),
         );
+    let t = crossing(t, "d90", |r| &r.d90);
+    let t = crossing(t, "d90_95", |r| &r.d90_95).with(
+        "backend",
+        Column::Str(vec![results.backend.name.clone(); n]),
+    );
     with_meta(t, &metadata(study, results))
 }
 
 /// `realisations.parquet`: one row per (scenario, realisation).
 pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.realisations;
+    // The scenario's keys beside each realisation, so no analysis starts with a join.
+    let by_index: std::collections::HashMap<usize, &crate::study::results::ScenarioRow> =
+        results.scenarios.iter().map(|s| (s.scenario, s)).collect();
+    let keys: Vec<_> = rows.iter().map(|r| by_index[&r.scenario]).collect();
     let t = Table::new()
+        .with("study", study_column(study, rows.len()))
         .with(
             "scenario",
             Column::I64(rows.iter().map(|r| r.scenario as i64).collect()),
+        )
+        .with(
+            "variability",
+            Column::Str(
+                keys.iter()
+                    .map(|s| results.configurations[s.configuration].clone())
+                    .collect(),
+            ),
+        )
+        .with(
+            "speed_kmh",
+            Column::F64(keys.iter().map(|s| nano(mps_to_kmh(s.speed_mps))).collect()),
+        )
+        .with(
+            "location_index",
+            Column::I64(keys.iter().map(|s| s.location_index as i64).collect()),
+        )
+        .with(
+            "damage_label",
+            Column::Str(
+                keys.iter()
+                    .map(|s| damage_label(&s.damage_elements))
+                    .collect(),
+            ),
+        )
+        .with(
+            "damage_x_m",
+            Column::F64(keys.iter().map(|s| nano(s.damage_x_m)).collect()),
+        )
+        .with(
+            "damage_level",
+            Column::F64(keys.iter().map(|s| fraction(s.damage_level)).collect()),
+        )
+        .with(
+            "noise_level",
+            Column::F64(keys.iter().map(|s| fraction(s.noise_level)).collect()),
         )
         .with(
             "realisation",
@@ -248,7 +400,7 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
         )
         .with(
             "x_hat_m",
-            Column::F64(rows.iter().map(|r| r.x_hat_m).collect()),
+            Column::F64(rows.iter().map(|r| nano(r.x_hat_m)).collect()),
         )
         .with("hit", Column::Bool(rows.iter().map(|r| r.hit).collect()))
         .with(
@@ -258,9 +410,9 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
     // A variability study: the tested pass's drawn factors beside each realisation.
     let t = if rows.iter().any(|r| r.tested.is_some()) {
         let f = |g: fn(&PassFactors) -> f64| {
-            Column::F64(
+            Column::OptF64(
                 rows.iter()
-                    .map(|r| r.tested.as_ref().map_or(f64::NAN, g))
+                    .map(|r| r.tested.as_ref().and_then(|p| opt(g(p))))
                     .collect(),
             )
         };
@@ -324,7 +476,12 @@ pub fn passes_table(study: &Study, results: &StudyResults) -> Table {
             "index",
             Column::I64(rows.iter().map(|r| r.index as i64).collect()),
         );
-    let f = |g: fn(&PassFactors) -> f64| Column::F64(rows.iter().map(|r| g(&r.factors)).collect());
+    let f = |g: fn(&PassFactors) -> f64| {
+        Column::OptF64(rows.iter().map(|r| opt(g(&r.factors))).collect())
+    };
+    let t = Table::new()
+        .with("study", study_column(study, rows.len()))
+        .append(t);
     with_meta(factor_columns(t, &f, ""), &metadata(study, results))
 }
 
@@ -335,20 +492,21 @@ pub fn signals_table(study: &Study, results: &StudyResults) -> Table {
     for s in &results.signals {
         for k in 0..s.time_s.len() {
             pass.push(s.pass as i64);
-            speed.push(mps_to_kmh(s.speed_mps));
-            loc.push(s.location_index.map_or(-1, |l| l as i64));
-            level.push(s.damage_level);
+            speed.push(nano(mps_to_kmh(s.speed_mps)));
+            loc.push(s.location_index.map(|l| l as i64));
+            level.push(fraction(s.damage_level));
             sample.push(k as i64);
             time.push(s.time_s[k]);
-            x.push(s.bogie_x_m[k]);
+            x.push(nano(s.bogie_x_m[k]));
             acc.push(s.acc_mps2[k]);
             on.push(s.window.contains(&k));
         }
     }
     let t = Table::new()
+        .with("study", study_column(study, pass.len()))
         .with("pass", Column::I64(pass))
         .with("speed_kmh", Column::F64(speed))
-        .with("location_index", Column::I64(loc))
+        .with("location_index", Column::OptI64(loc))
         .with("damage_level", Column::F64(level))
         .with("sample", Column::I64(sample))
         .with("time_s", Column::F64(time))
@@ -362,20 +520,22 @@ pub fn signals_table(study: &Study, results: &StudyResults) -> Table {
 pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
     let mut c: [Vec<f64>; 8] = Default::default();
     let (mut loc, mut real, mut scale_index, mut sample) = (vec![], vec![], vec![], vec![]);
+    let mut label = vec![];
     for m in &results.maps {
         let w = m.window.len();
         for (si, &s) in m.scales.iter().enumerate() {
             for j in 0..w {
-                c[0].push(mps_to_kmh(m.speed_mps));
-                c[1].push(m.damage_level);
-                c[2].push(m.noise_level);
+                c[0].push(nano(mps_to_kmh(m.speed_mps)));
+                c[1].push(fraction(m.damage_level));
+                c[2].push(fraction(m.noise_level));
                 c[3].push(s);
                 c[4].push(pseudo_frequency_hz(s, m.dt_s));
                 c[5].push(m.time_s[j]);
-                c[6].push(m.bogie_x_m[j]);
+                c[6].push(nano(m.bogie_x_m[j]));
                 c[7].push(m.values[si * w + j]);
                 loc.push(m.location_index as i64);
-                real.push(m.realisation.map_or(-1, |r| r as i64));
+                real.push(m.realisation.map(|r| r as i64));
+                label.push(damage_label(&m.damage_elements));
                 scale_index.push(si as i64);
                 sample.push((m.window.start + j) as i64);
             }
@@ -383,11 +543,13 @@ pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
     }
     let [speed, level, noise, scale, freq, time, x, diff] = c;
     let t = Table::new()
+        .with("study", study_column(study, loc.len()))
         .with("speed_kmh", Column::F64(speed))
         .with("location_index", Column::I64(loc))
+        .with("damage_label", Column::Str(label))
         .with("damage_level", Column::F64(level))
         .with("noise_level", Column::F64(noise))
-        .with("realisation", Column::I64(real))
+        .with("realisation", Column::OptI64(real))
         .with("scale_index", Column::I64(scale_index))
         .with("scale", Column::F64(scale))
         .with("pseudo_freq_hz", Column::F64(freq))
@@ -470,4 +632,27 @@ pub fn write_dataset(
     let manifest = super::manifest::write_manifest(dir, study, results, &files, threads)?;
     files.push(manifest);
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn r13_damage_labels_are_runs_of_consecutive_elements() {
+        assert_eq!(damage_label(&[22, 23]), "22-23");
+        assert_eq!(damage_label(&[23, 22, 50, 51, 60]), "22-23+50-51+60");
+        assert_eq!(damage_label(&[7]), "7");
+    }
+
+    #[test]
+    fn r13_grid_values_are_written_as_the_study_wrote_them() {
+        // 0.9 % given in per cent: 0.9 / 100 is 0.009000000000000001 in f64.
+        assert_ne!(0.9 / 100.0, 0.009);
+        assert_eq!(fraction(0.9 / 100.0), 0.009);
+        assert_eq!(nano(mps_to_kmh(crate::model::kmh_to_mps(120.0))), 120.0);
+        assert_eq!(nano(1.78e-15).to_bits(), 0.0f64.to_bits());
+        assert_eq!(nano(-1.78e-15).to_bits(), 0.0f64.to_bits());
+        assert!(fraction(f64::NAN).is_nan());
+    }
 }

@@ -1,5 +1,8 @@
 //! A small columnar table and its writers: Parquet (snappy, with key–value metadata) and
-//! CSV. Files are written to a temporary file in the destination folder and renamed into
+//! CSV, and the Parquet reader `driveby export` converts them back with. Nullable columns
+//! ([`Column::OptF64`], [`Column::OptI64`]) hold "not applicable" as a real NULL (an empty
+//! CSV cell), never NaN or −1; every field carries its unit in its metadata
+//! ([`super::units`]). Files are written to a temporary file in the destination folder and renamed into
 //! place, so an interrupted run never leaves a partial file that looks complete.
 
 use std::io::Write;
@@ -7,7 +10,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::builder::{Int64Builder, ListBuilder};
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, Int64Type};
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
+};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
@@ -25,6 +32,10 @@ pub enum Column {
     Str(Vec<String>),
     /// A list of integers per row (Parquet `list<int64>`; CSV: `22;23`).
     ListI64(Vec<Vec<i64>>),
+    /// Nullable floats: `None` is NULL ("not applicable"), not NaN.
+    OptF64(Vec<Option<f64>>),
+    /// Nullable integers: `None` is NULL, not a −1 sentinel.
+    OptI64(Vec<Option<i64>>),
 }
 
 impl Column {
@@ -35,7 +46,14 @@ impl Column {
             Self::Bool(v) => v.len(),
             Self::Str(v) => v.len(),
             Self::ListI64(v) => v.len(),
+            Self::OptF64(v) => v.len(),
+            Self::OptI64(v) => v.len(),
         }
+    }
+
+    /// Whether the column may hold NULLs (its Parquet field is nullable).
+    pub fn is_nullable(&self) -> bool {
+        matches!(self, Self::OptF64(_) | Self::OptI64(_))
     }
 
     pub fn is_empty(&self) -> bool {
@@ -44,8 +62,8 @@ impl Column {
 
     fn data_type(&self) -> DataType {
         match self {
-            Self::F64(_) => DataType::Float64,
-            Self::I64(_) => DataType::Int64,
+            Self::F64(_) | Self::OptF64(_) => DataType::Float64,
+            Self::I64(_) | Self::OptI64(_) => DataType::Int64,
             Self::Bool(_) => DataType::Boolean,
             Self::Str(_) => DataType::Utf8,
             Self::ListI64(_) => DataType::List(Arc::new(Field::new("item", DataType::Int64, true))),
@@ -66,7 +84,82 @@ impl Column {
                 }
                 Arc::new(b.finish())
             }
+            Self::OptF64(v) => Arc::new(Float64Array::from(v.clone())),
+            Self::OptI64(v) => Arc::new(Int64Array::from(v.clone())),
         }
+    }
+
+    /// The column of an Arrow array (the types [`Column`] writes), or `None` for another
+    /// type. A nullable array without NULLs reads as the plain variant.
+    fn from_array(a: &dyn Array) -> Option<Self> {
+        let nulls = a.null_count() > 0;
+        Some(match a.data_type() {
+            DataType::Float64 => {
+                let v = a.as_primitive::<Float64Type>();
+                if nulls {
+                    Self::OptF64(v.iter().collect())
+                } else {
+                    Self::F64(v.values().to_vec())
+                }
+            }
+            DataType::Int64 => {
+                let v = a.as_primitive::<Int64Type>();
+                if nulls {
+                    Self::OptI64(v.iter().collect())
+                } else {
+                    Self::I64(v.values().to_vec())
+                }
+            }
+            DataType::Boolean if !nulls => {
+                Self::Bool(a.as_boolean().iter().map(|b| b.unwrap_or(false)).collect())
+            }
+            DataType::Utf8 if !nulls => Self::Str(
+                a.as_string::<i32>()
+                    .iter()
+                    .map(|s| s.unwrap_or("").to_string())
+                    .collect(),
+            ),
+            DataType::List(f) if !nulls && f.data_type() == &DataType::Int64 => {
+                let l = a.as_list::<i32>();
+                Self::ListI64(
+                    (0..l.len())
+                        .map(|i| l.value(i).as_primitive::<Int64Type>().values().to_vec())
+                        .collect(),
+                )
+            }
+            _ => return None,
+        })
+    }
+
+    /// Appends `other` (same variant) to this column.
+    fn extend(&mut self, other: Self) -> bool {
+        match (self, other) {
+            (Self::F64(a), Self::F64(b)) => a.extend(b),
+            (Self::I64(a), Self::I64(b)) => a.extend(b),
+            (Self::Bool(a), Self::Bool(b)) => a.extend(b),
+            (Self::Str(a), Self::Str(b)) => a.extend(b),
+            (Self::ListI64(a), Self::ListI64(b)) => a.extend(b),
+            (Self::OptF64(a), Self::OptF64(b)) => a.extend(b),
+            (Self::OptI64(a), Self::OptI64(b)) => a.extend(b),
+            (Self::OptF64(a), Self::F64(b)) => a.extend(b.into_iter().map(Some)),
+            (Self::OptI64(a), Self::I64(b)) => a.extend(b.into_iter().map(Some)),
+            (a @ Self::F64(_), b @ Self::OptF64(_)) => {
+                let Self::F64(v) = std::mem::replace(a, Self::OptF64(vec![])) else {
+                    unreachable!()
+                };
+                *a = Self::OptF64(v.into_iter().map(Some).collect());
+                return a.extend(b);
+            }
+            (a @ Self::I64(_), b @ Self::OptI64(_)) => {
+                let Self::I64(v) = std::mem::replace(a, Self::OptI64(vec![])) else {
+                    unreachable!()
+                };
+                *a = Self::OptI64(v.into_iter().map(Some).collect());
+                return a.extend(b);
+            }
+            _ => return false,
+        }
+        true
     }
 
     fn csv_cell(&self, row: usize) -> String {
@@ -80,6 +173,8 @@ impl Column {
                 .map(|x| x.to_string())
                 .collect::<Vec<_>>()
                 .join(";"),
+            Self::OptF64(v) => v[row].map_or_else(String::new, |x| format!("{x:e}")),
+            Self::OptI64(v) => v[row].map_or_else(String::new, |x| x.to_string()),
         }
     }
 }
@@ -102,6 +197,12 @@ impl Table {
         self
     }
 
+    /// Appends the columns of `other` (builder style; its metadata is dropped).
+    pub fn append(mut self, other: Table) -> Self {
+        self.columns.extend(other.columns);
+        self
+    }
+
     /// Appends a key–value metadata entry (builder style).
     pub fn meta(mut self, key: &str, value: impl Into<String>) -> Self {
         self.metadata.push((key.to_string(), value.into()));
@@ -113,14 +214,80 @@ impl Table {
         self.columns.first().map_or(0, |(_, c)| c.len())
     }
 
-    /// The Arrow schema (field order = column order; nullable = false except list items).
+    /// The Arrow schema (field order = column order; nullable for the `Opt` columns and list
+    /// items), each field with its unit ([`super::units::unit_of`]) in its metadata.
     pub fn schema(&self) -> Schema {
         let fields: Vec<Field> = self
             .columns
             .iter()
-            .map(|(n, c)| Field::new(n, c.data_type(), false))
+            .map(|(n, c)| {
+                let f = Field::new(n, c.data_type(), c.is_nullable());
+                match super::units::unit_of(n) {
+                    Some(u) => f.with_metadata(std::collections::HashMap::from([(
+                        super::units::UNIT_KEY.to_string(),
+                        u.to_string(),
+                    )])),
+                    None => f,
+                }
+            })
             .collect();
         Schema::new(fields)
+    }
+
+    /// The column called `name`.
+    pub fn column(&self, name: &str) -> Option<&Column> {
+        self.columns.iter().find(|(n, _)| n == name).map(|(_, c)| c)
+    }
+
+    /// Reads a Parquet file driveby wrote (any of the column types of [`Column`]) with its
+    /// key–value metadata.
+    ///
+    /// # Errors
+    /// An unreadable file, or a column of a type [`Column`] cannot hold.
+    pub fn read_parquet(path: &Path) -> Result<Self, OutputError> {
+        let format = |message: String| OutputError::Format {
+            path: path.to_path_buf(),
+            message,
+        };
+        let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+            .map_err(|e| format(e.to_string()))?;
+        let metadata = b
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .map(|kv| {
+                kv.iter()
+                    .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let schema = b.schema().clone();
+        let mut columns: Vec<(String, Column)> = Vec::new();
+        for batch in b.build().map_err(|e| format(e.to_string()))? {
+            let batch = batch.map_err(|e| format(e.to_string()))?;
+            for (i, f) in schema.fields().iter().enumerate() {
+                let c = Column::from_array(batch.column(i).as_ref()).ok_or_else(|| {
+                    format(format!(
+                        "column {} has type {} (not one driveby writes)",
+                        f.name(),
+                        f.data_type()
+                    ))
+                })?;
+                match columns.get_mut(i) {
+                    Some((_, have)) => {
+                        if !have.extend(c) {
+                            return Err(format(format!("column {} changes type", f.name())));
+                        }
+                    }
+                    None => columns.push((f.name().clone(), c)),
+                }
+            }
+        }
+        Ok(Self { columns, metadata })
     }
 
     /// The table as one Arrow record batch.
@@ -304,6 +471,36 @@ mod tests {
             .map(|rec| rec.unwrap().iter().map(String::from).collect())
             .collect();
         assert_eq!(rows, [["a, b", "true"], ["say \"hi\"", "false"]]);
+    }
+
+    #[test]
+    fn r13_nullable_columns_are_null_with_units_and_read_back() {
+        let t = Table::new()
+            .with("loc_hit_rate", Column::OptF64(vec![None, Some(0.5)]))
+            .with("realisation", Column::OptI64(vec![Some(3), None]))
+            .with("damage_x_m", Column::F64(vec![1.0, 2.0]));
+        let mut buf = Vec::new();
+        t.write_parquet_to(&mut buf).unwrap();
+        let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(buf)).unwrap();
+        let schema = b.schema().clone();
+        let unit = |i: usize| schema.field(i).metadata().get("unit").cloned();
+        assert_eq!(unit(0).as_deref(), Some("1"));
+        assert_eq!(unit(2).as_deref(), Some("m"));
+        assert!(schema.field(0).is_nullable() && !schema.field(2).is_nullable());
+        let batch = b.build().unwrap().next().unwrap().unwrap();
+        assert!(batch.column(0).is_null(0) && batch.column(0).is_valid(1));
+        assert!(batch.column(1).is_null(1));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.parquet");
+        t.write(&p).unwrap();
+        let back = Table::read_parquet(&p).unwrap();
+        assert_eq!(back.columns, t.columns);
+        let mut csv = Vec::new();
+        t.write_csv_to(&mut csv).unwrap();
+        assert_eq!(
+            String::from_utf8(csv).unwrap(),
+            "loc_hit_rate,realisation,damage_x_m\n,3,1e0\n5e-1,,2e0\n"
+        );
     }
 
     #[test]

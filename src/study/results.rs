@@ -5,6 +5,8 @@
 
 use std::ops::Range;
 
+use crate::detect::GridCrossing;
+
 /// One scenario of the grid (speed × location × damage level × noise level) and its
 /// detectability statistics (DESIGN.md §4).
 #[derive(Debug, Clone, PartialEq)]
@@ -68,12 +70,12 @@ pub struct SummaryRow {
     pub damage_x_m: f64,
     /// τ(ε) at this speed.
     pub threshold: f64,
-    /// Smallest damage level with POD ≥ 0.9 (linear interpolation between grid levels);
-    /// NaN when no level of the grid reaches it.
-    pub d90: f64,
-    /// The same with the lower 95 % Clopper–Pearson bound in place of the POD (a90/95);
-    /// NaN when not reached.
-    pub d90_95: f64,
+    /// Smallest damage level with POD ≥ 0.9, on the damaged levels of the grid: interpolated
+    /// between two of them, or censored below / above the grid
+    /// ([`crate::detect::crossing_on_damage_grid`]).
+    pub d90: GridCrossing,
+    /// The same with the lower 95 % Clopper–Pearson bound in place of the POD (a90/95).
+    pub d90_95: GridCrossing,
 }
 
 /// One Monte Carlo realisation of one scenario.

@@ -8,12 +8,13 @@
 //! estimate x̂ = front bogie position at t*, a hit when |x̂ − x_c| ≤ tolerance (x_c the damage
 //! centre), hit rate and mean |x̂ − x_c| over all realisations ([`Localisation`]; NaN for the
 //! level-0 control, which has no damage to locate; its POD is the realised false-alarm rate).
-//! Per (noise level, speed, location): d90 and d90/95 over the damage levels ([`d90`],
-//! [`d90_95`]).
+//! Per (noise level, speed, location): d90 and d90/95 over the damaged levels
+//! ([`crossing_on_damage_grid`]: interpolated between two damaged levels, or censored below
+//! or above the grid; never bracketed by the healthy control).
 
 use super::passes::{Case, SpeedSetup};
 use crate::detect::indicator::{Localisation, damage_centre_m, is_hit, locate};
-use crate::detect::stats::{Pod, d90, d90_95, is_detected, summarize};
+use crate::detect::stats::{POD_TARGET, Pod, crossing_on_damage_grid, is_detected, summarize};
 use crate::solver::PassRecord;
 use crate::study::Study;
 use crate::study::grid::Scenario;
@@ -176,8 +177,8 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
                     damage_elements: loc.elements.clone(),
                     damage_x_m: rs.first().map_or(f64::NAN, |r| r.damage_x_m),
                     threshold: rs.first().map_or(f64::NAN, |r| r.threshold),
-                    d90: d90(&levels, &pods).unwrap_or(f64::NAN),
-                    d90_95: d90_95(&levels, &lows).unwrap_or(f64::NAN),
+                    d90: crossing_on_damage_grid(&levels, &pods, POD_TARGET),
+                    d90_95: crossing_on_damage_grid(&levels, &lows, POD_TARGET),
                 });
             }
         }
