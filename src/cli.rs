@@ -33,6 +33,28 @@ pub enum Command {
     Detect(DetectArgs),
     /// List the GPU adapters found and which one `--backend auto` picks.
     Devices,
+    /// Convert every Parquet table of a results folder to CSV or MATLAB (.mat, Level 5).
+    Export(ExportArgs),
+}
+
+/// The flat-file format of `driveby export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExportFormat {
+    /// One `.csv` per table (NULL is an empty cell; units in `units.csv`).
+    Csv,
+    /// One MATLAB Level 5 `.mat` per table: structs `data`, `units`, `metadata`.
+    Mat,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A results folder (of `driveby run`, `detect`, or any folder of driveby Parquet files).
+    pub dir: PathBuf,
+    #[arg(long, value_enum)]
+    pub format: ExportFormat,
+    /// Where the files go (default: the results folder itself).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Which CWT backend runs.
@@ -162,8 +184,9 @@ pub struct CwtArgs {
     pub scale_count: Option<usize>,
     #[arg(long, value_enum, default_value_t = DiscretisationArg::Sampled)]
     pub discretisation: DiscretisationArg,
-    /// `pywt` precision (2^P points of the integrated wavelet), in 4..=20.
-    #[arg(long, default_value_t = 10, value_parser = pywt_precision())]
+    /// `pywt` precision (2^P points of the integrated wavelet), in 4..=20; 12 is PyWavelets
+    /// ≥ 1.9's default, 10 that of PyWavelets ≤ 1.8 and MATLAB's classic `cwt`.
+    #[arg(long, default_value_t = driveby::study::validate::DEFAULT_PRECISION, value_parser = pywt_precision())]
     pub precision: u32,
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,

@@ -188,10 +188,9 @@ fn parquet_round_trip_pywt_f32_with_dt_argument() {
         .args([
             "--scales-list",
             "10,25.5,50",
+            // No --precision: the default is PyWavelets' current 12.
             "--discretisation",
             "pywt",
-            "--precision",
-            "12",
         ])
         .args([
             "--backend",

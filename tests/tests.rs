@@ -3,6 +3,7 @@
 mod cli_cwt;
 mod cli_detect;
 mod cli_devices;
+mod cli_export;
 mod cli_simulate;
 mod common;
 #[cfg(feature = "gpu")]

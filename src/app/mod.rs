@@ -4,6 +4,7 @@
 mod cwt;
 mod detect;
 mod devices;
+mod export;
 mod modes;
 mod run;
 mod simulate;
@@ -39,6 +40,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Cwt(a) => cwt::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Devices => devices::run(),
+        Command::Export(a) => export::run(a),
     }
 }
 

@@ -3,8 +3,10 @@
 //! reads the data files driveby takes in) the only module that touches arrow and parquet;
 //! the only one that touches plotters.
 pub mod detection;
+pub mod export;
 pub mod journal;
 pub mod manifest;
+pub mod mat;
 pub mod meta;
 pub mod plot;
 pub mod results;

@@ -68,8 +68,10 @@ pub const DEFAULT_NOISE_LEVELS: [f64; 6] = [0.0, 0.005, 0.01, 0.02, 0.03, 0.05];
 pub const DEFAULT_DAMAGE_RANGE: (f64, f64, f64) = (0.0, 0.30, 0.01);
 /// CWT scales (Bowe et al. 2015, §3: integer scales 10 to 50).
 pub const DEFAULT_SCALES: (f64, f64, f64) = (10.0, 50.0, 1.0);
-/// PyWavelets' integration precision 2^10 (= MATLAB classic `cwt`; CWT_CONVENTIONS.md).
-pub const DEFAULT_PRECISION: u32 = 10;
+/// PyWavelets' integration precision: 2^12 points, the default of `pywt.cwt` since
+/// PyWavelets 1.9 (its `precision` keyword; 1.8 and older fixed 10, as MATLAB's classic
+/// `cwt` does; docs/WAVELET.md).
+pub const DEFAULT_PRECISION: u32 = 12;
 /// The noise-free scalograms written by default (Bowe et al. 2015, Figures 5 and 6).
 pub const DEFAULT_SCALOGRAM_LEVELS: [f64; 2] = [0.10, 0.20];
 
@@ -1299,6 +1301,15 @@ mod tests {
         written.source_path = default.source_path.clone();
         written.source_text = default.source_text.clone();
         assert_eq!(written, default);
+    }
+
+    #[test]
+    fn r13_pywt_precision_defaults_to_current_pywavelets_12_and_stays_settable() {
+        // PyWavelets 1.9: `pywt.cwt(..., precision=12)` by default.
+        let s = study("[wavelet]\ndiscretisation = \"pywt\"\n");
+        assert_eq!(s.discretisation, Discretisation::Pywt { precision: 12 });
+        let s = study("[wavelet]\ndiscretisation = \"pywt\"\nprecision = 10\n");
+        assert_eq!(s.discretisation, Discretisation::Pywt { precision: 10 });
     }
 
     #[test]
