@@ -887,3 +887,28 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
     assert!(speeds.windows(2).any(|w| w[0] != w[1]), "speeds {speeds:?}");
     assert!(a.scenarios[0].threshold > 0.0);
 }
+
+#[test]
+fn r13_auto_runs_log_no_xdg_error_and_print_progress_lines_off_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = toml("[0.0, 0.1]", "[0.0, 0.01]", 70, 70, "").replace("\"cpu\"", "\"auto\"");
+    let path = dir.path().join("auto.toml");
+    std::fs::write(&path, &src).unwrap();
+    let o = driveby()
+        .args(["run", path.to_str().unwrap(), "--out"])
+        .arg(dir.path().join("out"))
+        .args(["--threads", "1"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env("DRIVEBY_PROGRESS_INTERVAL_S", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    // stderr is a pipe here: progress comes as lines with done/total and an ETA.
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("monte carlo: 64/") && l.contains("eta")),
+        "{err}"
+    );
+}

@@ -2,9 +2,11 @@
 //!
 //! Loads and validates the study (nothing is written when it is invalid), builds a rayon pool
 //! of `--threads` workers and runs everything inside it, selects the CWT backend (printing
-//! the reason), runs the Monte Carlo engine with a progress bar on a terminal (one log line
-//! per phase otherwise, nothing with `--quiet`), then writes the dataset, the plots and the
-//! manifest into DIR (default `results/<study name>`).
+//! the reason), runs the Monte Carlo engine with a progress bar on a terminal (otherwise, as
+//! in a Slurm log, a line per phase and a `done/total` line with the ETA every
+//! [`LINE_INTERVAL_S`] seconds — `DRIVEBY_PROGRESS_INTERVAL_S` overrides it; nothing with
+//! `--quiet`), then writes the dataset, the plots and the manifest into DIR (default
+//! `results/<study name>`).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -29,13 +31,70 @@ enum Mode {
     Quiet,
 }
 
+/// Seconds between two progress lines when stderr is not a terminal.
+const LINE_INTERVAL_S: f64 = 5.0;
+
 struct Reporter {
     mode: Mode,
     bar: Mutex<Option<ProgressBar>>,
+    lines: Mutex<Option<LineProgress>>,
+    interval_s: f64,
+}
+
+/// Progress of one phase as log lines: `phase: done/total (p %), elapsed, eta`.
+struct LineProgress {
+    phase: String,
+    total: u64,
+    done: u64,
+    start: Instant,
+    last: Instant,
+}
+
+impl LineProgress {
+    fn new(phase: &str, total: u64, now: Instant) -> Self {
+        Self {
+            phase: phase.to_string(),
+            total,
+            done: 0,
+            start: now,
+            last: now,
+        }
+    }
+
+    /// Counts `n` more units; the line to print when `interval_s` has passed since the last.
+    fn advance(&mut self, n: u64, now: Instant, interval_s: f64) -> Option<String> {
+        self.done += n;
+        if now.duration_since(self.last).as_secs_f64() < interval_s || self.done >= self.total {
+            return None;
+        }
+        self.last = now;
+        Some(self.line(now.duration_since(self.start).as_secs_f64()))
+    }
+
+    fn line(&self, elapsed_s: f64) -> String {
+        let frac = self.done as f64 / self.total.max(1) as f64;
+        let eta = if self.done > 0 {
+            format!("{:.0} s", elapsed_s * (1.0 - frac) / frac)
+        } else {
+            "unknown".to_string()
+        };
+        format!(
+            "{}: {}/{} ({:.1} %), {:.0} s elapsed, eta {eta}",
+            self.phase,
+            self.done,
+            self.total,
+            100.0 * frac,
+            elapsed_s
+        )
+    }
 }
 
 impl Progress for Reporter {
     fn begin(&self, phase: &str, total: u64) {
+        if self.mode == Mode::Lines {
+            *self.lines.lock().unwrap_or_else(|e| e.into_inner()) =
+                Some(LineProgress::new(phase, total, Instant::now()));
+        }
         if self.mode != Mode::Bar {
             return;
         }
@@ -50,6 +109,16 @@ impl Progress for Reporter {
     }
 
     fn advance(&self, n: u64) {
+        if self.mode == Mode::Lines {
+            let mut lines = self.lines.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(line) = lines
+                .as_mut()
+                .and_then(|l| l.advance(n, Instant::now(), self.interval_s))
+            {
+                eprintln!("{line}");
+            }
+            return;
+        }
         if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
             b.inc(n);
         }
@@ -99,6 +168,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         let reporter = Reporter {
             mode,
             bar: Mutex::new(None),
+            lines: Mutex::new(None),
+            interval_s: std::env::var("DRIVEBY_PROGRESS_INTERVAL_S")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .unwrap_or(LINE_INTERVAL_S),
         };
         let info = driveby::study::run::backend_info(&*selection.backend, &selection.reason);
         let options = RunOptions::default();
@@ -152,4 +227,26 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         }
         Ok(ExitCode::SUCCESS)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn r13_progress_lines_come_every_interval_with_done_total_and_eta() {
+        let t0 = Instant::now();
+        let mut p = LineProgress::new("monte carlo", 400, t0);
+        assert_eq!(p.advance(50, t0 + Duration::from_secs(2), 5.0), None);
+        // 100 of 400 after 10 s: 30 s to go.
+        let line = p.advance(50, t0 + Duration::from_secs(10), 5.0).unwrap();
+        assert_eq!(
+            line,
+            "monte carlo: 100/400 (25.0 %), 10 s elapsed, eta 30 s"
+        );
+        assert_eq!(p.advance(10, t0 + Duration::from_secs(12), 5.0), None);
+        // The last unit prints nothing: the phase's end line follows.
+        assert_eq!(p.advance(290, t0 + Duration::from_secs(60), 5.0), None);
+    }
 }
