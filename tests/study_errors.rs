@@ -238,3 +238,132 @@ fn cli_validate_names_a_missing_file() {
         "{stderr}"
     );
 }
+
+/// Issue 13: inputs that would run for hours or exhaust memory (each passed `validate` and
+/// then panicked, aborted or grew without bound) are refused by `validate` and by `run`
+/// alike, at once, naming the field, the estimate and the limit; nothing is written.
+#[test]
+fn r13_runaway_studies_are_refused_before_any_work_by_validate_and_run() {
+    let levels: String = (0..3_000_000)
+        .map(|i| format!("{}", i as f64 * 1e-7))
+        .collect::<Vec<_>>()
+        .join(",");
+    let cases: Vec<(String, &str)> = vec![
+        (
+            "realisations = 1000000000000".into(),
+            "2:16: realisations: the study needs about",
+        ),
+        (
+            "realisations = 9223372036854775807".into(),
+            "realisations: the study needs about",
+        ),
+        (
+            "speeds_kmh = [1e-6]".into(),
+            "speeds_kmh: the study needs about 5.28e12 time steps",
+        ),
+        (
+            "[simulation]\ndt_s = 1e-9".into(),
+            "simulation.dt_s: the study needs about",
+        ),
+        (
+            "[bridge]\nelements = 10000000".into(),
+            "exceed the limit of 100000",
+        ),
+        (
+            "[wavelet]\nscales = { log_start = 10, log_end = 50, count = 1000000000 }".into(),
+            "wavelet.scales.count: at most 100000 scales",
+        ),
+        (
+            "baseline_passes = 1000000000".into(),
+            "baseline_passes: the baselines need about",
+        ),
+        (
+            format!("[damage]\nlevels = [{levels}]"),
+            "GB of memory (the limit is 16 GB",
+        ),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (i, (body, needle)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("runaway{i}.toml"));
+        std::fs::write(&path, format!("name = \"r{i}\"\n{body}\n")).unwrap();
+        let out = dir.path().join(format!("out{i}"));
+        for cmd in ["validate", "run"] {
+            let t = std::time::Instant::now();
+            let mut c = driveby();
+            c.arg(cmd).arg(&path);
+            if cmd == "run" {
+                c.arg("--out").arg(&out);
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{cmd} case {i}: {err}");
+            assert!(err.contains(needle), "{cmd} case {i}: {err}");
+            assert!(
+                err.contains("limit") || err.contains("at most"),
+                "{cmd} case {i}: {err}"
+            );
+            assert!(t.elapsed().as_secs_f64() < 10.0, "{cmd} case {i} took long");
+            assert!(!out.exists(), "{cmd} case {i} wrote {}", out.display());
+        }
+    }
+}
+
+#[test]
+fn r13_limits_are_explicit_and_can_be_raised_or_lowered() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("l.toml");
+    let run = |body: &str| {
+        std::fs::write(&path, body).unwrap();
+        driveby().arg("validate").arg(&path).output().unwrap()
+    };
+    // A slow speed over the default limit, accepted once the limits are raised.
+    let slow = "speeds_kmh = [0.001]\nbaseline_passes = 1\n";
+    assert_eq!(run(slow).status.code(), Some(1));
+    let raised = format!(
+        "{slow}[limits]\nmax_time_steps = 1e12\nmax_memory_gb = 1e4\nmax_noise_samples = 1e13\n"
+    );
+    let o = run(&raised);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The shipped quick study, refused under a lowered limit with the estimate.
+    let quick = std::fs::read_to_string(data("../../studies/quick.toml")).unwrap();
+    let o = run(&format!("{quick}\n[limits]\nmax_time_steps = 10\n"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("time steps of the solver (the limit is 1.0e1"),
+        "{err}"
+    );
+}
+
+/// Issue 13: above ~180 km/h the default 60 m margin after the bridge is too short; it is
+/// sized from the speed and the train, so `validate` and `run` agree (`run` used to fail
+/// with `track.margin_after_m = 60 m is too short … need at least 71.115 m`).
+#[test]
+fn r13_validate_and_run_agree_above_180_kmh() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fast.toml");
+    std::fs::write(
+        &path,
+        "name = \"fast\"\nspeeds_kmh = [250]\nrealisations = 20\nnull_pairs = 20\n\
+         [damage]\nlevels = [0.0, 0.2]\n[noise]\nlevels = [0.0]\n\
+         [wavelet]\nbackend = \"cpu\"\n[outputs]\nplots = false\nscalograms = []\n",
+    )
+    .unwrap();
+    let v = driveby().arg("validate").arg(&path).output().unwrap();
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    let r = driveby()
+        .arg("run")
+        .arg(&path)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // A margin the user fixes too short is refused by validate itself, with the need.
+    std::fs::write(&path, "speeds_kmh = [250]\n[track]\nmargin_after_m = 60\n").unwrap();
+    let v = driveby().arg("validate").arg(&path).output().unwrap();
+    let err = String::from_utf8_lossy(&v.stderr);
+    assert_eq!(v.status.code(), Some(1), "{err}");
+    assert!(err.contains("track.margin_after_m: is too short"), "{err}");
+}

@@ -21,6 +21,7 @@ pub mod damage;
 pub mod diag;
 pub mod fields;
 pub mod grid;
+pub mod limits;
 pub mod model_spec;
 pub mod results;
 pub mod run;

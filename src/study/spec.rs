@@ -54,6 +54,8 @@ pub struct RawStudy {
     /// Robustness studies (`study::variability`).
     pub variability: Option<Spanned<super::variability::RawVariability>>,
     pub analysis: Option<Spanned<super::variability::RawAnalysis>>,
+    /// Explicit raises of the resource limits (`study::limits`).
+    pub limits: Option<Spanned<super::limits::RawLimits>>,
     // The model sections share the model-file schema and are read by its tables
     // (`study::model_spec::read_study_sections`), not here.
     pub vehicle: Option<serde::de::IgnoredAny>,

@@ -605,6 +605,10 @@ impl Study {
                 variability: variability?,
             })
         })();
+        // Refused before any work when it would run for hours or exhaust memory.
+        if let Some(s) = &study {
+            super::limits::check(s, &raw, written, &mut c.d);
+        }
         // Report in the order of the file (problems without a location first).
         let mut problems = model_problems.into_problems();
         problems.extend(c.d.into_problems());
@@ -1090,7 +1094,16 @@ fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option
         }
     };
     let count = |c: &mut Checker<'_>, s: &Spanned<i64>| -> Option<usize> {
-        if *s.get_ref() >= 1 {
+        if *s.get_ref() > MAX_RANGE_VALUES as i64 {
+            // Refused before the scales are built (1e9 of them took 25 s and 7.8 GB).
+            c.at(
+                s,
+                &format!("{field}.count"),
+                &format!("at most {MAX_RANGE_VALUES} scales"),
+                s.get_ref(),
+            );
+            None
+        } else if *s.get_ref() >= 1 {
             Some(*s.get_ref() as usize)
         } else {
             c.at(
@@ -1114,11 +1127,19 @@ fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option
                 Some(s) => positive(c, s, "step"),
                 None => Some(1.0),
             };
-            Some(ScaleSpec::Range {
-                start: start?,
-                end: end?,
-                step: step?,
-            })
+            let (start, end, step) = (start?, end?, step?);
+            let n = (end - start) / step + 1.0;
+            if n > MAX_RANGE_VALUES as f64 {
+                let s = t.step.as_ref().or(t.end.as_ref())?;
+                c.at(
+                    s,
+                    &format!("{field}.step"),
+                    &format!("gives {n:.0} scales (at most {MAX_RANGE_VALUES})"),
+                    c.written(s),
+                );
+                return None;
+            }
+            Some(ScaleSpec::Range { start, end, step })
         }
         ["log_start", "log_end", "count"] => {
             let start = positive(c, t.log_start.as_ref()?, "log_start");
