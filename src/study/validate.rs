@@ -134,10 +134,13 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
         None => (0, 0, None),
     };
     let msg = err.message().trim();
-    let rule = match field {
+    let mut rule = match field {
         Some(f) => format!("{f}: {msg}"),
         None => msg.to_string(),
     };
+    if let Some(hint) = did_you_mean(msg) {
+        rule = format!("{rule} (did you mean `{hint}`?)");
+    }
     StudyErrors {
         problems: vec![Problem {
             path: path.to_path_buf(),
@@ -148,6 +151,37 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
             got: String::new(),
         }],
     }
+}
+
+/// The study's spelling of an unknown field written the American way or as a near miss
+/// (`realizations` → `realisations`): the expected name in serde's list closest to it by edit
+/// distance, when within 2 edits or an s/z spelling apart.
+fn did_you_mean(msg: &str) -> Option<String> {
+    let unknown = msg.strip_prefix("unknown field `")?.split('`').next()?;
+    let expected = msg.split_once("expected one of ")?.1;
+    let names = expected.split(", ").map(|n| n.trim_matches('`'));
+    let british = unknown.replace("iz", "is").replace("yz", "ys");
+    names
+        .map(|n| (edit_distance(&british, n), n))
+        .filter(|&(d, _)| d <= 2)
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, n)| n.to_string())
+}
+
+/// Levenshtein distance (bytes; field names are ASCII).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b = b.as_bytes();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.bytes().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 /// The dotted path (`wavelet.scales.start`, `speeds_kmh[2]`) of the innermost key or value
@@ -1322,6 +1356,20 @@ mod tests {
         written.source_path = default.source_path.clone();
         written.source_text = default.source_text.clone();
         assert_eq!(written, default);
+    }
+
+    #[test]
+    fn r13_an_american_or_mistyped_field_gets_a_did_you_mean() {
+        let p = problems("realizations = 10\n");
+        assert!(
+            p[0].contains("unknown field `realizations`")
+                && p[0].ends_with("(did you mean `realisations`?)"),
+            "{p:?}"
+        );
+        let p = problems("[outputs]\nplot = true\n");
+        assert!(p[0].contains("(did you mean `plots`?)"), "{p:?}");
+        let p = problems("frobnicate = 1\n");
+        assert!(!p[0].contains("did you mean"), "{p:?}");
     }
 
     #[test]
