@@ -289,10 +289,35 @@ fn zero_or_sci(v: &f64) -> String {
     }
 }
 
-/// Distinct colours for series (plotters' palette).
+/// Distinct colours for series, safe for colour-blind readers: the Okabe–Ito palette (Okabe &
+/// Ito 2008, *Color Universal Design*), black last, then plotters' palette.
 fn series_colour(k: usize) -> RGBColor {
-    let c = Palette99::pick(k).to_rgba();
-    RGBColor(c.0, c.1, c.2)
+    const OKABE_ITO: [RGBColor; 8] = [
+        RGBColor(0, 114, 178),
+        RGBColor(230, 159, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(213, 94, 0),
+        RGBColor(204, 121, 167),
+        RGBColor(86, 180, 233),
+        RGBColor(240, 228, 66),
+        RGBColor(0, 0, 0),
+    ];
+    OKABE_ITO.get(k).copied().unwrap_or_else(|| {
+        let c = Palette99::pick(k).to_rgba();
+        RGBColor(c.0, c.1, c.2)
+    })
+}
+
+/// The d90 of a POD curve as the legend states it: the interpolated value, or the bound of a
+/// censored one (`≤ 5 %` below the grid, `> 30 %` above it); never a number that is not one.
+fn d90_text(c: &crate::detect::GridCrossing) -> String {
+    use crate::detect::CrossingStatus::*;
+    let pct = |v: Option<f64>| v.map_or("?".to_string(), |v| format!("{}", 100.0 * v));
+    match c.status {
+        Interpolated => format!("d90 = {:.2} %", 100.0 * c.value.unwrap_or(f64::NAN)),
+        BelowGrid => format!("d90 ≤ {} % (below grid)", pct(c.upper_level)),
+        AboveGrid => format!("d90 > {} % (above grid)", pct(c.lower_level)),
+    }
 }
 
 /// One (speed, location) group of scenario rows.
@@ -416,10 +441,32 @@ pub fn max_difference_png(path: &Path, rows: &[ScenarioRow]) -> Result<(), Outpu
 
 /// POD vs damage level, one line per noise level with its 95 % Clopper–Pearson band, for one
 /// (speed, location) group.
-fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError> {
+fn pod_curves_png(
+    path: &Path,
+    g: &Group,
+    alpha: f64,
+    summary: &[crate::study::results::SummaryRow],
+) -> Result<(), OutputError> {
     write_png(path, (900, 600), |root| {
         let levels = sorted_levels(&g.rows);
-        let xmax = 100.0 * levels.last().copied().unwrap_or(1.0).max(1e-9);
+        let top = levels.last().copied().unwrap_or(1.0).max(1e-9);
+        // Zoomed to where POD rises: twice the largest level at which a curve first reaches
+        // 0.99 (the whole grid when one never does).
+        let risen = sorted_noise(&g.rows)
+            .into_iter()
+            .map(|eps| {
+                levels
+                    .iter()
+                    .copied()
+                    .find(|&l| {
+                        g.rows
+                            .iter()
+                            .any(|r| r.noise_level == eps && r.damage_level == l && r.pod >= 0.99)
+                    })
+                    .unwrap_or(top)
+            })
+            .fold(0.0, f64::max);
+        let xmax = 100.0 * (2.0 * risen).clamp(levels.get(1).copied().unwrap_or(top), top);
         let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
@@ -463,14 +510,37 @@ fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError>
             chart
                 .draw_series([Polygon::new(band, c.mix(0.2).filled())])
                 .map_err(s)?;
+            let d90 = summary
+                .iter()
+                .find(|r| {
+                    r.speed_index == g.speed_index
+                        && r.location_index == g.location_index
+                        && r.noise_level == eps
+                })
+                .map(|r| format!(", {}", d90_text(&r.d90)))
+                .unwrap_or_default();
             chart
                 .draw_series(LineSeries::new(
                     rs.iter().map(|r| (100.0 * r.damage_level, r.pod)),
                     c.stroke_width(2),
                 ))
                 .map_err(s)?
-                .label(format!("noise {:.2} %", 100.0 * eps))
+                .label(format!("noise {:.2} %{d90}", 100.0 * eps))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+            // A marker per grid point, its shape by series, so the curves part in grey too.
+            let pts = rs.iter().map(|r| (100.0 * r.damage_level, r.pod));
+            match k % 3 {
+                0 => chart
+                    .draw_series(pts.map(|p| Circle::new(p, 5, c.filled())))
+                    .map(|_| ()),
+                1 => chart
+                    .draw_series(pts.map(|p| TriangleMarker::new(p, 6, c.filled())))
+                    .map(|_| ()),
+                _ => chart
+                    .draw_series(pts.map(|p| Cross::new(p, 5, c.stroke_width(2))))
+                    .map(|_| ()),
+            }
+            .map_err(s)?;
         }
         chart
             .configure_series_labels()
@@ -582,7 +652,7 @@ pub fn write_plots(
     let many = gs.len() > 1;
     for g in &gs {
         let p = dir.join(file_stem_for("pod_vs_damage", g, many));
-        pod_curves_png(&p, g, study.false_alarm_rate)?;
+        pod_curves_png(&p, g, study.false_alarm_rate, &results.summary)?;
         written.push(p);
         let p = dir.join(file_stem_for("detectability_map", g, many));
         detectability_map_png(&p, g)?;
@@ -594,6 +664,19 @@ pub fn write_plots(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn r13_legends_state_a_censored_d90_as_a_bound() {
+        use crate::detect::crossing_on_damage_grid;
+        use crate::detect::stats::POD_TARGET;
+        let l = [0.0, 0.01, 0.02];
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.97, 1.0], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 ≤ 1 % (below grid)");
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.5, 0.8], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 > 2 % (above grid)");
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.5, 1.0], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 = 1.80 %");
+    }
 
     #[test]
     fn cell_edges_are_midpoints_extended_by_half_a_step() {
