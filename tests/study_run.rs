@@ -130,9 +130,18 @@ fn same_study_and_seed_give_identical_rows_at_1_and_4_threads() {
     assert_eq!(a.realisations, b.realisations);
     assert_eq!(a.summary.len(), b.summary.len());
     for (x, y) in a.summary.iter().zip(&b.summary) {
+        // Bit for bit: Option<f64> equality would let -0.0 == 0.0 pass.
+        let bits = |c: &driveby::detect::GridCrossing| {
+            (
+                c.status,
+                c.value.map(f64::to_bits),
+                c.lower_level.map(f64::to_bits),
+                c.upper_level.map(f64::to_bits),
+            )
+        };
         assert_eq!(
-            (x.d90.to_bits(), x.d90_95.to_bits()),
-            (y.d90.to_bits(), y.d90_95.to_bits())
+            (bits(&x.d90), bits(&x.d90_95)),
+            (bits(&y.d90), bits(&y.d90_95))
         );
     }
 }
@@ -476,6 +485,29 @@ fn run_writes_every_output_and_the_tables_round_trip() {
     let first = list.value(0);
     let first = first.as_any().downcast_ref::<Int64Array>().unwrap();
     assert_eq!(first.values(), &[22, 23]);
+    // Issue 13: every field of every table states its unit; a healthy row's localisation
+    // is NULL (not NaN); every table names the study.
+    for f in std::fs::read_dir(&out).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().and_then(|e| e.to_str()) != Some("parquet") {
+            continue;
+        }
+        let r = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&p).unwrap()).unwrap();
+        for field in r.schema().fields() {
+            let unit = field.metadata().get("unit");
+            assert!(
+                unit.is_some_and(|u| !u.is_empty()),
+                "{}: {} has no unit",
+                p.display(),
+                field.name()
+            );
+        }
+        assert_eq!(r.schema().field(0).name(), "study", "{}", p.display());
+    }
+    let hit = b.column_by_name("loc_hit_rate").unwrap();
+    for (i, row) in r.scenarios.iter().enumerate() {
+        assert_eq!(hit.is_null(i), row.damage_level == 0.0, "row {i}");
+    }
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert!(
@@ -831,4 +863,29 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
     // R = 6, N = 20, K = 2 and the healthy and 10 % cases, on any thread count and chunking.
     assert_eq!(a.passes_simulated, 6 * (2 + 2) + 20 * (2 + 1));
     assert_eq!(b.passes_simulated, a.passes_simulated);
+}
+
+#[test]
+fn r13_auto_runs_log_no_xdg_error_and_print_progress_lines_off_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = toml("[0.0, 0.1]", "[0.0, 0.01]", 70, 70, "").replace("\"cpu\"", "\"auto\"");
+    let path = dir.path().join("auto.toml");
+    std::fs::write(&path, &src).unwrap();
+    let o = driveby()
+        .args(["run", path.to_str().unwrap(), "--out"])
+        .arg(dir.path().join("out"))
+        .args(["--threads", "1"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env("DRIVEBY_PROGRESS_INTERVAL_S", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    // stderr is a pipe here: progress comes as lines with done/total and an ETA.
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("monte carlo: 64/") && l.contains("eta")),
+        "{err}"
+    );
 }

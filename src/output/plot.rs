@@ -20,6 +20,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use super::OutputError;
+use crate::detect::stats::CrossingStatus;
 use crate::model::mps_to_kmh;
 use crate::study::Study;
 use crate::study::results::{DifferenceMap, ScenarioRow, StudyResults, SummaryRow};
@@ -291,10 +292,35 @@ fn zero_or_sci(v: &f64) -> String {
     }
 }
 
-/// Distinct colours for series (plotters' palette).
+/// Distinct colours for series, safe for colour-blind readers: the Okabe–Ito palette (Okabe &
+/// Ito 2008, *Color Universal Design*), black last, then plotters' palette.
 fn series_colour(k: usize) -> RGBColor {
-    let c = Palette99::pick(k).to_rgba();
-    RGBColor(c.0, c.1, c.2)
+    const OKABE_ITO: [RGBColor; 8] = [
+        RGBColor(0, 114, 178),
+        RGBColor(230, 159, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(213, 94, 0),
+        RGBColor(204, 121, 167),
+        RGBColor(86, 180, 233),
+        RGBColor(240, 228, 66),
+        RGBColor(0, 0, 0),
+    ];
+    OKABE_ITO.get(k).copied().unwrap_or_else(|| {
+        let c = Palette99::pick(k).to_rgba();
+        RGBColor(c.0, c.1, c.2)
+    })
+}
+
+/// The d90 of a POD curve as the legend states it: the interpolated value, or the bound of a
+/// censored one (`≤ 5 %` below the grid, `> 30 %` above it); never a number that is not one.
+fn d90_text(c: &crate::detect::GridCrossing) -> String {
+    use crate::detect::CrossingStatus::*;
+    let pct = |v: Option<f64>| v.map_or("?".to_string(), |v| format!("{}", 100.0 * v));
+    match c.status {
+        Interpolated => format!("d90 = {:.2} %", 100.0 * c.value.unwrap_or(f64::NAN)),
+        BelowGrid => format!("d90 ≤ {} % (below grid)", pct(c.upper_level)),
+        AboveGrid => format!("d90 > {} % (above grid)", pct(c.lower_level)),
+    }
 }
 
 /// One (configuration, speed, location) group of scenario rows.
@@ -437,10 +463,32 @@ pub fn max_difference_png(
 
 /// POD vs damage level, one line per noise level with its 95 % Clopper–Pearson band, for one
 /// (speed, location) group.
-fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError> {
+fn pod_curves_png(
+    path: &Path,
+    g: &Group,
+    alpha: f64,
+    summary: &[crate::study::results::SummaryRow],
+) -> Result<(), OutputError> {
     write_png(path, (900, 600), |root| {
         let levels = sorted_levels(&g.rows);
-        let xmax = 100.0 * levels.last().copied().unwrap_or(1.0).max(1e-9);
+        let top = levels.last().copied().unwrap_or(1.0).max(1e-9);
+        // Zoomed to where POD rises: twice the largest level at which a curve first reaches
+        // 0.99 (the whole grid when one never does).
+        let risen = sorted_noise(&g.rows)
+            .into_iter()
+            .map(|eps| {
+                levels
+                    .iter()
+                    .copied()
+                    .find(|&l| {
+                        g.rows
+                            .iter()
+                            .any(|r| r.noise_level == eps && r.damage_level == l && r.pod >= 0.99)
+                    })
+                    .unwrap_or(top)
+            })
+            .fold(0.0, f64::max);
+        let xmax = 100.0 * (2.0 * risen).clamp(levels.get(1).copied().unwrap_or(top), top);
         let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
@@ -484,14 +532,38 @@ fn pod_curves_png(path: &Path, g: &Group, alpha: f64) -> Result<(), OutputError>
             chart
                 .draw_series([Polygon::new(band, c.mix(0.2).filled())])
                 .map_err(s)?;
+            let d90 = summary
+                .iter()
+                .find(|r| {
+                    r.configuration == g.configuration
+                        && r.speed_index == g.speed_index
+                        && r.location_index == g.location_index
+                        && r.noise_level == eps
+                })
+                .map(|r| format!(", {}", d90_text(&r.d90)))
+                .unwrap_or_default();
             chart
                 .draw_series(LineSeries::new(
                     rs.iter().map(|r| (100.0 * r.damage_level, r.pod)),
                     c.stroke_width(2),
                 ))
                 .map_err(s)?
-                .label(format!("noise {:.2} %", 100.0 * eps))
+                .label(format!("noise {:.2} %{d90}", 100.0 * eps))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+            // A marker per grid point, its shape by series, so the curves part in grey too.
+            let pts = rs.iter().map(|r| (100.0 * r.damage_level, r.pod));
+            match k % 3 {
+                0 => chart
+                    .draw_series(pts.map(|p| Circle::new(p, 5, c.filled())))
+                    .map(|_| ()),
+                1 => chart
+                    .draw_series(pts.map(|p| TriangleMarker::new(p, 6, c.filled())))
+                    .map(|_| ()),
+                _ => chart
+                    .draw_series(pts.map(|p| Cross::new(p, 5, c.stroke_width(2))))
+                    .map(|_| ()),
+            }
+            .map_err(s)?;
         }
         chart
             .configure_series_labels()
@@ -727,32 +799,32 @@ fn d90_by_configuration_png(
         for (k, &eps) in noise.iter().enumerate() {
             let c = series_colour(k);
             let dx = (k as f64 - (noise.len() as f64 - 1.0) / 2.0) * width;
-            let pts: Vec<(f64, f64, bool)> = rows
-                .iter()
-                .filter(|r| r.noise_level == eps)
-                .map(|r| {
-                    let x = r.configuration as f64 + dx;
-                    if r.d90.is_finite() {
-                        (x, 100.0 * r.d90, true)
-                    } else {
-                        (x, top * 0.97, false)
-                    }
-                })
-                .collect();
+            // Interpolated: a filled circle at d90; below the grid: an open square at the
+            // first damaged level (d90 ≤ it); above: an open triangle at the axis top.
+            let (mut inside, mut below, mut above) = (Vec::new(), Vec::new(), Vec::new());
+            for r in rows.iter().filter(|r| r.noise_level == eps) {
+                let x = r.configuration as f64 + dx;
+                match (r.d90.status, r.d90.value, r.d90.upper_level) {
+                    (CrossingStatus::Interpolated, Some(v), _) => inside.push((x, 100.0 * v)),
+                    (CrossingStatus::BelowGrid, _, Some(u)) => below.push((x, 100.0 * u)),
+                    _ => above.push((x, top * 0.97)),
+                }
+            }
             chart
-                .draw_series(
-                    pts.iter()
-                        .filter(|p| p.2)
-                        .map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())),
-                )
+                .draw_series(inside.iter().map(|&p| Circle::new(p, 6, c.filled())))
                 .map_err(s)?
                 .label(format!("noise {:.2} %", 100.0 * eps))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
             chart
+                .draw_series(below.iter().map(|&(x, y)| {
+                    EmptyElement::at((x, y)) + Rectangle::new([(-6, -6), (6, 6)], c.stroke_width(2))
+                }))
+                .map_err(s)?;
+            chart
                 .draw_series(
-                    pts.iter()
-                        .filter(|p| !p.2)
-                        .map(|&(x, y, _)| TriangleMarker::new((x, y), 7, c.stroke_width(2))),
+                    above
+                        .iter()
+                        .map(|&p| TriangleMarker::new(p, 7, c.stroke_width(2))),
                 )
                 .map_err(s)?;
         }
@@ -765,7 +837,7 @@ fn d90_by_configuration_png(
             .draw()
             .map_err(s)?;
         root.draw(&Text::new(
-            "▵ not reached on the damage grid; line: the grid's largest level",
+            "● interpolated; □ below the grid (d90 ≤ the first damaged level); ▵ not reached on the grid (line: its largest level)",
             (70, 618),
             (FAMILY, 13).into_font(),
         ))
@@ -810,7 +882,7 @@ pub fn write_plots(
     let many = seen.len() > 1;
     for g in &gs {
         let p = dir.join(file_stem_for("pod_vs_damage", g, many, configs));
-        pod_curves_png(&p, g, study.false_alarm_rate)?;
+        pod_curves_png(&p, g, study.false_alarm_rate, &results.summary)?;
         written.push(p);
         let p = dir.join(file_stem_for("detectability_map", g, many, configs));
         detectability_map_png(&p, g)?;
@@ -845,6 +917,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn r13_legends_state_a_censored_d90_as_a_bound() {
+        use crate::detect::crossing_on_damage_grid;
+        use crate::detect::stats::POD_TARGET;
+        let l = [0.0, 0.01, 0.02];
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.97, 1.0], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 ≤ 1 % (below grid)");
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.5, 0.8], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 > 2 % (above grid)");
+        let c = crossing_on_damage_grid(&l, &[0.05, 0.5, 1.0], POD_TARGET);
+        assert_eq!(d90_text(&c), "d90 = 1.80 %");
+    }
+
+    #[test]
     fn cell_edges_are_midpoints_extended_by_half_a_step() {
         assert_eq!(edges(&[10.0, 20.0, 40.0]), vec![5.0, 15.0, 30.0, 50.0]);
         assert_eq!(edges(&[3.0]), vec![2.5, 3.5]);
@@ -855,6 +940,20 @@ mod tests {
         assert_eq!(diverging(0.0), RGBColor(255, 255, 255));
         assert_eq!(diverging(1.0), RGBColor(255, 0, 0));
         assert_eq!(diverging(-2.0), RGBColor(0, 0, 255));
+    }
+
+    fn crossing(
+        status: CrossingStatus,
+        value: Option<f64>,
+        lower_level: Option<f64>,
+        upper_level: Option<f64>,
+    ) -> crate::detect::stats::GridCrossing {
+        crate::detect::stats::GridCrossing {
+            status,
+            value,
+            lower_level,
+            upper_level,
+        }
     }
 
     #[test]
@@ -876,13 +975,18 @@ mod tests {
                         damage_elements: vec![22, 23],
                         damage_x_m: 5.995,
                         threshold: 1e-3,
-                        // "all" at 2 % never reaches POD 0.9 on the grid.
-                        d90: if c == 2 && n == 1 {
-                            f64::NAN
-                        } else {
-                            0.05 * (c + n + 1) as f64
+                        // "none" is below the grid, "all" at 2 % never reaches POD 0.9 on it.
+                        d90: match (c, n) {
+                            (0, _) => crossing(CrossingStatus::BelowGrid, None, None, Some(0.05)),
+                            (2, 1) => crossing(CrossingStatus::AboveGrid, None, Some(0.5), None),
+                            _ => crossing(
+                                CrossingStatus::Interpolated,
+                                Some(0.05 * (c + n + 1) as f64),
+                                Some(0.05),
+                                Some(0.5),
+                            ),
                         },
-                        d90_95: f64::NAN,
+                        d90_95: crossing(CrossingStatus::AboveGrid, None, Some(0.5), None),
                     })
             })
             .collect();

@@ -68,8 +68,10 @@ pub const DEFAULT_NOISE_LEVELS: [f64; 6] = [0.0, 0.005, 0.01, 0.02, 0.03, 0.05];
 pub const DEFAULT_DAMAGE_RANGE: (f64, f64, f64) = (0.0, 0.30, 0.01);
 /// CWT scales (Bowe et al. 2015, §3: integer scales 10 to 50).
 pub const DEFAULT_SCALES: (f64, f64, f64) = (10.0, 50.0, 1.0);
-/// PyWavelets' integration precision 2^10 (= MATLAB classic `cwt`; CWT_CONVENTIONS.md).
-pub const DEFAULT_PRECISION: u32 = 10;
+/// PyWavelets' integration precision: 2^12 points, the default of `pywt.cwt` since
+/// PyWavelets 1.9 (its `precision` keyword; 1.8 and older fixed 10, as MATLAB's classic
+/// `cwt` does; docs/WAVELET.md).
+pub const DEFAULT_PRECISION: u32 = 12;
 /// The noise-free scalograms written by default (Bowe et al. 2015, Figures 5 and 6).
 pub const DEFAULT_SCALOGRAM_LEVELS: [f64; 2] = [0.10, 0.20];
 
@@ -167,10 +169,13 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
         None => (0, 0, None),
     };
     let msg = super::diag::toml_message(src, err);
-    let rule = match field {
+    let mut rule = match field {
         Some(f) => format!("{f}: {msg}"),
-        None => msg,
+        None => msg.clone(),
     };
+    if let Some(hint) = did_you_mean(&msg) {
+        rule = format!("{rule} (did you mean `{hint}`?)");
+    }
     StudyErrors {
         problems: vec![Problem {
             path: path.to_path_buf(),
@@ -181,6 +186,37 @@ fn parse_error(src: &str, path: &Path, err: &toml::de::Error) -> StudyErrors {
             got: String::new(),
         }],
     }
+}
+
+/// The study's spelling of an unknown field written the American way or as a near miss
+/// (`realizations` → `realisations`): the expected name in serde's list closest to it by edit
+/// distance, when within 2 edits or an s/z spelling apart.
+fn did_you_mean(msg: &str) -> Option<String> {
+    let unknown = msg.strip_prefix("unknown field `")?.split('`').next()?;
+    let expected = msg.split_once("expected one of ")?.1;
+    let names = expected.split(", ").map(|n| n.trim_matches('`'));
+    let british = unknown.replace("iz", "is").replace("yz", "ys");
+    names
+        .map(|n| (edit_distance(&british, n), n))
+        .filter(|&(d, _)| d <= 2)
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, n)| n.to_string())
+}
+
+/// Levenshtein distance (bytes; field names are ASCII).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b = b.as_bytes();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.bytes().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 /// The dotted path (`wavelet.scales.start`, `speeds_kmh[2]`) of the innermost key or value
@@ -644,6 +680,10 @@ impl Study {
                 variability: variability?,
             })
         })();
+        // Refused before any work when it would run for hours or exhaust memory.
+        if let Some(s) = &study {
+            super::limits::check(s, &raw, written, &mut c.d);
+        }
         // Report in the order of the file (problems without a location first).
         let mut problems = model_problems.into_problems();
         problems.extend(c.d.into_problems());
@@ -1173,7 +1213,16 @@ fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option
         }
     };
     let count = |c: &mut Checker<'_>, s: &Spanned<i64>| -> Option<usize> {
-        if *s.get_ref() >= 1 {
+        if *s.get_ref() > MAX_RANGE_VALUES as i64 {
+            // Refused before the scales are built (1e9 of them took 25 s and 7.8 GB).
+            c.at(
+                s,
+                &format!("{field}.count"),
+                &format!("at most {MAX_RANGE_VALUES} scales"),
+                s.get_ref(),
+            );
+            None
+        } else if *s.get_ref() >= 1 {
             Some(*s.get_ref() as usize)
         } else {
             c.at(
@@ -1197,11 +1246,19 @@ fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option
                 Some(s) => positive(c, s, "step"),
                 None => Some(1.0),
             };
-            Some(ScaleSpec::Range {
-                start: start?,
-                end: end?,
-                step: step?,
-            })
+            let (start, end, step) = (start?, end?, step?);
+            let n = (end - start) / step + 1.0;
+            if n > MAX_RANGE_VALUES as f64 {
+                let s = t.step.as_ref().or(t.end.as_ref())?;
+                c.at(
+                    s,
+                    &format!("{field}.step"),
+                    &format!("gives {n:.0} scales (at most {MAX_RANGE_VALUES})"),
+                    c.written(s),
+                );
+                return None;
+            }
+            Some(ScaleSpec::Range { start, end, step })
         }
         ["log_start", "log_end", "count"] => {
             let start = positive(c, t.log_start.as_ref()?, "log_start");
@@ -1384,6 +1441,29 @@ mod tests {
         written.source_path = default.source_path.clone();
         written.source_text = default.source_text.clone();
         assert_eq!(written, default);
+    }
+
+    #[test]
+    fn r13_an_american_or_mistyped_field_gets_a_did_you_mean() {
+        let p = problems("realizations = 10\n");
+        assert!(
+            p[0].contains("unknown field `realizations`")
+                && p[0].ends_with("(did you mean `realisations`?)"),
+            "{p:?}"
+        );
+        let p = problems("[outputs]\nplot = true\n");
+        assert!(p[0].contains("(did you mean `plots`?)"), "{p:?}");
+        let p = problems("frobnicate = 1\n");
+        assert!(!p[0].contains("did you mean"), "{p:?}");
+    }
+
+    #[test]
+    fn r13_pywt_precision_defaults_to_current_pywavelets_12_and_stays_settable() {
+        // PyWavelets 1.9: `pywt.cwt(..., precision=12)` by default.
+        let s = study("[wavelet]\ndiscretisation = \"pywt\"\n");
+        assert_eq!(s.discretisation, Discretisation::Pywt { precision: 12 });
+        let s = study("[wavelet]\ndiscretisation = \"pywt\"\nprecision = 10\n");
+        assert_eq!(s.discretisation, Discretisation::Pywt { precision: 10 });
     }
 
     #[test]
