@@ -21,6 +21,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a detectability study: simulate, add noise, transform, write statistics and plots.
     Run(RunArgs),
+    /// Merge the shard folders of a sharded run into the dataset an unsharded run writes.
+    Merge(MergeArgs),
     /// Check a study file and report every problem at once.
     Validate(ValidateArgs),
     /// Simulate one pass (or a moving force on the bare beam) and write its time histories.
@@ -54,6 +56,34 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Overrides the study's `backend`.
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print only errors.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Run one shard of a sharded run: `I/N` (1-based) or `auto` (from the scheduler's
+    /// array variables: Slurm, Kubernetes Indexed Job, AWS Batch). The shard computes its
+    /// chunks into its folder (default `results/<study name>-shards/I-of-N`) and writes no
+    /// statistics; `driveby merge` does.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// The number of shards with `--shard auto` under Kubernetes (`JOB_COMPLETION_INDEX`).
+    #[arg(long, requires = "shard")]
+    pub shard_count: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders (`driveby run STUDY --shard I/N --out DIR`), any order.
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Results folder of the merged dataset.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The CWT backend of the clean passes (must be the shards' backend class and precision).
     #[arg(long, value_enum)]
     pub backend: Option<BackendArg>,
     /// Worker threads (default: all cores).

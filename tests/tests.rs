@@ -10,6 +10,7 @@ mod gpu;
 mod physics;
 mod recording;
 mod safety;
+mod shard;
 mod stats;
 mod study_errors;
 mod study_run;

@@ -6,6 +6,7 @@ mod detect;
 mod devices;
 mod modes;
 mod run;
+mod shard;
 mod simulate;
 mod validate;
 
@@ -33,6 +34,7 @@ pub struct InputError(pub String);
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Merge(a) => shard::merge(a),
         Command::Validate(a) => validate::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::run(a),

@@ -30,15 +30,15 @@ use crate::cli::RunArgs;
 
 /// How progress is shown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Mode {
+pub(super) enum Mode {
     Bar,
     Lines,
     Quiet,
 }
 
-struct Reporter {
-    mode: Mode,
-    bar: Mutex<Option<ProgressBar>>,
+pub(super) struct Reporter {
+    pub(super) mode: Mode,
+    pub(super) bar: Mutex<Option<ProgressBar>>,
 }
 
 impl Progress for Reporter {
@@ -73,6 +73,9 @@ impl Progress for Reporter {
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    if args.shard.is_some() {
+        return super::shard::run_shard(args);
+    }
     // Validation first: nothing is created or written for an invalid study.
     let mut study = driveby::study::load(&args.study)?;
     if let Some(b) = args.backend {

@@ -200,16 +200,10 @@ pub fn remove_partials(dir: &Path) -> Result<usize, OutputError> {
 /// # Errors
 /// The folder cannot be read or a file cannot be removed.
 pub fn remove_stale(dir: &Path, keep: &[PathBuf]) -> Result<Vec<PathBuf>, OutputError> {
-    let keep: Vec<PathBuf> = keep
-        .iter()
-        .map(|p| {
-            if p.is_absolute() {
-                p.clone()
-            } else {
-                dir.join(p)
-            }
-        })
-        .collect();
+    // A kept path is as written (`out/x.parquet` under a relative `dir = out`) or relative
+    // to `dir` (`x.parquet`): both forms are kept (before, the first was joined to `dir`
+    // once more, so a relative `--out` removed the dataset it had just written).
+    let keep: Vec<PathBuf> = keep.iter().flat_map(|p| [p.clone(), dir.join(p)]).collect();
     let mut removed = Vec::new();
     for (sub, prefix) in [(dir.to_path_buf(), ""), (dir.join(MAPS_DIR), "maps/")] {
         for (name, path) in files_in(&sub)? {

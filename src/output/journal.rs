@@ -303,7 +303,15 @@ impl Journal {
     /// # Errors
     /// The folder cannot be read, or a file in it cannot be read or removed.
     pub fn open(out_dir: &Path, fingerprint: &str) -> Result<(Self, usize), OutputError> {
-        let dir = out_dir.join(JOURNAL_DIR);
+        Self::open_dir(&out_dir.join(JOURNAL_DIR), fingerprint)
+    }
+
+    /// [`Journal::open`] on the chunk folder `dir` itself (a shard folder's `chunks/`).
+    ///
+    /// # Errors
+    /// As [`Journal::open`].
+    pub fn open_dir(dir: &Path, fingerprint: &str) -> Result<(Self, usize), OutputError> {
+        let dir = dir.to_path_buf();
         let journal = Self {
             dir: dir.clone(),
             fingerprint: fingerprint.to_string(),

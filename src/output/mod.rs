@@ -9,6 +9,7 @@ pub mod manifest;
 pub mod meta;
 pub mod plot;
 pub mod results;
+pub mod shard;
 pub mod table;
 
 pub use table::{Column, Table};

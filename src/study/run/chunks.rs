@@ -2,12 +2,19 @@
 //! (`null`) or the indicator peaks of realisations `start..start + len` of one speed, named by
 //! a [`ChunkKey`]. A [`ChunkStore`] keeps the exact peaks each chunk produced, so a run that
 //! resumes from it gives the same bits as an uninterrupted one (`output::journal` is the store
-//! of `driveby run`; the key is also the future unit of sharding, DESIGN.md §6).
+//! of `driveby run`; the key is also the unit of sharding, `shard` and DESIGN.md §6).
 
 use std::ops::Range;
 
 use super::{Engine, RunError};
 use crate::wavelet::Peak;
+
+/// The peak a chunk this run does not compute stands for ([`ChunkStore::wanted`]).
+const PLACEHOLDER: Peak = Peak {
+    value: 0.0,
+    scale_index: 0,
+    sample: 0,
+};
 
 /// One chunk of Monte Carlo work, named so that a [`ChunkStore`] can keep its result: the
 /// null peaks (`null`) or the indicator peaks of realisations `start..start + len` of one
@@ -72,6 +79,12 @@ pub trait ChunkStore: Sync {
     /// # Errors
     /// A message naming what could not be written.
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String>;
+    /// Whether this run computes `key` at all (true by default). A shard of a sharded run
+    /// (`shard`) computes only its own chunks: for any other the engine uses placeholder
+    /// peaks and saves nothing, so its statistics mean nothing and are not written.
+    fn wanted(&self, _key: &ChunkKey) -> bool {
+        true
+    }
 }
 
 /// Keeps nothing: every chunk is computed.
@@ -103,6 +116,9 @@ impl Engine<'_> {
         expected: usize,
         compute: impl FnOnce(&Self) -> Result<Vec<Peak>, RunError>,
     ) -> Result<Vec<Peak>, RunError> {
+        if !self.store.wanted(key) {
+            return Ok(vec![PLACEHOLDER; expected]);
+        }
         if let Some(p) = self.store.load(key).filter(|p| p.len() == expected) {
             self.resumed += 1;
             return Ok(p);

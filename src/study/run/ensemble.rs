@@ -506,6 +506,9 @@ impl super::ChunkStore for Namespaced<'_> {
         self.inner
             .save(&key.in_configuration(self.configuration), peaks)
     }
+    fn wanted(&self, key: &ChunkKey) -> bool {
+        self.inner.wanted(&key.in_configuration(self.configuration))
+    }
 }
 
 /// Every factor at its nominal value.

@@ -8,6 +8,7 @@
 //! | 6 | `tabulate.rs` | the per-(case, noise level) tallies, a row per scenario and per realisation, d90 and d90/95 |
 //! | — | `maps.rs` | the difference maps of `scalograms.parquet` (noise-free and one noisy example) |
 //! | — | `chunks.rs` | the unit of Monte Carlo work ([`ChunkKey`]) and where finished ones are kept ([`ChunkStore`]) |
+//! | — | `shard.rs` | sharded runs: the study's chunk plan, its assignment to N shards, `--shard` |
 //! | — | `stopwatch.rs` | wall-clock time per phase ([`Timings`](crate::study::results::Timings)), kept out of the numerics |
 //!
 //! This file holds the public entry points ([`run_study`], [`run`], [`run_resumable`]), the
@@ -31,6 +32,7 @@ mod finite;
 mod maps;
 mod monte_carlo;
 mod passes;
+pub mod shard;
 mod stopwatch;
 mod tabulate;
 
