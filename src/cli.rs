@@ -23,6 +23,8 @@ pub enum Command {
     Run(RunArgs),
     /// Merge the shard folders of a sharded run into the dataset an unsharded run writes.
     Merge(MergeArgs),
+    /// Done and missing chunks of each shard folder of a sharded run.
+    Status(StatusArgs),
     /// Check a study file and report every problem at once.
     Validate(ValidateArgs),
     /// Simulate one pass (or a moving force on the bare beam) and write its time histories.
@@ -98,6 +100,16 @@ pub struct MergeArgs {
 pub struct ValidateArgs {
     /// The study file (TOML).
     pub study: PathBuf,
+    /// Also print which chunks each of N shards computes (`driveby run --shard I/N`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// Shard folders (`driveby run STUDY --shard I/N --out DIR`).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -288,3 +288,48 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+fn chunk_files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir.join("chunks"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".bin"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// `validate --shards N` prints the chunks each shard then writes; `status` says done (exit
+/// 0) until a chunk goes, then names it (exit 3).
+#[test]
+fn validate_prints_the_assignment_the_shards_follow_and_status_lists_missing_chunks() {
+    let dir = setup(&study_text(""));
+    let d = dir.path();
+    let s = shard_all(d, "study.toml", 2, "c");
+    let o = run(&["validate", "study.toml", "--shards", "2"], d);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{stdout}");
+    for (i, shard) in s.iter().enumerate() {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("shard {}/2:", i + 1)))
+            .unwrap_or_else(|| panic!("{stdout}"));
+        let mut printed: Vec<String> = line
+            .rsplit_once(": ")
+            .unwrap()
+            .1
+            .split(' ')
+            .map(str::to_string)
+            .collect();
+        printed.sort();
+        assert_eq!(printed, chunk_files(&d.join(shard)), "{line}");
+    }
+    let o = run(&["status", &s[0], &s[1]], d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let gone = chunk_files(&d.join(&s[1])).remove(0);
+    std::fs::remove_file(d.join(&s[1]).join("chunks").join(&gone)).unwrap();
+    let o = run(&["status", &s[0], &s[1]], d);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(3), "{stdout}");
+    assert!(stdout.contains(&format!("missing: {gone}")), "{stdout}");
+}

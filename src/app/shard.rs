@@ -7,7 +7,9 @@
 //! shard's `SHARD` and chunks, refuses a mix of runs, a corrupt or foreign chunk, a chunk
 //! twice with different peaks, and missing or unexpected chunks (listing them) — all before
 //! anything is written — then runs the engine on those chunks alone (it computes none) and
-//! writes the dataset of an unsharded run.
+//! writes the dataset of an unsharded run. `driveby status DIR...` lists each shard's done
+//! and missing chunks; `driveby validate STUDY --shards N` prints the assignment
+//! ([`assignment_text`]).
 
 use std::collections::HashSet;
 use std::io::IsTerminal;
@@ -29,7 +31,7 @@ use driveby::study::run::{ChunkKey, RunOptions};
 
 use super::InputError;
 use super::run::{Mode, Reporter};
-use crate::cli::{MergeArgs, RunArgs};
+use crate::cli::{MergeArgs, RunArgs, StatusArgs};
 
 fn mode(quiet: bool) -> Mode {
     if quiet {
@@ -329,5 +331,79 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
             );
         }
         Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// The assignment of `study`'s chunks to `n` shards, a block per shard: its chunks, their
+/// cost and its share.
+pub fn assignment_text(study: &Study, n: usize) -> String {
+    let plan = chunk_plan(study, RunOptions::default().chunk);
+    let owner = assign(&plan, n);
+    let costs = shard_costs(&plan, &owner, n);
+    let total: u64 = costs.iter().sum();
+    let mut s = format!(
+        "{} chunks of {} realisations in {n} shards (cost: realisations × (1 + signals each \
+         transforms), {total} in all):\n",
+        plan.len(),
+        RunOptions::default().chunk
+    );
+    for (i, cost) in costs.iter().enumerate() {
+        let names: Vec<String> = plan
+            .iter()
+            .zip(&owner)
+            .filter(|&(_, &o)| o == i)
+            .map(|(c, _)| c.key.file_name())
+            .collect();
+        s.push_str(&format!(
+            "shard {}/{n}: {} chunks, cost {cost} ({:.1} %): {}\n",
+            i + 1,
+            names.len(),
+            100.0 * *cost as f64 / total.max(1) as f64,
+            names.join(" ")
+        ));
+    }
+    s
+}
+
+/// `driveby status DIR...`: per shard folder, its chunks done (sound files in `chunks/`) and
+/// missing. Exit 0 when every shard is complete, 3 otherwise.
+pub fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
+    let mut complete = true;
+    for dir in &args.shards {
+        let f = read_shard_folder(dir).map_err(InputError)?;
+        let study = shard_study(&f.dir, &f.study_path, &f.study_file, &f.fingerprint)?;
+        let spec = ShardSpec::parse(&f.shard)
+            .map_err(|m| InputError(format!("{}: shard `{}`: {m}", dir.display(), f.shard)))?;
+        let plan = chunk_plan(&study, RunOptions::default().chunk);
+        let owner = assign(&plan, spec.count);
+        let run = journal::run_id(&f.fingerprint);
+        let (mut done, mut missing) = (0, Vec::new());
+        for (c, _) in plan.iter().zip(&owner).filter(|&(_, &o)| o == spec.index) {
+            let path = f.chunks_dir().join(c.key.file_name());
+            let sound = std::fs::read(&path)
+                .ok()
+                .is_some_and(|b| journal::verify_chunk(&b, Some(&c.key), &run).is_ok());
+            if sound {
+                done += 1;
+            } else {
+                missing.push(c.key);
+            }
+        }
+        complete &= missing.is_empty();
+        println!(
+            "{} (shard {spec}): {done} of {} chunks done{}",
+            dir.display(),
+            done + missing.len(),
+            if missing.is_empty() {
+                String::new()
+            } else {
+                format!(", missing: {}", list(&missing))
+            }
+        );
+    }
+    Ok(if complete {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
     })
 }
