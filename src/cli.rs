@@ -25,6 +25,10 @@ pub enum Command {
     Merge(MergeArgs),
     /// Done and missing chunks of each shard folder of a sharded run.
     Status(StatusArgs),
+    /// Write a Slurm array job (one task per shard) and its dependent merge job.
+    Slurm(SlurmArgs),
+    /// Print a Kubernetes Indexed Job (one index per shard) and its merge Job.
+    K8s(K8sArgs),
     /// Check a study file and report every problem at once.
     Validate(ValidateArgs),
     /// Simulate one pass (or a moving force on the bare beam) and write its time histories.
@@ -103,6 +107,46 @@ pub struct ValidateArgs {
     /// Also print which chunks each of N shards computes (`driveby run --shard I/N`).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub shards: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    /// The study file (TOML).
+    pub study: PathBuf,
+    /// Number of shards (array tasks).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: u64,
+    /// Results folder: shards in `DIR/shards/`, the dataset in `DIR/merged/`, the scripts in
+    /// `DIR/slurm/` (default `results/<study name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// `#SBATCH --partition`.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// `#SBATCH --time` of each task (e.g. 02:00:00).
+    #[arg(long)]
+    pub time: Option<String>,
+    /// `#SBATCH --cpus-per-task` (also the shard's `--threads`).
+    #[arg(long)]
+    pub cpus_per_task: Option<u32>,
+    /// `#SBATCH --mem` (e.g. 4G).
+    #[arg(long)]
+    pub mem: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct K8sArgs {
+    /// The study file (TOML), as it is found inside the container under `--data`.
+    pub study: PathBuf,
+    /// Number of shards (completions of the Indexed Job).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: u64,
+    /// The container image holding `driveby` on its PATH.
+    #[arg(long)]
+    pub image: String,
+    /// The persistent volume claim mounted at `/data` (study and results).
+    #[arg(long, default_value = "driveby-data")]
+    pub pvc: String,
 }
 
 #[derive(Debug, Args)]

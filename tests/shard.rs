@@ -333,3 +333,106 @@ fn validate_prints_the_assignment_the_shards_follow_and_status_lists_missing_chu
     assert_eq!(o.status.code(), Some(3), "{stdout}");
     assert!(stdout.contains(&format!("missing: {gone}")), "{stdout}");
 }
+
+/// The generated Slurm scripts, run by bash as Slurm would run them (the `#SBATCH` lines
+/// are comments to bash): four array tasks with Slurm's variables, then the merge job; the
+/// dataset is the unsharded one. `submit.sh` chains the merge on the array.
+#[test]
+fn the_generated_slurm_array_and_merge_jobs_give_the_unsharded_dataset() {
+    let dir = setup(&study_text(""));
+    let d = dir.path();
+    ok(&run(
+        &[
+            "slurm",
+            "study.toml",
+            "--shards",
+            "4",
+            "--out",
+            "res",
+            "--cpus-per-task",
+            "1",
+        ],
+        d,
+    ));
+    let slurm = d.join("res/slurm");
+    let array = std::fs::read_to_string(slurm.join("shards.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=0-3\n"), "{array}");
+    let submit = std::fs::read_to_string(slurm.join("submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterok:"), "{submit}");
+    for i in 0..4 {
+        let o = std::process::Command::new("bash")
+            .arg(slurm.join("shards.sbatch"))
+            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "4")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        let stderr = ok(&o);
+        assert!(stderr.contains("SLURM_ARRAY_TASK_ID="), "{stderr}");
+    }
+    ok(&std::process::Command::new("bash")
+        .arg(slurm.join("merge.sbatch"))
+        .output()
+        .unwrap());
+    // The reference names the study as the scripts do (manifest.json records the path).
+    let study = d.join("study.toml");
+    ok(&run(&["run", study.to_str().unwrap(), "--out", "full"], d));
+    assert_same_dataset(&d.join("full"), &d.join("res/merged"));
+}
+
+/// The Kubernetes manifest: an Indexed Job of 3 completions and a merge Job; their commands,
+/// run with `/data` the test's folder and `JOB_COMPLETION_INDEX` 0–2, give the dataset.
+#[test]
+fn the_generated_kubernetes_jobs_give_the_unsharded_dataset() {
+    let dir = setup(&study_text(""));
+    let d = dir.path();
+    let o = run(
+        &[
+            "k8s",
+            "study.toml",
+            "--shards",
+            "3",
+            "--image",
+            "example/driveby:1",
+        ],
+        d,
+    );
+    ok(&o);
+    let yaml = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        yaml.contains("completionMode: Indexed\n  completions: 3\n"),
+        "{yaml}"
+    );
+    let commands: Vec<String> = yaml
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("command: "))
+        .map(|c| {
+            let v: Vec<String> = serde_json::from_str(c).unwrap();
+            v[2].replace("/data", d.to_str().unwrap())
+        })
+        .collect();
+    assert_eq!(commands.len(), 2, "{yaml}");
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_driveby"));
+    let path = format!(
+        "{}:{}",
+        bin.parent().unwrap().display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    for (i, cmd) in
+        [0, 1, 2, 3]
+            .iter()
+            .zip([&commands[0], &commands[0], &commands[0], &commands[1]])
+    {
+        let o = std::process::Command::new("sh")
+            .args(["-c", cmd])
+            .env("PATH", &path)
+            .env("JOB_COMPLETION_INDEX", i.to_string())
+            .current_dir(d)
+            .output()
+            .unwrap();
+        ok(&o);
+    }
+    let study = d.join("study.toml");
+    ok(&run(&["run", study.to_str().unwrap(), "--out", "full"], d));
+    assert_same_dataset(&d.join("full"), &d.join("results/tiny/merged"));
+}

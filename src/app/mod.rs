@@ -4,6 +4,7 @@
 mod cwt;
 mod detect;
 mod devices;
+mod launch;
 mod modes;
 mod run;
 mod shard;
@@ -36,6 +37,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(a) => run::run(a),
         Command::Merge(a) => shard::merge(a),
         Command::Status(a) => shard::status(a),
+        Command::Slurm(a) => launch::slurm(a),
+        Command::K8s(a) => launch::k8s(a),
         Command::Validate(a) => validate::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::run(a),
