@@ -21,6 +21,14 @@ pub struct Cli {
 pub enum Command {
     /// Run a detectability study: simulate, add noise, transform, write statistics and plots.
     Run(RunArgs),
+    /// Merge the shard folders of a sharded run into the dataset an unsharded run writes.
+    Merge(MergeArgs),
+    /// Done and missing chunks of each shard folder of a sharded run.
+    Status(StatusArgs),
+    /// Write a Slurm array job (one task per shard) and its dependent merge job.
+    Slurm(SlurmArgs),
+    /// Print a Kubernetes Indexed Job (one index per shard) and its merge Job.
+    K8s(K8sArgs),
     /// Check a study file and report every problem at once.
     Validate(ValidateArgs),
     /// Simulate one pass (or a moving force on the bare beam) and write its time histories.
@@ -84,12 +92,90 @@ pub struct RunArgs {
     /// Print only errors.
     #[arg(long)]
     pub quiet: bool,
+    /// Run one shard of a sharded run: `I/N` (1-based) or `auto` (from the scheduler's
+    /// array variables: Slurm, Kubernetes Indexed Job, AWS Batch). The shard computes its
+    /// chunks into its folder (default `results/<study name>-shards/I-of-N`) and writes no
+    /// statistics; `driveby merge` does.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// The number of shards with `--shard auto` under Kubernetes (`JOB_COMPLETION_INDEX`).
+    #[arg(long, requires = "shard")]
+    pub shard_count: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders (`driveby run STUDY --shard I/N --out DIR`), any order.
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Results folder of the merged dataset.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The CWT backend of the clean passes (must be the shards' backend class and precision).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print only errors.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]
 pub struct ValidateArgs {
     /// The study file (TOML).
     pub study: PathBuf,
+    /// Also print which chunks each of N shards computes (`driveby run --shard I/N`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    /// The study file (TOML).
+    pub study: PathBuf,
+    /// Number of shards (array tasks).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: u64,
+    /// Results folder: shards in `DIR/shards/`, the dataset in `DIR/merged/`, the scripts in
+    /// `DIR/slurm/` (default `results/<study name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// `#SBATCH --partition`.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// `#SBATCH --time` of each task (e.g. 02:00:00).
+    #[arg(long)]
+    pub time: Option<String>,
+    /// `#SBATCH --cpus-per-task` (also the shard's `--threads`).
+    #[arg(long)]
+    pub cpus_per_task: Option<u32>,
+    /// `#SBATCH --mem` (e.g. 4G).
+    #[arg(long)]
+    pub mem: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct K8sArgs {
+    /// The study file (TOML), as it is found inside the container under `--data`.
+    pub study: PathBuf,
+    /// Number of shards (completions of the Indexed Job).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub shards: u64,
+    /// The container image holding `driveby` on its PATH.
+    #[arg(long)]
+    pub image: String,
+    /// The persistent volume claim mounted at `/data` (study and results).
+    #[arg(long, default_value = "driveby-data")]
+    pub pvc: String,
+}
+
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// Shard folders (`driveby run STUDY --shard I/N --out DIR`).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -5,8 +5,10 @@ mod cwt;
 mod detect;
 mod devices;
 mod export;
+mod launch;
 mod modes;
 mod run;
+mod shard;
 mod simulate;
 mod validate;
 
@@ -34,6 +36,10 @@ pub struct InputError(pub String);
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Merge(a) => shard::merge(a),
+        Command::Status(a) => shard::status(a),
+        Command::Slurm(a) => launch::slurm(a),
+        Command::K8s(a) => launch::k8s(a),
         Command::Validate(a) => validate::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::run(a),

@@ -32,7 +32,7 @@ use crate::cli::RunArgs;
 
 /// How progress is shown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Mode {
+pub(super) enum Mode {
     Bar,
     Lines,
     Quiet,
@@ -41,11 +41,28 @@ enum Mode {
 /// Seconds between two progress lines when stderr is not a terminal.
 const LINE_INTERVAL_S: f64 = 5.0;
 
-struct Reporter {
-    mode: Mode,
-    bar: Mutex<Option<ProgressBar>>,
+pub(super) struct Reporter {
+    pub(super) mode: Mode,
+    pub(super) bar: Mutex<Option<ProgressBar>>,
     lines: Mutex<Option<LineProgress>>,
     interval_s: f64,
+}
+
+impl Reporter {
+    /// A reporter in `mode`, its line interval from `DRIVEBY_PROGRESS_INTERVAL_S` or
+    /// [`LINE_INTERVAL_S`].
+    pub(super) fn new(mode: Mode) -> Self {
+        Self {
+            mode,
+            bar: Mutex::new(None),
+            lines: Mutex::new(None),
+            interval_s: std::env::var("DRIVEBY_PROGRESS_INTERVAL_S")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .unwrap_or(LINE_INTERVAL_S),
+        }
+    }
 }
 
 /// Progress of one phase as log lines: `phase: done/total (p %), elapsed, eta`.
@@ -142,6 +159,9 @@ impl Progress for Reporter {
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    if args.shard.is_some() {
+        return super::shard::run_shard(args);
+    }
     // Validation first: nothing is created or written for an invalid study.
     let mut study = driveby::study::load(&args.study)?;
     if let Some(b) = args.backend {
@@ -177,16 +197,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         if mode != Mode::Quiet {
             eprintln!("backend: {}", selection.reason);
         }
-        let reporter = Reporter {
-            mode,
-            bar: Mutex::new(None),
-            lines: Mutex::new(None),
-            interval_s: std::env::var("DRIVEBY_PROGRESS_INTERVAL_S")
-                .ok()
-                .and_then(|v| v.parse::<f64>().ok())
-                .filter(|v| v.is_finite() && *v >= 0.0)
-                .unwrap_or(LINE_INTERVAL_S),
-        };
+        let reporter = Reporter::new(mode);
         let info = driveby::study::run::backend_info(&*selection.backend, &selection.reason);
         let options = RunOptions::default();
         // Finished chunks of an interrupted earlier run of this study are taken from the

@@ -11,6 +11,7 @@ pub mod mat;
 pub mod meta;
 pub mod plot;
 pub mod results;
+pub mod shard;
 pub mod table;
 pub mod units;
 
