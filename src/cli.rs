@@ -310,6 +310,11 @@ pub struct DetectArgs {
     /// Which tested passes get a difference map (Parquet) and its plot (PNG).
     #[arg(long, value_enum, default_value_t = MapsArg::All)]
     pub maps: MapsArg,
+    /// Also write a study file of this fleet (its baseline passes, speed spread and
+    /// pass-to-pass scatter as a noise level) for `driveby run`: what damage would this fleet
+    /// detect?
+    #[arg(long, value_name = "FILE.toml")]
+    pub calibrate_study: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
     /// Output folder.

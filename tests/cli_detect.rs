@@ -937,3 +937,35 @@ fn a_speed_instead_of_positions_is_the_same_pass() {
     let png = outs[0].join("maps/pass_0001.png");
     assert!(png.exists(), "{}", png.display());
 }
+
+/// `--calibrate-study` writes a study of the baseline fleet that `driveby validate` accepts,
+/// with the fleet's K and its scatter as the noise level (the manifest's estimate, to the
+/// 4 decimals written).
+#[test]
+fn the_fleet_becomes_a_study_file() {
+    let keep = tempfile::tempdir().unwrap();
+    let study = keep.path().join("fleet.toml");
+    let (o, _dir, out) = detect_fixture(
+        &[fixture("recordings/base_4.csv")],
+        &["--calibrate-study", study.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&study).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let eps = manifest["fleet"]["noise_level"].as_f64().unwrap();
+    assert!(text.contains("baseline_passes = 3\n"), "{text}");
+    assert!(
+        text.contains(&format!("levels = [{}]", (eps * 1e4).round() / 1e4)),
+        "ε̂ = {eps}\n{text}"
+    );
+    let v = run(&["validate", study.to_str().unwrap()]);
+    assert!(v.status.success(), "{}", stderr(&v));
+
+    let (o, _dir, _) = detect_fixture(
+        &[fixture("recordings/base_4.csv")],
+        &["--calibrate-study", "fleet.txt"],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--calibrate-study: must end in .toml"));
+}

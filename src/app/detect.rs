@@ -110,6 +110,21 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
     let all_baseline_read =
         files.iter().filter(|f| f.role == Role::Baseline).count() == args.baseline.len();
     problems.extend(fleet_problems(&files, all_baseline_read, &settings));
+    if let Some(study) = &args.calibrate_study {
+        if study.extension().and_then(|e| e.to_str()) != Some("toml") {
+            problems.push(format!(
+                "--calibrate-study: must end in .toml, got {}",
+                study.display()
+            ));
+        }
+        let inputs = args.baseline.iter().chain(&args.test);
+        if let Some(i) = inputs.into_iter().find(|i| super::same_file(i, study)) {
+            problems.push(format!(
+                "--calibrate-study: {} is one of the recordings; it would be overwritten",
+                i.display()
+            ));
+        }
+    }
     if !problems.is_empty() {
         let count = problems.len();
         let mut text = problems.join("\n");
@@ -259,6 +274,23 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
     let baseline_flat = concat(&baseline);
     let speeds: Vec<f64> = baseline.iter().map(|p| p.diagnostics.speed_mps).collect();
     let fleet = estimate_fleet(&baseline_flat, 0..grid.len, &speeds);
+    if let Some(path) = &args.calibrate_study {
+        let source: Vec<String> = args
+            .baseline
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        let text = driveby::study::fleet::fleet_study(&fleet, &source.join(", "));
+        driveby::output::table::write_atomically(path, |f| {
+            use std::io::Write;
+            f.write_all(text.as_bytes())
+                .map_err(|source| driveby::output::OutputError::Io {
+                    path: path.clone(),
+                    source,
+                })
+        })
+        .with_context(|| format!("writing the fleet study {}", path.display()))?;
+    }
     let manifest = serde_json::json!({
         "engine": "driveby",
         "engine_version": driveby::VERSION,
@@ -305,6 +337,7 @@ pub fn run(args: DetectArgs) -> anyhow::Result<ExitCode> {
             "output": output_s,
         },
         "files": files_written,
+        "fleet_study": args.calibrate_study.as_ref().map(|p| p.display().to_string()),
     });
     // Older driveby outputs this run did not write (a bigger fleet's maps) go first.
     let keep: Vec<PathBuf> = files_written.iter().map(|f| out.join(f)).collect();

@@ -20,6 +20,7 @@
 pub mod damage;
 pub mod diag;
 pub mod fields;
+pub mod fleet;
 pub mod grid;
 pub mod limits;
 pub mod model_spec;
