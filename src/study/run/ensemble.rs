@@ -51,11 +51,11 @@ use rayon::prelude::*;
 
 use super::chunks::{ChunkKey, chunk_ranges};
 use super::stopwatch::Phase;
-use super::tabulate::Cell;
+use super::tabulate::{Cell, NoiseFree, scenario_row};
 use super::{Engine, RunError};
 use crate::detect::indicator::damage_centre_m;
 use crate::detect::indicator::{is_hit, locate};
-use crate::detect::stats::{Pod, is_detected, summarize, threshold};
+use crate::detect::stats::{is_detected, threshold};
 use crate::model::profile::RailProfile;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::factors::Distribution;
@@ -891,7 +891,6 @@ fn ensemble_rows(
     tested: &[PassFactors],
 ) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
     let n_eps = study.noise_levels.len();
-    let element_m = study.model.element_length_m();
     let tol = study.localisation_tolerance_m;
     let case_of = |li: usize, di: usize| {
         setup
@@ -911,42 +910,23 @@ fn ensemble_rows(
         let case = &setup.cases[c];
         let cell = &cells[c * n_eps + sc.noise_index];
         let t = tau[sc.noise_index];
-        let p = Pod::of_indicators(&cell.di, t);
-        let sm = summarize(&cell.di);
         let located = case.x_c.is_some();
-        let elements = study.damage_locations[sc.location_index].elements.clone();
         let nf = noise_free.get(c).copied();
         let if_located = |v: f64| if located { v } else { f64::NAN };
-        rows.push(ScenarioRow {
-            scenario: sc.index,
-            configuration: setup.configuration,
-            speed_index: 0,
-            speed_mps: setup.nominal_speed,
-            location_index: sc.location_index,
-            damage_x_m: damage_centre_m(&elements, element_m),
-            damage_elements: elements,
-            damage_level: sc.damage_level,
-            noise_index: sc.noise_index,
-            noise_level: sc.noise_level,
-            realisations: cell.di.len(),
-            threshold: t,
-            detections: p.detections as usize,
-            pod: p.pod,
-            pod_ci_low: p.ci_low,
-            pod_ci_high: p.ci_high,
-            di_mean: sm.mean,
-            di_std: sm.std,
-            di_p05: sm.p05,
-            di_p50: sm.p50,
-            di_p95: sm.p95,
-            di_min: sm.min,
-            di_max: sm.max,
-            di_noise_free: nf.map_or(f64::NAN, |p| p.value),
-            noise_free_x_m: nf.map_or(f64::NAN, |p| if_located(setup.x_axis[p.sample])),
-            noise_free_scale: nf.map_or(f64::NAN, |p| if_located(study.scales[p.scale_index])),
-            loc_hit_rate: cell.localisation.map_or(f64::NAN, |l| l.hit_rate()),
-            loc_error_mean_m: cell.localisation.map_or(f64::NAN, |l| l.mean_error_m()),
-        });
+        let mut row = scenario_row(
+            study,
+            &sc,
+            setup.nominal_speed,
+            cell,
+            t,
+            NoiseFree {
+                di: nf.map_or(f64::NAN, |p| p.value),
+                x_m: nf.map_or(f64::NAN, |p| if_located(setup.x_axis[p.sample])),
+                scale: nf.map_or(f64::NAN, |p| if_located(study.scales[p.scale_index])),
+            },
+        );
+        row.configuration = setup.configuration;
+        rows.push(row);
         if study.outputs.realisations {
             for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
                 let x_hat = locate(&setup.x_axis, smp as usize);

@@ -71,6 +71,60 @@ pub(super) struct SpeedOutcome {
     pub cells: Vec<Cell>,
 }
 
+/// The noise-free healthy-vs-damaged peak of a scenario: its DI, and the bogie position and
+/// scale of its argmax (NaN for the healthy control, which has no damage to locate).
+pub(super) struct NoiseFree {
+    pub di: f64,
+    pub x_m: f64,
+    pub scale: f64,
+}
+
+/// The row of scenario `sc` at `speed_mps` (configuration 0): its grid keys, the POD of
+/// `cell`'s indicators against `tau` with its interval, their summary, the noise-free peak
+/// and the localisation. Both engines (`scenario_rows`, `ensemble`) build their rows here.
+pub(super) fn scenario_row(
+    study: &Study,
+    sc: &Scenario,
+    speed_mps: f64,
+    cell: &Cell,
+    tau: f64,
+    noise_free: NoiseFree,
+) -> ScenarioRow {
+    let p = Pod::of_indicators(&cell.di, tau);
+    let sm = summarize(&cell.di);
+    let elements = study.damage_locations[sc.location_index].elements.clone();
+    ScenarioRow {
+        scenario: sc.index,
+        configuration: 0,
+        speed_index: sc.speed_index,
+        speed_mps,
+        location_index: sc.location_index,
+        damage_x_m: damage_centre_m(&elements, study.model.element_length_m()),
+        damage_elements: elements,
+        damage_level: sc.damage_level,
+        noise_index: sc.noise_index,
+        noise_level: sc.noise_level,
+        realisations: cell.di.len(),
+        threshold: tau,
+        detections: p.detections as usize,
+        pod: p.pod,
+        pod_ci_low: p.ci_low,
+        pod_ci_high: p.ci_high,
+        di_mean: sm.mean,
+        di_std: sm.std,
+        di_p05: sm.p05,
+        di_p50: sm.p50,
+        di_p95: sm.p95,
+        di_min: sm.min,
+        di_max: sm.max,
+        di_noise_free: noise_free.di,
+        noise_free_x_m: noise_free.x_m,
+        noise_free_scale: noise_free.scale,
+        loc_hit_rate: cell.localisation.map_or(f64::NAN, |l| l.hit_rate()),
+        loc_error_mean_m: cell.localisation.map_or(f64::NAN, |l| l.mean_error_m()),
+    }
+}
+
 /// A row per scenario (and per realisation when asked for).
 pub(super) fn scenario_rows(
     study: &Study,
@@ -80,7 +134,6 @@ pub(super) fn scenario_rows(
     outcomes: &[SpeedOutcome],
 ) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
     let n_eps = study.noise_levels.len();
-    let element_m = study.model.element_length_m();
     let tol = study.localisation_tolerance_m;
     let mut rows = Vec::with_capacity(scenarios.len());
     let mut realisations = Vec::new();
@@ -90,46 +143,25 @@ pub(super) fn scenario_rows(
         let case = &setup.cases[c];
         let cell = &outcomes[sc.speed_index].cells[c * n_eps + sc.noise_index];
         let tau = outcomes[sc.speed_index].tau[sc.noise_index];
-        let p = Pod::of_indicators(&cell.di, tau);
-        let sm = summarize(&cell.di);
         let located = cell.localisation.is_some();
         let x = &passes[setup.healthy].front_bogie_x_m;
-        let elements = study.damage_locations[sc.location_index].elements.clone();
         let if_located = |v: f64| if located { v } else { f64::NAN };
-        rows.push(ScenarioRow {
-            scenario: sc.index,
-            configuration: 0,
-            speed_index: sc.speed_index,
-            speed_mps: sc.speed_mps,
-            location_index: sc.location_index,
-            damage_x_m: damage_centre_m(&elements, element_m),
-            damage_elements: elements,
-            damage_level: sc.damage_level,
-            noise_index: sc.noise_index,
-            noise_level: sc.noise_level,
-            realisations: cell.di.len(),
-            threshold: tau,
-            detections: p.detections as usize,
-            pod: p.pod,
-            pod_ci_low: p.ci_low,
-            pod_ci_high: p.ci_high,
-            di_mean: sm.mean,
-            di_std: sm.std,
-            di_p05: sm.p05,
-            di_p50: sm.p50,
-            di_p95: sm.p95,
-            di_min: sm.min,
-            di_max: sm.max,
-            di_noise_free: case.peak.value,
-            noise_free_x_m: if located {
-                x[case.peak.sample]
-            } else {
-                f64::NAN
+        rows.push(scenario_row(
+            study,
+            sc,
+            sc.speed_mps,
+            cell,
+            tau,
+            NoiseFree {
+                di: case.peak.value,
+                x_m: if located {
+                    x[case.peak.sample]
+                } else {
+                    f64::NAN
+                },
+                scale: if_located(study.scales[case.peak.scale_index]),
             },
-            noise_free_scale: if_located(study.scales[case.peak.scale_index]),
-            loc_hit_rate: cell.localisation.map_or(f64::NAN, |l| l.hit_rate()),
-            loc_error_mean_m: cell.localisation.map_or(f64::NAN, |l| l.mean_error_m()),
-        });
+        ));
         if study.outputs.realisations {
             let time = &passes[setup.healthy].time_s;
             for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
