@@ -36,7 +36,11 @@
 //! second banded solve per step for `Z·s` (a latency-bound sweep, slower than 16 vectorised
 //! AXPYs) and a Woodbury update with `Z = B⁻¹N` solved per step (4 extra solves). Measured
 //! split of a paper pass (perf, loaded 2-core machine): banded solve 35 %, `M`/`C` product
-//! 19 %, this update 16–18 %, setup (columns, factorisations, static state) ≈ 15 %.
+//! 19 %, this update 16–18 %, setup (columns, factorisations, static state) ≈ 15 %. Of the
+//! update, 80 % was the full-length `u += Z·s` sweep (48 columns for 3 cars); the columns are
+//! now cut to their numerical support ([`InverseColumns`], 25–40 % of the DOFs), and the
+//! gather skips wheels outside a column's support: a 3-car pass 169 → 124 ms on-CPU, the
+//! paper pass 52 → 45 ms (BENCHMARKS.md).
 
 // Index loops mirror the matrix formulas in the docs; iterator rewrites would obscure them.
 #![allow(clippy::needless_range_loop)]
@@ -56,18 +60,35 @@ pub struct CouplingCoef {
     pub cp: f64,
 }
 
-/// Selected columns `B⁻¹e_j` of a factored banded matrix.
+/// Selected columns `B⁻¹e_j` of a factored banded matrix, each cut to its numerical support.
+///
+/// **Support.** The columns of a track on an elastic foundation decay exponentially away from
+/// the wheel (and from the bridge, which carries the rail over its whole length), so most of a
+/// column is many orders of magnitude below its peak. Every entry whose magnitude is at most
+/// [`SUPPORT_CUTOFF`] times the column's largest is stored as an exact zero, and the column
+/// keeps the index range between its first and last entry above the cut-off
+/// ([`InverseColumns::support`]); the per-step update `u += Z·s` sweeps that range only. The
+/// cut-off, 2⁻⁶⁰ ≈ 8.7·10⁻¹⁹, perturbs `B⁻¹` by far less than the round-off of the banded
+/// solve itself (≈ 10⁻¹⁶ relative): a pass changes at round-off level, not physically
+/// (`tests::truncated_columns_change_a_pass_by_round_off_only`). Measured (perf, paper pass
+/// and a 3-car train): the full-length update was 80 % of this module's time.
 #[derive(Debug, Clone)]
 pub struct InverseColumns {
     n: usize,
     slot: Vec<u32>,
     data: Vec<f64>,
+    /// Per slot, the half-open index range outside which the column is exactly zero.
+    support: Vec<(u32, u32)>,
 }
 
 const NO_SLOT: u32 = u32::MAX;
 
+/// Relative magnitude at or below which an inverse-column entry is set to zero (type docs).
+pub const SUPPORT_CUTOFF: f64 = 1.0 / (1u64 << 60) as f64;
+
 impl InverseColumns {
-    /// Solves `B·x = e_j` for every `j` in `dofs` (duplicates ignored).
+    /// Solves `B·x = e_j` for every `j` in `dofs` (duplicates ignored) and cuts each column
+    /// to its support (type docs).
     ///
     /// # Panics
     /// If `b` is not factored or a DOF is out of range.
@@ -81,8 +102,41 @@ impl InverseColumns {
                 order.push(d);
             }
         }
-        let data = b.inverse_columns(&order);
-        Self { n, slot, data }
+        let mut data = b.inverse_columns(&order);
+        let support = data
+            .chunks_mut(n.max(1))
+            .take(order.len())
+            .map(|col| {
+                let peak = col.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+                let cut = peak * SUPPORT_CUTOFF;
+                let lo = col.iter().position(|g| g.abs() > cut).unwrap_or(0);
+                let hi = col
+                    .iter()
+                    .rposition(|g| g.abs() > cut)
+                    .map_or(lo, |k| k + 1);
+                col[..lo].iter_mut().for_each(|g| *g = 0.0);
+                col[hi..].iter_mut().for_each(|g| *g = 0.0);
+                (lo as u32, hi as u32)
+            })
+            .collect();
+        Self {
+            n,
+            slot,
+            data,
+            support,
+        }
+    }
+
+    /// The half-open range of indices outside which column `j` is exactly zero.
+    ///
+    /// # Panics
+    /// If `j` was not precomputed.
+    #[inline]
+    pub fn support(&self, j: usize) -> std::ops::Range<usize> {
+        let s = self.slot[j];
+        assert!(s != NO_SLOT, "inverse column of DOF {j} not precomputed");
+        let (lo, hi) = self.support[s as usize];
+        lo as usize..hi as usize
     }
 
     /// Column `B⁻¹e_j`.
@@ -227,7 +281,12 @@ impl<T: Lanes> Bordered<T> {
                     continue;
                 }
                 let col = cols.col(db);
+                let support = cols.support(db);
                 for i in 0..m {
+                    // Wheels whose DOFs all lie outside the column's support gather zeros.
+                    if !sp[i].dofs.iter().flatten().any(|d| support.contains(d)) {
+                        continue;
+                    }
                     let (mut sw, mut sq) = (0.0, 0.0);
                     for r in 0..4 {
                         if let Some(da) = sp[i].dofs[r] {
@@ -286,28 +345,34 @@ impl<T: Lanes> Bordered<T> {
                 qc[k] += dq[k];
             }
         }
-        // u += Σⱼ sⱼ·Zⱼ = Σⱼ Σ_b sⱼ·nⱼ[b]·B⁻¹e_b, four columns per sweep over u.
-        let mut terms: Vec<(T, &[f64])> = Vec::with_capacity(4 * m);
+        // u += Σⱼ sⱼ·Zⱼ = Σⱼ Σ_b sⱼ·nⱼ[b]·B⁻¹e_b, four columns per sweep over the union of
+        // their supports (the four DOFs of one wheel's element have nearly the same support;
+        // outside a column's own support its entries are exact zeros).
+        let mut terms: Vec<(T, &[f64], std::ops::Range<usize>)> = Vec::with_capacity(4 * m);
         for j in 0..m {
             for bb in 0..4 {
                 let Some(db) = sp[j].dofs[bb] else { continue };
                 let nb = sp[j].n[bb];
                 if nb != 0.0 {
-                    terms.push((s[j] * nb, cols.col(db)));
+                    terms.push((s[j] * nb, cols.col(db), cols.support(db)));
                 }
             }
         }
         for group in terms.chunks(4) {
-            match *group {
-                [(c0, g0), (c1, g1), (c2, g2), (c3, g3)] => {
-                    for (k, ui) in u.iter_mut().enumerate() {
+            match group {
+                [(c0, g0, r0), (c1, g1, r1), (c2, g2, r2), (c3, g3, r3)] => {
+                    let lo = r0.start.min(r1.start).min(r2.start).min(r3.start);
+                    let hi = r0.end.max(r1.end).max(r2.end).max(r3.end);
+                    let (c0, c1, c2, c3) = (*c0, *c1, *c2, *c3);
+                    let (g0, g1, g2, g3) = (&g0[lo..hi], &g1[lo..hi], &g2[lo..hi], &g3[lo..hi]);
+                    for (k, ui) in u[lo..hi].iter_mut().enumerate() {
                         *ui += c0 * g0[k] + c1 * g1[k] + c2 * g2[k] + c3 * g3[k];
                     }
                 }
                 _ => {
-                    for &(c, g) in group {
-                        for (ui, gi) in u.iter_mut().zip(g) {
-                            *ui += c * *gi;
+                    for (c, g, r) in group {
+                        for (ui, gi) in u[r.clone()].iter_mut().zip(&g[r.clone()]) {
+                            *ui += *c * *gi;
                         }
                     }
                 }
@@ -420,7 +485,9 @@ mod tests {
             (300, 8, 1),
             (60, 5, 3),
             (300, 8, 3),
+            (1200, 6, 3),
         ];
+        let mut truncated = false;
         for (case, &(nodes, kd, cars)) in sizes.iter().enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(40 + case as u64);
             // Node k has DOFs (2k, 2k+1): a beam-like numbering.
@@ -505,6 +572,7 @@ mod tests {
                 .flat_map(|c| c.dofs.map(|d| d.unwrap()))
                 .collect();
             let cols = InverseColumns::new(&b, &dofs);
+            truncated |= dofs.iter().any(|&d| cols.support(d).len() < n);
             let mut u = ru.clone();
             b.solve_in_place(&mut u);
             let mut q = vec![[0.0; NQ]; cars];
@@ -525,5 +593,45 @@ mod tests {
                 );
             }
         }
+        assert!(truncated, "no case exercised a column cut to its support");
+    }
+
+    /// The columns cut to their support against a dense inverse: inside the support they are
+    /// the inverse's columns to round-off, outside it exact zeros where the inverse is at most
+    /// the cut-off times the column's peak; the support ends are above the cut-off.
+    #[test]
+    fn inverse_columns_keep_the_inverse_down_to_the_cut_off() {
+        let (n, kd) = (900, 6);
+        let (mut b, dense) = random_spd(n, kd, 77);
+        let inv = dense.try_inverse().expect("SPD");
+        b.factor_in_place().unwrap();
+        let dofs = [0usize, 1, 450, 451, 898, 899];
+        let cols = InverseColumns::new(&b, &dofs);
+        let mut cut_somewhere = false;
+        for &j in &dofs {
+            let exact = inv.column(j);
+            let peak = exact.amax();
+            let r = cols.support(j);
+            cut_somewhere |= r.len() < n;
+            let g = cols.col(j);
+            assert!(g[r.start].abs() > SUPPORT_CUTOFF * peak * 0.99);
+            assert!(g[r.end - 1].abs() > SUPPORT_CUTOFF * peak * 0.99);
+            for i in 0..n {
+                if r.contains(&i) {
+                    // Absolute round-off of the solve, relative to the column's peak.
+                    assert!(
+                        (g[i] - exact[i]).abs() <= 1e-13 * peak,
+                        "column {j} row {i}"
+                    );
+                } else {
+                    assert_eq!(g[i], 0.0, "column {j} row {i} outside the support");
+                    assert!(exact[i].abs() <= SUPPORT_CUTOFF * peak * 1.01 + 1e-15 * peak);
+                }
+            }
+        }
+        assert!(
+            cut_somewhere,
+            "the test matrix's inverse should decay below the cut-off"
+        );
     }
 }
