@@ -40,7 +40,11 @@
 //! update, 80 % was the full-length `u += Z·s` sweep (48 columns for 3 cars); the columns are
 //! now cut to their numerical support ([`InverseColumns`], 25–40 % of the DOFs), and the
 //! gather skips wheels outside a column's support: a 3-car pass 169 → 124 ms on-CPU, the
-//! paper pass 52 → 45 ms (BENCHMARKS.md).
+//! paper pass 52 → 45 ms (BENCHMARKS.md). Tried and rejected: caching each wheel pair's 4×4
+//! block of gathered entries until one of the two wheels changes element (bit-identical, but
+//! with every wheel changing element every ≈ 6 steps a third of the blocks are re-gathered
+//! each step, and the key comparisons ate the rest: a 3-car pass 1.05–1.08× slower on-CPU, the
+//! paper pass unchanged).
 
 // Index loops mirror the matrix formulas in the docs; iterator rewrites would obscure them.
 #![allow(clippy::needless_range_loop)]
