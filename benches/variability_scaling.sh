@@ -89,7 +89,11 @@ fig.savefig(out)
 print(f"wrote {out}")
 PY
 fi
-read -r passes sim1 _ _ < <(run t1 16 40 1)
-read -r passes sim2 _ _ < <(run t2 16 40 2)
+read -r passes sim1 _ cpu1 < <(run t1 16 40 1)
+read -r passes sim2 _ cpu2 < <(run t2 16 40 2)
 printf '2x on 1 thread: %.2f s, on 2 threads: %.2f s, scaling %.2fx\n' "$sim1" "$sim2" \
   "$(python3 -c "print($sim1 / $sim2)")"
+# On a shared machine the wall-time scaling says little; the CPU time of the same work on 1
+# and on 2 threads shows the parallel overhead (2 x their ratio bounds the idle scaling).
+printf '2x CPU time on 1 thread: %.2f s, on 2 threads: %.2f s, efficiency %.3f\n' "$cpu1" \
+  "$cpu2" "$(python3 -c "print($cpu1 / $cpu2)")"
