@@ -98,7 +98,9 @@ pub struct RunArgs {
     /// statistics; `driveby merge` does.
     #[arg(long)]
     pub shard: Option<String>,
-    /// The number of shards with `--shard auto` under Kubernetes (`JOB_COMPLETION_INDEX`).
+    /// The number of shards with `--shard auto`: needed under Kubernetes
+    /// (`JOB_COMPLETION_INDEX`); under Slurm it takes the place of `SLURM_ARRAY_TASK_COUNT`,
+    /// so that a task resubmitted alone (`sbatch --array=I`) is still shard I + 1 of N.
     #[arg(long, requires = "shard")]
     pub shard_count: Option<usize>,
 }

@@ -81,7 +81,8 @@ pub fn slurm(args: SlurmArgs) -> anyhow::Result<ExitCode> {
     }
     array.push_str(&format!(
         "# Shard $((SLURM_ARRAY_TASK_ID + 1)) of {n} of {study_file}; rerunning a task resumes \
-         its shard.\nset -euo pipefail\nexec {exe} run {study_file} --shard auto \
+         its shard; so does a\n# task resubmitted alone (sbatch --array=I): the shard is the task id, of {n}.\n\
+         set -euo pipefail\nexec {exe} run {study_file} --shard auto --shard-count {n} \
          ${{SLURM_CPUS_PER_TASK:+--threads \"$SLURM_CPUS_PER_TASK\"}} \
          --out {}/\"$((SLURM_ARRAY_TASK_ID + 1))-of-{n}\"\n",
         sh(&shards_dir)
@@ -99,7 +100,8 @@ pub fn slurm(args: SlurmArgs) -> anyhow::Result<ExitCode> {
     let submit = format!(
         "#!/bin/sh\n# Submits the {n} shards of {study_file} and, once all succeed, the merge.\n\
          set -eu\njob=$(sbatch --parsable {})\njob=${{job%%;*}}\n\
-         sbatch --parsable --dependency=afterok:\"$job\" {}\necho \"array job $job\"\n",
+         merge=$(sbatch --parsable --dependency=afterok:\"$job\" {})\nmerge=${{merge%%;*}}\n\
+         echo \"array job $job ({n} shards), merge job $merge (runs once all succeed)\"\n",
         sh(&dir.join("shards.sbatch").display().to_string()),
         sh(&dir.join("merge.sbatch").display().to_string())
     );

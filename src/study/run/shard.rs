@@ -122,9 +122,10 @@ impl ShardSpec {
     }
 
     /// The shard a scheduler's array task is, from its environment (`env` looks a variable
-    /// up), all 0-based: `SLURM_ARRAY_TASK_ID` with `SLURM_ARRAY_TASK_COUNT` (or
+    /// up), all 0-based: `SLURM_ARRAY_TASK_ID` with `count` (`--shard-count`, what the
+    /// generated sbatch script passes) or else `SLURM_ARRAY_TASK_COUNT` (or
     /// `SLURM_ARRAY_TASK_MIN`/`_MAX`); `JOB_COMPLETION_INDEX` (Kubernetes Indexed Job) with
-    /// `count` (`--shard-count`); `AWS_BATCH_JOB_ARRAY_INDEX` with `AWS_BATCH_JOB_ARRAY_SIZE`.
+    /// `count`; `AWS_BATCH_JOB_ARRAY_INDEX` with `AWS_BATCH_JOB_ARRAY_SIZE`.
     /// Returns the shard and a note naming the variables used.
     ///
     /// # Errors
@@ -151,6 +152,15 @@ impl ShardSpec {
             Ok((Self { index, count: n }, note))
         };
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            // The task id is absolute: a task resubmitted alone (`sbatch --array=I`) is an
+            // array of one, so only a count given with it keeps it shard I + 1 of N.
+            if let Some(n) = count {
+                return make(
+                    id,
+                    n,
+                    format!("SLURM_ARRAY_TASK_ID={id}, --shard-count {n}"),
+                );
+            }
             if let Some(n) = num("SLURM_ARRAY_TASK_COUNT")? {
                 let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
                 let note = format!(
@@ -254,6 +264,23 @@ mod tests {
             .is_err()
         );
         assert!(s(&[("SLURM_ARRAY_TASK_ID", "1")]).is_err());
+        // A task resubmitted alone (`sbatch --array=2`: an array of one, min = max = 2) with
+        // the count the generated script passes is still shard 3 of 4.
+        let resubmitted = [
+            ("SLURM_ARRAY_TASK_ID", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "2"),
+            ("SLURM_ARRAY_TASK_MAX", "2"),
+        ];
+        assert_eq!(
+            ShardSpec::from_env(env(&resubmitted), Some(4)).unwrap().0,
+            ShardSpec { index: 2, count: 4 }
+        );
+        assert_eq!(
+            s(&resubmitted).unwrap(),
+            ShardSpec { index: 0, count: 1 },
+            "without --shard-count Slurm's own count rules"
+        );
         let (k, note) =
             ShardSpec::from_env(env(&[("JOB_COMPLETION_INDEX", "0")]), Some(2)).unwrap();
         assert_eq!(k, ShardSpec { index: 0, count: 2 });
