@@ -144,15 +144,19 @@ done
 "$bin" run "$study" --out "$tmp/full" --quiet
 python3 tests/compare_datasets.py "$tmp/full" "$tmp/res/merged"
 # The shards' chunks read as one table by DuckDB, a chunk's rows as many as its header says.
-# python3 tests/check_chunks.py "$tmp/res/shards"
+python3 tests/check_chunks.py "$tmp/res/shards"
 
-# A lost array task, resubmitted alone: it recomputes its own chunks only.
-keep="$(ls "$tmp/res/shards/3-of-$shards/chunks")"
-rm -rf "$tmp/res/shards/3-of-$shards" "$tmp/res/merged"
-retry="$(sbatch --parsable --array=2 "$tmp/res/slurm/shards.sbatch")"
+# A lost array task (the last shard that owns chunks; cost balance may leave a shard of a
+# study this small without any), resubmitted alone: it recomputes its own chunks only.
+for i in $(seq "$shards" -1 1); do
+  [ -d "$tmp/res/shards/$i-of-$shards/chunks" ] && break
+done
+keep="$(ls "$tmp/res/shards/$i-of-$shards/chunks")"
+rm -rf "$tmp/res/shards/$i-of-$shards" "$tmp/res/merged"
+retry="$(sbatch --parsable --array=$((i - 1)) "$tmp/res/slurm/shards.sbatch")"
 wait_job "${retry%%;*}"
-[ "$(ls "$tmp/res/shards/3-of-$shards/chunks")" = "$keep" ] \
-  || { echo "the resubmitted task wrote other chunks" >&2; exit 1; }
+[ "$(ls "$tmp/res/shards/$i-of-$shards/chunks")" = "$keep" ] \
+  || { echo "the resubmitted task $((i - 1)) wrote other chunks" >&2; exit 1; }
 again="$(sbatch --parsable "$tmp/res/slurm/merge.sbatch")"
 wait_job "${again%%;*}"
 python3 tests/compare_datasets.py "$tmp/full" "$tmp/res/merged"

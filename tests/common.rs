@@ -87,3 +87,25 @@ pub fn cpu_run(s: &Study, chunk: usize, store: &dyn ChunkStore) -> Result<StudyR
     let info = backend_info(&backend, "test");
     run_resumable(s, &backend, info, &RunOptions { chunk }, &NoProgress, store)
 }
+
+/// Flips one bit of one peak's value where the chunk file `path` stores it (a chunk is
+/// Parquet, its values stored as they are: `output::journal`), so that the file still reads
+/// and only the peaks' checksum can tell.
+pub fn flip_a_stored_peak(path: &std::path::Path) {
+    let mut bytes = std::fs::read(path).unwrap();
+    let (_, peaks) = driveby::output::journal::read_chunk(&bytes).unwrap();
+    let stored = |v: f64| {
+        let b = v.to_bits().to_le_bytes();
+        let at: Vec<usize> = (0..bytes.len() - 8)
+            .filter(|&i| bytes[i..i + 8] == b)
+            .collect();
+        (at.len() == 1).then(|| at[0])
+    };
+    let at = peaks
+        .iter()
+        .filter(|p| p.value != 0.0)
+        .find_map(|p| stored(p.value))
+        .expect("a peak value stored once in the file");
+    bytes[at + 3] ^= 0x10;
+    std::fs::write(path, &bytes).unwrap();
+}

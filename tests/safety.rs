@@ -132,7 +132,7 @@ fn chunk_files(out: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(out.join(JOURNAL))
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "bin"))
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
         .collect();
     v.sort();
     v
@@ -382,12 +382,9 @@ fn r15_a_chunk_with_a_flipped_byte_is_recomputed_and_said() {
     interrupted_journal(&s, &out, 3);
     let chunks = chunk_files(&out);
     assert_eq!(chunks.len(), 3);
-    // One bit of one peak's value, in the middle of the payload.
+    // One bit of one peak's value, where the file stores it.
     let victim = &chunks[1];
-    let mut bytes = std::fs::read(victim).unwrap();
-    let i = bytes.len() - 8 * 16 + 3;
-    bytes[i] ^= 0x10;
-    std::fs::write(victim, &bytes).unwrap();
+    crate::common::flip_a_stored_peak(victim);
     let o = run(&s, &out, &[]);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");

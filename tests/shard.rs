@@ -6,6 +6,8 @@
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
 
 use arrow_array::{Array, Float64Array, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -82,6 +84,11 @@ fn batches(path: &Path) -> (Vec<(String, String)>, Vec<RecordBatch>) {
 /// bit (floats by their bits, so NaN equals NaN and −0 does not equal 0); the same files;
 /// the same manifest but for its timings.
 fn assert_same_dataset(want: &Path, got: &Path) {
+    assert_same_dataset_but(want, got, &[]);
+}
+
+/// [`assert_same_dataset`], the manifest's `ignored` entries aside too.
+fn assert_same_dataset_but(want: &Path, got: &Path, ignored: &[&str]) {
     let names = |d: &Path| {
         let mut v: Vec<String> = std::fs::read_dir(d)
             .unwrap()
@@ -130,6 +137,9 @@ fn assert_same_dataset(want: &Path, got: &Path) {
         o.remove("timings_s");
         // The effort of this process (a merge of a variability study simulates no pass).
         o.remove("passes_simulated");
+        for k in ignored {
+            o.remove(*k);
+        }
         m
     };
     assert_eq!(manifest(want), manifest(got), "manifest.json");
@@ -228,7 +238,7 @@ fn merge_refuses_missing_mixed_and_corrupt_chunks_and_writes_nothing() {
     let owned: Vec<String> = std::fs::read_dir(d.join("a3/chunks"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".bin"))
+        .filter(|n| n.ends_with(".parquet"))
         .collect();
     assert!(!owned.is_empty());
     let mut expect = vec!["chunks are in none of the 2 shard folders"];
@@ -251,13 +261,10 @@ fn merge_refuses_missing_mixed_and_corrupt_chunks_and_writes_nothing() {
         std::fs::read_dir(d.join("a2/chunks"))
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .find(|n| n.ends_with(".bin"))
+            .find(|n| n.ends_with(".parquet"))
             .unwrap(),
     );
-    let mut bytes = std::fs::read(&victim).unwrap();
-    let last = bytes.len() - 1;
-    bytes[last] ^= 1;
-    std::fs::write(&victim, &bytes).unwrap();
+    crate::common::flip_a_stored_peak(&victim);
     refused(
         d,
         &[&s[0], &s[1], &s[2]],
@@ -296,7 +303,7 @@ fn chunk_files(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir.join("chunks"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".bin"))
+        .filter(|n| n.ends_with(".parquet"))
         .collect();
     v.sort();
     v
@@ -438,4 +445,115 @@ fn the_generated_kubernetes_jobs_give_the_unsharded_dataset() {
     let study = d.join("study.toml");
     ok(&run(&["run", study.to_str().unwrap(), "--out", "full"], d));
     assert_same_dataset(&d.join("full"), &d.join("results/tiny/merged"));
+}
+
+/// The chunk files (finished, not temporaries) in `dir`, or none when it does not exist.
+fn chunks_in(dir: &Path) -> usize {
+    std::fs::read_dir(dir).map_or(0, |d| {
+        d.filter_map(Result::ok)
+            .filter(|e| {
+                let n = e.file_name().to_string_lossy().into_owned();
+                !n.starts_with('.') && n.ends_with(".parquet")
+            })
+            .count()
+    })
+}
+
+/// Starts `driveby ARGS` in `dir` and kills it with SIGKILL (no destructor, no handler runs)
+/// as soon as `chunks` holds at least 2 chunk files. Returns how many it held then, or `None`
+/// when the run ended first.
+fn kill_after_two_chunks(dir: &Path, args: &[&str], chunks: &Path) -> Option<usize> {
+    let mut child = driveby()
+        .args(args)
+        .arg("--quiet")
+        .current_dir(dir)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    let mut held = None;
+    while t.elapsed() < Duration::from_secs(120) {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        let n = chunks_in(chunks);
+        if n >= 2 {
+            child.kill().unwrap(); // SIGKILL on Unix
+            held = Some(n);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    held
+}
+
+/// Item 5: a shard, and a plain run, killed with SIGKILL after some of their chunks exist
+/// and run again, lose nothing: the rerun resumes from every chunk the killed one finished,
+/// and the results are those of an uninterrupted run, bit for bit.
+#[test]
+fn a_shard_or_a_run_killed_with_sigkill_resumes_and_gives_the_same_bits() {
+    // 10 + 2 chunks a speed, each slow enough (41 scales, every noisy signal transformed)
+    // to be caught between two.
+    let text = study_text("method = \"direct\"")
+        .replace("realisations = 150", "realisations = 640")
+        .replace(
+            "scales = [10, 20, 30, 40, 50]",
+            "scales = { start = 10, end = 50, step = 1 }",
+        );
+    let dir = setup(&text);
+    let d = dir.path();
+    ok(&run(&["run", "study.toml", "--out", "full"], d));
+    // The shard: killed, counted, run again.
+    let owned = {
+        let o = run(&["validate", "study.toml", "--shards", "2"], d);
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("shard 1/2:"))
+            .unwrap()
+            .to_string();
+        line.rsplit_once(": ").unwrap().1.split(' ').count()
+    };
+    let shard = ["run", "study.toml", "--shard", "1/2", "--out", "k1"];
+    let held = kill_after_two_chunks(d, &shard, &d.join("k1/chunks"))
+        .expect("the shard finished before it could be killed");
+    assert!(chunks_in(&d.join("k1/chunks")) >= held);
+    let stderr = ok(&run(&shard, d));
+    if held < owned {
+        assert!(stderr.contains("resuming: "), "{stderr}");
+        let resumed: usize = stderr
+            .split("resuming: ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{stderr}"));
+        assert!(
+            resumed >= held,
+            "resumed {resumed} of the {held} chunks there: {stderr}"
+        );
+    }
+    assert_eq!(chunks_in(&d.join("k1/chunks")), owned);
+    ok(&run(
+        &["run", "study.toml", "--shard", "2/2", "--out", "k2"],
+        d,
+    ));
+    ok(&run(&["merge", "k1", "k2", "--out", "merged"], d));
+    assert_same_dataset(&d.join("full"), &d.join("merged"));
+    // The plain run: its journal resumes it the same way.
+    let plain = ["run", "study.toml", "--out", "killed"];
+    let held = kill_after_two_chunks(d, &plain, &d.join("killed/.driveby-journal"))
+        .expect("the run finished before it could be killed");
+    let stderr = ok(&run(&plain, d));
+    assert!(
+        stderr.contains("resuming: "),
+        "killed with {held} chunks, the rerun did not resume: {stderr}"
+    );
+    assert!(!d.join("killed/.driveby-journal").exists());
+    // It resumed the chunks the killed run finished: the manifest says how many.
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("killed/manifest.json")).unwrap()).unwrap();
+    assert!(m["resumed_chunks"].as_u64().unwrap() >= held as u64, "{m}");
+    assert_same_dataset_but(&d.join("full"), &d.join("killed"), &["resumed_chunks"]);
 }

@@ -1,9 +1,11 @@
 //! Sharded runs (issue 10): `driveby run STUDY --shard I/N|auto [--shard-count N]` and
 //! `driveby merge SHARD_DIR... --out DIR`.
 //!
-//! A shard holds its folder's lock, writes `SHARD` (`output::shard`), and runs the engine
-//! with a store that computes only its chunks (`study::run::shard::assign`) into its own
-//! journal `DIR/chunks/`, so a rerun resumes; it writes no statistics. `merge` reads every
+//! A shard holds its folder's lock, writes `SHARD` (`output::shard`), and runs
+//! `study::run::run_chunks` with a store that wants only its chunks
+//! (`study::run::shard::assign`), kept in its own journal `DIR/chunks/` (Parquet chunk files,
+//! `output::journal`), so a rerun resumes; it simulates only the clean passes its chunks read
+//! and writes no statistics. `merge` reads every
 //! shard's `SHARD` and chunks, refuses a mix of runs, a corrupt or foreign chunk, a chunk
 //! twice with different peaks, and missing or unexpected chunks (listing them) — all before
 //! anything is written — then runs the engine on those chunks alone (it computes none) and
@@ -25,7 +27,9 @@ use driveby::output::shard::{
     CHUNKS_DIR, ShardStore, collect_chunks, read_shard_folder, write_shard_file,
 };
 use driveby::study::Study;
-use driveby::study::run::shard::{ShardSpec, assign, chunk_plan, shard_costs};
+use driveby::study::run::shard::{
+    ShardSpec, assign, chunk_plan, shard_costs, shard_passes, unsharded_passes,
+};
 use driveby::study::run::{ChunkKey, RunOptions};
 
 use super::InputError;
@@ -118,10 +122,13 @@ pub fn run_shard(args: RunArgs) -> anyhow::Result<ExitCode> {
             }
             eprintln!("backend: {}", selection.reason);
             eprintln!(
-                "shard {spec}: {} of {} chunks, cost {cost} of {total} ({:.1} %), into {}",
+                "shard {spec}: {} of {} chunks, cost {cost} of {total} ({:.1} %), {} of the \
+                 study's {} clean passes, into {}",
                 owned.len(),
                 plan.len(),
                 100.0 * cost as f64 / total.max(1) as f64,
+                shard_passes(&plan, &owner, spec.index),
+                unsharded_passes(&plan),
                 out.display()
             );
         }
@@ -139,10 +146,9 @@ pub fn run_shard(args: RunArgs) -> anyhow::Result<ExitCode> {
         let store = ShardStore::new(journal, owned.clone());
         let reporter = Reporter::new(mode);
         let t = Instant::now();
-        let r = driveby::study::run::run_resumable(
+        let r = driveby::study::run::run_chunks(
             &study,
             &*selection.backend,
-            info,
             &options,
             &reporter,
             &store,
@@ -158,11 +164,12 @@ pub fn run_shard(args: RunArgs) -> anyhow::Result<ExitCode> {
         drop(lock);
         if mode != Mode::Quiet {
             eprintln!(
-                "shard {spec}: {} chunks in {} ({} resumed) in {:.2} s; merge the shard \
-                 folders with `driveby merge DIR... --out DIR`",
+                "shard {spec}: {} chunks in {} ({} resumed), {} passes simulated, in {:.2} s; \
+                 merge the shard folders with `driveby merge DIR... --out DIR`",
                 owned.len(),
                 out.join(CHUNKS_DIR).display(),
                 r.resumed_chunks,
+                r.passes_simulated,
                 t.elapsed().as_secs_f64()
             );
         }
@@ -334,11 +341,16 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
     let owner = assign(&plan, n);
     let costs = shard_costs(&plan, &owner, n);
     let total: u64 = costs.iter().sum();
+    let alone = unsharded_passes(&plan);
+    let passes: usize = (0..n).map(|i| shard_passes(&plan, &owner, i)).sum();
     let mut s = format!(
         "{} chunks of {} realisations in {n} shards (cost: realisations × (1 + signals each \
-         transforms), {total} in all):\n",
+         transforms + {} per pass simulated), {total} in all); clean passes: {passes} in all \
+         shards, {alone} unsharded ({} simulated by more than one shard):\n",
         plan.len(),
-        RunOptions::default().chunk
+        RunOptions::default().chunk,
+        driveby::study::run::shard::PASS_COST,
+        passes - alone
     );
     for (i, cost) in costs.iter().enumerate() {
         let names: Vec<String> = plan
@@ -348,10 +360,11 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
             .map(|(c, _)| c.key.file_name())
             .collect();
         s.push_str(&format!(
-            "shard {}/{n}: {} chunks, cost {cost} ({:.1} %): {}\n",
+            "shard {}/{n}: {} chunks, cost {cost} ({:.1} %), {} clean passes: {}\n",
             i + 1,
             names.len(),
             100.0 * *cost as f64 / total.max(1) as f64,
+            shard_passes(&plan, &owner, i),
             names.join(" ")
         ));
     }

@@ -8,7 +8,7 @@
 //!
 //! `DIR/.driveby-journal/` holds `FINGERPRINT` (the full text of what the chunks belong to,
 //! for people; the chunks carry its hash) and one file per finished chunk, named
-//! [`ChunkKey::file_name`] (`mc-s0-r000064-n64.bin`, `c2-null-s0-r000000-n64.bin`), each
+//! [`ChunkKey::file_name`] (`mc-s0-r000064-n64.parquet`, `c2-null-s0-r000000-n64.parquet`), each
 //! written atomically (temporary file, then rename). The folder and `FINGERPRINT` appear
 //! with the first saved chunk, so a run stopped before any chunk finished leaves no journal;
 //! a journal holding no chunk is removed when opened. After the dataset and its manifest are
@@ -21,36 +21,67 @@
 //! chunk size: everything a chunk's result depends on ([`fingerprint`]). Its SHA-256 in hex
 //! is the **run id** ([`run_id`]) written into every chunk.
 //!
-//! # A chunk file (version 2)
+//! # A chunk file (version 3): Parquet
+//!
+//! A chunk is a Parquet file (`mc-s0-r000064-n64.parquet`) with one row per peak, so that a
+//! user can read a long study's progress with any Parquet client, e.g. DuckDB:
+//! `SELECT configuration, speed_index, "null", count(DISTINCT start) AS chunks FROM
+//! read_parquet('shards/*/chunks/*.parquet') GROUP BY ALL`. Columns:
+//!
+//! | column | type | what |
+//! |---|---|---|
+//! | `configuration` | int64 | the variability configuration (0 without variability) |
+//! | `speed_index` | int64 | the speed (0-based into the study's speeds) |
+//! | `null` | bool | null pairs (true) or realisations (false) |
+//! | `start`, `len` | int64 | the chunk's realisations (or null pairs): `start..start + len` |
+//! | `peak` | uint32 | the peak's place in the chunk, 0, 1, … (the engine's order) |
+//! | `value` | double | the peak: max \|W\| of the signal's transform |
+//! | `scale_index` | uint32 | the scale of the maximum (0-based into the study's scales) |
+//! | `sample` | uint32 | the sample of the maximum |
+//!
+//! The first five are the chunk's key, the same in every row. The file's key-value metadata
+//! `driveby.chunk` holds the header, one `name value` per line, in this order:
 //!
 //! ```text
-//! DBYCHUNK                      8 bytes, the magic
-//! H                             u32 little-endian: length of the header text
-//! header                        H bytes of UTF-8, one `name value` per line, in this order:
-//!   format driveby-chunk 2
-//!   configuration 0             the key (ChunkKey), in full
-//!   speed_index 1
-//!   null false
-//!   start 64
-//!   len 64
-//!   run <64 hex digits>         run_id(fingerprint) of the run that computed it
-//!   peaks 192                   number of peaks in the payload
-//!   payload_sha256 <64 hex>     SHA-256 of the payload bytes
-//! payload                       16 bytes per peak: value (f64 bits, u64), scale index (u32),
-//!                               sample (u32), all little-endian
+//! format driveby-chunk 3
+//! configuration 0             the key (ChunkKey), in full
+//! speed_index 1
+//! null false
+//! start 64
+//! len 64
+//! run <64 hex digits>         run_id(fingerprint) of the run that computed it
+//! peaks 192                   number of peaks (rows)
+//! payload_sha256 <64 hex>     SHA-256 of the peaks, 16 bytes each: value (f64 bits, u64),
+//!                             scale index (u32), sample (u32), all little-endian
 //! ```
 //!
-//! [`read_chunk`] checks a file on its own (magic, every header line, payload length,
-//! checksum) and returns its header and peaks; [`verify_chunk`] also checks that it is the
-//! chunk wanted (its key) of the run wanted (its run id). A chunk that fails any check is
-//! never used: [`Journal::open`] removes it and reports it ([`Journal::rejected`]), and the
-//! run recomputes it. A chunk of another run (another fingerprint) is removed silently, as
-//! a journal of an edited study always was.
+//! [`read_chunk`] checks a file on its own: a readable Parquet file of exactly this schema,
+//! every header line, rows as many as the header's peaks, every row of the header's key and
+//! in order, the peaks' checksum, and finally that the file is byte for byte the one
+//! [`encode_chunk`] writes for what it holds (so a flipped byte anywhere, even in a part of
+//! the file no reader looks at, is caught). It returns the header and the peaks;
+//! [`verify_chunk`] also checks that it is the chunk wanted (its key) of the run wanted (its
+//! run id). The encoding is deterministic, so two processes computing one chunk (a
+//! scheduler's retry) write identical files, each by an atomic rename. A chunk that fails any
+//! check is never used: [`Journal::open`] removes it and reports it ([`Journal::rejected`]),
+//! and the run recomputes it. A chunk of another run (another fingerprint) is removed
+//! silently, as a journal of an edited study always was, and so is a chunk file of the
+//! earlier binary format (`.bin`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, UInt32Array,
+};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::schema::types::ColumnPath;
 use sha2::{Digest, Sha256};
 
 use super::OutputError;
@@ -60,17 +91,21 @@ use crate::study::results::BackendInfo;
 use crate::study::run::{ChunkKey, ChunkStore};
 use crate::wavelet::Peak;
 
-/// The first 8 bytes of a chunk file.
-pub const MAGIC: &[u8; 8] = b"DBYCHUNK";
+/// The first 4 bytes of a chunk file (a Parquet file's).
+pub const MAGIC: &[u8; 4] = b"PAR1";
+/// The extension of a chunk file.
+pub const CHUNK_EXT: &str = "parquet";
+/// The extension of chunk files of the earlier binary format, removed when found.
+const OLD_CHUNK_EXT: &str = "bin";
+/// The key-value metadata entry holding the header.
+pub const HEADER_KEY: &str = "driveby.chunk";
 /// The header's first line: the format and its version.
-const FORMAT_LINE: &str = "format driveby-chunk 2";
+const FORMAT_LINE: &str = "format driveby-chunk 3";
 const FINGERPRINT: &str = "FINGERPRINT";
 /// Name of the journal folder inside the results folder.
 pub const JOURNAL_DIR: &str = ".driveby-journal";
 /// Bytes per peak in the payload.
 const PEAK_BYTES: usize = 16;
-/// A header longer than this is not one (the real ones are under 300 bytes).
-const MAX_HEADER: usize = 4096;
 
 /// What a chunk's result depends on (module docs).
 pub fn fingerprint(study: &Study, backend: &BackendInfo, chunk: usize) -> String {
@@ -108,28 +143,67 @@ pub struct ChunkHeader {
 /// Why a chunk file is not used.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ChunkFault {
-    #[error("not a driveby chunk (no {} magic)", String::from_utf8_lossy(MAGIC))]
+    #[error(
+        "not a driveby chunk (not a Parquet file: no {} magic)",
+        String::from_utf8_lossy(MAGIC)
+    )]
     Magic,
+    #[error("not a readable Parquet file: {0}")]
+    Parquet(String),
     #[error("bad header: {0}")]
     Header(String),
-    #[error("payload of {got} bytes, the header announces {expected}")]
+    #[error("{got} peaks, the header announces {expected}")]
     Length { expected: usize, got: usize },
+    #[error("bad rows: {0}")]
+    Rows(String),
     #[error("payload checksum mismatch (SHA-256 {got}, the header says {expected})")]
     Checksum { expected: String, got: String },
     #[error("it holds chunk {found}, not {wanted}")]
     Key { found: String, wanted: String },
     #[error("it belongs to another run (run id {found})")]
     Run { found: String },
+    #[error(
+        "its bytes are not the encoding of what it holds (damaged outside its data, or written \
+         by another build)"
+    )]
+    Encoding,
 }
 
-/// The bytes of chunk `key` of run `run` (a [`run_id`]) holding `peaks` (module docs).
-pub fn encode_chunk(key: &ChunkKey, run: &str, peaks: &[Peak]) -> Vec<u8> {
+/// The 16 bytes per peak that `payload_sha256` is taken over (module docs).
+fn payload(peaks: &[Peak]) -> Vec<u8> {
     let mut payload = Vec::with_capacity(PEAK_BYTES * peaks.len());
     for p in peaks {
         payload.extend_from_slice(&p.value.to_bits().to_le_bytes());
         payload.extend_from_slice(&(p.scale_index as u32).to_le_bytes());
         payload.extend_from_slice(&(p.sample as u32).to_le_bytes());
     }
+    payload
+}
+
+/// The schema of a chunk file (module docs).
+fn chunk_schema() -> Schema {
+    let int = |n: &str| Field::new(n, DataType::Int64, false);
+    let u32 = |n: &str| Field::new(n, DataType::UInt32, false);
+    Schema::new(vec![
+        int("configuration"),
+        int("speed_index"),
+        Field::new("null", DataType::Boolean, false),
+        int("start"),
+        int("len"),
+        u32("peak"),
+        Field::new("value", DataType::Float64, false),
+        u32("scale_index"),
+        u32("sample"),
+    ])
+}
+
+/// The bytes of chunk `key` of run `run` (a [`run_id`]) holding `peaks` (module docs): the
+/// same bytes for the same arguments, always.
+///
+/// # Panics
+/// If the Parquet writer fails on an in-memory buffer, or a peak's scale index or sample
+/// does not fit 32 bits (neither can happen: the transforms are far smaller).
+pub fn encode_chunk(key: &ChunkKey, run: &str, peaks: &[Peak]) -> Vec<u8> {
     let header = format!(
         "{FORMAT_LINE}\nconfiguration {}\nspeed_index {}\nnull {}\nstart {}\nlen {}\nrun {run}\n\
          peaks {}\npayload_sha256 {}\n",
@@ -139,14 +213,45 @@ pub fn encode_chunk(key: &ChunkKey, run: &str, peaks: &[Peak]) -> Vec<u8> {
         key.start,
         key.len,
         peaks.len(),
-        hex(&Sha256::digest(&payload))
+        hex(&Sha256::digest(payload(peaks)))
     );
-    let mut b = Vec::with_capacity(12 + header.len() + payload.len());
-    b.extend_from_slice(MAGIC);
-    b.extend_from_slice(&(header.len() as u32).to_le_bytes());
-    b.extend_from_slice(header.as_bytes());
-    b.extend_from_slice(&payload);
-    b
+    let n = peaks.len();
+    let constant = |v: usize| Arc::new(Int64Array::from(vec![v as i64; n])) as ArrayRef;
+    let narrow = |v: usize| u32::try_from(v).expect("a scale index or sample fits 32 bits");
+    let columns: Vec<ArrayRef> = vec![
+        constant(key.configuration),
+        constant(key.speed_index),
+        Arc::new(BooleanArray::from(vec![key.null; n])),
+        constant(key.start),
+        constant(key.len),
+        Arc::new(UInt32Array::from_iter_values((0..n).map(narrow))),
+        Arc::new(Float64Array::from_iter_values(
+            peaks.iter().map(|p| p.value),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            peaks.iter().map(|p| narrow(p.scale_index)),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            peaks.iter().map(|p| narrow(p.sample)),
+        )),
+    ];
+    let batch =
+        RecordBatch::try_new(Arc::new(chunk_schema()), columns).expect("columns of one length");
+    // Uncompressed, no statistics: the values appear once, as they are (plain encoding); the
+    // constant key columns dictionary-encoded (a few bytes a chunk).
+    let props = WriterProperties::builder()
+        .set_compression(Compression::UNCOMPRESSED)
+        .set_statistics_enabled(EnabledStatistics::None)
+        .set_column_dictionary_enabled(ColumnPath::from("peak"), false)
+        .set_column_dictionary_enabled(ColumnPath::from("value"), false)
+        .set_column_dictionary_enabled(ColumnPath::from("scale_index"), false)
+        .set_column_dictionary_enabled(ColumnPath::from("sample"), false)
+        .set_key_value_metadata(Some(vec![KeyValue::new(HEADER_KEY.to_string(), header)]))
+        .build();
+    let mut w = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(props))
+        .expect("a Parquet writer on memory");
+    w.write(&batch).expect("writing Parquet to memory");
+    w.into_inner().expect("closing a Parquet writer on memory")
 }
 
 /// Parses `text`, the header's lines in their fixed order.
@@ -211,49 +316,152 @@ fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
     })
 }
 
-/// Reads a chunk file on its own: magic, header, payload length and checksum. Returns the
+/// Reads a chunk file on its own: the checks of the module docs, in that order. Returns the
 /// header and the peaks; says nothing about whose chunk it is (see [`verify_chunk`]).
 ///
 /// # Errors
 /// The first check that fails, as a [`ChunkFault`].
 pub fn read_chunk(bytes: &[u8]) -> Result<(ChunkHeader, Vec<Peak>), ChunkFault> {
-    let rest = bytes.strip_prefix(MAGIC).ok_or(ChunkFault::Magic)?;
-    let (len, rest) = rest
-        .split_first_chunk::<4>()
-        .ok_or_else(|| ChunkFault::Header("no header length".into()))?;
-    let len = u32::from_le_bytes(*len) as usize;
-    if len > MAX_HEADER || len > rest.len() {
-        return Err(ChunkFault::Header(format!(
-            "a header of {len} bytes in a file of {}",
-            bytes.len()
+    if !bytes.starts_with(MAGIC) {
+        return Err(ChunkFault::Magic);
+    }
+    // The Parquet decoders may panic on damaged input: a panic is a fault of the file.
+    quiet_panics(|| decode_chunk(bytes)).unwrap_or_else(|| {
+        Err(ChunkFault::Parquet(
+            "the decoder failed on its bytes".to_string(),
+        ))
+    })
+}
+
+thread_local! {
+    /// Set while this thread decodes a chunk: its panics are faults of the file, not bugs.
+    static DECODING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// `f()`, or `None` when it panics; the panic is not printed (the panic hook, wrapped once,
+/// stays silent on this thread while `f` runs, and prints every other panic as before).
+fn quiet_panics<T>(f: impl FnOnce() -> T) -> Option<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !DECODING.with(std::cell::Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = DECODING.with(|d| d.replace(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).ok();
+    DECODING.with(|d| d.set(was));
+    r
+}
+
+/// [`read_chunk`] past its magic.
+fn decode_chunk(bytes: &[u8]) -> Result<(ChunkHeader, Vec<Peak>), ChunkFault> {
+    let parquet = |e: parquet::errors::ParquetError| ChunkFault::Parquet(e.to_string());
+    let builder = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::copy_from_slice(bytes))
+        .map_err(parquet)?;
+    let text = builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .and_then(|kv| kv.iter().find(|e| e.key == HEADER_KEY))
+        .and_then(|e| e.value.clone())
+        .ok_or_else(|| ChunkFault::Header(format!("no `{HEADER_KEY}` metadata")))?;
+    let header = parse_header(&text)?;
+    let schema = chunk_schema();
+    if builder.schema().fields() != schema.fields() {
+        return Err(ChunkFault::Rows(format!(
+            "the columns are not those of a chunk: {:?}",
+            builder
+                .schema()
+                .fields()
+                .iter()
+                .map(|f| format!("{} {}", f.name(), f.data_type()))
+                .collect::<Vec<_>>()
         )));
     }
-    let (text, payload) = rest.split_at(len);
-    let text = std::str::from_utf8(text).map_err(|_| ChunkFault::Header("not UTF-8".into()))?;
-    let header = parse_header(text)?;
-    let expected = header.peaks.saturating_mul(PEAK_BYTES);
-    if payload.len() != expected {
+    let batches = builder
+        .build()
+        .map_err(parquet)?
+        .collect::<Result<Vec<RecordBatch>, _>>()
+        .map_err(|e| ChunkFault::Parquet(e.to_string()))?;
+    let rows: usize = batches.iter().map(RecordBatch::num_rows).sum();
+    if rows != header.peaks {
         return Err(ChunkFault::Length {
-            expected,
-            got: payload.len(),
+            expected: header.peaks,
+            got: rows,
         });
     }
-    let got = hex(&Sha256::digest(payload));
+    let k = &header.key;
+    let mut peaks = Vec::with_capacity(rows);
+    for b in &batches {
+        let col = |i: usize| b.column(i);
+        let int = |i: usize| {
+            col(i)
+                .as_any()
+                .downcast_ref::<Int64Array>()
+                .expect("schema")
+        };
+        let u32s = |i: usize| {
+            col(i)
+                .as_any()
+                .downcast_ref::<UInt32Array>()
+                .expect("schema")
+        };
+        let flag = col(2)
+            .as_any()
+            .downcast_ref::<BooleanArray>()
+            .expect("schema");
+        let value = col(6)
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .expect("schema");
+        let key_of_row = |r: usize| {
+            [k.configuration, k.speed_index, k.start, k.len]
+                .iter()
+                .zip([0, 1, 3, 4])
+                .all(|(&v, c)| int(c).value(r) == v as i64)
+                && flag.value(r) == k.null
+        };
+        for r in 0..b.num_rows() {
+            if b.columns().iter().any(|c| c.is_null(r)) {
+                return Err(ChunkFault::Rows(format!(
+                    "row {} holds a null",
+                    peaks.len()
+                )));
+            }
+            if !key_of_row(r) {
+                return Err(ChunkFault::Rows(format!(
+                    "row {} is not of chunk {}",
+                    peaks.len(),
+                    k.file_name()
+                )));
+            }
+            if u32s(5).value(r) as usize != peaks.len() {
+                return Err(ChunkFault::Rows(format!(
+                    "row {} says peak {}",
+                    peaks.len(),
+                    u32s(5).value(r)
+                )));
+            }
+            peaks.push(Peak {
+                value: value.value(r),
+                scale_index: u32s(7).value(r) as usize,
+                sample: u32s(8).value(r) as usize,
+            });
+        }
+    }
+    let got = hex(&Sha256::digest(payload(&peaks)));
     if got != header.payload_sha256 {
         return Err(ChunkFault::Checksum {
             expected: header.payload_sha256,
             got,
         });
     }
-    let word = |c: &[u8]| u32::from_le_bytes(c.try_into().expect("4 bytes")) as usize;
-    let peaks = payload
-        .chunks_exact(PEAK_BYTES)
-        .map(|c| Peak {
-            value: f64::from_bits(u64::from_le_bytes(c[..8].try_into().expect("8 bytes"))),
-            scale_index: word(&c[8..12]),
-            sample: word(&c[12..16]),
-        })
-        .collect();
+    if encode_chunk(&header.key, &header.run, &peaks) != bytes {
+        return Err(ChunkFault::Encoding);
+    }
     Ok((header, peaks))
 }
 
@@ -280,6 +488,11 @@ pub fn verify_chunk(
         return Err(ChunkFault::Run { found: header.run });
     }
     Ok(peaks)
+}
+
+/// Whether `name` is a chunk file's name (its extension; temporaries start with a dot).
+pub fn is_chunk_file(name: &str) -> bool {
+    !name.starts_with('.') && Path::new(name).extension().is_some_and(|e| e == CHUNK_EXT)
 }
 
 /// A journal folder opened for one run.
@@ -337,7 +550,12 @@ impl Journal {
                 super::folder::remove_file(&path)?;
                 continue;
             }
-            if !name.ends_with(".bin") {
+            if path.extension().is_some_and(|e| e == OLD_CHUNK_EXT) {
+                // A chunk of the earlier binary format: another engine's, not a fault.
+                super::folder::remove_file(&path)?;
+                continue;
+            }
+            if !is_chunk_file(&name) {
                 continue;
             }
             let bytes = std::fs::read(&path).map_err(io(&path))?;
@@ -420,7 +638,7 @@ impl Journal {
     pub fn is_empty(&self) -> bool {
         std::fs::read_dir(&self.dir).map_or(true, |d| {
             !d.filter_map(|e| e.ok())
-                .any(|e| e.file_name().to_string_lossy().ends_with(".bin"))
+                .any(|e| is_chunk_file(&e.file_name().to_string_lossy()))
         })
     }
 
@@ -519,11 +737,16 @@ mod tests {
         assert_eq!(h.key, key(6));
         assert_eq!(h.run, run);
         assert_eq!(h.peaks, 3);
-        // The header is text a person (or `merge`) can read.
+        // The header is text a person (or `merge`) can read, in the Parquet metadata.
         let text = String::from_utf8_lossy(&bytes);
         assert!(
-            text.contains("format driveby-chunk 2\nconfiguration 2\n"),
+            text.contains("format driveby-chunk 3\nconfiguration 2\n"),
             "{text}"
+        );
+        assert_eq!(
+            encode_chunk(&key(6), &run, &peaks()),
+            bytes,
+            "not deterministic"
         );
         assert!(verify_chunk(&bytes, Some(&key(6)), &run).is_ok());
         assert!(matches!(
@@ -555,10 +778,20 @@ mod tests {
         }
         let mut longer = bytes.clone();
         longer.push(0);
-        assert!(matches!(
-            read_chunk(&longer),
-            Err(ChunkFault::Length { .. })
-        ));
+        assert!(read_chunk(&longer).is_err());
+        // A peak changed where it is stored (the value's bytes, found in the file): the
+        // checksum says so.
+        let at = bytes
+            .windows(8)
+            .position(|w| w == (0.1f64 + 0.2).to_bits().to_le_bytes())
+            .expect("the value is stored as it is");
+        let mut b = bytes.clone();
+        b[at] ^= 1;
+        assert!(
+            matches!(read_chunk(&b), Err(ChunkFault::Checksum { .. })),
+            "{:?}",
+            read_chunk(&b)
+        );
     }
 
     #[test]
@@ -578,10 +811,14 @@ mod tests {
         same(&j.load(&key(0)).unwrap(), &peaks());
         // A damaged chunk is rejected (and said) when opened; the sound one is kept.
         let path = jdir.join(key(0).file_name());
-        let mut bytes = std::fs::read(&path).unwrap();
-        let last = bytes.len() - 1;
-        bytes[last] ^= 1;
-        std::fs::write(&path, &bytes).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let at = bytes
+            .windows(8)
+            .position(|w| w == (0.1f64 + 0.2).to_bits().to_le_bytes())
+            .unwrap();
+        let mut damaged = bytes.clone();
+        damaged[at] ^= 1;
+        std::fs::write(&path, &damaged).unwrap();
         std::fs::write(jdir.join(".driveby-partial-x"), b"").unwrap();
         let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
         assert_eq!(found, 1);
@@ -613,5 +850,38 @@ mod tests {
         j.save(&key(0), &peaks()).unwrap();
         j.remove().unwrap();
         assert!(!jdir.exists());
+    }
+
+    /// Two processes computing one chunk (a scheduler's retry beside the first try) both
+    /// save it: each writes a temporary file and renames it into place, and both hold the
+    /// same bytes, so a reader at any moment finds the one sound chunk, never a mix.
+    #[test]
+    fn two_writers_of_one_chunk_never_leave_a_damaged_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        let (b, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        a.save(&key(0), &peaks()).unwrap();
+        let path = dir.path().join(JOURNAL_DIR).join(key(0).file_name());
+        let want = std::fs::read(&path).unwrap();
+        let run = run_id("fp 1\n");
+        std::thread::scope(|s| {
+            for j in [&a, &b] {
+                s.spawn(move || {
+                    for _ in 0..100 {
+                        j.save(&key(0), &peaks()).unwrap();
+                    }
+                });
+            }
+            for _ in 0..300 {
+                let got = std::fs::read(&path).unwrap();
+                assert_eq!(got, want);
+                assert!(verify_chunk(&got, Some(&key(0)), &run).is_ok());
+            }
+        });
+        let left: Vec<_> = std::fs::read_dir(dir.path().join(JOURNAL_DIR))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(left.len(), 2, "temporaries left: {left:?}");
     }
 }

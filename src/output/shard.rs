@@ -18,7 +18,7 @@
 //!
 //! [`collect_chunks`] reads every chunk of every shard folder and refuses, naming the
 //! folder, file and rule: shards whose fingerprints differ (field by field), a chunk file that
-//! fails verification (`journal::read_chunk`: magic, header, length, checksum), a chunk of
+//! fails verification (`journal::read_chunk`: Parquet, header, rows, checksum, encoding), a chunk of
 //! another run, a file named for another key, and a chunk found twice with different peaks.
 //! [`MergedChunks`] is then the [`ChunkStore`] of the merge run: it hands out those chunks
 //! and refuses to compute any other.
@@ -261,7 +261,7 @@ pub fn collect_chunks(folders: &[ShardFolder]) -> Result<MergedChunks, String> {
             .map_err(|e| format!("{}: {e}", dir.display()))?;
         names.sort();
         for (name, path) in names {
-            if !name.ends_with(".bin") {
+            if !super::journal::is_chunk_file(&name) {
                 continue;
             }
             let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -49,7 +49,7 @@ impl ChunkKey {
         }
     }
 
-    /// A file name for the chunk, e.g. `mc-s0-r000064-n64.bin` (`c2-mc-s0-…` in
+    /// A file name for the chunk, e.g. `mc-s0-r000064-n64.parquet` (`c2-mc-s0-…` in
     /// configuration 2 of a variability study).
     pub fn file_name(&self) -> String {
         let config = if self.configuration > 0 {
@@ -58,7 +58,7 @@ impl ChunkKey {
             String::new()
         };
         format!(
-            "{config}{}-s{}-r{:06}-n{}.bin",
+            "{config}{}-s{}-r{:06}-n{}.parquet",
             if self.null { "null" } else { "mc" },
             self.speed_index,
             self.start,
@@ -139,10 +139,10 @@ mod tests {
         assert_eq!(c, [0..64, 64..128, 128..130]);
         assert_eq!(chunk_ranges(0, 64).count(), 0);
         let k = ChunkKey::new(2, false, &(64..128));
-        assert_eq!(k.file_name(), "mc-s2-r000064-n64.bin");
+        assert_eq!(k.file_name(), "mc-s2-r000064-n64.parquet");
         assert_eq!(
             k.in_configuration(3).file_name(),
-            "c3-mc-s2-r000064-n64.bin"
+            "c3-mc-s2-r000064-n64.parquet"
         );
     }
 }

@@ -130,6 +130,10 @@ impl Engine<'_> {
         let mut out = EnsembleOutcome::default();
         let per_config = self.study.scenarios().len();
         for (ci, config) in configs.iter().enumerate() {
+            if self.chunks_only && !self.wants_any(ci, 0, true) && !self.wants_any(ci, 0, false) {
+                // A shard that owns none of this configuration's chunks.
+                continue;
+            }
             let (mut rows, mut realisations, draws) = if !config.varying.any()
                 && v.sensors == Sensors::FrontBogie
                 && v.domain == Domain::Time
@@ -179,6 +183,7 @@ impl Engine<'_> {
             &super::RunOptions { chunk: self.chunk },
             self.progress,
             &store,
+            self.chunks_only,
         )?;
         self.resumed += results.resumed_chunks;
         self.simulated += results.passes_simulated;
@@ -248,6 +253,10 @@ impl Engine<'_> {
                 }
             });
             self.progress.advance(rs.len() as u64);
+        }
+        if self.chunks_only {
+            self.simulated += setup.simulated.load(std::sync::atomic::Ordering::Relaxed) + 1;
+            return Ok((Vec::new(), Vec::new(), Vec::new()));
         }
         let (draws, tested) = if study.outputs.realisations {
             self.ensemble_draws(&setup)

@@ -11,8 +11,9 @@
 //! | — | `shard.rs` | sharded runs: the study's chunk plan, its assignment to N shards, `--shard` |
 //! | — | `stopwatch.rs` | wall-clock time per phase ([`Timings`](crate::study::results::Timings)), kept out of the numerics |
 //!
-//! This file holds the public entry points ([`run_study`], [`run`], [`run_resumable`]), the
-//! run's settings and errors, and the order of the phases.
+//! This file holds the public entry points ([`run_study`], [`run`], [`run_resumable`], and
+//! [`run_chunks`] for a shard of a sharded run), the run's settings and errors, and the order
+//! of the phases.
 //!
 //! Realisations run in fixed chunks of [`RunOptions::chunk`] (64): noise and maps of one
 //! chunk at a time, so memory stays bounded as realisations grow; only per-realisation DIs
@@ -39,7 +40,7 @@ mod tabulate;
 pub use chunks::{ChunkKey, ChunkStore, NoStore};
 
 use super::Study;
-use super::results::{BackendInfo, StudyResults};
+use super::results::{BackendInfo, StudyResults, Timings};
 use crate::backend::{BackendChoice, select_backend};
 use crate::solver::SolverError;
 use crate::wavelet::{CwtBackend, CwtError};
@@ -178,8 +179,73 @@ pub fn run_resumable(
     progress: &dyn Progress,
     store: &dyn ChunkStore,
 ) -> Result<StudyResults, RunError> {
+    run_with(
+        study,
+        backend,
+        backend_info,
+        options,
+        progress,
+        store,
+        false,
+    )
+}
+
+/// What [`run_chunks`] did.
+#[derive(Debug, Clone, Default)]
+pub struct ChunkRun {
+    /// Clean passes simulated (the ensemble's passes included).
+    pub passes_simulated: usize,
+    /// Chunks taken from the store.
+    pub resumed_chunks: usize,
+    pub timings: Timings,
+}
+
+/// Computes the Monte Carlo chunks `store` wants ([`ChunkStore::wanted`]) and saves them
+/// there, and nothing else: one shard of a sharded run (`shard`). Only the clean passes
+/// those chunks read are simulated — a speed's null chunks read its healthy pass alone, its
+/// indicator chunks every pass of the speed; a variability configuration none of whose chunks
+/// is wanted is skipped whole — and no statistics, maps or signals are formed. Each chunk is
+/// the one [`run_resumable`] computes, bit for bit (its peaks depend on its key, the speed's
+/// passes and the backend only).
+///
+/// # Errors
+/// As [`run_resumable`].
+pub fn run_chunks(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    options: &RunOptions,
+    progress: &dyn Progress,
+    store: &dyn ChunkStore,
+) -> Result<ChunkRun, RunError> {
+    let info = backend_info(backend, "");
+    let r = run_with(study, backend, info, options, progress, store, true)?;
+    Ok(ChunkRun {
+        passes_simulated: r.passes_simulated,
+        resumed_chunks: r.resumed_chunks,
+        timings: r.timings,
+    })
+}
+
+/// [`run_resumable`], or with `chunks_only` [`run_chunks`] (whose results hold no rows).
+fn run_with(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    backend_info: BackendInfo,
+    options: &RunOptions,
+    progress: &dyn Progress,
+    store: &dyn ChunkStore,
+    chunks_only: bool,
+) -> Result<StudyResults, RunError> {
     let Some(v) = &study.variability else {
-        return run_plain(study, backend, backend_info, options, progress, store);
+        return run_plain(
+            study,
+            backend,
+            backend_info,
+            options,
+            progress,
+            store,
+            chunks_only,
+        );
     };
     let mut e = Engine {
         study,
@@ -190,6 +256,7 @@ pub fn run_resumable(
         simulated: 0,
         chunk: options.chunk.max(1),
         direct: true,
+        chunks_only,
         clock: Stopwatch::default(),
     };
     let configs = v.configurations().len() as u64;
@@ -209,6 +276,9 @@ pub fn run_resumable(
     );
     let summary = e.clock.time(Phase::Statistics, || {
         let mut summary = Vec::new();
+        if chunks_only {
+            return summary;
+        }
         for ci in 0..out.configurations.len() {
             let rows: Vec<_> = out
                 .rows
@@ -241,7 +311,8 @@ pub fn run_resumable(
     })
 }
 
-/// The plain engine (no variability): the phases of the module docs.
+/// The plain engine (no variability): the phases of the module docs; with `chunks_only`,
+/// only the chunks the store wants and the passes they read ([`run_chunks`]).
 pub(super) fn run_plain(
     study: &Study,
     backend: &dyn CwtBackend,
@@ -249,6 +320,7 @@ pub(super) fn run_plain(
     options: &RunOptions,
     progress: &dyn Progress,
     store: &dyn ChunkStore,
+    chunks_only: bool,
 ) -> Result<StudyResults, RunError> {
     let mut e = Engine {
         study,
@@ -260,9 +332,13 @@ pub(super) fn run_plain(
         chunk: options.chunk.max(1),
         // Common random numbers need one noise amplitude per signal.
         direct: study.method == super::Method::Direct || !study.noise_reference.is_per_signal(),
+        chunks_only,
         clock: Stopwatch::default(),
     };
-    let specs = passes::pass_specs(study);
+    let mut specs = passes::pass_specs(study);
+    if chunks_only {
+        return e.plain_chunks(&mut specs, backend_info);
+    }
     let passes = e.simulate(&specs)?;
     let warnings = passes::pass_warnings(study, &specs, &passes);
     let setups = e.clock.time(Phase::Cwt, || {
@@ -339,5 +415,73 @@ struct Engine<'a> {
     chunk: usize,
     /// The direct path instead of common random numbers.
     direct: bool,
+    /// Only the wanted chunks and what they read ([`run_chunks`]).
+    chunks_only: bool,
     clock: Stopwatch,
+}
+
+impl Engine<'_> {
+    /// Whether the store wants any null chunk (`null`) or any indicator chunk of speed
+    /// `speed_index` of configuration `configuration` ([`ChunkStore::wanted`]).
+    fn wants_any(&self, configuration: usize, speed_index: usize, null: bool) -> bool {
+        let total = if null {
+            self.study.null_pairs
+        } else {
+            self.study.realisations
+        };
+        chunks::chunk_ranges(total, self.chunk).any(|rs| {
+            self.store
+                .wanted(&ChunkKey::new(speed_index, null, &rs).in_configuration(configuration))
+        })
+    }
+
+    /// [`run_chunks`] on the plain engine: per speed, the passes its wanted chunks read
+    /// (`specs` is cut down to them), then those chunks; results without rows.
+    fn plain_chunks(
+        &mut self,
+        specs: &mut Vec<passes::PassSpec>,
+        backend_info: BackendInfo,
+    ) -> Result<StudyResults, RunError> {
+        let study = self.study;
+        let speeds = study.speeds_mps.len();
+        let nulls: Vec<bool> = (0..speeds).map(|s| self.wants_any(0, s, true)).collect();
+        let cells: Vec<bool> = (0..speeds).map(|s| self.wants_any(0, s, false)).collect();
+        // Null chunks read the healthy pass only; indicator chunks every pass of the speed.
+        specs.retain(|s| cells[s.speed_index] || (nulls[s.speed_index] && s.damage.is_none()));
+        let passes = self.simulate(specs)?;
+        let total = (speeds * (study.null_pairs + study.realisations)) as u64;
+        self.progress.begin("monte carlo", total);
+        let before = self.clock.total();
+        for si in (0..speeds).filter(|&s| nulls[s] || cells[s]) {
+            let setup = self
+                .clock
+                .time(Phase::Cwt, || self.prepare_speed(si, specs, &passes))?;
+            if nulls[si] {
+                self.thresholds(&setup, &passes)?;
+            }
+            if cells[si] {
+                self.indicators(&setup, &passes)?;
+            }
+        }
+        self.progress.end(
+            "monte carlo",
+            self.clock.total() - before,
+            "the chunks of this shard",
+        );
+        Ok(StudyResults {
+            configurations: Vec::new(),
+            passes: Vec::new(),
+            backend: backend_info,
+            method: if self.direct { "direct" } else { "crn" }.to_string(),
+            scenarios: Vec::new(),
+            summary: Vec::new(),
+            realisations: Vec::new(),
+            signals: Vec::new(),
+            maps: Vec::new(),
+            passes_simulated: passes.len(),
+            resumed_chunks: self.resumed,
+            timings: self.clock.timings(),
+            warnings: Vec::new(),
+        })
+    }
 }

@@ -9,13 +9,23 @@
 //! a chunk's peaks depend only on its key (counter-based noise streams), never on who
 //! computed them.
 //!
-//! **Assignment (choice).** Longest processing time first: chunks sorted by cost, largest
-//! first (ties in plan order), each to the shard with the least cost so far (ties to the
-//! lowest shard). Deterministic, so every shard of an array computes the same assignment on
-//! its own, and within 4/3 of the optimum makespan. The cost of a chunk is its number of
-//! realisations (or null pairs) times one plus the signals each transforms: the damage cases
-//! × noise levels of a realisation, the noise levels of a null pair. The clean passes a shard
-//! needs are simulated by every shard (they are a small share of a Monte Carlo study).
+//! **Assignment (choice).** The plan lists the chunks unit by unit (a speed, or a variability
+//! configuration), each unit's null chunks before its indicator chunks, and [`assign`] cuts
+//! that list into N consecutive runs of about equal cost: chunk i goes to shard
+//! ⌊N·(C_i + c_i/2)/C⌋, C_i the cost of the chunks before it, c_i its own, C the total. So a
+//! shard's cost is within one chunk of C/N, the assignment depends on nothing but the study
+//! (every shard of an array computes it on its own), and a shard touches as few units as it
+//! can: the clean passes a unit's chunks read are simulated by the shards that own its chunks
+//! only (`run::run_chunks`), a unit's null chunks reading its healthy pass alone, its
+//! indicator chunks all its passes. [`shard_passes`] counts what a shard simulates,
+//! [`unsharded_passes`] what one machine would: their difference is the sharding's
+//! duplication (`driveby validate --shards N` prints both).
+//!
+//! **Cost.** A chunk's cost is its realisations (or null pairs) times one plus the signals
+//! each transforms (the damage cases × noise levels of a realisation, the noise levels of a
+//! null pair), plus, for a configuration of a variability study whose every pass differs,
+//! [`PASS_COST`] per pass it simulates (K baseline passes and one tested pass per damage case
+//! per realisation, K + 1 per null pair). A rough model of the time, for balance only.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
 
@@ -23,12 +33,22 @@ use std::fmt;
 
 use super::chunks::{ChunkKey, chunk_ranges};
 use crate::study::Study;
+use crate::study::variability::{Domain, Sensors};
 
-/// One chunk of the plan and its cost (module docs).
+/// The cost of simulating one pass, in transforms of one signal (module docs): a paper pass
+/// takes about 40 ms on one core, a 3-car pass 160 ms, a transform of its signal at the
+/// paper's 41 scales a few tenths of a millisecond.
+pub const PASS_COST: u64 = 200;
+
+/// One chunk of the plan, its cost, and the clean passes it reads (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlannedChunk {
     pub key: ChunkKey,
     pub cost: u64,
+    /// The unit (speed or configuration, in plan order) whose clean passes it reads.
+    pub unit: usize,
+    /// How many of the unit's clean passes it reads (its healthy pass, or all of them).
+    pub passes: usize,
 }
 
 /// Every chunk a run of `study` with chunks of `chunk` realisations computes, in the order
@@ -38,21 +58,46 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     let chunk = chunk.max(1);
     let levels = study.noise_levels.len() as u64;
     let cases = (study.damage_locations.len() * study.damage_levels.len()) as u64;
-    // (configuration, speed index) pairs in engine order.
-    let units: Vec<(usize, usize)> = match &study.variability {
-        Some(v) => (0..v.configurations().len()).map(|c| (c, 0)).collect(),
-        None => (0..study.speeds_mps.len()).map(|s| (0, s)).collect(),
+    // Clean passes of a speed: the healthy one and one per (location, level > 0).
+    let damaged =
+        study.damage_locations.len() * study.damage_levels.iter().filter(|&&l| l > 0.0).count();
+    // Per unit: (configuration, speed index, passes per realisation and per null pair when
+    // every pass differs, clean passes of its indicator chunks).
+    let units: Vec<(usize, usize, (u64, u64), usize)> = match &study.variability {
+        Some(v) => v
+            .configurations()
+            .iter()
+            .enumerate()
+            .map(|(c, config)| {
+                let plain = !config.varying.any()
+                    && v.sensors == Sensors::FrontBogie
+                    && v.domain == Domain::Time;
+                let k = v.baseline_passes as u64;
+                if plain {
+                    // The plain engine: clean passes shared by the configuration's chunks.
+                    (c, 0, (0, 0), 1 + damaged)
+                } else {
+                    // The ensemble: one nominal reference pass, every other pass its chunk's.
+                    (c, 0, (k + 1 + damaged as u64, k + 1), 1)
+                }
+            })
+            .collect(),
+        None => (0..study.speeds_mps.len())
+            .map(|s| (0, s, (0, 0), 1 + damaged))
+            .collect(),
     };
     let mut out = Vec::new();
-    for (configuration, speed_index) in units {
-        for (null, total, per) in [
-            (true, study.null_pairs, levels),
-            (false, study.realisations, cases * levels),
+    for (unit, &(configuration, speed_index, (per_r, per_j), passes)) in units.iter().enumerate() {
+        for (null, total, per, sims, reads) in [
+            (true, study.null_pairs, levels, per_j, 1.min(passes)),
+            (false, study.realisations, cases * levels, per_r, passes),
         ] {
             for rs in chunk_ranges(total, chunk) {
                 out.push(PlannedChunk {
                     key: ChunkKey::new(speed_index, null, &rs).in_configuration(configuration),
-                    cost: rs.len() as u64 * (1 + per),
+                    cost: rs.len() as u64 * (1 + per + sims * PASS_COST),
+                    unit,
+                    passes: reads,
                 });
             }
         }
@@ -62,20 +107,33 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
 
 /// The shard (0-based) of each chunk of `plan` among `shards` (module docs); `shards` ≥ 1.
 pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
-    let shards = shards.max(1);
-    let mut order: Vec<usize> = (0..plan.len()).collect();
-    // Stable sort: equal costs keep plan order.
-    order.sort_by(|&a, &b| plan[b].cost.cmp(&plan[a].cost));
-    let mut load = vec![0u64; shards];
-    let mut owner = vec![0; plan.len()];
-    for i in order {
-        let s = (0..shards)
-            .min_by_key(|&s| (load[s], s))
-            .expect("at least one shard");
-        load[s] += plan[i].cost;
-        owner[i] = s;
+    let shards = shards.max(1) as u128;
+    let total: u128 = plan.iter().map(|c| c.cost as u128).sum::<u128>().max(1);
+    let mut before = 0u128;
+    plan.iter()
+        .map(|c| {
+            // ⌊N·(C_i + c_i/2)/C⌋, in integers: ⌊N·(2·C_i + c_i) / (2·C)⌋.
+            let s = (shards * (2 * before + c.cost as u128) / (2 * total)).min(shards - 1);
+            before += c.cost as u128;
+            s as usize
+        })
+        .collect()
+}
+
+/// The clean passes shard `shard` simulates under `owner`: per unit it owns chunks of, the
+/// most any of them reads.
+pub fn shard_passes(plan: &[PlannedChunk], owner: &[usize], shard: usize) -> usize {
+    let mut per_unit = std::collections::BTreeMap::new();
+    for (c, _) in plan.iter().zip(owner).filter(|&(_, &o)| o == shard) {
+        let p = per_unit.entry(c.unit).or_insert(0);
+        *p = c.passes.max(*p);
     }
-    owner
+    per_unit.values().sum()
+}
+
+/// The clean passes one unsharded run simulates for `plan`'s chunks.
+pub fn unsharded_passes(plan: &[PlannedChunk]) -> usize {
+    shard_passes(plan, &vec![0; plan.len()], 0)
 }
 
 /// The total cost per shard of an assignment ([`assign`]).
@@ -310,16 +368,60 @@ mod tests {
             .map(|i| PlannedChunk {
                 key: ChunkKey::new(0, false, &(i * 64..(i + 1) * 64)),
                 cost: if i == 9 { 10 } else { 64 },
+                unit: 0,
+                passes: 1,
             })
             .collect();
         let owner = assign(&plan, 3);
         assert_eq!(owner, assign(&plan, 3), "not deterministic");
+        // Consecutive runs: 3 + 3 + 4 chunks, costs 192, 192, 202.
+        assert_eq!(owner, [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]);
         let load = shard_costs(&plan, &owner, 3);
-        assert_eq!(load.iter().sum::<u64>(), 9 * 64 + 10);
-        let (min, max) = (load.iter().min().unwrap(), load.iter().max().unwrap());
-        assert!(max - min <= 64, "{load:?}");
+        assert_eq!(load, [192, 192, 202]);
         // More shards than chunks: some shards get nothing, every chunk one owner.
         let owner = assign(&plan, 16);
         assert!(owner.iter().all(|&s| s < 16));
+        assert!(owner.windows(2).all(|w| w[0] < w[1]), "{owner:?}");
+    }
+
+    /// The paper's grid with two speeds: 31 clean passes a speed; 16 null chunks (cost
+    /// 64·(1 + 2) = 192 each) and 16 indicator chunks (64·(1 + 31·2) = 4032 each) a speed,
+    /// 135 168 in all. Worked by hand: 2 shards split at the speed boundary; in 4 (33 792
+    /// each) shard 1 owns speed 0's null chunks and indicator chunks 0–7 (the midpoint of
+    /// chunk 8 is 3072 + 8·4032 + 2016 > 33 792), shard 2 the rest of speed 0, and so on.
+    #[test]
+    fn shards_simulate_the_passes_of_their_own_chunks_only() {
+        let study = crate::study::from_toml_str(
+            "realisations = 1024\nspeeds_kmh = [100, 120]\n[noise]\nlevels = [0.0, 0.01]\n",
+            std::path::Path::new("s.toml"),
+        )
+        .unwrap();
+        let plan = chunk_plan(&study, 64);
+        assert_eq!(plan.len(), 2 * (16 + 16));
+        assert_eq!(unsharded_passes(&plan), 2 * 31);
+        let one = assign(&plan, 1);
+        assert_eq!(shard_passes(&plan, &one, 0), 62);
+        let passes = |n: usize| {
+            let owner = assign(&plan, n);
+            (0..n)
+                .map(|s| shard_passes(&plan, &owner, s))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(passes(2), [31, 31]);
+        let owner = assign(&plan, 4);
+        assert_eq!(owner[..25], [vec![0; 16 + 8], vec![1]].concat());
+        assert_eq!(passes(4), [31, 31, 31, 31]);
+        // 128 shards: each indicator chunk alone (4032 > 135 168 / 128 = 1056), so 64 shards
+        // read all 31 passes of their speed, and the null chunks fall into shards of their own
+        // (1 pass each).
+        let owner = assign(&plan, 128);
+        let with_nulls: std::collections::BTreeSet<usize> = plan
+            .iter()
+            .zip(&owner)
+            .filter(|(c, _)| c.key.null)
+            .map(|(_, &o)| o)
+            .collect();
+        let total: usize = (0..128).map(|s| shard_passes(&plan, &owner, s)).sum();
+        assert_eq!(total, 32 * 31 + with_nulls.len());
     }
 }
