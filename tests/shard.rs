@@ -12,6 +12,13 @@ use std::time::{Duration, Instant};
 use arrow_array::{Array, Float64Array, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use driveby::study::from_toml_str;
+use driveby::study::run::shard::chunk_plan;
+use driveby::study::run::{
+    ChunkKey, ChunkStore, NoProgress, RunOptions, backend_info, run_chunks, run_resumable,
+};
+use driveby::wavelet::{CpuCwt, Peak};
+
 use crate::common::driveby;
 
 /// A small study on the paper's model: two speeds, 150 realisations and 70 null pairs, so
@@ -153,6 +160,9 @@ fn sharded_equals_unsharded(dir: &Path, counts: &[usize]) {
         let mut shards = Vec::new();
         for i in 1..=n {
             let out = format!("s{n}/{i}");
+            // Shards on machines of other core counts (the backend's description names its
+            // threads) merge all the same: the run fingerprint holds the backend class only.
+            let threads = (1 + i % 2).to_string();
             let stderr = ok(&run(
                 &[
                     "run",
@@ -161,6 +171,8 @@ fn sharded_equals_unsharded(dir: &Path, counts: &[usize]) {
                     &format!("{i}/{n}"),
                     "--out",
                     &out,
+                    "--threads",
+                    &threads,
                 ],
                 dir,
             ));
@@ -556,4 +568,116 @@ fn a_shard_or_a_run_killed_with_sigkill_resumes_and_gives_the_same_bits() {
         serde_json::from_slice(&std::fs::read(d.join("killed/manifest.json")).unwrap()).unwrap();
     assert!(m["resumed_chunks"].as_u64().unwrap() >= held as u64, "{m}");
     assert_same_dataset_but(&d.join("full"), &d.join("killed"), &["resumed_chunks"]);
+}
+
+/// A chunk's peaks as (value bits, scale index, sample).
+type PeakBits = Vec<(u64, usize, usize)>;
+
+/// Keeps every chunk it is given; wants the chunks of `want` only (all when `None`).
+struct Recording {
+    want: Option<std::collections::HashSet<ChunkKey>>,
+    saved: std::sync::Mutex<std::collections::HashMap<ChunkKey, PeakBits>>,
+}
+
+impl ChunkStore for Recording {
+    fn load(&self, _: &ChunkKey) -> Option<Vec<Peak>> {
+        None
+    }
+    fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        let bits = peaks
+            .iter()
+            .map(|p| (p.value.to_bits(), p.scale_index, p.sample))
+            .collect();
+        assert!(
+            self.saved.lock().unwrap().insert(*key, bits).is_none(),
+            "{} computed twice",
+            key.file_name()
+        );
+        Ok(())
+    }
+    fn wanted(&self, key: &ChunkKey) -> bool {
+        self.want.as_ref().is_none_or(|w| w.contains(key))
+    }
+}
+
+/// `run_chunks` with any subset of the chunks wanted — here chunk i of the plan by shard
+/// i mod 3, which splits every speed's (configuration's) chunks across the shards, however
+/// `assign` would deal them — computes exactly those chunks, with the peaks of an unsharded
+/// run, bit for bit, and simulates only the clean passes they read.
+#[test]
+fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
+    let cases = [
+        ("crn", study_text(""), 4),
+        ("direct", study_text("method = \"direct\""), 4),
+        ("variability", variability_text(), 0),
+    ];
+    for (name, text, shard_passes) in cases {
+        let study = from_toml_str(&text, Path::new("study.toml")).unwrap();
+        let chunk = 16;
+        let cpu = CpuCwt::new();
+        let options = RunOptions { chunk };
+        let all = Recording {
+            want: None,
+            saved: Default::default(),
+        };
+        let full = run_resumable(
+            &study,
+            &cpu,
+            backend_info(&cpu, "test"),
+            &options,
+            &NoProgress,
+            &all,
+        )
+        .unwrap();
+        let plan = chunk_plan(&study, chunk);
+        let full = (full, all.saved.into_inner().unwrap());
+        assert_eq!(full.1.len(), plan.len(), "{name}: the plan is the engine's");
+        let mut got = std::collections::HashMap::new();
+        for shard in 0..3 {
+            let mine: std::collections::HashSet<ChunkKey> = plan
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % 3 == shard)
+                .map(|(_, c)| c.key)
+                .collect();
+            let store = Recording {
+                want: Some(mine.clone()),
+                saved: Default::default(),
+            };
+            let r = run_chunks(&study, &cpu, &options, &NoProgress, &store).unwrap();
+            let saved = store.saved.into_inner().unwrap();
+            let keys: std::collections::HashSet<ChunkKey> = saved.keys().copied().collect();
+            assert_eq!(keys, mine, "{name}: shard {shard} computed other chunks");
+            if shard_passes > 0 {
+                // Both speeds' indicator chunks are among every shard's (10 a speed): each
+                // simulates all 2 passes of each speed, the unsharded run's 4.
+                assert_eq!(r.passes_simulated, shard_passes, "{name}");
+                assert_eq!(full.0.passes_simulated, 4, "{name}");
+            }
+            got.extend(saved);
+        }
+        for (k, peaks) in &full.1 {
+            assert!(got[k] == *peaks, "{name}: chunk {} differs", k.file_name());
+        }
+    }
+}
+
+/// A shard whose chunks are a speed's null chunks only simulates that speed's healthy pass.
+#[test]
+fn null_chunks_alone_read_the_healthy_pass_alone() {
+    let study = from_toml_str(&study_text(""), Path::new("study.toml")).unwrap();
+    let cpu = CpuCwt::new();
+    let plan = chunk_plan(&study, 64);
+    let store = Recording {
+        want: Some(
+            plan.iter()
+                .filter(|c| c.key.null && c.key.speed_index == 1)
+                .map(|c| c.key)
+                .collect(),
+        ),
+        saved: Default::default(),
+    };
+    let r = run_chunks(&study, &cpu, &RunOptions::default(), &NoProgress, &store).unwrap();
+    assert_eq!(r.passes_simulated, 1);
+    assert_eq!(store.saved.into_inner().unwrap().len(), 2);
 }

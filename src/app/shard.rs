@@ -28,7 +28,8 @@ use driveby::output::shard::{
 };
 use driveby::study::Study;
 use driveby::study::run::shard::{
-    ShardSpec, assign, chunk_plan, shard_costs, shard_passes, unsharded_passes,
+    MAX_OVERHEAD, PASS_COST, ShardSpec, assign, chunk_plan, shard_costs, shard_pass_cost,
+    shard_passes, unsharded_pass_cost, unsharded_passes,
 };
 use driveby::study::run::{ChunkKey, RunOptions};
 
@@ -343,14 +344,22 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
     let total: u64 = costs.iter().sum();
     let alone = unsharded_passes(&plan);
     let passes: usize = (0..n).map(|i| shard_passes(&plan, &owner, i)).sum();
+    let alone_cost = unsharded_pass_cost(&plan);
+    let extra = (0..n)
+        .map(|i| shard_pass_cost(&plan, &owner, i))
+        .sum::<u64>()
+        - alone_cost;
     let mut s = format!(
         "{} chunks of {} realisations in {n} shards (cost: realisations × (1 + signals each \
-         transforms + {} per pass simulated), {total} in all); clean passes: {passes} in all \
-         shards, {alone} unsharded ({} simulated by more than one shard):\n",
+         forms) + {} × cars per pass simulated; {total} in all, {alone_cost} more for the \
+         clean passes); clean passes: {passes} in all shards, {alone} unsharded ({} simulated \
+         by more than one shard, {:.1} % of the study's cost; at most {:.0} %):\n",
         plan.len(),
         RunOptions::default().chunk,
-        driveby::study::run::shard::PASS_COST,
-        passes - alone
+        PASS_COST,
+        passes - alone,
+        100.0 * extra as f64 / (total + alone_cost).max(1) as f64,
+        100.0 * MAX_OVERHEAD
     );
     for (i, cost) in costs.iter().enumerate() {
         let names: Vec<String> = plan
@@ -360,12 +369,25 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
             .map(|(c, _)| c.key.file_name())
             .collect();
         s.push_str(&format!(
-            "shard {}/{n}: {} chunks, cost {cost} ({:.1} %), {} clean passes: {}\n",
+            "shard {}/{n}: {} chunks, cost {cost} ({:.1} %), {} clean passes{}\n",
             i + 1,
             names.len(),
             100.0 * *cost as f64 / total.max(1) as f64,
             shard_passes(&plan, &owner, i),
-            names.join(" ")
+            if names.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", names.join(" "))
+            }
+        ));
+    }
+    let idle = costs.iter().filter(|&&c| c == 0).count();
+    if idle > 0 {
+        s.push_str(&format!(
+            "{idle} of the {n} shards have no chunk: the study has too few chunks, or \
+             splitting its chunks further would simulate clean passes on more shards than the \
+             {:.0} % cap allows (they finish at once)\n",
+            100.0 * MAX_OVERHEAD
         ));
     }
     s

@@ -9,7 +9,7 @@
 //! | — | `maps.rs` | the difference maps of `scalograms.parquet` (noise-free and one noisy example) |
 //! | — | `chunks.rs` | the unit of Monte Carlo work ([`ChunkKey`]) and where finished ones are kept ([`ChunkStore`]) |
 //! | — | `shard.rs` | sharded runs: the study's chunk plan, its assignment to N shards, `--shard` |
-//! | — | `stopwatch.rs` | wall-clock time per phase ([`Timings`](crate::study::results::Timings)), kept out of the numerics |
+//! | — | `stopwatch.rs` | wall-clock time per phase ([`Timings`]), kept out of the numerics |
 //!
 //! This file holds the public entry points ([`run_study`], [`run`], [`run_resumable`], and
 //! [`run_chunks`] for a shard of a sharded run), the run's settings and errors, and the order

@@ -10,22 +10,31 @@
 //! computed them.
 //!
 //! **Assignment (choice).** The plan lists the chunks unit by unit (a speed, or a variability
-//! configuration), each unit's null chunks before its indicator chunks, and [`assign`] cuts
-//! that list into N consecutive runs of about equal cost: chunk i goes to shard
-//! ⌊N·(C_i + c_i/2)/C⌋, C_i the cost of the chunks before it, c_i its own, C the total. So a
-//! shard's cost is within one chunk of C/N, the assignment depends on nothing but the study
-//! (every shard of an array computes it on its own), and a shard touches as few units as it
-//! can: the clean passes a unit's chunks read are simulated by the shards that own its chunks
-//! only (`run::run_chunks`), a unit's null chunks reading its healthy pass alone, its
-//! indicator chunks all its passes. [`shard_passes`] counts what a shard simulates,
-//! [`unsharded_passes`] what one machine would: their difference is the sharding's
-//! duplication (`driveby validate --shards N` prints both).
+//! configuration), each unit's null chunks before its indicator chunks. A *group* is the
+//! null or the indicator chunks of one unit: the null chunks read the unit's healthy pass
+//! alone, the indicator chunks all its clean passes (a variability configuration whose every
+//! pass differs: one nominal reference pass; its other passes are its chunks' own). A shard
+//! simulates the passes of the groups it holds chunks of, and no other (`run::run_chunks`);
+//! so sharding costs more CPU than one machine only where a group is split across shards.
+//! [`assign`] starts with every group whole and, while there are fewer pieces than shards,
+//! splits the costliest piece once more (its group into k + 1 runs of consecutive chunks of
+//! about equal cost) — unless that group has no more chunks, or the passes simulated more than
+//! once would then exceed [`MAX_OVERHEAD`] of the study's cost. Then the pieces go to the
+//! shards, costliest first, each to the least loaded (ties: plan order, lowest shard). So the
+//! total CPU of the shards stays within [`MAX_OVERHEAD`] of one machine's (as far as the cost
+//! model is right), and a study whose clean passes outweigh its Monte Carlo (the paper's:
+//! 31 passes, 2 s of Monte Carlo) leaves shards idle rather than simulating its passes on
+//! each: `driveby validate --shards N` says so. Deterministic and depending on nothing but
+//! the study, so every shard of an array computes the same assignment on its own.
+//! [`shard_passes`] counts the clean passes a shard simulates, [`unsharded_passes`] those of
+//! one machine.
 //!
 //! **Cost.** A chunk's cost is its realisations (or null pairs) times one plus the signals
-//! each transforms (the damage cases × noise levels of a realisation, the noise levels of a
-//! null pair), plus, for a configuration of a variability study whose every pass differs,
-//! [`PASS_COST`] per pass it simulates (K baseline passes and one tested pass per damage case
-//! per realisation, K + 1 per null pair). A rough model of the time, for balance only.
+//! each forms (the damage cases × noise levels of a realisation, the noise levels of a null
+//! pair), plus, in a variability configuration whose every pass differs, [`PASS_COST`] × cars
+//! per pass it simulates (K baseline passes and one tested pass per damage case a
+//! realisation, K + 1 a null pair). A group's clean passes cost [`PASS_COST`] × cars each. A
+//! model of the time, for balance and for the overhead cap.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
 
@@ -35,10 +44,14 @@ use super::chunks::{ChunkKey, chunk_ranges};
 use crate::study::Study;
 use crate::study::variability::{Domain, Sensors};
 
-/// The cost of simulating one pass, in transforms of one signal (module docs): a paper pass
-/// takes about 40 ms on one core, a 3-car pass 160 ms, a transform of its signal at the
-/// paper's 41 scales a few tenths of a millisecond.
-pub const PASS_COST: u64 = 200;
+/// The cost of simulating one pass of one car, in the units of a chunk's cost (module docs):
+/// measured on the paper's study, one CPU core, a pass takes 41 ms and an indicator chunk of
+/// common random numbers 0.12 s for its cost of 11 968 (10 µs a unit).
+pub const PASS_COST: u64 = 4000;
+
+/// The most that the clean passes simulated by more than one shard may add to a study's cost
+/// (module docs): 5 %.
+pub const MAX_OVERHEAD: f64 = 0.05;
 
 /// One chunk of the plan, its cost, and the clean passes it reads (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,6 +62,8 @@ pub struct PlannedChunk {
     pub unit: usize,
     /// How many of the unit's clean passes it reads (its healthy pass, or all of them).
     pub passes: usize,
+    /// What simulating those passes costs.
+    pub pass_cost: u64,
 }
 
 /// Every chunk a run of `study` with chunks of `chunk` realisations computes, in the order
@@ -58,6 +73,7 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     let chunk = chunk.max(1);
     let levels = study.noise_levels.len() as u64;
     let cases = (study.damage_locations.len() * study.damage_levels.len()) as u64;
+    let per_pass = PASS_COST * study.model.train.cars.max(1) as u64;
     // Clean passes of a speed: the healthy one and one per (location, level > 0).
     let damaged =
         study.damage_locations.len() * study.damage_levels.iter().filter(|&&l| l > 0.0).count();
@@ -95,9 +111,10 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
             for rs in chunk_ranges(total, chunk) {
                 out.push(PlannedChunk {
                     key: ChunkKey::new(speed_index, null, &rs).in_configuration(configuration),
-                    cost: rs.len() as u64 * (1 + per + sims * PASS_COST),
+                    cost: rs.len() as u64 * (1 + per + sims * per_pass),
                     unit,
                     passes: reads,
+                    pass_cost: reads as u64 * per_pass,
                 });
             }
         }
@@ -105,30 +122,165 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     out
 }
 
-/// The shard (0-based) of each chunk of `plan` among `shards` (module docs); `shards` ≥ 1.
-pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
-    let shards = shards.max(1) as u128;
-    let total: u128 = plan.iter().map(|c| c.cost as u128).sum::<u128>().max(1);
+/// The groups of `plan` (module docs): consecutive chunks of one unit and kind, as index
+/// ranges into the plan.
+fn groups(plan: &[PlannedChunk]) -> Vec<std::ops::Range<usize>> {
+    let mut out: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, c) in plan.iter().enumerate() {
+        match out.last_mut() {
+            Some(g) if plan[g.start].unit == c.unit && plan[g.start].key.null == c.key.null => {
+                g.end = i + 1;
+            }
+            _ => out.push(i..i + 1),
+        }
+    }
+    out
+}
+
+/// `k` runs (at most one a chunk) of consecutive chunks of `group` of about equal cost:
+/// chunk i of the group goes to run ⌊k·(C_i + c_i/2)/C⌋, C_i the cost of the group's chunks
+/// before it, c_i its own, kept to the run of the chunk before or the next one and leaving a
+/// chunk for every later run, so that no run is empty.
+fn split(plan: &[PlannedChunk], group: &std::ops::Range<usize>, k: usize) -> Vec<usize> {
+    let n = group.len();
+    let k = k.clamp(1, n.max(1));
+    let total: u128 = plan[group.clone()]
+        .iter()
+        .map(|c| c.cost as u128)
+        .sum::<u128>()
+        .max(1);
     let mut before = 0u128;
-    plan.iter()
-        .map(|c| {
-            // ⌊N·(C_i + c_i/2)/C⌋, in integers: ⌊N·(2·C_i + c_i) / (2·C)⌋.
-            let s = (shards * (2 * before + c.cost as u128) / (2 * total)).min(shards - 1);
+    let mut last = 0usize;
+    plan[group.clone()]
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            let mid = (k as u128 * (2 * before + c.cost as u128) / (2 * total)) as usize;
+            let floor = (k + j).saturating_sub(n); // runs after this one need a chunk each
+            let r = mid.clamp(last, (last + 1).min(k - 1)).max(floor);
             before += c.cost as u128;
-            s as usize
+            last = r;
+            r
         })
         .collect()
+}
+
+/// The cost of each run of a group split by [`split`], its passes included.
+fn run_costs(plan: &[PlannedChunk], group: &std::ops::Range<usize>, run: &[usize]) -> Vec<u64> {
+    let runs = run.iter().max().map_or(0, |&r| r + 1);
+    let mut cost = vec![plan[group.start].pass_cost; runs];
+    for (i, &r) in group.clone().zip(run) {
+        cost[r] += plan[i].cost;
+    }
+    cost
+}
+
+/// The shard (0-based) of each chunk of `plan` among `shards` (module docs); `shards` ≥ 1.
+pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
+    let shards = shards.max(1);
+    let groups = groups(plan);
+    let pass_cost: Vec<u64> = groups.iter().map(|g| plan[g.start].pass_cost).collect();
+    let total = plan.iter().map(|c| c.cost).sum::<u64>() + unsharded_pass_cost(plan);
+    let budget = (MAX_OVERHEAD * total as f64) as u64;
+    // Every null group is counted as simulated apart from its unit's indicator group (its
+    // healthy pass once more): conservative.
+    let mut extra: u64 = groups
+        .iter()
+        .zip(&pass_cost)
+        .filter(|(g, _)| plan[g.start].key.null)
+        .map(|(_, &p)| p)
+        .sum();
+    let mut k = vec![1usize; groups.len()];
+    let mut runs: Vec<Vec<usize>> = groups.iter().map(|g| split(plan, g, 1)).collect();
+    let mut costs: Vec<Vec<u64>> = groups
+        .iter()
+        .zip(&runs)
+        .map(|(g, r)| run_costs(plan, g, r))
+        .collect();
+    while k.iter().sum::<usize>() < shards {
+        // The group of the costliest piece (ties: plan order).
+        let Some(g) = (0..groups.len()).max_by_key(|&g| {
+            (
+                costs[g].iter().copied().max().unwrap_or(0),
+                std::cmp::Reverse(g),
+            )
+        }) else {
+            break;
+        };
+        if k[g] >= groups[g].len() || extra + pass_cost[g] > budget {
+            break;
+        }
+        extra += pass_cost[g];
+        k[g] += 1;
+        runs[g] = split(plan, &groups[g], k[g]);
+        costs[g] = run_costs(plan, &groups[g], &runs[g]);
+    }
+    // The pieces, costliest first (ties: plan order), each to the least loaded shard.
+    let mut pieces: Vec<(u64, usize, usize)> = costs
+        .iter()
+        .enumerate()
+        .flat_map(|(g, c)| c.iter().enumerate().map(move |(r, &cost)| (cost, g, r)))
+        .collect();
+    pieces.sort_by(|a, b| b.0.cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut load = vec![0u64; shards];
+    let mut shard_of = std::collections::HashMap::new();
+    for (cost, g, r) in pieces {
+        let s = (0..shards)
+            .min_by_key(|&s| (load[s], s))
+            .expect("at least one shard");
+        load[s] += cost;
+        shard_of.insert((g, r), s);
+    }
+    let mut owner = vec![0; plan.len()];
+    for (g, range) in groups.iter().enumerate() {
+        for (i, &r) in range.clone().zip(&runs[g]) {
+            owner[i] = shard_of[&(g, r)];
+        }
+    }
+    owner
+}
+
+/// The total cost per shard of an assignment ([`assign`]): its chunks' costs, without the
+/// clean passes.
+pub fn shard_costs(plan: &[PlannedChunk], owner: &[usize], shards: usize) -> Vec<u64> {
+    let mut load = vec![0u64; shards.max(1)];
+    for (c, &s) in plan.iter().zip(owner) {
+        load[s] += c.cost;
+    }
+    load
+}
+
+/// Per unit shard `shard` holds chunks of, the chunk reading the most clean passes.
+fn shard_units(
+    plan: &[PlannedChunk],
+    owner: &[usize],
+    shard: usize,
+) -> std::collections::BTreeMap<usize, PlannedChunk> {
+    let mut per_unit = std::collections::BTreeMap::new();
+    for (c, _) in plan.iter().zip(owner).filter(|&(_, &o)| o == shard) {
+        let p = per_unit.entry(c.unit).or_insert(*c);
+        if c.passes > p.passes {
+            *p = *c;
+        }
+    }
+    per_unit
 }
 
 /// The clean passes shard `shard` simulates under `owner`: per unit it owns chunks of, the
 /// most any of them reads.
 pub fn shard_passes(plan: &[PlannedChunk], owner: &[usize], shard: usize) -> usize {
-    let mut per_unit = std::collections::BTreeMap::new();
-    for (c, _) in plan.iter().zip(owner).filter(|&(_, &o)| o == shard) {
-        let p = per_unit.entry(c.unit).or_insert(0);
-        *p = c.passes.max(*p);
-    }
-    per_unit.values().sum()
+    shard_units(plan, owner, shard)
+        .values()
+        .map(|c| c.passes)
+        .sum()
+}
+
+/// What simulating [`shard_passes`] costs.
+pub fn shard_pass_cost(plan: &[PlannedChunk], owner: &[usize], shard: usize) -> u64 {
+    shard_units(plan, owner, shard)
+        .values()
+        .map(|c| c.pass_cost)
+        .sum()
 }
 
 /// The clean passes one unsharded run simulates for `plan`'s chunks.
@@ -136,13 +288,9 @@ pub fn unsharded_passes(plan: &[PlannedChunk]) -> usize {
     shard_passes(plan, &vec![0; plan.len()], 0)
 }
 
-/// The total cost per shard of an assignment ([`assign`]).
-pub fn shard_costs(plan: &[PlannedChunk], owner: &[usize], shards: usize) -> Vec<u64> {
-    let mut load = vec![0u64; shards.max(1)];
-    for (c, &s) in plan.iter().zip(owner) {
-        load[s] += c.cost;
-    }
-    load
+/// What simulating [`unsharded_passes`] costs.
+pub fn unsharded_pass_cost(plan: &[PlannedChunk]) -> u64 {
+    shard_pass_cost(plan, &vec![0; plan.len()], 0)
 }
 
 /// Which shard this is: `index` (0-based) of `count`.
@@ -362,33 +510,72 @@ mod tests {
         assert!(s(&[]).is_err());
     }
 
-    #[test]
-    fn assignment_is_balanced_and_covers_every_chunk_once() {
-        let plan: Vec<PlannedChunk> = (0..10)
-            .map(|i| PlannedChunk {
-                key: ChunkKey::new(0, false, &(i * 64..(i + 1) * 64)),
-                cost: if i == 9 { 10 } else { 64 },
-                unit: 0,
-                passes: 1,
+    fn chunks(costs: &[(usize, bool, u64, usize, u64)]) -> Vec<PlannedChunk> {
+        costs
+            .iter()
+            .enumerate()
+            .map(|(i, &(unit, null, cost, passes, pass_cost))| PlannedChunk {
+                key: ChunkKey::new(unit, null, &(i * 64..(i + 1) * 64)),
+                cost,
+                unit,
+                passes,
+                pass_cost,
             })
-            .collect();
-        let owner = assign(&plan, 3);
-        assert_eq!(owner, assign(&plan, 3), "not deterministic");
-        // Consecutive runs: 3 + 3 + 4 chunks, costs 192, 192, 202.
-        assert_eq!(owner, [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]);
-        let load = shard_costs(&plan, &owner, 3);
-        assert_eq!(load, [192, 192, 202]);
-        // More shards than chunks: some shards get nothing, every chunk one owner.
-        let owner = assign(&plan, 16);
-        assert!(owner.iter().all(|&s| s < 16));
-        assert!(owner.windows(2).all(|w| w[0] < w[1]), "{owner:?}");
+            .collect()
     }
 
-    /// The paper's grid with two speeds: 31 clean passes a speed; 16 null chunks (cost
-    /// 64·(1 + 2) = 192 each) and 16 indicator chunks (64·(1 + 31·2) = 4032 each) a speed,
-    /// 135 168 in all. Worked by hand: 2 shards split at the speed boundary; in 4 (33 792
-    /// each) shard 1 owns speed 0's null chunks and indicator chunks 0–7 (the midpoint of
-    /// chunk 8 is 3072 + 8·4032 + 2016 > 33 792), shard 2 the rest of speed 0, and so on.
+    #[test]
+    fn assignment_is_balanced_and_covers_every_chunk_once() {
+        // One group of ten chunks whose passes cost nothing: split freely.
+        let plan = chunks(
+            &(0..10)
+                .map(|i| (0, false, if i == 9 { 10 } else { 64 }, 1, 0))
+                .collect::<Vec<_>>(),
+        );
+        let owner = assign(&plan, 3);
+        assert_eq!(owner, assign(&plan, 3), "not deterministic");
+        // Runs of 3 + 3 + 4 chunks (costs 192, 192, 202), the costliest to shard 1.
+        assert_eq!(owner, [1, 1, 1, 2, 2, 2, 0, 0, 0, 0]);
+        assert_eq!(shard_costs(&plan, &owner, 3), [202, 192, 192]);
+        // More shards than chunks: a chunk a shard (the last, cheapest, on shard 10), the
+        // rest idle.
+        assert_eq!(assign(&plan, 16), [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]);
+    }
+
+    #[test]
+    fn a_group_is_split_only_while_its_passes_stay_within_the_overhead_cap() {
+        // Two groups of 4 chunks: A's cost 1000 each and its passes 10, B's 100 each and its
+        // passes 1000 (total 4400 + 1010, cap 270). A, the costliest piece, splits into 2, 3
+        // (still a run of 2010) and 4 runs (+30); then B is (1400) and would add 1000: the
+        // splitting stops.
+        let plan = chunks(
+            &(0..8)
+                .map(|i| {
+                    if i < 4 {
+                        (0, false, 1000, 1, 10)
+                    } else {
+                        (1, false, 100, 5, 1000)
+                    }
+                })
+                .collect::<Vec<_>>(),
+        );
+        let owner = assign(&plan, 8);
+        // B whole (1400) on shard 1, A's four chunks alone (1010 each) on shards 2–5.
+        assert_eq!(owner, [1, 2, 3, 4, 0, 0, 0, 0]);
+        let passes: Vec<usize> = (0..8).map(|s| shard_passes(&plan, &owner, s)).collect();
+        assert_eq!(passes, [5, 1, 1, 1, 1, 0, 0, 0]);
+        let extra: u64 = (0..8)
+            .map(|s| shard_pass_cost(&plan, &owner, s))
+            .sum::<u64>()
+            - unsharded_pass_cost(&plan);
+        assert_eq!(extra, 30);
+    }
+
+    /// The paper's grid with two speeds and 1024 realisations: 31 clean passes a speed (cost
+    /// 31·4000 = 124 000); 16 null chunks (64·(1 + 2) = 192 each) and 16 indicator chunks
+    /// (64·(1 + 31·2) = 4032 each) a speed. Total 135 168 + 248 000, cap 19 158; the null
+    /// groups' healthy passes already count 8000, so an indicator group (124 000 more) is
+    /// never split: the four groups go whole to four shards, costliest first.
     #[test]
     fn shards_simulate_the_passes_of_their_own_chunks_only() {
         let study = crate::study::from_toml_str(
@@ -399,29 +586,19 @@ mod tests {
         let plan = chunk_plan(&study, 64);
         assert_eq!(plan.len(), 2 * (16 + 16));
         assert_eq!(unsharded_passes(&plan), 2 * 31);
-        let one = assign(&plan, 1);
-        assert_eq!(shard_passes(&plan, &one, 0), 62);
+        assert_eq!(unsharded_pass_cost(&plan), 2 * 31 * PASS_COST);
         let passes = |n: usize| {
             let owner = assign(&plan, n);
             (0..n)
                 .map(|s| shard_passes(&plan, &owner, s))
                 .collect::<Vec<_>>()
         };
+        assert_eq!(passes(1), [62]);
+        // Shard 1: speed 0's indicators and null chunks (its healthy pass is one of the 31).
         assert_eq!(passes(2), [31, 31]);
-        let owner = assign(&plan, 4);
-        assert_eq!(owner[..25], [vec![0; 16 + 8], vec![1]].concat());
-        assert_eq!(passes(4), [31, 31, 31, 31]);
-        // 128 shards: each indicator chunk alone (4032 > 135 168 / 128 = 1056), so 64 shards
-        // read all 31 passes of their speed, and the null chunks fall into shards of their own
-        // (1 pass each).
-        let owner = assign(&plan, 128);
-        let with_nulls: std::collections::BTreeSet<usize> = plan
-            .iter()
-            .zip(&owner)
-            .filter(|(c, _)| c.key.null)
-            .map(|(_, &o)| o)
-            .collect();
-        let total: usize = (0..128).map(|s| shard_passes(&plan, &owner, s)).sum();
-        assert_eq!(total, 32 * 31 + with_nulls.len());
+        assert_eq!(passes(4), [31, 31, 1, 1]);
+        let mut many = passes(128);
+        assert_eq!(many.drain(..4).collect::<Vec<_>>(), [31, 31, 1, 1]);
+        assert!(many.iter().all(|&p| p == 0));
     }
 }
