@@ -43,6 +43,38 @@ pub enum Command {
     Devices,
     /// Convert every Parquet table of a results folder to CSV or MATLAB (.mat, Level 5).
     Export(ExportArgs),
+    /// Redraw every figure of a results folder from its tables (PNG, SVG or PDF).
+    Plot(PlotArgs),
+}
+
+/// The figure format of `driveby plot`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotFormat {
+    /// Raster, at --dpi (default 150), with its resolution recorded in the file.
+    Png,
+    /// Vector; text as outlines (looks the same without the font).
+    Svg,
+    /// Vector, one page per figure, 1 CSS pixel = 0.75 pt.
+    Pdf,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A results folder of `driveby run` (or `merge`).
+    pub dir: PathBuf,
+    #[arg(long, value_enum, default_value_t = PlotFormat::Png)]
+    pub format: PlotFormat,
+    /// Resolution of PNG figures, dots per inch (24 to 2400; a figure is 7.5 in wide).
+    #[arg(long, default_value_t = driveby::output::plot::DEFAULT_DPI, value_parser = dpi())]
+    pub dpi: u32,
+    /// Where the figures go (default: the results folder itself).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn dpi() -> clap::builder::RangedI64ValueParser<u32> {
+    let r = driveby::output::plot::DPI_RANGE;
+    clap::value_parser!(u32).range(i64::from(*r.start())..=i64::from(*r.end()))
 }
 
 /// The flat-file format of `driveby export`.
@@ -63,6 +95,41 @@ pub struct ExportArgs {
     /// Where the files go (default: the results folder itself).
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// Explicit raises of the resource limits a command checks before any work (as a study's
+/// `[limits]` section: `driveby::study::limits`).
+#[derive(Debug, Args)]
+pub struct LimitArgs {
+    /// Most time steps of the solver (default 1e9).
+    #[arg(long, value_name = "N", value_parser = positive_f64)]
+    pub max_time_steps: Option<f64>,
+    /// Most memory, GB (default 16).
+    #[arg(long, value_name = "GB", value_parser = positive_f64)]
+    pub max_memory_gb: Option<f64>,
+    /// Most bridge elements (default 100000).
+    #[arg(long, value_name = "N", value_parser = positive_f64)]
+    pub max_elements: Option<f64>,
+}
+
+impl LimitArgs {
+    /// The limits, defaults raised by the flags given.
+    pub fn limits(&self) -> driveby::study::limits::Limits {
+        let d = driveby::study::limits::Limits::default();
+        driveby::study::limits::Limits {
+            max_time_steps: self.max_time_steps.unwrap_or(d.max_time_steps),
+            max_memory_gb: self.max_memory_gb.unwrap_or(d.max_memory_gb),
+            max_elements: self.max_elements.unwrap_or(d.max_elements),
+        }
+    }
+}
+
+fn positive_f64(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("must be a positive finite number, got {v}")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// Which CWT backend runs.
@@ -215,6 +282,8 @@ pub struct SimulateArgs {
     /// Output file, `.parquet` or `.csv`.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 /// One pass of a robustness study, set by hand: what `[variability]` draws per pass.
@@ -259,6 +328,8 @@ pub struct ModesArgs {
     /// Print `{"frequencies_hz": [...]}`.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -310,6 +381,8 @@ pub struct CwtArgs {
     /// Output file (`.parquet`).
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

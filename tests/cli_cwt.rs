@@ -388,3 +388,45 @@ fn bad_inputs_are_exit_1_naming_the_argument_and_write_nothing() {
         &["--scales", "Nyquist"],
     );
 }
+
+/// Issue 13: `--scale-count 100000000` is refused before the scales are listed, with the
+/// estimate and the limit; `--max-memory-gb` raises the limit explicitly (then the transform
+/// runs: here on a five-sample signal, 1e4 scales).
+#[test]
+fn r13_a_transform_too_large_for_memory_is_refused_before_any_work() {
+    let t = std::time::Instant::now();
+    expect_input_error(
+        "s.csv",
+        GOOD,
+        &[
+            "--column",
+            "acc",
+            "--band-hz",
+            "4:20",
+            "--scale-count",
+            "100000000",
+        ],
+        &[
+            "--band-hz: the transform (100000000 scales × 5 samples) needs about 40.000 GB",
+            "the limit is 16 GB; raise it with --max-memory-gb",
+        ],
+    );
+    assert!(t.elapsed().as_secs_f64() < 10.0, "took {:?}", t.elapsed());
+    // Lowered explicitly, a small transform is refused too: the flag is the limit.
+    expect_input_error(
+        "s.csv",
+        GOOD,
+        &[
+            "--column",
+            "acc",
+            "--scales",
+            "10:14:2",
+            "--max-memory-gb",
+            "1e-9",
+        ],
+        &[
+            "--scales: the transform (3 scales × 5 samples) needs about",
+            "the limit is 0.000000001 GB",
+        ],
+    );
+}

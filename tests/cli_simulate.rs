@@ -756,3 +756,86 @@ fn simulate_names_every_bad_variation_argument_and_writes_nothing() {
     assert!(stderr(&o).contains("--track-profile: a moving force crosses the bare beam"));
     assert!(!out.exists());
 }
+
+/// Issue 13: a pass or an eigenproblem that would run for hours or exhaust memory is refused
+/// before any work (within seconds, nothing written) with the estimate and the limit;
+/// `--max-*` raise the limits explicitly.
+#[test]
+fn r13_runaway_passes_and_modes_are_refused_with_the_estimate_and_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.parquet");
+    let o = out.to_str().unwrap();
+    let big = dir.path().join("big.toml");
+    std::fs::write(&big, "[bridge]\nelements = 2000000\n").unwrap();
+    let b = big.to_str().unwrap();
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            // About 100 m at 1e-3 km/h: 3.6e5 s, 2.9e8 steps of 1.25 ms, 160 bytes each.
+            &["simulate", "--speed-kmh", "1e-3", "--out", o],
+            &[
+                "the pass (1.70e8 time steps at 0.001 km/h, dt 0.00125 s) needs about 27.226 GB",
+                "the limit is 16 GB; raise it with --max-memory-gb",
+            ],
+        ),
+        (
+            &["simulate", "--dt", "1e-9", "--out", o],
+            &[
+                "exceeds the limit of 1.0e9 time steps of the solver (raise it with \
+                 --max-time-steps)",
+                "dt 1e-9 s",
+            ],
+        ),
+        (
+            // Raising one limit leaves the other.
+            &[
+                "simulate",
+                "--dt",
+                "1e-9",
+                "--max-time-steps",
+                "1e10",
+                "--out",
+                o,
+            ],
+            &["needs about 443.608 GB of memory"],
+        ),
+        (
+            &["modes", "--model", b],
+            &[
+                "2000000 bridge elements exceed the limit of 100000 (raise it with \
+                 --max-elements)",
+                // 6 dense matrices of (2 · 2 000 001)² doubles.
+                "the dense eigenproblem (4000002 DOFs) needs about 7.68e5 GB",
+            ],
+        ),
+        (
+            &["modes", "--model", b, "--coupled", "--max-elements", "1e7"],
+            &["the dense eigenproblem (at least 4000002 DOFs)"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let t = std::time::Instant::now();
+        let r = run(args);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(1), "{args:?}: {err}");
+        for n in *needles {
+            assert!(err.contains(n), "{args:?}: lacks `{n}`: {err}");
+        }
+        assert!(
+            t.elapsed().as_secs_f64() < 10.0,
+            "{args:?} took {:?}",
+            t.elapsed()
+        );
+        assert!(!out.exists(), "{args:?} wrote {o}");
+    }
+    // A lowered limit refuses the paper's own pass: the flags are the limits.
+    let r = run(&["simulate", "--max-time-steps", "10", "--out", o]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(
+        stderr(&r).contains("exceeds the limit of 1.0e1 time steps"),
+        "{}",
+        stderr(&r)
+    );
+    let r = run(&["simulate", "--max-memory-gb", "0", "--out", o]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    assert!(stderr(&r).contains("must be a positive finite number, got 0"));
+}

@@ -114,6 +114,38 @@ const CASES: &[(&str, &[&[&str]])] = &[
         ]],
     ),
     (
+        "noisy_map_not_a_level.toml",
+        &[&[
+            "noisy_map_not_a_level.toml:5:21: outputs.noisy_maps: must be one of the non-zero \
+             noise levels [0.01, 0.02], got 0.03",
+        ]],
+    ),
+    (
+        "span_not_whole_elements.toml",
+        &[&[
+            "span_not_whole_elements.toml:2:10: bridge.span_m: must be a whole number (≥ 2) of \
+             elements of track.sleeper_spacing_m / 2 = 0.2725 m (20 m is 73.394 elements): use \
+             19.8925 m or 20.165 m, or change track.sleeper_spacing_m, got 20",
+        ]],
+    ),
+    (
+        "span_and_elements.toml",
+        &[&[
+            "span_and_elements.toml:3:10: bridge.span_m: give bridge.span_m or bridge.elements, \
+             not both",
+        ]],
+    ),
+    (
+        "zones_not_contiguous.toml",
+        &[&[
+            "zones_not_contiguous.toml:2:14: damage.locations[0]: a location is one zone of \
+             consecutive elements (localisation is scored against its centre); these are 2 \
+             zones, 22-23 and 50-51: give each as its own location, damage.locations = \
+             [[22, 23], [50, 51]] (damage in several zones at once is not supported), got \
+             [22, 23, 50, 51]",
+        ]],
+    ),
+    (
         "zero_realisations.toml",
         &[&["zero_realisations.toml:1:16: realisations: must be at least 1, got 0"]],
     ),
@@ -468,4 +500,84 @@ fn r13_validate_and_run_agree_above_180_kmh() {
     let err = String::from_utf8_lossy(&v.stderr);
     assert_eq!(v.status.code(), Some(1), "{err}");
     assert!(err.contains("track.margin_after_m: is too short"), "{err}");
+}
+
+/// Issue 13: what validation lets pass but a user should hear about — a zone by position
+/// rounded out to more elements than its length, noise levels that read like per cent —
+/// is printed as `file:line:col: warning: field: …` by `validate` and by `run` (exit 0).
+#[test]
+fn r13_warnings_name_the_field_and_are_printed_by_validate_and_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("w.toml");
+    std::fs::write(
+        &path,
+        "name = \"w\"\nrealisations = 5\nnull_pairs = 20\n\
+         [damage]\nlevels = [0, 0.1]\npositions_m = [6.0]\nlength_m = 0.3\n\
+         [noise]\nlevels = [0, 1, 2]\n\
+         [wavelet]\nscales = [10, 20]\nbackend = \"cpu\"\n\
+         [outputs]\nsignals = false\nplots = false\nscalograms = []\n",
+    )
+    .unwrap();
+    let p = path.display().to_string();
+    let expected = [
+        // [5.85, 6.15] m overlaps element 22 (5.7225–5.995 m) and 23 (5.995–6.2675 m).
+        format!(
+            "{p}:6:16: warning: damage.positions_m: 6 m ± 0.15 m selects elements 22, 23 \
+             (2 × 0.2725 m = 0.545 m), more than damage.length_m = 0.3 m"
+        ),
+        format!(
+            "{p}:9:10: warning: noise.levels: 1 is 100 % of the reference; levels are \
+             fractions (0.01 = 1 %): for per cent write noise.levels_pct = [0, 1, 2]"
+        ),
+    ];
+    let out = dir.path().join("out");
+    for cmd in ["validate", "run"] {
+        let mut c = driveby();
+        c.arg(cmd).arg(&path);
+        if cmd == "run" {
+            c.args(["--quiet", "--out"]).arg(&out);
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{cmd}: {err}");
+        for e in &expected {
+            assert!(err.contains(e.as_str()), "{cmd}: lacks `{e}`: {err}");
+        }
+    }
+    // Levels in per cent, and a zone on element edges: no warning.
+    std::fs::write(
+        &path,
+        "[damage]\npositions_m = [5.995]\nlength_m = 0.545\n[noise]\nlevels_pct = [0, 1, 2]\n",
+    )
+    .unwrap();
+    let o = driveby().arg("validate").arg(&path).output().unwrap();
+    assert!(o.status.success());
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Issue 13: `speeds_kmh = { start, end, step }` like the other axes; `bridge.span_m` sets
+/// the elements (span = elements × sleeper spacing / 2).
+#[test]
+fn r13_speed_ranges_and_a_span_are_accepted() {
+    let s = driveby::study::from_toml_str(
+        "speeds_kmh = { start = 80, end = 120, step = 20 }\n[bridge]\nspan_m = 19.8925\n",
+        std::path::Path::new("s.toml"),
+    )
+    .unwrap();
+    let kmh: Vec<f64> = s
+        .speeds_mps
+        .iter()
+        .map(|&v| driveby::model::mps_to_kmh(v))
+        .collect();
+    for (got, want) in kmh.iter().zip([80.0, 100.0, 120.0]) {
+        assert!((got - want).abs() < 1e-9, "{kmh:?}");
+    }
+    assert_eq!(kmh.len(), 3);
+    // 19.8925 m / 0.2725 m = 73 elements.
+    assert_eq!(s.model.bridge.elements, 73);
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
 }

@@ -425,10 +425,10 @@ fn run_writes_every_output_and_the_tables_round_trip() {
         "scalograms.parquet",
         "manifest.json",
         "max_difference_vs_damage.png",
-        "pod_vs_damage.png",
-        "detectability_map.png",
-        "difference_map_speed0_loc0_damage10.0pct_noise0.00pct.png",
-        "difference_map_speed0_loc0_damage10.0pct_noise1.00pct.png",
+        "pod_vs_damage_120kmh_el22-23.png",
+        "detectability_map_120kmh_el22-23.png",
+        "difference_map_120kmh_el22-23_damage10pct_noise0pct.png",
+        "difference_map_120kmh_el22-23_damage10pct_noise1pct.png",
     ] {
         let p = out.join(f);
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);

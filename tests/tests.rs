@@ -4,6 +4,7 @@ mod cli_cwt;
 mod cli_detect;
 mod cli_devices;
 mod cli_export;
+mod cli_plot;
 mod cli_simulate;
 mod combine;
 mod common;

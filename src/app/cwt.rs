@@ -121,6 +121,12 @@ pub fn run(args: CwtArgs) -> anyhow::Result<ExitCode> {
             )));
         }
     };
+    // Refused before the scales are even listed when the transform would exhaust memory.
+    let problems =
+        driveby::study::limits::check_cwt(values.len() as f64, spec.count(), &args.limits.limits());
+    if !problems.is_empty() {
+        return Err(input(format!("{spec_arg}: {}", problems.join("\n"))));
+    }
     let scales = spec
         .resolve(dt)
         .map_err(|e| input(format!("{spec_arg}: {e}")))?;

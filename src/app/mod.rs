@@ -7,6 +7,7 @@ mod devices;
 mod export;
 mod launch;
 mod modes;
+mod plot;
 mod run;
 mod shard;
 mod simulate;
@@ -47,6 +48,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Detect(a) => detect::run(a),
         Command::Devices => devices::run(),
         Command::Export(a) => export::run(a),
+        Command::Plot(a) => plot::run(a),
     }
 }
 

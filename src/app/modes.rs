@@ -23,6 +23,12 @@ pub fn run(args: ModesArgs) -> anyhow::Result<ExitCode> {
         model.bridge.elements,
         &mut problems,
     );
+    // Refused before any work when the dense eigenproblem would exhaust memory.
+    problems.extend(driveby::study::limits::check_modes(
+        &model,
+        args.coupled,
+        &args.limits.limits(),
+    ));
     if !problems.is_empty() {
         return Err(InputError(problems.join("\n")).into());
     }

@@ -164,6 +164,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     // Validation first: nothing is created or written for an invalid study.
     let mut study = driveby::study::load(&args.study)?;
+    // What validation let pass, said before any work (also with --quiet: it is about the
+    // results).
+    for w in &study.warnings {
+        eprintln!("{w}");
+    }
     if let Some(b) = args.backend {
         study.backend = b.into();
     }

@@ -113,6 +113,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<ExitCode> {
             m.display()
         ));
     }
+    // Refused before any work when it would run for hours or exhaust memory.
+    if problems.is_empty() {
+        problems.extend(driveby::study::limits::check_pass(
+            &model,
+            &args.limits.limits(),
+        ));
+    }
     if !problems.is_empty() {
         return Err(InputError(problems.join("\n")).into());
     }

@@ -9,6 +9,9 @@ use driveby::study;
 
 pub fn run(args: crate::cli::ValidateArgs) -> anyhow::Result<ExitCode> {
     let study = study::load(&args.study)?;
+    for w in &study.warnings {
+        eprintln!("{w}");
+    }
     println!("{}", study.summary());
     if let Some(n) = args.shards {
         print!("{}", super::shard::assignment_text(&study, n as usize));

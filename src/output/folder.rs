@@ -262,6 +262,13 @@ mod tests {
             "detect.parquet",
             "maps/pass_0001.png",
             "maps/pass_12345.parquet",
+            // Names with values (issue 13), in every figure format.
+            "pod_vs_damage_120kmh_el22-23.png",
+            "pod_vs_damage_track_profile_120kmh_el22-23.pdf",
+            "detectability_map_80.5kmh_el22-23+50-51.svg",
+            "d90_by_configuration_120kmh_el22-23.png",
+            "difference_map_120kmh_el22-23_damage10pct_noise0.5pct.png",
+            "max_difference_vs_damage.pdf",
         ] {
             assert!(is_driveby_output(yes), "{yes}");
         }
@@ -274,6 +281,10 @@ mod tests {
             "d90_by_configuration_all.png",
             "maps/pass_.png",
             "maps/other.png",
+            "pod_vs_damage_120kmh_el22-23.jpg",
+            "pod_vs_damage_120kmh_el22-23_final.png",
+            // Earlier names are only ever PNG.
+            "pod_vs_damage.pdf",
             "sub/summary.parquet",
             "study.toml",
         ] {

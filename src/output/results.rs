@@ -581,8 +581,9 @@ pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
     with_meta(t, &metadata(study, results))
 }
 
-/// Writes every table of the dataset into `dir` (created if missing), each atomically.
-/// Returns the paths written, in order.
+/// Writes every table of the dataset into `dir` (created if missing), each atomically;
+/// returns the paths written, in order, and the tables named in `keep` (file stems) for the
+/// figures.
 ///
 /// # Errors
 /// A folder that cannot be created, or a failed write (naming the file).
@@ -590,33 +591,38 @@ pub fn write_tables(
     dir: &Path,
     study: &Study,
     results: &StudyResults,
-) -> Result<Vec<PathBuf>, OutputError> {
+    keep: &[&str],
+) -> Result<(Vec<PathBuf>, super::plot::Tables), OutputError> {
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
         path: dir.to_path_buf(),
         source,
     })?;
     let mut written = Vec::new();
-    let mut put = |name: &str, t: Table| -> Result<(), OutputError> {
-        let p = dir.join(name);
+    let mut kept = super::plot::Tables::new();
+    let mut put = |stem: &str, t: Table| -> Result<(), OutputError> {
+        let p = dir.join(format!("{stem}.parquet"));
         t.write(&p)?;
         written.push(p);
+        if keep.contains(&stem) {
+            kept.insert(stem, t);
+        }
         Ok(())
     };
-    put("detectability.parquet", detectability_table(study, results))?;
-    put("summary.parquet", summary_table(study, results))?;
+    put("detectability", detectability_table(study, results))?;
+    put("summary", summary_table(study, results))?;
     if study.outputs.realisations {
-        put("realisations.parquet", realisations_table(study, results))?;
+        put("realisations", realisations_table(study, results))?;
         if !results.passes.is_empty() {
-            put("passes.parquet", passes_table(study, results))?;
+            put("passes", passes_table(study, results))?;
         }
     }
     if study.outputs.signals {
-        put("signals.parquet", signals_table(study, results))?;
+        put("signals", signals_table(study, results))?;
     }
     if !results.maps.is_empty() {
-        put("scalograms.parquet", scalograms_table(study, results))?;
+        put("scalograms", scalograms_table(study, results))?;
     }
-    Ok(written)
+    Ok((written, kept))
 }
 
 /// Writes the whole dataset into `dir`: the tables, the plots (when the study asks for
@@ -647,9 +653,26 @@ pub fn write_dataset(
             });
         }
     }
-    let mut files = write_tables(dir, study, results)?;
+    // The figures are drawn from the tables as written (`output::plot`), as `driveby plot`
+    // draws them from the files.
+    let keep = if study.outputs.plots {
+        super::plot::figure_tables()
+    } else {
+        Vec::new()
+    };
+    let (mut files, tables) = write_tables(dir, study, results, &keep)?;
     if study.outputs.plots {
-        files.extend(super::plot::write_plots(dir, study, results)?);
+        let data =
+            super::plot::FigureData::new(&tables).map_err(|message| OutputError::Format {
+                path: dir.to_path_buf(),
+                message,
+            })?;
+        files.extend(super::plot::write_figures(
+            dir,
+            &data,
+            super::plot::FigureFormat::Png,
+            super::plot::DEFAULT_DPI,
+        )?);
     }
     // What an earlier run wrote and this one did not (a smaller study's missing tables,
     // plots of damage levels it no longer has) goes before the manifest vouches for the

@@ -74,6 +74,11 @@ impl<'a> Diagnostics<'a> {
         }
     }
 
+    /// The path messages name.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// 1-based (line, column) of a byte offset into the source.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.src.len());

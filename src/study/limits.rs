@@ -13,6 +13,11 @@
 //!   × `baseline_passes` × steps per pass;
 //! - **elements**: bridge elements (the banded model grows with them; `modes` is dense).
 //!
+//! The commands that run one thing check the same limits before any work ([`Limits`],
+//! raised by `--max-time-steps`, `--max-memory-gb`, `--max-elements`): `simulate` its pass
+//! (steps, 160 bytes per step), `cwt` its transform (80 bytes per scale and sample), `modes`
+//! its dense eigenproblem (six n × n matrices of the beam's n = 2·(elements + 1) DOFs).
+//!
 //! A `[limits]` section raises them explicitly:
 //!
 //! ```toml
@@ -64,7 +69,11 @@ pub struct Estimate {
 
 /// The time steps of one clean pass at `speed_mps`.
 fn steps_per_pass(study: &Study, speed_mps: f64) -> f64 {
-    let m = &study.model;
+    pass_steps(&study.model, speed_mps)
+}
+
+/// The time steps of one pass of `m` at `speed_mps` (module docs).
+pub fn pass_steps(m: &crate::model::ModelParams, speed_mps: f64) -> f64 {
     let v = &m.vehicle;
     let cars = m.train.cars.max(1) as f64;
     let train = (cars - 1.0) * v.car_length_m() + v.bogie_spacing_m + v.axle_spacing_m;
@@ -126,6 +135,108 @@ pub fn estimate(study: &Study) -> Estimate {
         noise_samples,
         record_bytes,
     }
+}
+
+/// The limits of one command-line run (`simulate`, `cwt`, `modes`): a study's defaults,
+/// raised by `--max-time-steps`, `--max-memory-gb` and `--max-elements`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub max_time_steps: f64,
+    pub max_memory_gb: f64,
+    pub max_elements: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_time_steps: DEFAULT_MAX_TIME_STEPS,
+            max_memory_gb: DEFAULT_MAX_MEMORY_GB,
+            max_elements: DEFAULT_MAX_ELEMENTS,
+        }
+    }
+}
+
+/// Bytes per time step of a recorded pass: the 10 channels of the record and the time
+/// histories `simulate` writes from them (as many again), 8 bytes each.
+const PASS_BYTES_PER_STEP: f64 = 8.0 * 20.0;
+/// Bytes per (scale, sample) of `cwt`: the coefficient and the four columns written beside
+/// it, 8 bytes each, and the Arrow copy made to write them.
+const CWT_BYTES_PER_CELL: f64 = 8.0 * 5.0 * 2.0;
+/// Dense n × n matrices `modes` holds at once (mass, stiffness, the mass factor, two
+/// triangular solves, the symmetric problem).
+const MODES_DENSE_MATRICES: f64 = 6.0;
+
+fn elements_problem(model: &crate::model::ModelParams, l: &Limits) -> Option<String> {
+    let e = model.bridge.elements as f64;
+    (e > l.max_elements).then(|| {
+        format!(
+            "{e:.0} bridge elements exceed the limit of {:.0} (raise it with --max-elements)",
+            l.max_elements
+        )
+    })
+}
+
+fn memory_problem(what: &str, bytes: f64, l: &Limits) -> Option<String> {
+    (bytes > l.max_memory_gb * 1e9).then(|| {
+        format!(
+            "{what} needs about {} GB of memory (the limit is {} GB; raise it with \
+             --max-memory-gb)",
+            if bytes / 1e9 < 1e3 {
+                format!("{:.3}", bytes / 1e9)
+            } else {
+                format!("{:.2e}", bytes / 1e9)
+            },
+            l.max_memory_gb
+        )
+    })
+}
+
+/// The problems of simulating one pass of `model` at its speed under `l` (before any work):
+/// its time steps, the memory of its record, its elements.
+pub fn check_pass(model: &crate::model::ModelParams, l: &Limits) -> Vec<String> {
+    let steps = pass_steps(model, model.simulation.speed_mps);
+    let what = format!(
+        "the pass ({steps:.2e} time steps at {:?} km/h, dt {:?} s)",
+        crate::model::mps_to_kmh(model.simulation.speed_mps),
+        model.simulation.dt_s
+    );
+    let mut out: Vec<String> = elements_problem(model, l).into_iter().collect();
+    if steps > l.max_time_steps {
+        out.push(format!(
+            "{what} exceeds the limit of {:.1e} time steps of the solver (raise it with \
+             --max-time-steps)",
+            l.max_time_steps
+        ));
+    }
+    out.extend(memory_problem(&what, steps * PASS_BYTES_PER_STEP, l));
+    out
+}
+
+/// The problems of a transform of `samples` samples at `scales` scales under `l`.
+pub fn check_cwt(samples: f64, scales: f64, l: &Limits) -> Vec<String> {
+    memory_problem(
+        &format!("the transform ({scales:.0} scales × {samples:.0} samples)"),
+        samples * scales * CWT_BYTES_PER_CELL,
+        l,
+    )
+    .into_iter()
+    .collect()
+}
+
+/// The problems of the dense eigenproblem of `modes` on `model`'s beam under `l`
+/// (`coupled`: the track adds DOFs, so the beam's are a lower bound).
+pub fn check_modes(model: &crate::model::ModelParams, coupled: bool, l: &Limits) -> Vec<String> {
+    let dofs = 2.0 * (model.bridge.elements as f64 + 1.0);
+    let mut out: Vec<String> = elements_problem(model, l).into_iter().collect();
+    out.extend(memory_problem(
+        &format!(
+            "the dense eigenproblem ({}{dofs:.0} DOFs)",
+            if coupled { "at least " } else { "" }
+        ),
+        MODES_DENSE_MATRICES * 8.0 * dofs * dofs,
+        l,
+    ));
+    out
 }
 
 /// Records a problem for each limit `study` exceeds, located at the field that drives it.

@@ -65,6 +65,8 @@ struct Draft {
     damage_level: Option<f64>,
     damage_elements: Option<Vec<usize>>,
     damage_dead_load_sag: Option<bool>,
+    /// `bridge.span_m`: the elements are derived from it (`bridge_rules`).
+    span_m: Option<f64>,
 }
 
 /// A numeric field `section.name` of [`ModelParams`] with its [`Rule`].
@@ -199,10 +201,62 @@ const BRIDGE: Section<Draft> = Section {
         number!(bridge.mass_per_length_kgpm, Positive),
         // Two elements at least: the midspan must be a node (the solver's rule).
         count!(bridge.elements, 2, "must be an integer ≥ 2"),
+        Field {
+            name: "span_m",
+            kind: Kind::Number(Positive),
+            // The span sets the elements (`bridge_rules`); written back as elements.
+            set: |t, v| t.span_m = Some(v.number()),
+            get: None,
+        },
         number!(bridge.damping_ratio, Fraction),
     ],
-    check: no_rules,
+    check: bridge_rules,
 };
+
+/// `bridge.span_m`: the bridge is `elements` elements of half a sleeper spacing
+/// (`track.sleeper_spacing_m / 2`), so a span sets the elements when it is a whole number
+/// of them (within 10⁻⁶), and is refused with the spans nearest to it otherwise; it may
+/// not be given with `bridge.elements`.
+fn bridge_rules(t: &mut Draft, written: &Written, diag: &mut Diagnostics) {
+    let Some(span) = t.span_m else {
+        return;
+    };
+    let at = written.span("bridge", "span_m").unwrap_or(0..0);
+    let got = diag.written(at.clone());
+    if written.span("bridge", "elements").is_some() {
+        diag.at(
+            at,
+            "bridge.span_m",
+            "give bridge.span_m or bridge.elements, not both (the span is elements × \
+             track.sleeper_spacing_m / 2)",
+            got,
+        );
+        return;
+    }
+    let le = t.model.element_length_m();
+    let n = span / le;
+    let whole = n.round();
+    if (n - whole).abs() <= 1e-6 * n.max(1.0) && (2.0..=1e9).contains(&whole) {
+        t.model.bridge.elements = whole as usize;
+        return;
+    }
+    let tidy = |v: f64| (v * 1e9).round() / 1e9;
+    let (below, above) = (n.floor().max(2.0), n.ceil().max(2.0));
+    diag.at(
+        at,
+        "bridge.span_m",
+        &format!(
+            "must be a whole number (≥ 2) of elements of track.sleeper_spacing_m / 2 = {} m \
+             ({} m is {} elements): use {} m or {} m, or change track.sleeper_spacing_m",
+            tidy(le),
+            tidy(span),
+            (n * 1e3).round() / 1e3,
+            tidy(below * le),
+            tidy(above * le)
+        ),
+        got,
+    );
+}
 
 /// `[simulation]`: [`crate::model::SimulationParams`]; the speed may be given in km/h.
 const SIMULATION: Section<Draft> = Section {
@@ -429,6 +483,7 @@ pub fn model_to_toml(model: &ModelParams, damage: Option<&Damage>) -> String {
         damage_level: zone.map(|z| z.level),
         damage_elements: zone.map(|z| z.elements.clone()),
         damage_dead_load_sag: zone.and(damage.map(|d| d.dead_load_sag)),
+        span_m: None,
     };
     fields::write(&MODEL_FILE, &draft)
 }

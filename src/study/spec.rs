@@ -45,8 +45,9 @@ pub struct RawStudy {
     pub false_alarm_rate: Option<Spanned<f64>>,
     pub baseline_passes: Option<Spanned<i64>>,
     pub localisation_tolerance_m: Option<Spanned<f64>>,
-    pub speeds_kmh: Option<SpannedList>,
-    pub speeds_mps: Option<SpannedList>,
+    /// A list of speeds, or `{ start, end, step }`.
+    pub speeds_kmh: Option<Spanned<ListOr<RawRange>>>,
+    pub speeds_mps: Option<Spanned<ListOr<RawRange>>>,
     pub damage: Option<Spanned<RawDamageGrid>>,
     pub noise: Option<Spanned<RawNoise>>,
     pub wavelet: Option<Spanned<RawWavelet>>,
@@ -157,6 +158,8 @@ pub struct RawOutputs {
     pub signals: Option<bool>,
     /// Damage levels whose noise-free scalograms (and difference maps) are written.
     pub scalograms: Option<SpannedList>,
+    /// Noise levels (of the grid) of the noisy example maps; `[]` for none.
+    pub noisy_maps: Option<SpannedList>,
     pub plots: Option<bool>,
 }
 

@@ -25,6 +25,10 @@ pub struct Outputs {
     /// `scalograms.parquet` and difference-map plots for these damage levels (noise-free,
     /// and one noisy example): indices into [`Study::damage_levels`], ascending.
     pub scalograms: Vec<usize>,
+    /// The noise levels of the noisy example maps (realisation 0 of each scalogram's damage
+    /// level): indices into [`Study::noise_levels`], ascending; `None` for the default (1 %
+    /// when the grid has it, else its smallest non-zero level: `study::run::maps`).
+    pub noisy_maps: Option<Vec<usize>>,
     /// PNG plots.
     pub plots: bool,
 }
@@ -37,6 +41,7 @@ impl Default for Outputs {
             realisations: false,
             signals: true,
             scalograms: Vec::new(),
+            noisy_maps: None,
             plots: true,
         }
     }
@@ -116,6 +121,9 @@ pub struct Study {
     /// Pass-to-pass variability (`[variability]`); `None`: every pass of a scenario is the
     /// same clean pass and only the measurement noise is random.
     pub variability: Option<super::variability::Variability>,
+    /// What validation found and let pass (`file:line:col: warning: field: …`), printed by
+    /// `validate` and `run`.
+    pub warnings: Vec<String>,
 }
 
 impl Study {

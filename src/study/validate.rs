@@ -266,15 +266,40 @@ fn pct_to_fraction(p: f64) -> f64 {
 }
 
 /// Rounds a range-generated value to 12 decimals (see the module docs).
+/// A relative noise level at or above this (50 % of the reference) is warned about: it reads
+/// like per cent written as a fraction **(choice)**.
+const PERCENT_LIKE_NOISE: f64 = 0.5;
+
+/// `v` for a message: [`tidy`] below 10⁶, else `1e306`.
+fn short(v: f64) -> String {
+    if v.abs() < 1e6 {
+        tidy(v).to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
 fn tidy(v: f64) -> f64 {
     (v * 1e12).round() / 1e12
 }
 
 struct Checker<'a> {
     d: Diagnostics<'a>,
+    /// Findings that do not stop the study (`file:line:col: warning: field: …`).
+    warnings: Vec<String>,
 }
 
 impl<'a> Checker<'a> {
+    /// Records a warning at `s`: what the study does with what was written, and how to say
+    /// it otherwise.
+    fn warn<T>(&mut self, s: &Spanned<T>, field: &str, message: &str) {
+        let (line, col) = self.d.line_col(s.span().start);
+        self.warnings.push(format!(
+            "{}:{line}:{col}: warning: {field}: {message}",
+            self.d.path().display()
+        ));
+    }
+
     fn at<T>(&mut self, s: &Spanned<T>, field: &str, rule: &str, got: impl std::fmt::Display) {
         self.d.at(s.span(), field, rule, got);
     }
@@ -334,23 +359,6 @@ impl<'a> Checker<'a> {
             ListOr::List(items) => items.iter().map(|s| (*s.get_ref(), s.span())).collect(),
             ListOr::Table(r) => self.range(r, field, ok, rule)?,
         };
-        self.axis_values(values, v.span(), field, unit, ok, rule)
-    }
-
-    /// Like [`Self::axis`] for a plain list.
-    fn list_axis(
-        &mut self,
-        v: &SpannedList,
-        field: &str,
-        unit: &dyn Fn(f64) -> f64,
-        ok: &dyn Fn(f64) -> bool,
-        rule: &str,
-    ) -> Option<Vec<f64>> {
-        let values = v
-            .get_ref()
-            .iter()
-            .map(|s| (*s.get_ref(), s.span()))
-            .collect();
         self.axis_values(values, v.span(), field, unit, ok, rule)
     }
 
@@ -467,6 +475,7 @@ impl Study {
     ) -> Result<Study, StudyErrors> {
         let mut c = Checker {
             d: Diagnostics::new(path, src),
+            warnings: Vec::new(),
         };
         // The model first: element ranges, positions and scales depend on it.
         speeds_beside_model_speed(&raw, written, &mut c);
@@ -649,7 +658,12 @@ impl Study {
             .and_then(|d| d.get_ref().dead_load_sag.as_ref())
             .is_some_and(|b| *b.get_ref());
         let wavelet = wavelet(raw.wavelet.as_ref(), &model, noise_reference, &mut c);
-        let outputs = outputs(raw.outputs.as_ref(), damage_levels.as_deref(), &mut c);
+        let outputs = outputs(
+            raw.outputs.as_ref(),
+            damage_levels.as_deref(),
+            noise_levels.as_deref(),
+            &mut c,
+        );
 
         let study = (|| {
             let (scale_spec, scales, discretisation, backend, method) = wavelet?;
@@ -678,6 +692,7 @@ impl Study {
                 seed,
                 outputs: outputs?,
                 variability: variability?,
+                warnings: std::mem::take(&mut c.warnings),
             })
         })();
         // Refused before any work when it would run for hours or exhaust memory.
@@ -750,14 +765,14 @@ fn speeds(raw: &RawStudy, model: &ModelParams, c: &mut Checker<'_>) -> Option<Ve
             );
             None
         }
-        (Some(kmh), None) => c.list_axis(
+        (Some(kmh), None) => c.axis(
             kmh,
             "speeds_kmh",
             &kmh_to_mps,
             &positive,
             "must be positive",
         ),
-        (None, Some(mps)) => c.list_axis(mps, "speeds_mps", &same, &positive, "must be positive"),
+        (None, Some(mps)) => c.axis(mps, "speeds_mps", &same, &positive, "must be positive"),
         (None, None) => Some(vec![model.simulation.speed_mps]),
     }
 }
@@ -869,6 +884,37 @@ fn location(
 ) -> Option<DamageLocation> {
     let values: Vec<i64> = els.get_ref().iter().map(|e| *e.get_ref()).collect();
     match zone_elements(&values, n_el) {
+        // One zone of consecutive elements: localisation scores the estimate against its
+        // centre, which for separate zones would lie where there is no damage.
+        Ok(elements) if elements.windows(2).any(|w| w[1] != w[0] + 1) => {
+            let zones: Vec<String> = elements
+                .chunk_by(|a, b| b == &(a + 1))
+                .map(|z| match z {
+                    [one] => one.to_string(),
+                    [first, .., last] => format!("{first}-{last}"),
+                    [] => String::new(),
+                })
+                .collect();
+            let lists: Vec<String> = elements
+                .chunk_by(|a, b| b == &(a + 1))
+                .map(|z| format!("{z:?}"))
+                .collect();
+            c.at(
+                els,
+                field,
+                &format!(
+                    "a location is one zone of consecutive elements (localisation is scored \
+                     against its centre); these are {} zones, {}: give each as its own \
+                     location, damage.locations = [{}] (damage in several zones at once is \
+                     not supported)",
+                    zones.len(),
+                    zones.join(" and "),
+                    lists.join(", ")
+                ),
+                c.written(els),
+            );
+            None
+        }
         Ok(elements) => Some(DamageLocation { elements }),
         Err(problems) => {
             for p in problems {
@@ -913,7 +959,33 @@ fn positions(
     for p in pos.get_ref() {
         let x = *p.get_ref();
         match elements_covering(x, len, model) {
-            Some(elements) => out.push(DamageLocation { elements }),
+            Some(elements) => {
+                // Whole elements: a zone that does not fall on element edges grows.
+                let covered = elements.len() as f64 * le;
+                if covered > len * (1.0 + 1e-9) + 1e-12 {
+                    c.warn(
+                        p,
+                        "damage.positions_m",
+                        &format!(
+                            "{x} m ± {h} m selects elements {} ({n} × {le} m = {covered} m), \
+                             more than damage.length_m = {len} m: the zone is rounded out to \
+                             whole elements (give a length of whole elements centred on \
+                             element edges, or damage.locations, to choose them)",
+                            elements
+                                .iter()
+                                .map(|e| e.to_string())
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            h = tidy(len / 2.0),
+                            n = elements.len(),
+                            le = tidy(le),
+                            covered = tidy(covered),
+                            len = tidy(len),
+                        ),
+                    );
+                }
+                out.push(DamageLocation { elements });
+            }
             None => {
                 c.at(
                     p,
@@ -1038,6 +1110,27 @@ fn noise(raw: Option<&Spanned<RawNoise>>, model: &ModelParams, c: &mut Checker<'
     };
     // A density is a physical noise: it implies (and needs) the absolute reference.
     let by_density = n.levels_ug_per_sqrt_hz.is_some();
+    // Fractions that read like per cent (`levels = [0, 1, 2]`: 100 % and 200 % noise).
+    let relative = n
+        .reference
+        .as_ref()
+        .is_none_or(|r| r.get_ref().0 != NoiseReference::Absolute);
+    if relative
+        && let (Some(v), Some(l)) = (&n.levels, &levels)
+        && let Some(&big) = l.iter().find(|&&e| e >= PERCENT_LIKE_NOISE)
+    {
+        c.warn(
+            v,
+            "noise.levels",
+            &format!(
+                "{} is {} % of the reference; levels are fractions (0.01 = 1 %): for per \
+                 cent write noise.levels_pct = {}",
+                short(big),
+                short(100.0 * big),
+                c.written(v)
+            ),
+        );
+    }
     let reference = match &n.reference {
         Some(r) => {
             let given = r.get_ref().0;
@@ -1310,52 +1403,69 @@ fn scale_spec(v: &Spanned<ListOr<RawScaleTable>>, c: &mut Checker<'_>) -> Option
 fn outputs(
     raw: Option<&Spanned<RawOutputs>>,
     damage_levels: Option<&[f64]>,
+    noise_levels: Option<&[f64]>,
     c: &mut Checker<'_>,
 ) -> Option<Outputs> {
     let default = RawOutputs::default();
     let o = raw.map_or(&default, |s| s.get_ref());
     let base = Outputs::default();
     let near = |levels: &[f64], x: f64| levels.iter().position(|l| (l - x).abs() < 1e-9);
-    let scalograms = match (&o.scalograms, damage_levels) {
-        (None, Some(levels)) => DEFAULT_SCALOGRAM_LEVELS
-            .iter()
-            .filter_map(|&d| near(levels, d))
-            .collect(),
-        // The damage levels are wrong; their problem is reported already.
-        (_, None) => Vec::new(),
-        (Some(list), Some(levels)) => {
-            let mut chosen = Vec::new();
-            let mut good = true;
-            for s in list.get_ref() {
-                let x = *s.get_ref();
-                match near(levels, x) {
-                    Some(i) if chosen.contains(&i) => {
-                        c.at(s, "outputs.scalograms", "values must be distinct", x);
-                        good = false;
-                    }
-                    Some(i) => chosen.push(i),
-                    None => {
-                        c.at(
-                            s,
-                            "outputs.scalograms",
-                            &format!("must be one of the damage levels {}", fmt_list(levels)),
-                            x,
-                        );
-                        good = false;
-                    }
+    // Each value of `list` as an index into `levels` (`what` names them), each once.
+    let mut pick = |list: &SpannedList, levels: &[f64], field: &str, what: &str| {
+        let mut chosen = Vec::new();
+        let mut good = true;
+        for s in list.get_ref() {
+            let x = *s.get_ref();
+            match near(levels, x) {
+                Some(i) if chosen.contains(&i) => {
+                    c.at(s, field, "values must be distinct", x);
+                    good = false;
+                }
+                Some(i) => chosen.push(i),
+                None => {
+                    c.at(
+                        s,
+                        field,
+                        &format!("must be one of the {what} {}", fmt_list(levels)),
+                        x,
+                    );
+                    good = false;
                 }
             }
-            if !good {
-                return None;
-            }
-            chosen.sort_unstable();
-            chosen
+        }
+        chosen.sort_unstable();
+        good.then_some(chosen)
+    };
+    let scalograms = match (&o.scalograms, damage_levels) {
+        (None, Some(levels)) => Some(
+            DEFAULT_SCALOGRAM_LEVELS
+                .iter()
+                .filter_map(|&d| near(levels, d))
+                .collect(),
+        ),
+        // The damage levels are wrong; their problem is reported already.
+        (_, None) => Some(Vec::new()),
+        (Some(list), Some(levels)) => pick(list, levels, "outputs.scalograms", "damage levels"),
+    };
+    let noisy_maps = match (&o.noisy_maps, noise_levels) {
+        (None, _) | (_, None) => Some(None),
+        (Some(list), Some(levels)) => {
+            // A noise-free map is always written; a noisy one needs noise.
+            let noisy: Vec<f64> = levels.iter().copied().filter(|&e| e > 0.0).collect();
+            pick(list, &noisy, "outputs.noisy_maps", "non-zero noise levels").map(|v| {
+                Some(
+                    v.into_iter()
+                        .filter_map(|i| near(levels, noisy[i]))
+                        .collect(),
+                )
+            })
         }
     };
     Some(Outputs {
         realisations: o.realisations.unwrap_or(base.realisations),
         signals: o.signals.unwrap_or(base.signals),
-        scalograms,
+        scalograms: scalograms?,
+        noisy_maps: noisy_maps?,
         plots: o.plots.unwrap_or(base.plots),
     })
 }

@@ -31,6 +31,19 @@ pub enum ScaleSpec {
 pub const NYQUIST_SCALE: f64 = 2.0 * CENTRE_FREQUENCY;
 
 impl ScaleSpec {
+    /// How many scales the form lists, without listing them (a resource check before
+    /// [`ScaleSpec::resolve`]): 0 for a form `resolve` refuses anyway.
+    pub fn count(&self) -> f64 {
+        match *self {
+            Self::Range { start, end, step } => {
+                let n = ((end - start) / step * (1.0 + 1e-9)).floor() + 1.0;
+                if n.is_finite() && n >= 1.0 { n } else { 0.0 }
+            }
+            Self::List(ref v) => v.len() as f64,
+            Self::LogSpaced { count, .. } | Self::BandHz { count, .. } => count as f64,
+        }
+    }
+
     /// The scales, in samples, ascending as given.
     ///
     /// # Errors

@@ -1,7 +1,8 @@
 //! The difference maps written to `scalograms.parquet` and plotted (the paper's Figures 5,
 //! 6 and 8): for each damage level of `outputs.scalograms`, the noise-free map R_d of every
-//! speed and location, and one noisy example — realisation 0 at the level of
-//! [`noisy_map_level`], formed literally as the direct path forms it.
+//! speed and location, and noisy examples — realisation 0 at each level of
+//! `[outputs] noisy_maps` (default: [`noisy_map_level`]), formed literally as the direct path
+//! forms it.
 
 use super::monte_carlo::noisy_difference;
 use super::passes::SpeedSetup;
@@ -26,8 +27,8 @@ fn noisy_map_level(levels: &[f64]) -> Option<f64> {
 }
 
 impl Engine<'_> {
-    /// The difference maps of `outputs.scalograms`: noise-free, and realisation 0 at the
-    /// noise level of [`noisy_map_level`].
+    /// The difference maps of `outputs.scalograms`: noise-free, and realisation 0 at each
+    /// noise level of `outputs.noisy_maps` (default: [`noisy_map_level`]).
     pub(super) fn difference_maps(
         &self,
         setups: &[SpeedSetup],
@@ -35,7 +36,10 @@ impl Engine<'_> {
     ) -> Result<Vec<DifferenceMap>, RunError> {
         let study = self.study;
         let (seed, k) = (study.seed, study.baseline_passes as u64);
-        let plot_eps = noisy_map_level(&study.noise_levels);
+        let noisy: Vec<f64> = match &study.outputs.noisy_maps {
+            Some(chosen) => chosen.iter().map(|&i| study.noise_levels[i]).collect(),
+            None => noisy_map_level(&study.noise_levels).into_iter().collect(),
+        };
         let mut maps = Vec::new();
         for (si, setup) in setups.iter().enumerate() {
             let (s_count, w) = (study.scales.len(), setup.window.len());
@@ -53,7 +57,7 @@ impl Engine<'_> {
             let nd = unit_noise(seed, Purpose::DamagedNoise, 0, 0, setup.n);
             for (case, d) in picked {
                 let mut variants = vec![(0.0, None, case.map.clone())];
-                if let Some(eps) = plot_eps {
+                for &eps in &noisy {
                     let sig: Vec<f64> =
                         noisy_difference(setup, passes, case, eps, (&nb, &nd)).collect();
                     let mut out = vec![0.0; s_count * w];
