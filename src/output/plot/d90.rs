@@ -1,7 +1,7 @@
 //! `d90_by_configuration_{kmh}kmh_el{label}` (variability studies with several
 //! configurations): the minimum detectable damage d90 of every configuration, one series per
 //! noise level — a filled circle where interpolated, an open square at the first damaged
-//! level where d90 is below the grid, an open triangle at the top of the axis where the grid
+//! level where d90 is below the grid, a triangle at the top of the axis where the grid
 //! never reaches POD 0.9 (a line marks its largest level).
 
 use plotters::prelude::*;

@@ -5,7 +5,7 @@
 //!   (a value, or a bound when the grid censors it) and, where interpolated, a diamond on
 //!   the POD = 0.9 line; the axis zoomed to where POD rises;
 //! - `detectability_map_*`: damage × noise cells coloured by POD, with the POD = 0.9 contour
-//!   through each noise level's interpolated d90 (`summary.parquet`), and an open triangle
+//!   through each noise level's interpolated d90 (`summary.parquet`), and a triangle
 //!   where d90 is below the grid (at or below the first damaged level).
 
 use plotters::prelude::*;
