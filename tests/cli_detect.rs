@@ -286,7 +286,7 @@ fn detect_flags_recorded_passes_at_the_rate_the_study_engine_predicts() {
              baseline_passes = {big_k}\nspeeds_kmh = [120]\n\
              [damage]\nlevels = [0.0, {level}]\nelements = [22, 23]\n\
              [noise]\nlevels = [{noise}]\nreference = \"std\"\n\
-             [wavelet]\nbackend = \"cpu\"\n\
+             [wavelet]\nbackend = \"cpu\"\n[scan]\nenabled = false\n\
              [outputs]\nrealisations = true\nsignals = false\nplots = false\nscalograms = []\n"
         ),
     )

@@ -42,6 +42,10 @@ reference = "std"
 scales = {{ start = 10, end = 50, step = 5 }}
 backend = "cpu"
 
+[scan]
+locations = 3
+levels = 2
+
 [outputs]
 {outputs}
 "#

@@ -36,6 +36,10 @@ scales = [10, 20, 30, 40, 50]
 backend = "cpu"
 {extra}
 
+[scan]
+locations = 3
+levels = 2
+
 [outputs]
 realisations = true
 signals = false
@@ -50,6 +54,7 @@ plots = false
 fn variability_text() -> String {
     study_text("")
         .replace("speeds_kmh = [100, 120]\n", "")
+        .replace("[scan]\nlocations = 3\nlevels = 2\n", "")
         .replace("realisations = 150", "realisations = 2")
         .replace("null_pairs = 70", "null_pairs = 20")
         + "\n[variability]\nbaseline_passes = 2\nfactorial = true\n\

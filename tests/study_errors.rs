@@ -448,7 +448,8 @@ fn r13_validate_and_run_agree_above_180_kmh() {
         &path,
         "name = \"fast\"\nspeeds_kmh = [250]\nrealisations = 20\nnull_pairs = 20\n\
          [damage]\nlevels = [0.0, 0.2]\n[noise]\nlevels = [0.0]\n\
-         [wavelet]\nbackend = \"cpu\"\n[outputs]\nplots = false\nscalograms = []\n",
+         [wavelet]\nbackend = \"cpu\"\n[scan]\nlocations = 2\nlevels = 1\n\
+         [outputs]\nplots = false\nscalograms = []\n",
     )
     .unwrap();
     let v = driveby().arg("validate").arg(&path).output().unwrap();

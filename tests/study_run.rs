@@ -18,6 +18,14 @@ use driveby::wavelet::CpuCwt;
 
 use crate::common::{Interrupted, cpu_run, driveby};
 
+/// The tiny studies' scan bank (4 locations × 2 levels: 8 template passes, not 300); a
+/// variability study has none (`without_scan`).
+const SCAN: &str = "\n[scan]\nlocations = 4\nlevels = 2\n";
+
+fn without_scan(src: &str) -> String {
+    src.replace(SCAN, "")
+}
+
 /// A tiny study on the paper's model: one speed, elements 22–23, coarse scales.
 fn toml(levels: &str, noise: &str, realisations: usize, null_pairs: usize, extra: &str) -> String {
     format!(
@@ -40,7 +48,7 @@ reference = "std"
 scales = [10, 20, 30, 40, 50]
 backend = "cpu"
 {extra}
-
+{SCAN}
 [outputs]
 realisations = true
 signals = false
@@ -94,7 +102,40 @@ fn row_bits(r: &ScenarioRow) -> Vec<u64> {
         r.detections as u64,
         r.realisations as u64,
     ])
+    .chain(bound_bits(r))
     .collect()
+}
+
+/// The bound and scan columns of a row (issue 12), bit for bit.
+fn bound_bits(r: &ScenarioRow) -> Vec<u64> {
+    let Some(b) = &r.bounds else {
+        return Vec::new();
+    };
+    let mut v = vec![
+        b.deflection,
+        b.pod_matched_filter,
+        b.pod_neyman_pearson.unwrap_or(f64::NAN),
+        b.auc,
+    ];
+    if let Some(s) = &b.scan {
+        v.extend([
+            s.threshold,
+            s.pod,
+            s.pod_ci_low,
+            s.pod_ci_high,
+            s.di_mean,
+            s.di_std,
+            s.di_p50,
+            s.di_noise_free,
+            s.auc,
+            s.loc_hit_rate,
+            s.loc_error_mean_m,
+            s.size_mean,
+            s.size_p50,
+            s.detections as f64,
+        ]);
+    }
+    v.iter().map(|x| x.to_bits()).collect()
 }
 
 /// `driveby run STUDY --out OUT`.
@@ -770,15 +811,19 @@ fn rows_bits(r: &StudyResults) -> Vec<Vec<u64>> {
 #[test]
 fn variability_with_every_factor_fixed_gives_the_plain_study() {
     let base = toml("[0.0, 0.05, 0.1]", "[0.0, 0.02]", 30, 30, "");
-    let plain = run_in_pool(
+    let mut plain = run_in_pool(
         &study(&base.replace("seed = 11", "seed = 11\nbaseline_passes = 3")),
         2,
         64,
     );
+    // The plain engine's bounds (issue 12) have no counterpart in a variability study.
+    for r in &mut plain.scenarios {
+        r.bounds = None;
+    }
     let fixed = format!(
         "{}\n[variability]\nname = \"fixed\"\nbaseline_passes = 3\nspeed_kmh = 120\n\
          payload_kg = 0\ntemperature_c = 20\n",
-        base.replace("speeds_kmh = [120]\n", "")
+        without_scan(&base).replace("speeds_kmh = [120]\n", "")
     );
     let var = run_in_pool(&study(&fixed), 2, 64);
     assert_eq!(var.configurations, ["fixed"]);
@@ -801,8 +846,10 @@ fn ensemble_engine_with_fixed_factors_matches_the_plain_engine() {
         2,
         64,
     );
-    let forced =
-        format!("{base}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n");
+    let forced = format!(
+        "{}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n",
+        without_scan(&base)
+    );
     let ens = run_in_pool(&study(&forced), 2, 64);
     assert_eq!(ens.scenarios.len(), plain.scenarios.len());
     for (a, b) in ens.scenarios.iter().zip(&plain.scenarios) {
@@ -839,7 +886,8 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
         "{}\n[variability]\nbaseline_passes = 2\nspeed_kmh = {{ mean = 120, std = 2 }}\n\
          payload_kg = {{ uniform = [0, 3000] }}\n[variability.track_profile]\nspectrum = \
          {{ values = [\"fra:5\", \"fra:6\"] }}\n",
-        toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, "").replace("speeds_kmh = [120]\n", "")
+        without_scan(&toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, ""))
+            .replace("speeds_kmh = [120]\n", "")
     );
     let s = study(&src);
     let a = run_in_pool(&s, 1, 4);

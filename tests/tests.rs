@@ -1,5 +1,6 @@
 //! The integration tests: one binary, one module per area.
 
+mod bounds;
 mod cli_cwt;
 mod cli_detect;
 mod cli_devices;

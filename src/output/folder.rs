@@ -27,8 +27,10 @@ pub const LOCK_FILE: &str = ".driveby-lock";
 pub const PARTIAL_PREFIX: &str = ".driveby-partial-";
 
 /// The tables `driveby run` writes (`output::results`).
-const RUN_TABLES: [&str; 6] = [
+const RUN_TABLES: [&str; 8] = [
     "detectability.parquet",
+    "roc.parquet",
+    "pod_model.parquet",
     "summary.parquet",
     "realisations.parquet",
     "passes.parquet",

@@ -2,6 +2,7 @@
 //! PNG plots, the run manifest and the resume journal. With [`crate::signal_file`] (which
 //! reads the data files driveby takes in) the only module that touches arrow and parquet;
 //! the only one that touches plotters.
+pub mod bounds;
 pub mod detection;
 pub mod export;
 pub mod folder;

@@ -987,6 +987,9 @@ mod tests {
                             ),
                         },
                         d90_95: crossing(CrossingStatus::AboveGrid, None, Some(0.5), None),
+                        d90_matched_filter: None,
+                        d90_neyman_pearson: None,
+                        d90_scan: None,
                     })
             })
             .collect();
@@ -1031,6 +1034,7 @@ mod tests {
             noise_free_scale: 0.0,
             loc_hit_rate: 0.0,
             loc_error_mean_m: 0.0,
+            bounds: None,
         };
         let rows = [row(0), row(1)];
         let configs: Vec<String> = ["none", "speed"].map(String::from).to_vec();

@@ -10,7 +10,9 @@
 //! - `realisations.parquet` (optional): DI, argmax, hit, detection per realisation, with
 //!   its scenario's keys;
 //! - `signals.parquet` (optional): the clean front-bogie signals, long form;
-//! - `scalograms.parquet`: the chosen difference maps, long form.
+//! - `scalograms.parquet`: the chosen difference maps, long form;
+//! - `roc.parquet`, `pod_model.parquet`, and the bound and scan columns of the tables
+//!   above: [`super::bounds`] (issue 12).
 //!
 //! Every table starts with a `study` column (the study's name), so a glob over several
 //! results folders needs no file names; damaged elements come as a list (`damage_elements`)
@@ -111,13 +113,13 @@ pub fn damage_label(elements: &[usize]) -> String {
 
 /// A fraction as the study wrote it: rounded to 1e-12 (levels given in per cent are divided
 /// by 100, which leaves `0.009000000000000001` for `0.9`).
-fn fraction(v: f64) -> f64 {
+pub(super) fn fraction(v: f64) -> f64 {
     round_to(v, 1e12)
 }
 
 /// A speed in km/h or a position in m rounded to 1e-9 (a km/h → m/s → km/h round trip, or
 /// a position that is 0 up to rounding, `1.78e-15`).
-fn nano(v: f64) -> f64 {
+pub(super) fn nano(v: f64) -> f64 {
     round_to(v, 1e9)
 }
 
@@ -131,11 +133,11 @@ fn round_to(v: f64, per_unit: f64) -> f64 {
 }
 
 /// NaN (what the engine computes for "not applicable") as NULL.
-fn opt(v: f64) -> Option<f64> {
+pub(super) fn opt(v: f64) -> Option<f64> {
     (!v.is_nan()).then_some(v)
 }
 
-fn study_column(study: &Study, n: usize) -> Column {
+pub(super) fn study_column(study: &Study, n: usize) -> Column {
     Column::Str(vec![study.name.clone(); n])
 }
 
@@ -227,6 +229,7 @@ pub fn detectability_table(study: &Study, results: &StudyResults) -> Table {
             "backend",
             Column::Str(vec![results.backend.name.clone(); n]),
         );
+    let t = super::bounds::scenario_columns(t, results);
     with_meta(t, &metadata(study, results))
 }
 
@@ -341,21 +344,25 @@ pub fn summary_table(study: &Study, results: &StudyResults) -> Table {
         "backend",
         Column::Str(vec![results.backend.name.clone(); n]),
     );
+    let t = super::bounds::summary_columns(t, rows);
     with_meta(t, &metadata(study, results))
 }
 
-/// `realisations.parquet`: one row per (scenario, realisation).
-pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
-    let rows = &results.realisations;
-    // The scenario's keys beside each realisation, so no analysis starts with a join.
+/// The `study` column and the keys of scenario `scenarios[i]` for row i (scenario,
+/// variability, speed, location, damage, noise level), so no analysis starts with a join.
+pub(super) fn scenario_keys(
+    t: Table,
+    study: &Study,
+    results: &StudyResults,
+    scenarios: &[usize],
+) -> Table {
     let by_index: std::collections::HashMap<usize, &crate::study::results::ScenarioRow> =
         results.scenarios.iter().map(|s| (s.scenario, s)).collect();
-    let keys: Vec<_> = rows.iter().map(|r| by_index[&r.scenario]).collect();
-    let t = Table::new()
-        .with("study", study_column(study, rows.len()))
+    let keys: Vec<_> = scenarios.iter().map(|s| by_index[s]).collect();
+    t.with("study", study_column(study, scenarios.len()))
         .with(
             "scenario",
-            Column::I64(rows.iter().map(|r| r.scenario as i64).collect()),
+            Column::I64(scenarios.iter().map(|&s| s as i64).collect()),
         )
         .with(
             "variability",
@@ -393,6 +400,14 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
             "noise_level",
             Column::F64(keys.iter().map(|s| fraction(s.noise_level)).collect()),
         )
+}
+
+/// `realisations.parquet`: one row per (scenario, realisation).
+pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
+    let rows = &results.realisations;
+    // The scenario's keys beside each realisation, so no analysis starts with a join.
+    let scenarios: Vec<usize> = rows.iter().map(|r| r.scenario).collect();
+    let t = scenario_keys(Table::new(), study, results, &scenarios)
         .with(
             "realisation",
             Column::I64(rows.iter().map(|r| r.realisation as i64).collect()),
@@ -428,6 +443,7 @@ pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
             "detected",
             Column::Bool(rows.iter().map(|r| r.detected).collect()),
         );
+    let t = super::bounds::realisation_columns(t, rows);
     // A variability study: the tested pass's drawn factors beside each realisation.
     let t = if rows.iter().any(|r| r.tested.is_some()) {
         let f = |g: fn(&PassFactors) -> f64| {
@@ -615,6 +631,19 @@ pub fn write_tables(
     }
     if !results.maps.is_empty() {
         put("scalograms.parquet", scalograms_table(study, results))?;
+    }
+    let meta = metadata(study, results);
+    if !results.roc.is_empty() {
+        put(
+            "roc.parquet",
+            with_meta(super::bounds::roc_table(study, results), &meta),
+        )?;
+    }
+    if !results.pod_models.is_empty() {
+        put(
+            "pod_model.parquet",
+            with_meta(super::bounds::pod_model_table(study, results), &meta),
+        )?;
     }
     Ok(written)
 }

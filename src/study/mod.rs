@@ -33,5 +33,5 @@ pub mod variability;
 
 pub use diag::{Diagnostics, Problem, StudyErrors};
 pub use grid::Scenario;
-pub use types::{DamageLocation, Method, Outputs, Study};
+pub use types::{DamageLocation, Method, Outputs, ScanBank, Study};
 pub use validate::{from_toml_str, load};

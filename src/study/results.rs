@@ -54,6 +54,56 @@ pub struct ScenarioRow {
     pub loc_hit_rate: f64,
     /// Mean |x̂ − damage_x_m| over all realisations, m (NaN for level 0).
     pub loc_error_mean_m: f64,
+    /// The optimal-detector bounds and the scan (issue 12); `None` in a variability study,
+    /// where the difference signal is not one known signal.
+    pub bounds: Option<ScenarioBounds>,
+}
+
+/// How well any detector could do on one scenario, and how the scan did (issue 12;
+/// `detect::bound`, `detect::scan`, `study::run::bounds`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioBounds {
+    /// d = √(Σ sᵢ²/σ0ᵢ²) of the clean difference s = y_h − y_d over the whole record,
+    /// σ0 the null σ of the difference (K baseline passes and one tested pass); +∞ at noise
+    /// level 0 when the damage changes the signal.
+    pub deflection: f64,
+    /// Q(Q⁻¹(α) − d) at the study's α: the Neyman–Pearson bound when the noise variance does
+    /// not depend on the damage (absolute noise), the matched filter's POD otherwise.
+    pub pod_matched_filter: f64,
+    /// The exact Neyman–Pearson bound with the damaged pass's own noise scale (equal to
+    /// `pod_matched_filter` for absolute noise); `None` when it could not be computed.
+    pub pod_neyman_pearson: Option<f64>,
+    /// Area under the CWT rule's empirical ROC against the null DIs.
+    pub auc: f64,
+    /// The scan; `None` with `[scan] enabled = false`.
+    pub scan: Option<ScanStats>,
+}
+
+/// The scan detector on one scenario, from the same realisations as the CWT rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanStats {
+    /// τ_scan(ε): the (1 − α) conformal quantile of the scan's null statistics, m/s².
+    pub threshold: f64,
+    pub detections: usize,
+    pub pod: f64,
+    pub pod_ci_low: f64,
+    pub pod_ci_high: f64,
+    /// The scan statistic S over the realisations, m/s².
+    pub di_mean: f64,
+    pub di_std: f64,
+    pub di_p50: f64,
+    /// S of the noise-free difference.
+    pub di_noise_free: f64,
+    /// Area under the scan's empirical ROC.
+    pub auc: f64,
+    /// Fraction of realisations whose winning template lies within the tolerance of the
+    /// damage (NaN for level 0).
+    pub loc_hit_rate: f64,
+    /// Mean |x̂ − damage_x_m| of the winning template's zone centre, m (NaN for level 0).
+    pub loc_error_mean_m: f64,
+    /// Mean and median of the size estimate level_k̂ · θ̂ over the realisations.
+    pub size_mean: f64,
+    pub size_p50: f64,
 }
 
 /// Minimum detectable damage for one noise level, speed and location.
@@ -76,6 +126,11 @@ pub struct SummaryRow {
     pub d90: GridCrossing,
     /// The same with the lower 95 % Clopper–Pearson bound in place of the POD (a90/95).
     pub d90_95: GridCrossing,
+    /// d90 of the matched-filter bound, of the exact Neyman–Pearson bound and of the scan
+    /// (None in a variability study; the scan's also without a scan).
+    pub d90_matched_filter: Option<GridCrossing>,
+    pub d90_neyman_pearson: Option<GridCrossing>,
+    pub d90_scan: Option<GridCrossing>,
 }
 
 /// One Monte Carlo realisation of one scenario.
@@ -96,6 +151,78 @@ pub struct RealisationRow {
     pub detected: bool,
     /// The tested pass's drawn factors (variability studies).
     pub tested: Option<PassFactors>,
+    /// The scan on the same realisation (None without a scan).
+    pub scan: Option<RealisationScan>,
+}
+
+/// The scan detector on one realisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealisationScan {
+    /// S, m/s².
+    pub di: f64,
+    pub detected: bool,
+    /// The winning template's zone centre, m.
+    pub x_hat_m: f64,
+    /// Its level × the fitted amplitude θ̂.
+    pub size: f64,
+}
+
+/// One operating point of an ROC curve of one scenario (`roc.parquet`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RocRow {
+    pub scenario: usize,
+    /// `cwt`, `scan` or `matched_filter`.
+    pub detector: &'static str,
+    pub false_alarm_rate: f64,
+    pub pod: f64,
+    /// The threshold of the point (m/s²); NaN for the matched filter's analytical curve.
+    pub threshold: f64,
+    /// The curve's area.
+    pub auc: f64,
+}
+
+/// One MIL-HDBK-1823A POD model fitted to one (configuration, noise level, speed, location)
+/// group (`pod_model.parquet`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PodModelRow {
+    pub configuration: usize,
+    pub noise_index: usize,
+    pub noise_level: f64,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    pub damage_elements: Vec<usize>,
+    /// `cwt` or `scan`.
+    pub detector: &'static str,
+    /// `hit_miss` or `signal_response`.
+    pub model: &'static str,
+    /// `logit` / `probit` (hit/miss), `normal` (signal response).
+    pub link: &'static str,
+    /// `linear` or `log`: the size scale.
+    pub size_scale: &'static str,
+    /// `linear` or `log` (signal response); empty for hit/miss.
+    pub response_scale: &'static str,
+    /// The hit/miss fit with the smallest deviance of its group and detector.
+    pub chosen: bool,
+    pub observations: usize,
+    pub hits: usize,
+    /// β₀, β₁, σ (signal response only; NaN otherwise).
+    pub intercept: f64,
+    pub slope: f64,
+    pub sigma: f64,
+    /// Covariance of (β₀, β₁[, σ]), row-major 3 × 3 (σ entries NaN for hit/miss).
+    pub covariance: [[f64; 3]; 3],
+    pub log_likelihood: f64,
+    /// −2ℓ (hit/miss; NaN for signal response).
+    pub deviance: f64,
+    pub a50: f64,
+    pub a90: f64,
+    pub a90_95: f64,
+    /// The decision threshold of a signal-response model and its censoring floor, m/s².
+    pub decision: f64,
+    pub floor: f64,
+    /// Why the fit or a critical size is missing ("" when none is).
+    pub note: String,
 }
 
 /// The factors one pass was simulated with (drawn or nominal).
@@ -229,4 +356,8 @@ pub struct StudyResults {
     pub timings: Timings,
     /// Solver warnings and other non-fatal findings, one line each.
     pub warnings: Vec<String>,
+    /// The ROC curves (`roc.parquet`; empty in a variability study).
+    pub roc: Vec<RocRow>,
+    /// The handbook POD models (`pod_model.parquet`).
+    pub pod_models: Vec<PodModelRow>,
 }

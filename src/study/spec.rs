@@ -51,6 +51,8 @@ pub struct RawStudy {
     pub noise: Option<Spanned<RawNoise>>,
     pub wavelet: Option<Spanned<RawWavelet>>,
     pub outputs: Option<Spanned<RawOutputs>>,
+    /// The scan detector's template bank (`[scan]`, issue 12).
+    pub scan: Option<Spanned<RawScan>>,
     /// Robustness studies (`study::variability`).
     pub variability: Option<Spanned<super::variability::RawVariability>>,
     pub analysis: Option<Spanned<super::variability::RawAnalysis>>,
@@ -158,6 +160,20 @@ pub struct RawOutputs {
     /// Damage levels whose noise-free scalograms (and difference maps) are written.
     pub scalograms: Option<SpannedList>,
     pub plots: Option<bool>,
+}
+
+/// `[scan]`: the GLR scan detector's template bank (`detect::scan`).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScan {
+    /// `false`: no scan (and no template passes simulated).
+    pub enabled: Option<Spanned<bool>>,
+    /// Damage locations of the bank, spread evenly along the span.
+    pub locations: Option<Spanned<i64>>,
+    /// Damage levels of the bank, evenly spaced up to `max_level`.
+    pub levels: Option<Spanned<i64>>,
+    /// The bank's largest damage level (default: the grid's largest).
+    pub max_level: Option<Spanned<f64>>,
 }
 
 /// What a [`ListOr`] table form says it expects when the value has the wrong type.

@@ -42,6 +42,18 @@ impl Default for Outputs {
     }
 }
 
+/// The scan detector's template bank (`[scan]`; `detect::scan`, `study::run::bank`): the
+/// clean difference signals y_h − y_d of `locations` damage zones spread evenly along the
+/// span (each as many elements as the grid's first location) × `levels` damage levels
+/// `max_level·k/levels`, k = 1 … `levels`, one simulated pass each per speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanBank {
+    pub locations: usize,
+    pub levels: usize,
+    /// Depth loss of the bank's largest level.
+    pub max_level: f64,
+}
+
 /// How the Monte Carlo indicators are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
@@ -113,6 +125,9 @@ pub struct Study {
     /// The study seed of every random stream.
     pub seed: u64,
     pub outputs: Outputs,
+    /// The scan detector's template bank; `None`: no scan (`[scan] enabled = false`, or a
+    /// variability study, where the difference signal is not one known signal).
+    pub scan: Option<ScanBank>,
     /// Pass-to-pass variability (`[variability]`); `None`: every pass of a scenario is the
     /// same clean pass and only the measurement noise is random.
     pub variability: Option<super::variability::Variability>,

@@ -41,9 +41,9 @@ use super::fields::Written;
 use super::model_spec::read_study_sections;
 use super::spec::{
     ListOr, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawRange, RawScaleTable,
-    RawStudy, RawWavelet, SpannedElements, SpannedList,
+    RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
-use super::types::{DamageLocation, Method, Outputs, Study};
+use super::types::{DamageLocation, Method, Outputs, ScanBank, Study};
 use crate::backend::BackendChoice;
 use crate::detect::stats::min_null_samples;
 use crate::model::{ModelParams, kmh_to_mps};
@@ -60,6 +60,12 @@ pub const DEFAULT_REALISATIONS: usize = 1000;
 pub const DEFAULT_FALSE_ALARM_RATE: f64 = 0.05;
 /// Localisation hit tolerance, m (DESIGN.md §4): 1.
 pub const DEFAULT_LOCALISATION_TOLERANCE_M: f64 = 1.0;
+/// The scan's template bank by default (issue 12): 30 locations × 10 levels.
+pub const DEFAULT_SCAN_LOCATIONS: usize = 30;
+pub const DEFAULT_SCAN_LEVELS: usize = 10;
+/// The largest bank: 200 locations × 50 levels (each template is a simulated pass).
+pub const MAX_SCAN_LOCATIONS: i64 = 200;
+pub const MAX_SCAN_LEVELS: i64 = 50;
 /// Damaged elements (Bowe et al. 2015, §4: elements 22 and 23, 1-based).
 pub const DEFAULT_DAMAGE_ELEMENTS: [usize; 2] = [22, 23];
 /// Noise levels (Bowe et al. 2015, §5: 0, 0.5, 1, 2, 3 and 5 %), as fractions.
@@ -650,6 +656,14 @@ impl Study {
             .is_some_and(|b| *b.get_ref());
         let wavelet = wavelet(raw.wavelet.as_ref(), &model, noise_reference, &mut c);
         let outputs = outputs(raw.outputs.as_ref(), damage_levels.as_deref(), &mut c);
+        let scan = scan(
+            raw.scan.as_ref(),
+            &model,
+            damage_levels.as_deref(),
+            damage_locations.as_deref(),
+            raw.variability.is_some(),
+            &mut c,
+        );
 
         let study = (|| {
             let (scale_spec, scales, discretisation, backend, method) = wavelet?;
@@ -677,6 +691,7 @@ impl Study {
                 method,
                 seed,
                 outputs: outputs?,
+                scan: scan?,
                 variability: variability?,
             })
         })();
@@ -1360,6 +1375,100 @@ fn outputs(
     })
 }
 
+/// `[scan]` (the scan detector's template bank, [`ScanBank`]): `Some(None)` when the scan is
+/// off (`enabled = false`, or a variability study), `None` after a problem.
+fn scan(
+    raw: Option<&Spanned<RawScan>>,
+    model: &crate::model::ModelParams,
+    damage_levels: Option<&[f64]>,
+    damage_locations: Option<&[DamageLocation]>,
+    variability: bool,
+    c: &mut Checker<'_>,
+) -> Option<Option<ScanBank>> {
+    let default = RawScan::default();
+    let r = raw.map_or(&default, |s| s.get_ref());
+    if let (true, Some(raw)) = (variability, raw) {
+        c.at(
+            raw,
+            "scan",
+            "a variability study has no scan detector (each pass differs, so there is no one \
+             difference signal to build templates of); remove the [scan] table",
+            "[scan]",
+        );
+        return None;
+    }
+    let enabled = r.enabled.as_ref().is_none_or(|e| *e.get_ref());
+    let count =
+        |c: &mut Checker<'_>, v: &Option<Spanned<i64>>, field: &str, max: i64, d: usize| match v {
+            Some(s) if *s.get_ref() > max => {
+                c.at(
+                    s,
+                    field,
+                    &format!("must be at most {max} (each template is a simulated pass)"),
+                    s.get_ref(),
+                );
+                None
+            }
+            _ => c.count(v, field, 1, d),
+        };
+    let levels = count(
+        c,
+        &r.levels,
+        "scan.levels",
+        MAX_SCAN_LEVELS,
+        DEFAULT_SCAN_LEVELS,
+    );
+    let mut locations = count(
+        c,
+        &r.locations,
+        "scan.locations",
+        MAX_SCAN_LOCATIONS,
+        DEFAULT_SCAN_LOCATIONS,
+    );
+    // A zone as wide as the grid's first location fits this many ways on the span.
+    let width = damage_locations
+        .and_then(|l| l.first())
+        .map_or(1, |l| l.elements.len().max(1));
+    let fits = model.bridge.elements.saturating_sub(width) + 1;
+    if let (Some(n), Some(s)) = (locations, &r.locations)
+        && n > fits
+    {
+        c.at(
+            s,
+            "scan.locations",
+            &format!(
+                "must be at most {fits}: a zone of {width} elements (the grid's first location) \
+                 fits {fits} ways on the {} elements of the span",
+                model.bridge.elements
+            ),
+            n,
+        );
+        locations = None;
+    }
+    let grid_max = damage_levels.map(|l| l.iter().copied().fold(0.0, f64::max));
+    let max_level = match (&r.max_level, grid_max) {
+        (Some(_), _) => c.number(
+            &r.max_level,
+            "scan.max_level",
+            |a| a > 0.0 && a < 1.0,
+            "must be in (0, 1) (a depth loss)",
+            0.0,
+        ),
+        (None, Some(m)) if m > 0.0 => Some(m),
+        // A grid without damaged levels: the paper's largest level.
+        (None, Some(_)) => Some(0.3),
+        (None, None) => None,
+    };
+    if !enabled || variability {
+        return Some(None);
+    }
+    Some(Some(ScanBank {
+        locations: locations?.min(fits),
+        levels: levels?,
+        max_level: max_level?,
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1559,6 +1668,55 @@ mod tests {
         assert_eq!(p.len(), 1, "{p:?}");
         assert!(
             p[0].starts_with("t.toml:3:13: simulation.speed_kmh: "),
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn scan_bank_defaults_and_rules() {
+        let s = study("[damage]\nlevels = [0.0, 0.1, 0.25]\n");
+        assert_eq!(
+            s.scan,
+            Some(ScanBank {
+                locations: DEFAULT_SCAN_LOCATIONS,
+                levels: DEFAULT_SCAN_LEVELS,
+                max_level: 0.25
+            })
+        );
+        let s = study("[scan]\nlocations = 5\nlevels = 2\nmax_level = 0.4\n");
+        assert_eq!(
+            s.scan.map(|b| (b.locations, b.levels, b.max_level)),
+            Some((5, 2, 0.4))
+        );
+        assert_eq!(study("[scan]\nenabled = false\n").scan, None);
+        for (src, needle) in [
+            (
+                "[scan]\nlocations = 0\n",
+                "t.toml:2:13: scan.locations: must be at least 1",
+            ),
+            (
+                "[scan]\nlevels = 51\n",
+                "t.toml:2:10: scan.levels: must be at most 50",
+            ),
+            (
+                "[scan]\nmax_level = 1.5\n",
+                "t.toml:2:13: scan.max_level: must be in (0, 1)",
+            ),
+            // Zones of two elements fit 73 ways on the paper's 74 elements.
+            (
+                "[scan]\nlocations = 80\n",
+                "t.toml:2:13: scan.locations: must be at most 73",
+            ),
+            ("[scan]\nsize = 3\n", "t.toml:2:1: scan"),
+        ] {
+            let p = problems(src);
+            assert_eq!(p.len(), 1, "{src}: {p:?}");
+            assert!(p[0].starts_with(needle), "{src}: {p:?}");
+        }
+        let p = problems("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 2\n");
+        assert!(
+            p.iter()
+                .any(|m| m.contains("scan: a variability study has no scan")),
             "{p:?}"
         );
     }

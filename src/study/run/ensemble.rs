@@ -942,6 +942,7 @@ fn ensemble_rows(
                     hit: case.x_c.is_some_and(|xc| is_hit(x_hat, xc, tol)),
                     detected: is_detected(di, t),
                     tested: tested.get(r).copied(),
+                    scan: None,
                 });
             }
         }

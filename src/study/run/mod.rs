@@ -26,9 +26,12 @@
 //! saved before the next begins, so a run stopped after k chunks redoes only the rest and
 //! gives the same bits (`output::journal` keeps the chunks in the results folder).
 
+mod bank;
+mod bounds;
 mod chunks;
 mod ensemble;
 mod finite;
+mod handbook;
 mod maps;
 mod monte_carlo;
 mod passes;
@@ -116,6 +119,8 @@ pub enum RunError {
         x_m: f64,
         needed_m: f64,
     },
+    #[error("the scan's template bank at {speed_kmh:.2} km/h: {message}")]
+    Scan { speed_kmh: f64, message: String },
     /// A threshold or indicator overflowed (`finite`).
     #[error(
         "{what} is not finite ({value}): it overflows f64 (is a noise level or a signal far \
@@ -238,6 +243,8 @@ pub fn run_resumable(
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings: Vec::new(),
+        roc: Vec::new(),
+        pod_models: Vec::new(),
     })
 }
 
@@ -271,14 +278,25 @@ pub(super) fn run_plain(
             .collect::<Result<Vec<_>, _>>()
     })?;
 
+    let banks = match &study.scan {
+        Some(bank) => e.template_banks(bank, &setups, &passes)?,
+        None => Vec::new(),
+    };
+
     let before = e.clock.total();
     let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
     progress.begin("monte carlo", total);
     let mut outcomes = Vec::with_capacity(setups.len());
-    for setup in &setups {
-        let tau = e.thresholds(setup, &passes)?;
-        let cells = e.indicators(setup, &passes)?;
-        let outcome = SpeedOutcome { tau, cells };
+    for (si, setup) in setups.iter().enumerate() {
+        let bank = banks.get(si);
+        let null = e.thresholds(setup, &passes, bank)?;
+        let cells = e.indicators(setup, &passes, bank)?;
+        let outcome = SpeedOutcome {
+            tau: null.tau,
+            null_di: null.null_di,
+            scan: null.scan,
+            cells,
+        };
         finite::check(study, setup, &outcome)?;
         outcomes.push(outcome);
     }
@@ -294,11 +312,11 @@ pub(super) fn run_plain(
         ),
     );
 
-    let (rows, realisations, summary) = e.clock.time(Phase::Statistics, || {
-        let (rows, realisations) =
-            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes);
+    let (rows, realisations, summary, curves) = e.clock.time(Phase::Statistics, || {
+        let (rows, realisations, curves) =
+            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes, &banks);
         let summary = tabulate::summarise(study, &rows);
-        (rows, realisations, summary)
+        (rows, realisations, summary, curves)
     });
     let maps = e
         .clock
@@ -318,10 +336,12 @@ pub(super) fn run_plain(
         realisations,
         signals,
         maps,
-        passes_simulated: passes.len(),
+        passes_simulated: passes.len() + banks.iter().map(|b| b.templates.len()).sum::<usize>(),
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings,
+        roc: curves.roc,
+        pod_models: curves.pod_models,
     })
 }
 

@@ -32,6 +32,7 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
+use super::bank::SpeedBank;
 use super::chunks::{ChunkKey, chunk_ranges};
 use super::passes::{Case, SpeedSetup};
 use super::stopwatch::Phase;
@@ -70,22 +71,45 @@ pub(super) fn noisy_difference<'a>(
     })
 }
 
+/// The null distribution of one speed: τ(ε) and the null DIs per noise level, and the
+/// scan's when there is a bank.
+pub(super) struct NullOutcome {
+    pub tau: Vec<f64>,
+    pub null_di: Vec<Vec<f64>>,
+    pub scan: Option<ScanNull>,
+}
+
+/// The scan's null statistics S_null(ε) per noise level and its thresholds.
+#[derive(Clone)]
+pub(super) struct ScanNull {
+    pub tau: Vec<f64>,
+    pub null: Vec<Vec<f64>>,
+}
+
 impl Engine<'_> {
-    /// Phase 4: the null DIs of `null_pairs` healthy pairs and τ(ε) per noise level.
+    /// Phase 4: the null DIs of `null_pairs` healthy pairs and τ(ε) per noise level, and
+    /// with a template bank the scan's (`bank`), from the same pairs.
     pub(super) fn thresholds(
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
-    ) -> Result<Vec<f64>, RunError> {
+        bank: Option<&SpeedBank>,
+    ) -> Result<NullOutcome, RunError> {
         let study = self.study;
         let levels = &study.noise_levels;
         let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); levels.len()];
+        let mut null_scan: Vec<Vec<f64>> =
+            vec![Vec::new(); if bank.is_some() { levels.len() } else { 0 }];
         for rs in chunk_ranges(study.null_pairs, self.chunk) {
-            // Direct: the peaks of every noise level, level-major; CRN: one per pair.
-            let expected = rs.len() * if self.direct { levels.len() } else { 1 };
+            // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
+            // with a bank one unit scan maximum per pair.
+            let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
+            let expected = cwt + if bank.is_some() { rs.len() } else { 0 };
             let key = ChunkKey::new(setup.speed_index, true, &rs);
-            let peaks =
-                self.stored_or(&key, expected, |e| e.null_chunk(setup, passes, rs.clone()))?;
+            let peaks = self.stored_or(&key, expected, |e| {
+                e.null_chunk(setup, passes, bank, rs.clone())
+            })?;
+            let (peaks, scan) = peaks.split_at(cwt);
             if self.direct {
                 for (e, per_level) in peaks.chunks(rs.len()).enumerate() {
                     null_di[e].extend(per_level.iter().map(|p| p.value));
@@ -97,13 +121,26 @@ impl Engine<'_> {
                     null_di[e].extend(peaks.iter().map(|p| w * p.value));
                 }
             }
+            // S_null(ε) = ε·max_k c_k(a_h ⊙ m).
+            for (e, &eps) in null_scan.iter_mut().zip(levels) {
+                e.extend(scan.iter().map(|p| eps * p.value));
+            }
             self.progress.advance(rs.len() as u64);
         }
         Ok(self.clock.time(Phase::Statistics, || {
-            null_di
-                .iter()
-                .map(|d| threshold(d, study.false_alarm_rate))
-                .collect()
+            let tau_of = |d: &Vec<Vec<f64>>| -> Vec<f64> {
+                d.iter()
+                    .map(|d| threshold(d, study.false_alarm_rate))
+                    .collect()
+            };
+            NullOutcome {
+                tau: tau_of(&null_di),
+                scan: bank.map(|_| ScanNull {
+                    tau: tau_of(&null_scan),
+                    null: null_scan.clone(),
+                }),
+                null_di,
+            }
         }))
     }
 
@@ -113,9 +150,9 @@ impl Engine<'_> {
         &self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
+        bank: Option<&SpeedBank>,
         rs: Range<usize>,
     ) -> Result<Vec<Peak>, RunError> {
-        let (study, n) = (self.study, setup.n);
         // (n̄_null, n_null) unit noises, one pair per null realisation.
         let pairs = self.noise_pairs(
             setup,
@@ -123,6 +160,20 @@ impl Engine<'_> {
             Purpose::NullBaselineNoise,
             Purpose::NullHealthyNoise,
         );
+        let scan = bank.map(|b| self.scan_null(b, setup, &pairs));
+        let mut peaks = self.null_cwt_peaks(setup, passes, &pairs)?;
+        peaks.extend(scan.into_iter().flatten());
+        Ok(peaks)
+    }
+
+    /// The CWT part of [`Self::null_chunk`].
+    fn null_cwt_peaks(
+        &self,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+        pairs: &[(Vec<f64>, Vec<f64>)],
+    ) -> Result<Vec<Peak>, RunError> {
+        let (study, n) = (self.study, setup.n);
         self.clock.time(Phase::Cwt, || {
             let mut out = vec![PEAK0; pairs.len()];
             if !self.direct {
@@ -158,6 +209,7 @@ impl Engine<'_> {
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
+        bank: Option<&SpeedBank>,
     ) -> Result<Vec<Cell>, RunError> {
         let study = self.study;
         let n_eps = study.noise_levels.len();
@@ -175,14 +227,23 @@ impl Engine<'_> {
         };
         for rs in chunk_ranges(study.realisations, self.chunk) {
             let key = ChunkKey::new(setup.speed_index, false, &rs);
-            // peaks[i · C·E + c · E + e] for realisation rs.start + i.
-            let peaks = self.stored_or(&key, rs.len() * per_realisation, |e| {
-                e.indicator_chunk(setup, passes, crn.as_ref(), rs.clone())
+            // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
+            // the same order.
+            let cwt = rs.len() * per_realisation;
+            let expected = if bank.is_some() { 2 * cwt } else { cwt };
+            let peaks = self.stored_or(&key, expected, |e| {
+                e.indicator_chunk(setup, passes, crn.as_ref(), bank, rs.clone())
             })?;
+            let (peaks, scan) = peaks.split_at(cwt);
             self.clock.time(Phase::Statistics, || {
                 for per_r in peaks.chunks(per_realisation) {
                     for (cell, &p) in cells.iter_mut().zip(per_r) {
                         cell.add(p, x, study.outputs.realisations);
+                    }
+                }
+                for per_r in scan.chunks(per_realisation) {
+                    for (cell, &p) in cells.iter_mut().zip(per_r) {
+                        cell.add_scan(p);
                     }
                 }
             });
@@ -198,15 +259,20 @@ impl Engine<'_> {
         setup: &SpeedSetup,
         passes: &[PassRecord],
         crn: Option<&Combinations>,
+        bank: Option<&SpeedBank>,
         rs: Range<usize>,
     ) -> Result<Vec<Peak>, RunError> {
         // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
         let noises = self.noise_pairs(setup, rs, Purpose::BaselineNoise, Purpose::DamagedNoise);
-        Ok(match crn {
+        let mut peaks = match crn {
             None => self.direct_peaks(setup, passes, &noises)?,
             Some(table) => self.crn_peaks(setup, table, &noises)?,
         }
-        .concat())
+        .concat();
+        if let Some(b) = bank {
+            peaks.extend(self.scan_indicators(b, setup, &noises));
+        }
+        Ok(peaks)
     }
 
     /// The table of the common-random-numbers reduction of one speed ([`crate::wavelet::

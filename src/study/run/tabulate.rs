@@ -12,13 +12,25 @@
 //! ([`crossing_on_damage_grid`]: interpolated between two damaged levels, or censored below
 //! or above the grid; never bracketed by the healthy control).
 
+use super::bank::SpeedBank;
+use super::bounds::scenario_bounds;
+use super::handbook;
+use super::monte_carlo::ScanNull;
 use super::passes::{Case, SpeedSetup};
+use crate::detect::GridCrossing;
+use crate::detect::bound::{pod_matched_filter, q_function};
 use crate::detect::indicator::{Localisation, damage_centre_m, is_hit, locate};
-use crate::detect::stats::{POD_TARGET, Pod, crossing_on_damage_grid, is_detected, summarize};
+use crate::detect::roc::{Roc, roc};
+use crate::detect::stats::{
+    POD_TARGET, Pod, crossing_on_damage_grid, is_detected, quantile_linear_sorted, summarize,
+};
 use crate::solver::PassRecord;
 use crate::study::Study;
 use crate::study::grid::Scenario;
-use crate::study::results::{RealisationRow, ScenarioRow, SummaryRow};
+use crate::study::results::{
+    PodModelRow, RealisationRow, RealisationScan, RocRow, ScanStats, ScenarioBounds, ScenarioRow,
+    SummaryRow,
+};
 use crate::wavelet::Peak;
 
 /// The tally of one (case, noise level) of one speed, in realisation order.
@@ -26,6 +38,10 @@ use crate::wavelet::Peak;
 pub(super) struct Cell {
     /// DI per realisation.
     pub di: Vec<f64>,
+    /// The scan statistic S and its winning template per realisation (empty without a
+    /// scan).
+    pub scan: Vec<f64>,
+    pub scan_template: Vec<u32>,
     /// (scale index, sample) per realisation, kept only for `realisations.parquet`.
     pub argmax: Vec<(u32, u32)>,
     /// `None` for the healthy control (nothing to locate).
@@ -37,6 +53,8 @@ impl Cell {
     pub fn new(case: &Case, study: &Study) -> Self {
         Self {
             di: Vec::new(),
+            scan: Vec::new(),
+            scan_template: Vec::new(),
             argmax: Vec::new(),
             localisation: case
                 .damage
@@ -48,6 +66,8 @@ impl Cell {
     pub fn located(x_c: Option<f64>, tolerance_m: f64) -> Self {
         Self {
             di: Vec::new(),
+            scan: Vec::new(),
+            scan_template: Vec::new(),
             argmax: Vec::new(),
             localisation: x_c.map(|x| Localisation::new(x, tolerance_m)),
         }
@@ -65,10 +85,28 @@ impl Cell {
     }
 }
 
-/// Thresholds τ(ε) and cells `[case · E + e]` of one speed.
+impl Cell {
+    /// Adds one realisation's scan peak (`bank`: value S, template k̂).
+    pub fn add_scan(&mut self, p: Peak) {
+        self.scan.push(p.value);
+        self.scan_template.push(p.scale_index as u32);
+    }
+}
+
+/// Thresholds τ(ε), the null DIs per noise level, the scan's null, and cells
+/// `[case · E + e]` of one speed.
 pub(super) struct SpeedOutcome {
     pub tau: Vec<f64>,
+    pub null_di: Vec<Vec<f64>>,
+    pub scan: Option<ScanNull>,
     pub cells: Vec<Cell>,
+}
+
+/// What the statistics phase adds beside the rows: the ROC curves and the POD models.
+#[derive(Default)]
+pub(super) struct Curves {
+    pub roc: Vec<RocRow>,
+    pub pod_models: Vec<PodModelRow>,
 }
 
 /// The noise-free healthy-vs-damaged peak of a scenario: its DI, and the bogie position and
@@ -122,31 +160,37 @@ pub(super) fn scenario_row(
         noise_free_scale: noise_free.scale,
         loc_hit_rate: cell.localisation.map_or(f64::NAN, |l| l.hit_rate()),
         loc_error_mean_m: cell.localisation.map_or(f64::NAN, |l| l.mean_error_m()),
+        bounds: None,
     }
 }
 
-/// A row per scenario (and per realisation when asked for).
+/// A row per scenario with its bounds and scan (and per realisation when asked for), and
+/// the ROC curves and POD models of the plain engine.
 pub(super) fn scenario_rows(
     study: &Study,
     scenarios: &[Scenario],
     setups: &[SpeedSetup],
     passes: &[PassRecord],
     outcomes: &[SpeedOutcome],
-) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
+    banks: &[SpeedBank],
+) -> (Vec<ScenarioRow>, Vec<RealisationRow>, Curves) {
     let n_eps = study.noise_levels.len();
     let tol = study.localisation_tolerance_m;
     let mut rows = Vec::with_capacity(scenarios.len());
     let mut realisations = Vec::new();
+    let mut curves = Curves::default();
+    let mut samples = Vec::with_capacity(scenarios.len());
     for sc in scenarios {
         let setup = &setups[sc.speed_index];
         let c = setup.case_of[sc.location_index][sc.damage_index];
         let case = &setup.cases[c];
-        let cell = &outcomes[sc.speed_index].cells[c * n_eps + sc.noise_index];
-        let tau = outcomes[sc.speed_index].tau[sc.noise_index];
+        let outcome = &outcomes[sc.speed_index];
+        let cell = &outcome.cells[c * n_eps + sc.noise_index];
+        let tau = outcome.tau[sc.noise_index];
         let located = cell.localisation.is_some();
         let x = &passes[setup.healthy].front_bogie_x_m;
         let if_located = |v: f64| if located { v } else { f64::NAN };
-        rows.push(scenario_row(
+        let mut row = scenario_row(
             study,
             sc,
             sc.speed_mps,
@@ -161,7 +205,76 @@ pub(super) fn scenario_rows(
                 },
                 scale: if_located(study.scales[case.peak.scale_index]),
             },
-        ));
+        );
+        let eps = sc.noise_level;
+        let null = &outcome.null_di[sc.noise_index];
+        let bank = banks.get(sc.speed_index);
+        let scan_null = outcome.scan.as_ref();
+        let scan = bank.zip(scan_null).map(|(b, sn)| {
+            let tau_s = sn.tau[sc.noise_index];
+            scan_stats(
+                cell,
+                b,
+                tau_s,
+                &sn.null[sc.noise_index],
+                b.noise_free(c),
+                case.damage.map(|_| case.x_c),
+                tol,
+            )
+        });
+        let (deflection, pod_mf, pod_np) = scenario_bounds(
+            setup,
+            passes,
+            case,
+            eps,
+            study.false_alarm_rate,
+            study.baseline_passes,
+        );
+        let cwt_roc = roc(null, &cell.di);
+        row.bounds = Some(ScenarioBounds {
+            deflection,
+            pod_matched_filter: pod_mf,
+            pod_neyman_pearson: pod_np,
+            auc: cwt_roc.auc,
+            scan: scan.clone(),
+        });
+        roc_rows(
+            &mut curves.roc,
+            sc.index,
+            "cwt",
+            &cwt_roc,
+            study.false_alarm_rate,
+        );
+        if let Some(sn) = scan_null {
+            let r = roc(&sn.null[sc.noise_index], &cell.scan);
+            roc_rows(
+                &mut curves.roc,
+                sc.index,
+                "scan",
+                &r,
+                study.false_alarm_rate,
+            );
+        }
+        matched_filter_roc(
+            &mut curves.roc,
+            sc.index,
+            deflection,
+            study.false_alarm_rate,
+        );
+        samples.push(handbook::Sample {
+            row: rows.len(),
+            di: &cell.di,
+            tau,
+            null_median: quantile_of(null, 0.5),
+            scan: outcome.scan.as_ref().map(|sn| {
+                (
+                    cell.scan.as_slice(),
+                    sn.tau[sc.noise_index],
+                    quantile_of(&sn.null[sc.noise_index], 0.5),
+                )
+            }),
+        });
+        rows.push(row);
         if study.outputs.realisations {
             let time = &passes[setup.healthy].time_s;
             for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
@@ -178,11 +291,128 @@ pub(super) fn scenario_rows(
                     hit: located && is_hit(x_hat, case.x_c, tol),
                     detected: is_detected(di, tau),
                     tested: None,
+                    scan: bank.zip(scan.as_ref()).map(|(b, st)| {
+                        let k = cell.scan_template[r] as usize;
+                        let value = cell.scan[r];
+                        RealisationScan {
+                            di: value,
+                            detected: is_detected(value, st.threshold),
+                            x_hat_m: b.templates[k].x_m,
+                            size: b.size_estimate(k, value),
+                        }
+                    }),
                 });
             }
         }
     }
-    (rows, realisations)
+    curves.pod_models = handbook::pod_models(&rows, &samples);
+    (rows, realisations, curves)
+}
+
+/// The empirical quantile p of `v` (NaN when empty), linear between order statistics.
+fn quantile_of(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    quantile_linear_sorted(&s, p)
+}
+
+/// The false-alarm rates at which `roc.parquet` samples each curve: 0, 0.01, …, 1 and the
+/// study's α.
+fn roc_grid(alpha: f64) -> Vec<f64> {
+    let mut g: Vec<f64> = (0..=100).map(|k| k as f64 / 100.0).collect();
+    if !g.iter().any(|&f| (f - alpha).abs() < 1e-12) {
+        g.push(alpha);
+        g.sort_by(f64::total_cmp);
+    }
+    g
+}
+
+/// The rows of an empirical ROC at [`roc_grid`]: at each rate f the best threshold rule
+/// with false-alarm rate ≤ f ([`Roc::pod_at`]) and its threshold.
+fn roc_rows(out: &mut Vec<RocRow>, scenario: usize, detector: &'static str, r: &Roc, alpha: f64) {
+    if r.points.is_empty() {
+        return;
+    }
+    for f in roc_grid(alpha) {
+        let p = r
+            .points
+            .iter()
+            .take_while(|p| p.false_alarm_rate <= f)
+            .last()
+            .expect("the first point has rate 0");
+        out.push(RocRow {
+            scenario,
+            detector,
+            false_alarm_rate: f,
+            pod: p.pod,
+            threshold: p.threshold,
+            auc: r.auc,
+        });
+    }
+}
+
+/// The matched filter's analytical ROC Q(Q⁻¹(f) − d) at [`roc_grid`], AUC Φ(d/√2).
+fn matched_filter_roc(out: &mut Vec<RocRow>, scenario: usize, d: f64, alpha: f64) {
+    let auc = q_function(-d / std::f64::consts::SQRT_2);
+    for f in roc_grid(alpha) {
+        let pod = if f <= 0.0 {
+            if d.is_infinite() { 1.0 } else { 0.0 }
+        } else if f >= 1.0 {
+            1.0
+        } else {
+            pod_matched_filter(f, d)
+        };
+        out.push(RocRow {
+            scenario,
+            detector: "matched_filter",
+            false_alarm_rate: f,
+            pod,
+            threshold: f64::NAN,
+            auc,
+        });
+    }
+}
+
+/// The scan's statistics of one scenario (`x_c`: the damage centre, None for the control).
+fn scan_stats(
+    cell: &Cell,
+    b: &SpeedBank,
+    tau: f64,
+    null: &[f64],
+    noise_free: f64,
+    x_c: Option<f64>,
+    tol: f64,
+) -> ScanStats {
+    let p = Pod::of_indicators(&cell.scan, tau);
+    let sm = summarize(&cell.scan);
+    let mut loc = x_c.map(|x| Localisation::new(x, tol));
+    let mut sizes = Vec::with_capacity(cell.scan.len());
+    for (&v, &k) in cell.scan.iter().zip(&cell.scan_template) {
+        if let Some(l) = &mut loc {
+            l.add(b.templates[k as usize].x_m);
+        }
+        sizes.push(b.size_estimate(k as usize, v));
+    }
+    let sz = summarize(&sizes);
+    ScanStats {
+        threshold: tau,
+        detections: p.detections as usize,
+        pod: p.pod,
+        pod_ci_low: p.ci_low,
+        pod_ci_high: p.ci_high,
+        di_mean: sm.mean,
+        di_std: sm.std,
+        di_p50: sm.p50,
+        di_noise_free: noise_free,
+        auc: roc(null, &cell.scan).auc,
+        loc_hit_rate: loc.map_or(f64::NAN, |l| l.hit_rate()),
+        loc_error_mean_m: loc.map_or(f64::NAN, |l| l.mean_error_m()),
+        size_mean: sz.mean,
+        size_p50: sz.p50,
+    }
 }
 
 /// d90 and d90/95 per (noise level, speed, location), over the damage levels of the grid.
@@ -199,6 +429,13 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
                 let levels: Vec<f64> = rs.iter().map(|r| r.damage_level).collect();
                 let pods: Vec<f64> = rs.iter().map(|r| r.pod).collect();
                 let lows: Vec<f64> = rs.iter().map(|r| r.pod_ci_low).collect();
+                // The bounds' and the scan's d90 where every row has them.
+                let of = |g: fn(&ScenarioBounds) -> Option<f64>| -> Option<GridCrossing> {
+                    let v: Option<Vec<f64>> =
+                        rs.iter().map(|r| r.bounds.as_ref().and_then(g)).collect();
+                    v.filter(|v| !v.is_empty())
+                        .map(|v| crossing_on_damage_grid(&levels, &v, POD_TARGET))
+                };
                 out.push(SummaryRow {
                     configuration: rs.first().map_or(0, |r| r.configuration),
                     noise_index: e,
@@ -211,6 +448,9 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
                     threshold: rs.first().map_or(f64::NAN, |r| r.threshold),
                     d90: crossing_on_damage_grid(&levels, &pods, POD_TARGET),
                     d90_95: crossing_on_damage_grid(&levels, &lows, POD_TARGET),
+                    d90_matched_filter: of(|b| Some(b.pod_matched_filter)),
+                    d90_neyman_pearson: of(|b| b.pod_neyman_pearson),
+                    d90_scan: of(|b| b.scan.as_ref().map(|s| s.pod)),
                 });
             }
         }

@@ -1,0 +1,364 @@
+//! The scan detector in the engine (issue 12, item 2): each speed's template bank, and the
+//! scan statistic of every null pair and realisation, computed beside the CWT rule's from
+//! the same unit noise (common random numbers: the comparison is paired).
+//!
+//! **The bank** ([`Engine::template_banks`]). For each speed, one clean pass per template:
+//! damage zones of as many elements as the grid's first location, their first elements
+//! spread evenly from element 1 to the last that fits ([`bank_zones`]), × the levels
+//! `max_level·k/levels`, k = 1 … `levels` ([`bank_levels`]); the template is the clean
+//! difference u = y_h − y_t over the whole record (every sample a CWT coefficient of the
+//! window can see), in a [`TemplateBank`] with unit σ. For the `std`, `rms`, `peak` and
+//! `absolute` references the null noise of the difference is white with one σ per signal,
+//! and whitening by a constant changes neither the argmax nor any decision (the threshold
+//! scales with it), so the statistic is the GLR of `detect::scan`, in m/s² (S = max_k
+//! ⟨Δ, u_k⟩/‖u_k‖). For `pointwise` noise it is the same statistic, no longer the GLR (the
+//! noise is not white; whitening by |y_h| would divide by its zeros).
+//!
+//! **The statistic** ([`Engine::scan_null`], [`Engine::scan_indicators`]). Δ = b̄ − t is
+//! s + ε(a_h ⊙ n̄_b − a_d ⊙ n_d) (a the noise amplitude of `noise::measurement`, s the
+//! clean difference of the case), and the correlation c is linear, so per realisation
+//! c(a_h ⊙ n̄_b) and c(n_d) (per-signal references; c(a_d ⊙ n_d) per case for `pointwise`)
+//! are computed once and every (case, ε) is the one-sided scan
+//! S = max_k [c_k(s) + ε c_k(a_h ⊙ n̄_b) − ε r_d c_k(n_d)] of
+//! [`TemplateBank::peak_of_combination`]. A null pair's S(ε) = ε·max_k c_k(a_h ⊙ (n̄ − n))
+//! (one maximum serves every ε > 0). The location estimate is the winning template's zone
+//! centre, the size estimate its level × θ̂ (θ̂ = S/‖u_k̂‖, the fitted amplitude).
+//!
+//! Each chunk's scan peaks are stored after its CWT peaks in the same chunk
+//! (`Peak { value: S, scale_index: k̂, sample: 0 }`), so the run journal, sharding and
+//! merging keep them with no change of format, and the statistics phase reads them back
+//! like the CWT's.
+
+use rayon::prelude::*;
+
+use super::passes::SpeedSetup;
+use super::stopwatch::Phase;
+use super::{Engine, RunError};
+use crate::detect::indicator::damage_centre_m;
+use crate::detect::scan::{Alternative, TemplateBank};
+use crate::model::{Damage, ModelParams, mps_to_kmh};
+use crate::noise::NoiseAmplitude;
+use crate::solver::{PassRecord, simulate_pass};
+use crate::study::{ScanBank, Study};
+use crate::wavelet::Peak;
+
+/// The scan's alternative: damage lowers the stiffness, θ ≥ 0 (`detect::scan`).
+pub(super) const ALTERNATIVE: Alternative = Alternative::Positive;
+
+/// One template of a bank: its damage zone and level.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Template {
+    /// 1-based elements of the zone.
+    pub elements: Vec<usize>,
+    /// Centre of the zone from the left support, m.
+    pub x_m: f64,
+    /// Depth loss.
+    pub level: f64,
+}
+
+/// A speed's bank and the noise-free correlations of its damage cases.
+pub(super) struct SpeedBank {
+    pub bank: TemplateBank,
+    /// Location-major, level-minor.
+    pub templates: Vec<Template>,
+    /// c(s) of each case of the speed (T values; zeros for the healthy control).
+    pub clean: Vec<Vec<f64>>,
+}
+
+impl SpeedBank {
+    /// S of case `case`'s noise-free difference, max_k c_k(s).
+    pub fn noise_free(&self, case: usize) -> f64 {
+        self.bank
+            .peak_of_combination(Some(&self.clean[case]), &[], ALTERNATIVE)
+            .value
+    }
+
+    /// The size estimate of a realisation won by template `k` with statistic `s`:
+    /// level_k · θ̂, θ̂ = s/‖u_k‖.
+    pub fn size_estimate(&self, k: usize, s: f64) -> f64 {
+        self.templates[k].level * s / self.bank.template_norm(k)
+    }
+}
+
+/// The bank's damage zones: `bank.locations` zones of `width` elements (the grid's first
+/// location's count), first elements spread evenly over 1 … E − width + 1 and rounded to
+/// the nearest element, duplicates dropped (validation keeps `locations` ≤ the zones that
+/// fit).
+pub(super) fn bank_zones(study: &Study, bank: &ScanBank) -> Vec<Vec<usize>> {
+    let width = study
+        .damage_locations
+        .first()
+        .map_or(1, |l| l.elements.len().max(1));
+    let last_start = study.model.bridge.elements.saturating_sub(width) + 1;
+    let mut zones: Vec<Vec<usize>> = Vec::with_capacity(bank.locations);
+    for k in 0..bank.locations {
+        let start = if bank.locations == 1 {
+            last_start.div_ceil(2)
+        } else {
+            1 + ((k * (last_start - 1)) as f64 / (bank.locations - 1) as f64).round() as usize
+        };
+        let zone: Vec<usize> = (start..start + width).collect();
+        if zones.last() != Some(&zone) {
+            zones.push(zone);
+        }
+    }
+    zones
+}
+
+/// The bank's levels `max_level·k/levels`, k = 1 … `levels`.
+pub(super) fn bank_levels(bank: &ScanBank) -> Vec<f64> {
+    (1..=bank.levels)
+        .map(|k| bank.max_level * k as f64 / bank.levels as f64)
+        .collect()
+}
+
+/// The templates of a bank, location-major.
+pub(super) fn templates(study: &Study, bank: &ScanBank) -> Vec<Template> {
+    let element_m = study.model.element_length_m();
+    let levels = bank_levels(bank);
+    bank_zones(study, bank)
+        .into_iter()
+        .flat_map(|zone| {
+            let x_m = damage_centre_m(&zone, element_m);
+            levels.iter().map(move |&level| Template {
+                elements: zone.clone(),
+                x_m,
+                level,
+            })
+        })
+        .collect()
+}
+
+impl Engine<'_> {
+    /// Each speed's bank: its template passes simulated (in parallel over passes, the
+    /// simulation phase) and correlated with the cases' clean differences.
+    ///
+    /// # Errors
+    /// A failed pass, a pass of another length than the healthy one, or a template the
+    /// damage leaves unchanged (zero norm).
+    pub(super) fn template_banks(
+        &self,
+        bank: &ScanBank,
+        setups: &[SpeedSetup],
+        passes: &[PassRecord],
+    ) -> Result<Vec<SpeedBank>, RunError> {
+        let study = self.study;
+        let templates = templates(study, bank);
+        let jobs: Vec<(usize, usize)> = (0..setups.len())
+            .flat_map(|si| (0..templates.len()).map(move |t| (si, t)))
+            .collect();
+        self.progress.begin("template bank", jobs.len() as u64);
+        let sims: Vec<PassRecord> = self.clock.time(Phase::Simulation, || {
+            jobs.par_iter()
+                .map(|&(si, t)| {
+                    let tpl = &templates[t];
+                    let mut model: ModelParams = study.model.clone();
+                    model.simulation.speed_mps = study.speeds_mps[si];
+                    let damage = Damage {
+                        dead_load_sag: study.dead_load_sag,
+                        ..Damage::single(tpl.level, &tpl.elements)
+                    };
+                    let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
+                        speed_kmh: mps_to_kmh(model.simulation.speed_mps),
+                        level: tpl.level,
+                        elements: tpl.elements.clone(),
+                        source,
+                    });
+                    self.progress.advance(1);
+                    r
+                })
+                .collect::<Result<_, _>>()
+        })?;
+        self.progress.end(
+            "template bank",
+            self.clock.seconds(Phase::Simulation),
+            &format!(
+                "{} templates per speed ({} locations × {} levels)",
+                templates.len(),
+                bank_zones(study, bank).len(),
+                bank.levels
+            ),
+        );
+        let mut out = Vec::with_capacity(setups.len());
+        for (setup, sims) in setups.iter().zip(sims.chunks(templates.len().max(1))) {
+            out.push(self.clock.time(Phase::Statistics, || {
+                speed_bank(setup, passes, sims, &templates)
+            })?);
+        }
+        Ok(out)
+    }
+
+    /// The unit scan maximum of each null pair, `Peak { value: max_k c_k(a_h ⊙ (n̄ − n)),
+    /// scale_index: k̂ }` (S(ε) = ε·value), in pair order.
+    pub(super) fn scan_null(
+        &self,
+        sb: &SpeedBank,
+        setup: &SpeedSetup,
+        pairs: &[(Vec<f64>, Vec<f64>)],
+    ) -> Vec<Peak> {
+        self.clock.time(Phase::Statistics, || {
+            pairs
+                .par_iter()
+                .map_init(
+                    || (vec![0.0; setup.n], vec![0.0; sb.bank.templates()]),
+                    |(v, c), (nb, nh)| {
+                        for (i, vi) in v.iter_mut().enumerate() {
+                            *vi = setup.amp_h.at(i) * (nb[i] - nh[i]);
+                        }
+                        sb.bank.correlate(v, c);
+                        as_peak(sb.bank.peak_of_combination(Some(c), &[], ALTERNATIVE))
+                    },
+                )
+                .collect()
+        })
+    }
+
+    /// The scan peaks of each realisation of `noises` ((n̄_b, n_d) unit noises), for every
+    /// case and noise level: `[i · C·E + c · E + e]`, like the CWT's.
+    pub(super) fn scan_indicators(
+        &self,
+        sb: &SpeedBank,
+        setup: &SpeedSetup,
+        noises: &[(Vec<f64>, Vec<f64>)],
+    ) -> Vec<Peak> {
+        let levels = &self.study.noise_levels;
+        let t = sb.bank.templates();
+        // Per-signal amplitudes: one correlation of n_d serves every case (weight ε r_d).
+        let per_signal: Option<Vec<f64>> = setup
+            .cases
+            .iter()
+            .map(|c| c.amplitude.linear_weight(1.0))
+            .collect();
+        self.clock.time(Phase::Statistics, || {
+            let per_r: Vec<Vec<Peak>> = noises
+                .par_iter()
+                .map(|(nb, nd)| {
+                    let mut v = vec![0.0; setup.n];
+                    for (i, vi) in v.iter_mut().enumerate() {
+                        *vi = setup.amp_h.at(i) * nb[i];
+                    }
+                    let mut ch = vec![0.0; t];
+                    sb.bank.correlate(&v, &mut ch);
+                    let mut cd = vec![0.0; t];
+                    if per_signal.is_some() {
+                        sb.bank.correlate(nd, &mut cd);
+                    }
+                    let mut out = Vec::with_capacity(setup.cases.len() * levels.len());
+                    for (ci, case) in setup.cases.iter().enumerate() {
+                        let weight = match &per_signal {
+                            Some(r) => r[ci],
+                            None => {
+                                amplified(&case.amplitude, nd, &mut v);
+                                sb.bank.correlate(&v, &mut cd);
+                                1.0
+                            }
+                        };
+                        for &eps in levels {
+                            let terms: &[(f64, &[f64])] = if eps == 0.0 {
+                                &[]
+                            } else {
+                                &[(eps, &ch), (-(eps * weight), &cd)]
+                            };
+                            out.push(as_peak(sb.bank.peak_of_combination(
+                                Some(&sb.clean[ci]),
+                                terms,
+                                ALTERNATIVE,
+                            )));
+                        }
+                    }
+                    out
+                })
+                .collect();
+            per_r.concat()
+        })
+    }
+}
+
+/// a ⊙ n into `out`.
+fn amplified(a: &NoiseAmplitude, n: &[f64], out: &mut [f64]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = a.at(i) * n[i];
+    }
+}
+
+/// A scan peak as the chunk stores it.
+fn as_peak(p: crate::detect::scan::ScanPeak) -> Peak {
+    Peak {
+        value: p.value,
+        scale_index: p.template,
+        sample: 0,
+    }
+}
+
+/// The bank of one speed from its simulated template passes.
+fn speed_bank(
+    setup: &SpeedSetup,
+    passes: &[PassRecord],
+    sims: &[PassRecord],
+    templates: &[Template],
+) -> Result<SpeedBank, RunError> {
+    let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
+    let mut data = Vec::with_capacity(sims.len() * setup.n);
+    for (p, tpl) in sims.iter().zip(templates) {
+        if p.len() != setup.n {
+            return Err(RunError::LengthMismatch {
+                speed_kmh: mps_to_kmh(setup.speed_mps),
+                level: tpl.level,
+                expected: setup.n,
+                got: p.len(),
+            });
+        }
+        data.extend(y_h.iter().zip(&p.front_bogie_acc_mps2).map(|(a, b)| a - b));
+    }
+    let bank = TemplateBank::try_new(&data, setup.n, &[1.0]).map_err(|e| RunError::Scan {
+        speed_kmh: mps_to_kmh(setup.speed_mps),
+        message: e.to_string(),
+    })?;
+    let mut clean = Vec::with_capacity(setup.cases.len());
+    let mut s = vec![0.0; setup.n];
+    for case in &setup.cases {
+        let y_d = &passes[case.pass].front_bogie_acc_mps2;
+        for (i, si) in s.iter_mut().enumerate() {
+            *si = y_h[i] - y_d[i];
+        }
+        let mut c = vec![0.0; bank.templates()];
+        bank.correlate(&s, &mut c);
+        clean.push(c);
+    }
+    Ok(SpeedBank {
+        bank,
+        templates: templates.to_vec(),
+        clean,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::validate::from_toml_str;
+    use std::path::Path;
+
+    #[test]
+    fn zones_spread_over_the_span_and_levels_up_to_the_largest() {
+        let s = from_toml_str(
+            "[damage]\nlevels = [0.0, 0.1, 0.2]\nelements = [22, 23]\n[scan]\nlocations = 4\n\
+             levels = 3\n",
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let b = s.scan.unwrap();
+        // 74 elements, zones of 2: starts 1 … 73, four of them at 1, 25, 49, 73.
+        assert_eq!(
+            bank_zones(&s, &b),
+            vec![vec![1, 2], vec![25, 26], vec![49, 50], vec![73, 74]]
+        );
+        let l = bank_levels(&b);
+        assert_eq!(l.len(), 3);
+        assert!((l[0] - 0.2 / 3.0).abs() < 1e-15 && l[2] == 0.2);
+        let t = templates(&s, &b);
+        assert_eq!(t.len(), 12);
+        // Zone 25-26 is centred 24 elements + one element length from the left support.
+        let e = s.model.element_length_m();
+        assert!((t[3].x_m - 25.0 * e).abs() < 1e-12 && t[3].level == l[0]);
+    }
+}
