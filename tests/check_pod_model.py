@@ -19,6 +19,12 @@ Reads the JSON written by `cargo run --release --example pod_model_check -- OUT.
   on that Hessian's covariance. Coefficients, a50 and a90 to 1e-6 relative; the covariance
   and a90/95 (finite differences) to 1e-4.
 
+With `--run DIR` it does the same on a results folder of `driveby run` (issue 12): every
+(variability, noise level, speed, location, detector) group of DIR/pod_model.parquet is
+refitted from the engine's own DIR/realisations.parquet (sizes = damage levels > 0 of the
+group, hits = `detected` / `detected_scan`, a-hat = `di` / `di_scan`), with the same
+comparisons; at least one hit/miss fit must have been compared.
+
 Exit status 0 when everything agrees, 1 with a list of the mismatches otherwise.
 Needs numpy, scipy and statsmodels (tested with statsmodels 0.15.0, scipy 1.17.1).
 """
@@ -219,9 +225,82 @@ def signal_response(data):
     check("a-hat a90/95", sr["a90_95"], math.exp(mu + sp * z), rel=REL_FD)
 
 
+def run_dir(d):
+    """The `--run DIR` mode (module docs)."""
+    import pyarrow.parquet as pq
+    from pathlib import Path
+
+    d = Path(d)
+    real = pq.read_table(d / "realisations.parquet").to_pylist()
+    models = pq.read_table(d / "pod_model.parquet").to_pylist()
+    groups = {}
+    for m in models:
+        key = (m["variability"], m["noise_level"], m["speed_kmh"], m["location_index"],
+               m["detector"])
+        groups.setdefault(key, []).append(m)
+    compared = 0
+    for key, ms in sorted(groups.items()):
+        var, eps, v, loc, det = key
+        print(f"--- {var}, noise {eps}, {v} km/h, location {loc}, detector {det}")
+        rs = [r for r in real if (r["variability"], r["noise_level"], r["speed_kmh"],
+                                  r["location_index"]) == (var, eps, v, loc)
+              and r["damage_level"] > 0]
+        hit, di = ("detected", "di") if det == "cwt" else ("detected_scan", "di_scan")
+        data = {"sizes": [r["damage_level"] for r in rs],
+                "hits": [bool(r[hit]) for r in rs],
+                "di": [r[di] for r in rs]}
+        check(f"{key} observations", ms[0]["observations"], len(rs), rel=0, scale=1)
+        fits, best = [], None
+        for m in ms:
+            if m["model"] != "hit_miss" or not m["link"]:
+                continue
+            if m["intercept"] is None:
+                fits.append({"link": m["link"], "scale": m["size_scale"], "error": m["note"]})
+                continue
+            fit = {"link": m["link"], "scale": m["size_scale"], "intercept": m["intercept"],
+                   "slope": m["slope"],
+                   "covariance": [[m["cov_00"], m["cov_01"]], [m["cov_01"], m["cov_11"]]],
+                   "deviance": m["deviance"], "log_likelihood": m["log_likelihood"],
+                   "a50": m["a50"], "a90": m["a90"], "a90_95": m["a90_95"],
+                   "limitation": m["note"]}
+            fits.append(fit)
+            if m["chosen"]:
+                best = fit
+        if best is not None:
+            data["hit_miss"] = {"fits": fits, "best": best}
+            hit_miss(data)
+            compared += 1
+        else:
+            print(f"skip hit/miss: {[m['note'] for m in ms if m['model'] == 'hit_miss']}")
+        for m in ms:
+            if m["model"] == "signal_response" and m["intercept"] is not None:
+                data["signal_response"] = {
+                    "size_scale": m["size_scale"], "response_scale": m["response_scale"],
+                    "floor": m["floor"], "saturation": math.inf, "decision": m["decision"],
+                    "censored_below": m["censored_below"],
+                    "censored_above": m["censored_above"],
+                    "intercept": m["intercept"], "slope": m["slope"], "sigma": m["sigma"],
+                    "log_likelihood": m["log_likelihood"],
+                    "covariance": [[m["cov_00"], m["cov_01"], m["cov_02"]],
+                                   [m["cov_01"], m["cov_11"], m["cov_12"]],
+                                   [m["cov_02"], m["cov_12"], m["cov_22"]]],
+                    "a50": m["a50"], "a90": m["a90"], "a90_95": m["a90_95"]}
+                signal_response(data)
+    if compared == 0:
+        failures.append("no hit/miss fit in the run to compare")
+    return compared
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--run":
+        n = run_dir(sys.argv[2])
+        if failures:
+            print(f"{len(failures)} mismatches: {', '.join(failures)}")
+            return 1
+        print(f"all pod_model values of {n} hit/miss groups agree with statsmodels / scipy")
+        return 0
     if len(sys.argv) != 2:
-        raise SystemExit("usage: check_pod_model.py POD_MODEL_CHECK.json")
+        raise SystemExit("usage: check_pod_model.py POD_MODEL_CHECK.json | --run DIR")
     with open(sys.argv[1]) as fh:
         data = json.load(fh)
     print(data["provenance"])

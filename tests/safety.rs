@@ -436,7 +436,8 @@ fn r15_a_smaller_rerun_leaves_only_what_its_manifest_lists_and_foreign_files() {
     let o = run(&small, &out, &["--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let mut expected = vouched(&out);
-    assert_eq!(expected.len(), 3, "{expected:?}");
+    // detectability, summary, roc and pod_model (issue 12), and the manifest.
+    assert_eq!(expected.len(), 5, "{expected:?}");
     expected.extend(foreign.iter().map(|f| f.to_string()));
     assert_eq!(names(&out), expected);
     for f in foreign {

@@ -359,7 +359,8 @@ fn r13_runaway_studies_are_refused_before_any_work_by_validate_and_run() {
         ),
         (
             "speeds_kmh = [1e-6]".into(),
-            "speeds_kmh: the study needs about 5.28e12 time steps",
+            // 31 clean passes and the scan's 300 template passes (issue 12).
+            "speeds_kmh: the study needs about 5.63e13 time steps",
         ),
         (
             "[simulation]\ndt_s = 1e-9".into(),
@@ -419,7 +420,7 @@ fn r13_limits_are_explicit_and_can_be_raised_or_lowered() {
         driveby().arg("validate").arg(&path).output().unwrap()
     };
     // A slow speed over the default limit, accepted once the limits are raised.
-    let slow = "speeds_kmh = [0.001]\nbaseline_passes = 1\n";
+    let slow = "speeds_kmh = [0.001]\nbaseline_passes = 1\n[scan]\nenabled = false\n";
     assert_eq!(run(slow).status.code(), Some(1));
     let raised = format!(
         "{slow}[limits]\nmax_time_steps = 1e12\nmax_memory_gb = 1e4\nmax_noise_samples = 1e13\n"

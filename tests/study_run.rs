@@ -816,9 +816,9 @@ fn variability_with_every_factor_fixed_gives_the_plain_study() {
         2,
         64,
     );
-    // The plain engine's bounds (issue 12) have no counterpart in a variability study.
-    for r in &mut plain.scenarios {
-        r.bounds = None;
+    // A variability study has no scan (issue 12); its fixed configuration has the bounds.
+    for b in plain.scenarios.iter_mut().filter_map(|r| r.bounds.as_mut()) {
+        b.scan = None;
     }
     let fixed = format!(
         "{}\n[variability]\nname = \"fixed\"\nbaseline_passes = 3\nspeed_kmh = 120\n\

@@ -47,7 +47,16 @@ pub fn scenario_columns(t: Table, results: &StudyResults) -> Table {
         Column::OptF64(rows.iter().map(|b| opt(g(b))).collect())
     };
     let t = t
-        .with("deflection", f(&|b| b.deflection))
+        // d = ∞ (noise level 0, a damage that changes the signal) is NULL: no command
+        // writes a non-finite number.
+        .with(
+            "deflection",
+            Column::OptF64(
+                rows.iter()
+                    .map(|b| Some(b.deflection).filter(|d| d.is_finite()))
+                    .collect(),
+            ),
+        )
         .with("pod_matched_filter", f(&|b| b.pod_matched_filter))
         .with(
             "pod_neyman_pearson",
@@ -244,5 +253,21 @@ pub fn pod_model_table(study: &Study, results: &StudyResults) -> Table {
         .with("a90_95", f(|r| r.a90_95))
         .with("decision", f(|r| r.decision))
         .with("floor", f(|r| r.floor))
+        .with(
+            "censored_below",
+            Column::OptI64(
+                rows.iter()
+                    .map(|r| r.censored.map(|c| c.0 as i64))
+                    .collect(),
+            ),
+        )
+        .with(
+            "censored_above",
+            Column::OptI64(
+                rows.iter()
+                    .map(|r| r.censored.map(|c| c.1 as i64))
+                    .collect(),
+            ),
+        )
         .with("note", s(|r| r.note.as_str()))
 }

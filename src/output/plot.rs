@@ -7,6 +7,7 @@
 //! - maximum difference vs damage level, noise-free (Figure 7);
 //! - POD vs damage level per noise level with the 95 % Clopper–Pearson band;
 //! - a damage × noise detectability map (colour = POD);
+//! - the ROC and the MIL-HDBK-1823A POD fits of issue 12 (`plot/bounds.rs`);
 //! - with several variability configurations: those three per configuration (its name in the
 //!   title and the file name), and d90 per configuration at each noise level.
 //!
@@ -18,6 +19,8 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+
+mod bounds;
 
 use super::OutputError;
 use crate::detect::stats::CrossingStatus;
@@ -668,6 +671,7 @@ pub fn is_plot_name(name: &str) -> bool {
         || group(stem, "pod_vs_damage")
         || group(stem, "detectability_map")
         || stem == "d90_by_configuration"
+        || bounds::BASES.iter().any(|b| group(stem, b))
         || stem
             .strip_prefix("d90_by_configuration")
             .and_then(speed_loc)
@@ -888,6 +892,7 @@ pub fn write_plots(
         detectability_map_png(&p, g)?;
         written.push(p);
     }
+    written.extend(bounds::write(dir, study, results)?);
     if configs.len() > 1 {
         let max_level = study.damage_levels.iter().copied().fold(0.0, f64::max);
         for &(si, li) in &seen {

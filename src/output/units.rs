@@ -46,6 +46,8 @@ pub fn unit_of(name: &str) -> Option<&'static str> {
         | "d90_scan_lower_level"
         | "d90_scan_upper_level"
         | "observations"
+        | "censored_below"
+        | "censored_above"
         | "hits"
         | "intercept"
         | "slope"

@@ -3,8 +3,9 @@
 //! estimates are deliberately simple (and say `about`):
 //!
 //! - **time steps**: per clean pass, (approach + train + span + train) / v + free vibration,
-//!   over dt; summed over the clean passes of the grid (and, for a variability study, over
-//!   its (1 + `baseline_passes`) passes per realisation and null pair);
+//!   over dt; summed over the clean passes of the grid and the scan's template passes
+//!   (and, for a variability study, over its (1 + `baseline_passes`) passes per
+//!   realisation and null pair);
 //! - **memory**: 8 bytes per damage indicator (twice: the tallies and the realisation
 //!   rows, 120 bytes each when `[outputs] realisations` is on), the clean passes' records
 //!   (10 channels per step) and one difference map per pass (scales × steps), 8 bytes each;
@@ -77,12 +78,15 @@ fn steps_per_pass(study: &Study, speed_mps: f64) -> f64 {
 pub fn estimate(study: &Study) -> Estimate {
     let damaged = study.damage_levels.iter().filter(|&&a| a > 0.0).count() as f64;
     let per_speed = 1.0 + study.damage_locations.len() as f64 * damaged;
+    // The scan's template bank: one more pass per template and speed (kept only as the
+    // bank's rows, one record each).
+    let templates = study.scan.map_or(0.0, |b| (b.locations * b.levels) as f64);
     let mut time_steps = 0.0;
     let mut record_steps = 0.0;
     for &v in &study.speeds_mps {
         let n = steps_per_pass(study, v);
-        time_steps += per_speed * n;
-        record_steps += per_speed * n;
+        time_steps += (per_speed + templates) * n;
+        record_steps += (per_speed + templates) * n;
     }
     let scenarios = study.speeds_mps.len() as f64
         * study.damage_locations.len() as f64

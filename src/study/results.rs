@@ -221,6 +221,12 @@ pub struct PodModelRow {
     /// The decision threshold of a signal-response model and its censoring floor, m/s².
     pub decision: f64,
     pub floor: f64,
+    /// Responses at or below the floor and at or above saturation (signal response).
+    pub censored: Option<(usize, usize)>,
+    /// The fitted POD curve and its 95 % lower bound at 61 levels from 0 to the group's
+    /// largest damage level, (level, POD, lower bound; NaN where it does not exist), for the
+    /// plots: the chosen hit/miss fit only (empty otherwise).
+    pub curve: Vec<(f64, f64, f64)>,
     /// Why the fit or a critical size is missing ("" when none is).
     pub note: String,
 }

@@ -94,6 +94,8 @@ pub(super) fn pod_models(rows: &[ScenarioRow], samples: &[Sample]) -> Vec<PodMod
             a90_95: f64::NAN,
             decision: f64::NAN,
             floor: f64::NAN,
+            censored: None,
+            curve: Vec::new(),
             note: String::new(),
         };
         let cwt: Vec<(f64, &[f64], f64, f64)> = group
@@ -148,6 +150,9 @@ fn fit_detector(
                     Ok(f) => {
                         fill_hit_miss(&mut row, f);
                         row.chosen = f.link == choice.best.link && f.scale == choice.best.scale;
+                        if row.chosen {
+                            row.curve = curve(f, &sizes);
+                        }
                     }
                     Err(e) => row.note = e.to_string(),
                 }
@@ -189,6 +194,7 @@ fn fit_detector(
             row.sigma = f.sigma;
             row.covariance = f.covariance;
             row.log_likelihood = f.log_likelihood;
+            row.censored = Some((f.censored_below, f.censored_above));
             row.a50 = f.a50.unwrap_or(f64::NAN);
             row.a90 = f.a90.unwrap_or(f64::NAN);
             row.a90_95 = f.a90_95.unwrap_or(f64::NAN);
@@ -199,6 +205,18 @@ fn fit_detector(
         Err(e) => row.note = e.to_string(),
     }
     out.push(row);
+}
+
+/// The fitted POD and its 95 % lower bound at 61 levels from 0 to the largest size.
+fn curve(f: &HitMissFit, sizes: &[f64]) -> Vec<(f64, f64, f64)> {
+    let top = sizes.iter().copied().fold(0.0, f64::max);
+    (0..=60)
+        .map(|i| {
+            let a = top * i as f64 / 60.0;
+            let low = f.pod_lower_bound(a).unwrap_or(f64::NAN);
+            (a, f.pod(a), low)
+        })
+        .collect()
 }
 
 fn fill_hit_miss(row: &mut PodModelRow, f: &HitMissFit) {
