@@ -86,11 +86,15 @@ pub struct HitMissFit {
     gamma: [f64; 2],
 }
 
-/// Outcomes with the sizes standardised: z = (g(a) − centre)/spread.
+/// Outcomes with the sizes standardised: z = (g(a) − centre)/spread, identical outcomes
+/// (the same z and hit) merged into one with their count as its weight — the likelihood
+/// is the same sum, and a Monte Carlo study's thousands of realisations per damage level
+/// cost one term each (`study::run::handbook`).
 #[derive(Debug, Clone, PartialEq)]
 struct BinaryData {
     z: Vec<f64>,
     hit: Vec<bool>,
+    weight: Vec<f64>,
     centre: f64,
     spread: f64,
     link: Link,
@@ -100,8 +104,9 @@ impl BinaryData {
     /// (ℓ, ∇ℓ, ∇²ℓ) of the two-parameter model η = γ₀ + γ₁z at (γ₀, γ₁).
     fn full(&self, g0: f64, g1: f64) -> (f64, [f64; 2], [[f64; 2]; 2]) {
         let (mut l, mut grad, mut hess) = (0.0, [0.0; 2], [[0.0; 2]; 2]);
-        for (&z, &y) in self.z.iter().zip(&self.hit) {
+        for ((&z, &y), &w) in self.z.iter().zip(&self.hit).zip(&self.weight) {
             let (li, d1, d2) = self.link.terms(g0 + g1 * z, y);
+            let (li, d1, d2) = (w * li, w * d1, w * d2);
             l += li;
             grad[0] += d1;
             grad[1] += d1 * z;
@@ -118,9 +123,10 @@ impl BinaryData {
     fn profile(&self, z0: f64, offset: f64, start: f64) -> Result<(f64, f64), PodModelError> {
         let eval = |b: f64| {
             let (mut l, mut g, mut h) = (0.0, 0.0, 0.0);
-            for (&z, &y) in self.z.iter().zip(&self.hit) {
+            for ((&z, &y), &w) in self.z.iter().zip(&self.hit).zip(&self.weight) {
                 let d = z - z0;
                 let (li, d1, d2) = self.link.terms(offset + b * d, y);
+                let (li, d1, d2) = (w * li, w * d1, w * d2);
                 l += li;
                 g += d1 * d;
                 h += d2 * d * d;
@@ -252,9 +258,23 @@ pub fn fit_hit_miss(
     // Standardise: z = (x − mean)/sd (population sd), for the conditioning of H.
     let centre = x.iter().sum::<f64>() / n as f64;
     let spread = (x.iter().map(|v| (v - centre) * (v - centre)).sum::<f64>() / n as f64).sqrt();
+    // Merge identical outcomes, in order of first appearance.
+    let mut merged: Vec<(u64, bool, f64)> = Vec::new();
+    let mut index: std::collections::HashMap<(u64, bool), usize> = std::collections::HashMap::new();
+    for (&v, &h) in x.iter().zip(hits) {
+        let z = (v - centre) / spread;
+        match index.entry((z.to_bits(), h)) {
+            std::collections::hash_map::Entry::Occupied(e) => merged[*e.get()].2 += 1.0,
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(merged.len());
+                merged.push((z.to_bits(), h, 1.0));
+            }
+        }
+    }
     let data = BinaryData {
-        z: x.iter().map(|v| (v - centre) / spread).collect(),
-        hit: hits.to_vec(),
+        z: merged.iter().map(|m| f64::from_bits(m.0)).collect(),
+        hit: merged.iter().map(|m| m.1).collect(),
+        weight: merged.iter().map(|m| m.2).collect(),
         centre,
         spread,
         link,
@@ -353,7 +373,7 @@ fn a90_95_hit_miss(fit: &HitMissFit, q: f64, mean_hit: f64) -> Result<f64, PodMo
     let data = &fit.data;
     let c = z_confidence().powi(2);
     // ℓ of the intercept-only model (F(β₀) = ȳ whatever the link): the profile's limit.
-    let n = data.z.len() as f64;
+    let n = data.weight.iter().sum::<f64>();
     let l0 = n * (mean_hit * mean_hit.ln() + (1.0 - mean_hit) * (1.0 - mean_hit).ln());
     let statistic = 2.0 * (fit.log_likelihood - l0);
     if statistic <= c {
@@ -399,8 +419,8 @@ fn a90_95_hit_miss(fit: &HitMissFit, q: f64, mean_hit: f64) -> Result<f64, PodMo
 /// (Σ wᵢ z̃ᵢz̃ᵢᵀ)⁻¹ at γ: the inverse expected information on the standardised scale.
 fn information_inverse(data: &BinaryData, g: [f64; 2]) -> [[f64; 2]; 2] {
     let mut info = [[0.0; 2]; 2];
-    for &z in &data.z {
-        let w = data.link.fisher_weight(g[0] + g[1] * z);
+    for (&z, &count) in data.z.iter().zip(&data.weight) {
+        let w = count * data.link.fisher_weight(g[0] + g[1] * z);
         info[0][0] += w;
         info[0][1] += w * z;
         info[1][1] += w * z * z;
