@@ -108,7 +108,7 @@ pub(super) fn bank_zones(study: &Study, bank: &ScanBank) -> Vec<Vec<usize>> {
 /// The bank's levels `max_level·k/levels`, k = 1 … `levels`.
 pub(super) fn bank_levels(bank: &ScanBank) -> Vec<f64> {
     (1..=bank.levels)
-        .map(|k| bank.max_level * k as f64 / bank.levels as f64)
+        .map(|k| bank.max_level * (k as f64 / bank.levels as f64))
         .collect()
 }
 
@@ -354,7 +354,7 @@ mod tests {
         );
         let l = bank_levels(&b);
         assert_eq!(l.len(), 3);
-        assert!((l[0] - 0.2 / 3.0).abs() < 1e-15 && l[2] == 0.2);
+        assert!((l[0] - 0.2 / 3.0).abs() < 1e-15 && l[2] == 0.2, "{l:?}");
         let t = templates(&s, &b);
         assert_eq!(t.len(), 12);
         // Zone 25-26 is centred 24 elements + one element length from the left support.

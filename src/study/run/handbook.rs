@@ -15,6 +15,8 @@
 //! ε = 0 is left out (every damaged pass is detected, the outcomes separate and no MLE
 //! exists). A fit that fails is still a row, its parameters NaN and `note` saying why.
 
+use rayon::prelude::*;
+
 use crate::detect::pod_model::{
     Censoring, HitMissFit, SizeScale, fit_hit_miss_best, fit_signal_response,
 };
@@ -49,8 +51,20 @@ pub(super) fn pod_models(rows: &[ScenarioRow], samples: &[Sample]) -> Vec<PodMod
         .collect();
     keys.sort_unstable();
     keys.dedup();
+    keys.par_iter()
+        .map(|&key| group_models(rows, samples, key))
+        .collect::<Vec<_>>()
+        .concat()
+}
+
+/// The models of one (configuration, noise level, speed, location) group.
+fn group_models(
+    rows: &[ScenarioRow],
+    samples: &[Sample],
+    key: (usize, usize, usize, usize),
+) -> Vec<PodModelRow> {
     let mut out = Vec::new();
-    for key in keys {
+    {
         let group: Vec<&Sample> = samples
             .iter()
             .filter(|s| {
@@ -65,7 +79,7 @@ pub(super) fn pod_models(rows: &[ScenarioRow], samples: &[Sample]) -> Vec<PodMod
             })
             .collect();
         let Some(first) = group.first().map(|s| &rows[s.row]) else {
-            continue;
+            return out;
         };
         let template = PodModelRow {
             configuration: first.configuration,

@@ -12,6 +12,8 @@
 //! ([`crossing_on_damage_grid`]: interpolated between two damaged levels, or censored below
 //! or above the grid; never bracketed by the healthy control).
 
+use rayon::prelude::*;
+
 use super::bank::SpeedBank;
 use super::bounds::scenario_bounds;
 use super::handbook;
@@ -180,7 +182,23 @@ pub(super) fn scenario_rows(
     let mut realisations = Vec::new();
     let mut curves = Curves::default();
     let mut samples = Vec::with_capacity(scenarios.len());
-    for sc in scenarios {
+    // The bounds of every scenario, in parallel (each a pure function of the clean passes).
+    let all_bounds: Vec<(f64, f64, Option<f64>)> = scenarios
+        .par_iter()
+        .map(|sc| {
+            let setup = &setups[sc.speed_index];
+            let case = &setup.cases[setup.case_of[sc.location_index][sc.damage_index]];
+            scenario_bounds(
+                setup,
+                passes,
+                case,
+                sc.noise_level,
+                study.false_alarm_rate,
+                study.baseline_passes,
+            )
+        })
+        .collect();
+    for (sc, &(deflection, pod_mf, pod_np)) in scenarios.iter().zip(&all_bounds) {
         let setup = &setups[sc.speed_index];
         let c = setup.case_of[sc.location_index][sc.damage_index];
         let case = &setup.cases[c];
@@ -206,7 +224,6 @@ pub(super) fn scenario_rows(
                 scale: if_located(study.scales[case.peak.scale_index]),
             },
         );
-        let eps = sc.noise_level;
         let null = &outcome.null_di[sc.noise_index];
         let bank = banks.get(sc.speed_index);
         let scan_null = outcome.scan.as_ref();
@@ -222,14 +239,6 @@ pub(super) fn scenario_rows(
                 tol,
             )
         });
-        let (deflection, pod_mf, pod_np) = scenario_bounds(
-            setup,
-            passes,
-            case,
-            eps,
-            study.false_alarm_rate,
-            study.baseline_passes,
-        );
         let cwt_roc = roc(null, &cell.di);
         row.bounds = Some(ScenarioBounds {
             deflection,
