@@ -115,6 +115,9 @@ fn plot_redraws_the_run_figures_bit_for_bit_and_as_vectors() {
             "difference_map_120kmh_el22-23_damage10pct_noise2pct.png",
             "max_difference_vs_damage.png",
             "pod_vs_damage_120kmh_el22-23.png",
+            // The detection limits' ROC (issue 12; the study's hit/miss fits are all alike,
+            // so no `pod_model_*` curve).
+            "roc_120kmh_el22-23.png",
         ]
     );
     // PNG at the default 150 dpi: a 720 × 500 CSS-pixel line figure is 1125 × 781 pixels.
@@ -265,7 +268,8 @@ fn figures_of_absurd_tables_are_drawn_without_hanging_or_panicking() {
     assert!(status.success(), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     let drawn = files(&dir.path().join("absurd"), "png");
-    assert_eq!(drawn.len(), 5, "{drawn:?}");
+    // Four figures of the paper's kinds, a noisy map and the ROC.
+    assert_eq!(drawn.len(), 6, "{drawn:?}");
     // The noise level is in the file name as an ASCII number.
     assert!(
         drawn.iter().any(|n| n.contains("noise1e308pct")),

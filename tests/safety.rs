@@ -42,6 +42,10 @@ reference = "std"
 scales = {{ start = 10, end = 50, step = 5 }}
 backend = "cpu"
 
+[scan]
+locations = 3
+levels = 2
+
 [outputs]
 {outputs}
 "#
@@ -429,7 +433,8 @@ fn r15_a_smaller_rerun_leaves_only_what_its_manifest_lists_and_foreign_files() {
     let o = run(&small, &out, &["--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let mut expected = vouched(&out);
-    assert_eq!(expected.len(), 3, "{expected:?}");
+    // detectability, summary, roc and pod_model (issue 12), and the manifest.
+    assert_eq!(expected.len(), 5, "{expected:?}");
     expected.extend(foreign.iter().map(|f| f.to_string()));
     assert_eq!(names(&out), expected);
     for f in foreign {

@@ -45,6 +45,10 @@ scales = [10, 20, 30, 40, 50]
 backend = "cpu"
 {extra}
 
+[scan]
+locations = 3
+levels = 2
+
 [outputs]
 realisations = true
 signals = false
@@ -59,6 +63,7 @@ plots = false
 fn variability_text() -> String {
     study_text("")
         .replace("speeds_kmh = [100, 120]\n", "")
+        .replace("[scan]\nlocations = 3\nlevels = 2\n", "")
         .replace("realisations = 150", "realisations = 2")
         .replace("null_pairs = 70", "null_pairs = 20")
         + "\n[variability]\nbaseline_passes = 2\nfactorial = true\n\
@@ -607,8 +612,8 @@ impl ChunkStore for Recording {
 #[test]
 fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
     let cases = [
-        ("crn", study_text(""), 4),
-        ("direct", study_text("method = \"direct\""), 4),
+        ("crn", study_text(""), 4 + 12),
+        ("direct", study_text("method = \"direct\""), 4 + 12),
         ("variability", variability_text(), 0),
     ];
     for (name, text, shard_passes) in cases {
@@ -650,9 +655,10 @@ fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
             assert_eq!(keys, mine, "{name}: shard {shard} computed other chunks");
             if shard_passes > 0 {
                 // Both speeds' indicator chunks are among every shard's (10 a speed): each
-                // simulates all 2 passes of each speed, the unsharded run's 4.
+                // simulates all 2 passes of each speed, the unsharded run's 4, and the scan's
+                // 3 × 2 templates of each speed.
                 assert_eq!(r.passes_simulated, shard_passes, "{name}");
-                assert_eq!(full.0.passes_simulated, 4, "{name}");
+                assert_eq!(full.0.passes_simulated, 4 + 12, "{name}");
             }
             got.extend(saved);
         }
@@ -662,7 +668,9 @@ fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
     }
 }
 
-/// A shard whose chunks are a speed's null chunks only simulates that speed's healthy pass.
+/// A shard whose chunks are a speed's null chunks only simulates that speed's healthy pass
+/// (and the scan's template bank of that speed, 3 × 2 templates, which the null pairs' scan
+/// statistic correlates against).
 #[test]
 fn null_chunks_alone_read_the_healthy_pass_alone() {
     let study = from_toml_str(&study_text(""), Path::new("study.toml")).unwrap();
@@ -678,6 +686,6 @@ fn null_chunks_alone_read_the_healthy_pass_alone() {
         saved: Default::default(),
     };
     let r = run_chunks(&study, &cpu, &RunOptions::default(), &NoProgress, &store).unwrap();
-    assert_eq!(r.passes_simulated, 1);
+    assert_eq!(r.passes_simulated, 1 + 6);
     assert_eq!(store.saved.into_inner().unwrap().len(), 2);
 }

@@ -27,8 +27,11 @@ pub const LOCK_FILE: &str = ".driveby-lock";
 pub const PARTIAL_PREFIX: &str = ".driveby-partial-";
 
 /// The tables `driveby run` writes (`output::results`).
-const RUN_TABLES: [&str; 6] = [
+const RUN_TABLES: [&str; 9] = [
     "detectability.parquet",
+    "roc.parquet",
+    "pod_model.parquet",
+    "pod_model_curves.parquet",
     "summary.parquet",
     "realisations.parquet",
     "passes.parquet",

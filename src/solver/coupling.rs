@@ -92,11 +92,21 @@ pub const SUPPORT_CUTOFF: f64 = 1.0 / (1u64 << 60) as f64;
 
 impl InverseColumns {
     /// Solves `B·x = e_j` for every `j` in `dofs` (duplicates ignored) and cuts each column
-    /// to its support (type docs).
+    /// to its support at [`SUPPORT_CUTOFF`] (type docs).
     ///
     /// # Panics
     /// If `b` is not factored or a DOF is out of range.
     pub fn new(b: &BandedSym, dofs: &[usize]) -> Self {
+        Self::with_cutoff(b, dofs, SUPPORT_CUTOFF)
+    }
+
+    /// As [`InverseColumns::new`], cut at `cutoff` × each column's peak; `0` keeps every
+    /// non-zero entry (the exact columns, for the static state, solved once per pass, whose
+    /// residual is checked row by row against round-off).
+    ///
+    /// # Panics
+    /// If `b` is not factored or a DOF is out of range.
+    pub fn with_cutoff(b: &BandedSym, dofs: &[usize], cutoff: f64) -> Self {
         let n = b.n();
         let mut slot = vec![NO_SLOT; n];
         let mut order = Vec::new();
@@ -112,7 +122,7 @@ impl InverseColumns {
             .take(order.len())
             .map(|col| {
                 let peak = col.iter().fold(0.0f64, |m, g| m.max(g.abs()));
-                let cut = peak * SUPPORT_CUTOFF;
+                let cut = peak * cutoff;
                 let lo = col.iter().position(|g| g.abs() > cut).unwrap_or(0);
                 let hi = col
                     .iter()

@@ -255,7 +255,8 @@ impl<T: Lanes> Coupled<T> {
             .iter()
             .flat_map(|c| c.dofs.into_iter().flatten())
             .collect();
-        let static_cols = InverseColumns::new(&kfac, &static_dofs);
+        // Exact columns: the static state is solved once, to round-off in every row.
+        let static_cols = InverseColumns::with_cutoff(&kfac, &static_dofs, 0.0);
         let mut u0: Vec<T> = match &self_weight {
             Some(w) => w.iter().map(|&f| T::splat(f)).collect(),
             None => vec![T::default(); n],

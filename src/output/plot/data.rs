@@ -289,6 +289,8 @@ impl<'a> FigureData<'a> {
                 noise_free_scale: fs[i],
                 loc_hit_rate: hit[i],
                 loc_error_mean_m: err[i],
+                // The detection-limit columns (issue 12) are not drawn from here.
+                bounds: None,
             });
             self.scenario_kmh.push(kmh[i]);
         }
@@ -348,6 +350,9 @@ impl<'a> FigureData<'a> {
                 threshold: threshold[i],
                 d90: d90[i],
                 d90_95: d90_95[i],
+                d90_matched_filter: None,
+                d90_neyman_pearson: None,
+                d90_scan: None,
             });
             self.summary_kmh.push(kmh[i]);
         }

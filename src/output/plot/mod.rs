@@ -13,7 +13,10 @@
 //! - `detectability_map_*` ([`pod`]): damage × noise, colour = POD, with the POD = 0.9
 //!   contour;
 //! - `d90_by_configuration_*` ([`d90`], variability studies): d90 per configuration at each
-//!   noise level.
+//!   noise level;
+//! - `roc_*` and `pod_model_*` ([`bounds`], the detection limits): the ROC of the paper's
+//!   rule, the scan and the matched-filter bound; the MIL-HDBK-1823A hit/miss fit with its
+//!   95 % lower bound over the Monte Carlo POD.
 //!
 //! **Adding a figure.** Write a module with a [`FigureKind`] — the tables it reads, the
 //! function that lays out its figures from a [`FigureData`] (each a file stem, a size and a
@@ -29,6 +32,7 @@
 //! in `assets/`. A figure is written to a temporary file beside its destination and renamed
 //! into place.
 
+pub mod bounds;
 pub mod chart;
 pub mod d90;
 pub mod damage;
@@ -72,7 +76,15 @@ pub struct FigureKind {
 }
 
 /// Every kind of figure, in the order they are written.
-pub const FIGURES: &[FigureKind] = &[maps::KIND, damage::KIND, pod::CURVES, pod::MAP, d90::KIND];
+pub const FIGURES: &[FigureKind] = &[
+    maps::KIND,
+    damage::KIND,
+    pod::CURVES,
+    pod::MAP,
+    d90::KIND,
+    bounds::ROC,
+    bounds::POD_MODEL,
+];
 
 /// The tables every figure of [`FIGURES`] reads, each once.
 pub fn figure_tables() -> Vec<&'static str> {

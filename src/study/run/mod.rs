@@ -27,9 +27,12 @@
 //! saved before the next begins, so a run stopped after k chunks redoes only the rest and
 //! gives the same bits (`output::journal` keeps the chunks in the results folder).
 
+mod bank;
+mod bounds;
 mod chunks;
 mod ensemble;
 mod finite;
+mod handbook;
 mod maps;
 mod monte_carlo;
 mod passes;
@@ -117,6 +120,8 @@ pub enum RunError {
         x_m: f64,
         needed_m: f64,
     },
+    #[error("the scan's template bank at {speed_kmh:.2} km/h: {message}")]
+    Scan { speed_kmh: f64, message: String },
     /// A threshold or indicator overflowed (`finite`).
     #[error(
         "{what} is not finite ({value}): it overflows f64 (is a noise level or a signal far \
@@ -308,6 +313,8 @@ fn run_with(
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings: Vec::new(),
+        roc: Vec::new(),
+        pod_models: Vec::new(),
     })
 }
 
@@ -347,14 +354,25 @@ pub(super) fn run_plain(
             .collect::<Result<Vec<_>, _>>()
     })?;
 
+    let banks = match &study.scan {
+        Some(bank) => e.template_banks(bank, &setups, &passes)?,
+        None => Vec::new(),
+    };
+
     let before = e.clock.total();
     let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
     progress.begin("monte carlo", total);
     let mut outcomes = Vec::with_capacity(setups.len());
-    for setup in &setups {
-        let tau = e.thresholds(setup, &passes)?;
-        let cells = e.indicators(setup, &passes)?;
-        let outcome = SpeedOutcome { tau, cells };
+    for (si, setup) in setups.iter().enumerate() {
+        let bank = banks.get(si);
+        let null = e.thresholds(setup, &passes, bank)?;
+        let cells = e.indicators(setup, &passes, bank)?;
+        let outcome = SpeedOutcome {
+            tau: null.tau,
+            null_di: null.null_di,
+            scan: null.scan,
+            cells,
+        };
         finite::check(study, setup, &outcome)?;
         outcomes.push(outcome);
     }
@@ -370,11 +388,11 @@ pub(super) fn run_plain(
         ),
     );
 
-    let (rows, realisations, summary) = e.clock.time(Phase::Statistics, || {
-        let (rows, realisations) =
-            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes);
+    let (rows, realisations, summary, curves) = e.clock.time(Phase::Statistics, || {
+        let (rows, realisations, curves) =
+            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes, &banks);
         let summary = tabulate::summarise(study, &rows);
-        (rows, realisations, summary)
+        (rows, realisations, summary, curves)
     });
     let maps = e
         .clock
@@ -394,10 +412,12 @@ pub(super) fn run_plain(
         realisations,
         signals,
         maps,
-        passes_simulated: passes.len(),
+        passes_simulated: passes.len() + banks.iter().map(|b| b.templates.len()).sum::<usize>(),
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings,
+        roc: curves.roc,
+        pod_models: curves.pod_models,
     })
 }
 
@@ -452,15 +472,25 @@ impl Engine<'_> {
         let total = (speeds * (study.null_pairs + study.realisations)) as u64;
         self.progress.begin("monte carlo", total);
         let before = self.clock.total();
+        let mut templates = 0;
         for si in (0..speeds).filter(|&s| nulls[s] || cells[s]) {
             let setup = self
                 .clock
                 .time(Phase::Cwt, || self.prepare_speed(si, specs, &passes))?;
+            // The scan's template bank of this speed, when the study scans (its passes are
+            // simulated by every shard that needs the speed).
+            let bank = match &study.scan {
+                Some(b) => self
+                    .template_banks(b, std::slice::from_ref(&setup), &passes)?
+                    .pop(),
+                None => None,
+            };
+            templates += bank.as_ref().map_or(0, |b| b.templates.len());
             if nulls[si] {
-                self.thresholds(&setup, &passes)?;
+                self.thresholds(&setup, &passes, bank.as_ref())?;
             }
             if cells[si] {
-                self.indicators(&setup, &passes)?;
+                self.indicators(&setup, &passes, bank.as_ref())?;
             }
         }
         self.progress.end(
@@ -478,10 +508,12 @@ impl Engine<'_> {
             realisations: Vec::new(),
             signals: Vec::new(),
             maps: Vec::new(),
-            passes_simulated: passes.len(),
+            passes_simulated: passes.len() + templates,
             resumed_chunks: self.resumed,
             timings: self.clock.timings(),
             warnings: Vec::new(),
+            roc: Vec::new(),
+            pod_models: Vec::new(),
         })
     }
 }

@@ -1,0 +1,439 @@
+//! The figures of the detection limits (issue 12), per (configuration, speed, location)
+//! group, drawn from their own tables:
+//!
+//! - `roc_*` (`roc.parquet`): the ROC at one damage level (the group's middle damaged level)
+//!   for every noise level > 0 — the paper's rule (solid), the scan (dashed) and the
+//!   matched-filter bound (dotted), one colour per noise level, the area under each curve in
+//!   the legend, the chance line and the study's false-alarm rate;
+//! - `pod_model_*` (`pod_model_curves.parquet`): per noise level > 0, the Monte Carlo POD of
+//!   the paper's rule (markers, `detectability.parquet`), the chosen MIL-HDBK-1823A hit/miss
+//!   fit (solid) and its 95 % lower bound (dashed), a90/95 in the legend.
+
+use plotters::prelude::*;
+
+use super::chart::{Axis, legend, line_chart};
+use super::data::{FigureData, Group};
+use super::names::{group_stem, is_group_stem};
+use super::style::{self, LINE_FIGURE, axis_range, s};
+use super::{Canvas, Figure, FigureKind};
+use crate::detect::stats::POD_TARGET;
+use crate::output::table::{Column, Table};
+
+pub const ROC: FigureKind = FigureKind {
+    tables: &["detectability", "summary", "roc"],
+    figures: roc_figures,
+    is_stem: |stem| is_group_stem(stem, "roc"),
+};
+
+pub const POD_MODEL: FigureKind = FigureKind {
+    tables: &["detectability", "summary", "pod_model_curves"],
+    figures: pod_model_figures,
+    is_stem: |stem| is_group_stem(stem, "pod_model"),
+};
+
+/// Column access on one of this module's tables, naming the table in every error.
+struct View<'a> {
+    name: &'static str,
+    t: &'a Table,
+}
+
+impl<'a> View<'a> {
+    fn f64s(&self, col: &str) -> Result<Vec<f64>, String> {
+        match self.t.column(col) {
+            Some(Column::F64(v)) => Ok(v.clone()),
+            Some(Column::OptF64(v)) => Ok(v.iter().map(|x| x.unwrap_or(f64::NAN)).collect()),
+            Some(_) => Err(format!(
+                "{}.parquet: column {col} is not a float column",
+                self.name
+            )),
+            None => Err(format!("{}.parquet has no column {col}", self.name)),
+        }
+    }
+
+    fn ints(&self, col: &str) -> Result<Vec<i64>, String> {
+        match self.t.column(col) {
+            Some(Column::I64(v)) => Ok(v.clone()),
+            Some(Column::OptI64(v)) => Ok(v.iter().map(|x| x.unwrap_or(-1)).collect()),
+            Some(_) => Err(format!(
+                "{}.parquet: column {col} is not an integer column",
+                self.name
+            )),
+            None => Err(format!("{}.parquet has no column {col}", self.name)),
+        }
+    }
+
+    fn strs(&self, col: &str) -> Result<Vec<String>, String> {
+        match self.t.column(col) {
+            Some(Column::Str(v)) => Ok(v.clone()),
+            Some(_) => Err(format!(
+                "{}.parquet: column {col} is not a string column",
+                self.name
+            )),
+            None => Err(format!("{}.parquet has no column {col}", self.name)),
+        }
+    }
+}
+
+/// One point of a ROC curve (`roc.parquet`).
+struct RocPoint {
+    scenario: usize,
+    detector: String,
+    false_alarm_rate: f64,
+    pod: f64,
+    auc: f64,
+}
+
+fn roc_points(t: &Table) -> Result<Vec<RocPoint>, String> {
+    let v = View { name: "roc", t };
+    let (scenario, detector) = (v.ints("scenario")?, v.strs("detector")?);
+    let (far, pod, auc) = (v.f64s("false_alarm_rate")?, v.f64s("pod")?, v.f64s("auc")?);
+    Ok((0..t.rows())
+        .map(|i| RocPoint {
+            scenario: scenario[i] as usize,
+            detector: detector[i].clone(),
+            false_alarm_rate: far[i],
+            pod: pod[i],
+            auc: auc[i],
+        })
+        .collect())
+}
+
+/// The group's middle damaged level (the one the ROC figure shows).
+fn chosen_level(g: &Group) -> Option<f64> {
+    let damaged: Vec<f64> = g.levels().into_iter().filter(|&l| l > 0.0).collect();
+    damaged.get(damaged.len() / 2).copied()
+}
+
+fn roc_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
+    let Some(table) = data.tables.get("roc").filter(|t| t.rows() > 0) else {
+        return Vec::new();
+    };
+    data.groups()
+        .into_iter()
+        .filter_map(|g| {
+            let level = chosen_level(&g)?;
+            Some(Figure {
+                stem: group_stem("roc", g.configuration_name(data), g.kmh, g.elements),
+                size: LINE_FIGURE,
+                draw: Box::new(move |root| draw_roc(root, data, table, &g, level)),
+            })
+        })
+        .collect()
+}
+
+/// The legend's name of a detector, with its line style (the legend draws every key solid).
+fn detector_name(detector: &str) -> &'static str {
+    match detector {
+        "cwt" => "paper's rule (solid)",
+        "scan" => "scan (dashed)",
+        _ => "matched filter, bound (dotted)",
+    }
+}
+
+fn draw_roc(
+    root: &Canvas,
+    data: &FigureData,
+    table: &Table,
+    g: &Group,
+    level: f64,
+) -> Result<(), String> {
+    let points = roc_points(table)?;
+    let title = format!("ROC at damage {} % ({})", style::pct(level), g.label);
+    let mut chart = line_chart(
+        root,
+        &title,
+        &Axis {
+            lo: 0.0,
+            hi: 1.0,
+            desc: "false-alarm rate",
+            labels: 11,
+        },
+        &Axis {
+            lo: 0.0,
+            hi: 1.02,
+            desc: "POD",
+            labels: 11,
+        },
+    )?;
+    let grey = BLACK.mix(0.35).stroke_width(1);
+    chart
+        .draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], grey))
+        .map_err(s)?;
+    let alpha = data.false_alarm_rate;
+    if alpha.is_finite() {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(alpha, 0.0), (alpha, 1.02)],
+                6,
+                4,
+                grey,
+            ))
+            .map_err(s)?;
+    }
+    let rows: Vec<_> = g
+        .rows
+        .iter()
+        .filter(|r| r.damage_level.to_bits() == level.to_bits() && r.noise_level > 0.0)
+        .collect();
+    for (k, r) in rows.iter().enumerate() {
+        let c = style::series_colour(k);
+        for detector in ["cwt", "scan", "matched_filter"] {
+            let pts: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.scenario == r.scenario && p.detector == detector)
+                .map(|p| (p.false_alarm_rate, p.pod))
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let auc = points
+                .iter()
+                .find(|p| p.scenario == r.scenario && p.detector == detector)
+                .map_or(f64::NAN, |p| p.auc);
+            let style = c.stroke_width(2);
+            let series = match detector {
+                "cwt" => chart.draw_series(LineSeries::new(pts, style)),
+                "scan" => chart.draw_series(DashedLineSeries::new(pts, 10, 6, style)),
+                _ => chart.draw_series(DashedLineSeries::new(pts, 3, 4, style)),
+            }
+            .map_err(s)?;
+            series
+                .label(format!(
+                    "noise {} %, {}, AUC {}",
+                    style::pct(r.noise_level),
+                    detector_name(detector),
+                    style::number(auc, 3)
+                ))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], c.stroke_width(2)));
+        }
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}
+
+/// One fitted curve of `pod_model_curves.parquet`: its group keys, legend data and points.
+struct Curve {
+    variability: String,
+    speed_index: usize,
+    location_index: usize,
+    noise_index: usize,
+    noise_level: f64,
+    label: String,
+    points: Vec<(f64, f64, f64)>,
+}
+
+fn curves(t: &Table) -> Result<Vec<Curve>, String> {
+    let v = View {
+        name: "pod_model_curves",
+        t,
+    };
+    let (var, si, li, ni) = (
+        v.strs("variability")?,
+        v.ints("speed_index")?,
+        v.ints("location_index")?,
+        v.ints("noise_index")?,
+    );
+    let (noise, link, scale) = (
+        v.f64s("noise_level")?,
+        v.strs("link")?,
+        v.strs("size_scale")?,
+    );
+    let (a9095, level, pod, lower) = (
+        v.f64s("a90_95")?,
+        v.f64s("damage_level")?,
+        v.f64s("pod")?,
+        v.f64s("pod_lower95")?,
+    );
+    let mut out: Vec<Curve> = Vec::new();
+    for i in 0..t.rows() {
+        let key = (
+            var[i].as_str(),
+            si[i] as usize,
+            li[i] as usize,
+            ni[i] as usize,
+        );
+        let same = out.last().is_some_and(|c| {
+            (
+                c.variability.as_str(),
+                c.speed_index,
+                c.location_index,
+                c.noise_index,
+            ) == key
+        });
+        if !same {
+            let a = if a9095[i].is_finite() {
+                format!("a90/95 = {} %", style::number(100.0 * a9095[i], 3))
+            } else {
+                "no a90/95".to_string()
+            };
+            out.push(Curve {
+                variability: var[i].clone(),
+                speed_index: key.1,
+                location_index: key.2,
+                noise_index: key.3,
+                noise_level: noise[i],
+                label: format!("{} on {} level, {a}", link[i], scale[i]),
+                points: Vec::new(),
+            });
+        }
+        let c = out.last_mut().expect("pushed above");
+        c.points.push((level[i], pod[i], lower[i]));
+    }
+    Ok(out)
+}
+
+fn pod_model_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
+    let Some(table) = data.tables.get("pod_model_curves").filter(|t| t.rows() > 0) else {
+        return Vec::new();
+    };
+    data.groups()
+        .into_iter()
+        .map(|g| Figure {
+            stem: group_stem("pod_model", g.configuration_name(data), g.kmh, g.elements),
+            size: LINE_FIGURE,
+            draw: Box::new(move |root| draw_pod_model(root, data, table, &g)),
+        })
+        .collect()
+}
+
+fn draw_pod_model(
+    root: &Canvas,
+    data: &FigureData,
+    table: &Table,
+    g: &Group,
+) -> Result<(), String> {
+    let name = data
+        .configurations
+        .get(g.configuration)
+        .map_or("", String::as_str);
+    let fits: Vec<Curve> = curves(table)?
+        .into_iter()
+        .filter(|c| {
+            c.variability == name
+                && c.speed_index == g.speed_index
+                && c.location_index == g.location_index
+        })
+        .collect();
+    let top = g
+        .levels()
+        .last()
+        .copied()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(1.0);
+    let title = format!("POD, MIL-HDBK-1823A hit/miss fits ({})", g.label);
+    let mut chart = line_chart(
+        root,
+        &title,
+        &Axis {
+            lo: 0.0,
+            hi: 100.0 * top,
+            desc: "damage (loss of section depth), %",
+            labels: 10,
+        },
+        &Axis {
+            lo: 0.0,
+            hi: 1.02,
+            desc: "POD",
+            labels: 11,
+        },
+    )?;
+    let (x0, x1) = axis_range(0.0, 100.0 * top);
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(x0, POD_TARGET), (x1, POD_TARGET)],
+            6,
+            4,
+            BLACK.mix(0.6).stroke_width(1),
+        ))
+        .map_err(s)?;
+    for (k, f) in fits.iter().enumerate() {
+        let c = style::series_colour(k);
+        let mc: Vec<(f64, f64)> = g
+            .rows
+            .iter()
+            .filter(|r| r.noise_index == f.noise_index && r.damage_level > 0.0)
+            .map(|r| (100.0 * r.damage_level, r.pod))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        chart
+            .draw_series(mc.iter().map(|&p| Circle::new(p, 5, c.filled())))
+            .map_err(s)?;
+        let fit: Vec<(f64, f64)> = f
+            .points
+            .iter()
+            .map(|&(a, p, _)| (100.0 * a, p))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        chart
+            .draw_series(LineSeries::new(fit, c.stroke_width(2)))
+            .map_err(s)?
+            .label(format!(
+                "noise {} %: {}",
+                style::pct(f.noise_level),
+                f.label
+            ))
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new([(0, 0), (24, 0)], c.stroke_width(2))
+                    + Circle::new((12, 0), 5, c.filled())
+            });
+        let lower: Vec<(f64, f64)> = f
+            .points
+            .iter()
+            .map(|&(a, _, l)| (100.0 * a, l))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        chart
+            .draw_series(DashedLineSeries::new(lower, 8, 5, c.stroke_width(1)))
+            .map_err(s)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stems_of_these_figures_carry_their_group() {
+        assert!((ROC.is_stem)("roc_120kmh_el22-23"));
+        assert!((POD_MODEL.is_stem)("pod_model_120kmh_el22-23"));
+        assert!(!(ROC.is_stem)("pod_model_120kmh_el22-23"));
+        assert!(!(POD_MODEL.is_stem)("pod_vs_damage_120kmh_el22-23"));
+    }
+
+    /// Consecutive rows of one (configuration, speed, location, noise) make one curve, with
+    /// its legend from the first row.
+    #[test]
+    fn curves_are_cut_where_their_keys_change() {
+        let n = 5;
+        let t = Table::new()
+            .with("variability", Column::Str(vec!["none".into(); n]))
+            .with("speed_index", Column::I64(vec![0; n]))
+            .with("location_index", Column::I64(vec![0; n]))
+            .with("noise_index", Column::I64(vec![1, 1, 1, 2, 2]))
+            .with(
+                "noise_level",
+                Column::F64(vec![0.01, 0.01, 0.01, 0.02, 0.02]),
+            )
+            .with("link", Column::Str(vec!["logit".into(); n]))
+            .with("size_scale", Column::Str(vec!["log".into(); n]))
+            .with(
+                "a90_95",
+                Column::OptF64(vec![Some(0.1), Some(0.1), Some(0.1), None, None]),
+            )
+            .with("damage_level", Column::F64(vec![0.0, 0.1, 0.2, 0.0, 0.2]))
+            .with("pod", Column::F64(vec![0.05, 0.5, 0.95, 0.05, 0.6]))
+            .with(
+                "pod_lower95",
+                Column::OptF64(vec![None, Some(0.4), Some(0.9), None, Some(0.5)]),
+            );
+        let c = curves(&t).unwrap();
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].points.len(), 3);
+        assert_eq!(c[1].points.len(), 2);
+        assert!(c[0].label.contains("a90/95 = 10 %"), "{}", c[0].label);
+        assert!(c[1].label.contains("no a90/95"));
+        assert!(c[0].points[0].2.is_nan());
+    }
+}
