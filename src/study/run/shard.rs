@@ -33,7 +33,10 @@
 //! each forms (the damage cases × noise levels of a realisation, the noise levels of a null
 //! pair), plus, in a variability configuration whose every pass differs, [`PASS_COST`] × cars
 //! per pass it simulates (K baseline passes and one tested pass per damage case a
-//! realisation, K + 1 a null pair). A group's clean passes cost [`PASS_COST`] × cars each. A
+//! realisation, K + 1 a null pair). A group's clean passes cost [`PASS_COST`] × cars each;
+//! with the scan (issue 12), every chunk of a speed also reads that speed's template bank
+//! (zones × levels passes), so a bank counts as clean passes of both kinds of chunk and a
+//! speed is split across shards only while re-simulating its bank stays under the cap. A
 //! model of the time, for balance and for the overhead cap.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
@@ -77,6 +80,12 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     // Clean passes of a speed: the healthy one and one per (location, level > 0).
     let damaged =
         study.damage_locations.len() * study.damage_levels.iter().filter(|&&l| l > 0.0).count();
+    // The scan's template passes (issue 12), which every chunk of a speed reads, null and
+    // indicator alike: a shard simulates its speeds' banks.
+    let bank = study
+        .scan
+        .as_ref()
+        .map_or(0, |b| super::bank::bank_zones(study, b).len() * b.levels);
     // Per unit: (configuration, speed index, passes per realisation and per null pair when
     // every pass differs, clean passes of its indicator chunks).
     let units: Vec<(usize, usize, (u64, u64), usize)> = match &study.variability {
@@ -105,8 +114,14 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     let mut out = Vec::new();
     for (unit, &(configuration, speed_index, (per_r, per_j), passes)) in units.iter().enumerate() {
         for (null, total, per, sims, reads) in [
-            (true, study.null_pairs, levels, per_j, 1.min(passes)),
-            (false, study.realisations, cases * levels, per_r, passes),
+            (true, study.null_pairs, levels, per_j, 1.min(passes) + bank),
+            (
+                false,
+                study.realisations,
+                cases * levels,
+                per_r,
+                passes + bank,
+            ),
         ] {
             for rs in chunk_ranges(total, chunk) {
                 out.push(PlannedChunk {
@@ -168,26 +183,40 @@ fn split(plan: &[PlannedChunk], group: &std::ops::Range<usize>, k: usize) -> Vec
 /// The cost of each run of a group split by [`split`], its passes included.
 fn run_costs(plan: &[PlannedChunk], group: &std::ops::Range<usize>, run: &[usize]) -> Vec<u64> {
     let runs = run.iter().max().map_or(0, |&r| r + 1);
-    let mut cost = vec![plan[group.start].pass_cost; runs];
+    let mut cost = vec![group_pass_cost(plan, group); runs];
     for (i, &r) in group.clone().zip(run) {
         cost[r] += plan[i].cost;
     }
     cost
 }
 
+/// The most clean passes' cost any chunk of `group` reads (a run of it simulates that).
+fn group_pass_cost(plan: &[PlannedChunk], group: &std::ops::Range<usize>) -> u64 {
+    plan[group.clone()]
+        .iter()
+        .map(|c| c.pass_cost)
+        .max()
+        .unwrap_or(0)
+}
+
+/// Whether every chunk of `group` is a null chunk.
+fn null_only(plan: &[PlannedChunk], group: &std::ops::Range<usize>) -> bool {
+    plan[group.clone()].iter().all(|c| c.key.null)
+}
+
 /// The shard (0-based) of each chunk of `plan` among `shards` (module docs); `shards` ≥ 1.
 pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
     let shards = shards.max(1);
     let groups = groups(plan);
-    let pass_cost: Vec<u64> = groups.iter().map(|g| plan[g.start].pass_cost).collect();
     let total = plan.iter().map(|c| c.cost).sum::<u64>() + unsharded_pass_cost(plan);
     let budget = (MAX_OVERHEAD * total as f64) as u64;
     // Every null group is counted as simulated apart from its unit's indicator group (its
-    // healthy pass once more): conservative.
+    // healthy pass once more, and the scan's template bank): conservative.
+    let pass_cost: Vec<u64> = groups.iter().map(|g| group_pass_cost(plan, g)).collect();
     let mut extra: u64 = groups
         .iter()
         .zip(&pass_cost)
-        .filter(|(g, _)| plan[g.start].key.null)
+        .filter(|(g, _)| null_only(plan, g))
         .map(|(_, &p)| p)
         .sum();
     let mut k = vec![1usize; groups.len()];
@@ -579,7 +608,8 @@ mod tests {
     #[test]
     fn shards_simulate_the_passes_of_their_own_chunks_only() {
         let study = crate::study::from_toml_str(
-            "realisations = 1024\nspeeds_kmh = [100, 120]\n[noise]\nlevels = [0.0, 0.01]\n",
+            "realisations = 1024\nspeeds_kmh = [100, 120]\n[noise]\nlevels = [0.0, 0.01]\n\
+             [scan]\nenabled = false\n",
             std::path::Path::new("s.toml"),
         )
         .unwrap();
