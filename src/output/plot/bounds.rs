@@ -12,12 +12,12 @@
 use plotters::prelude::*;
 
 use super::chart::{Axis, legend, line_chart};
-use super::data::{FigureData, Group};
+use super::data::{Cols, FigureData, Group};
 use super::names::{group_stem, is_group_stem};
 use super::style::{self, LINE_FIGURE, axis_range, s};
 use super::{Canvas, Figure, FigureKind};
 use crate::detect::stats::POD_TARGET;
-use crate::output::table::{Column, Table};
+use crate::output::table::Table;
 
 pub const ROC: FigureKind = FigureKind {
     tables: &["detectability", "summary", "roc"],
@@ -31,49 +31,6 @@ pub const POD_MODEL: FigureKind = FigureKind {
     is_stem: |stem| is_group_stem(stem, "pod_model"),
 };
 
-/// Column access on one of this module's tables, naming the table in every error.
-struct View<'a> {
-    name: &'static str,
-    t: &'a Table,
-}
-
-impl<'a> View<'a> {
-    fn f64s(&self, col: &str) -> Result<Vec<f64>, String> {
-        match self.t.column(col) {
-            Some(Column::F64(v)) => Ok(v.clone()),
-            Some(Column::OptF64(v)) => Ok(v.iter().map(|x| x.unwrap_or(f64::NAN)).collect()),
-            Some(_) => Err(format!(
-                "{}.parquet: column {col} is not a float column",
-                self.name
-            )),
-            None => Err(format!("{}.parquet has no column {col}", self.name)),
-        }
-    }
-
-    fn ints(&self, col: &str) -> Result<Vec<i64>, String> {
-        match self.t.column(col) {
-            Some(Column::I64(v)) => Ok(v.clone()),
-            Some(Column::OptI64(v)) => Ok(v.iter().map(|x| x.unwrap_or(-1)).collect()),
-            Some(_) => Err(format!(
-                "{}.parquet: column {col} is not an integer column",
-                self.name
-            )),
-            None => Err(format!("{}.parquet has no column {col}", self.name)),
-        }
-    }
-
-    fn strs(&self, col: &str) -> Result<Vec<String>, String> {
-        match self.t.column(col) {
-            Some(Column::Str(v)) => Ok(v.clone()),
-            Some(_) => Err(format!(
-                "{}.parquet: column {col} is not a string column",
-                self.name
-            )),
-            None => Err(format!("{}.parquet has no column {col}", self.name)),
-        }
-    }
-}
-
 /// One point of a ROC curve (`roc.parquet`).
 struct RocPoint {
     scenario: usize,
@@ -84,12 +41,12 @@ struct RocPoint {
 }
 
 fn roc_points(t: &Table) -> Result<Vec<RocPoint>, String> {
-    let v = View { name: "roc", t };
-    let (scenario, detector) = (v.ints("scenario")?, v.strs("detector")?);
+    let v = Cols { name: "roc", t };
+    let (scenario, detector) = (v.usizes("scenario")?, v.strs("detector")?);
     let (far, pod, auc) = (v.f64s("false_alarm_rate")?, v.f64s("pod")?, v.f64s("auc")?);
     Ok((0..t.rows())
         .map(|i| RocPoint {
-            scenario: scenario[i] as usize,
+            scenario: scenario[i],
             detector: detector[i].clone(),
             false_alarm_rate: far[i],
             pod: pod[i],
@@ -223,15 +180,15 @@ struct Curve {
 }
 
 fn curves(t: &Table) -> Result<Vec<Curve>, String> {
-    let v = View {
+    let v = Cols {
         name: "pod_model_curves",
         t,
     };
     let (var, si, li, ni) = (
         v.strs("variability")?,
-        v.ints("speed_index")?,
-        v.ints("location_index")?,
-        v.ints("noise_index")?,
+        v.usizes("speed_index")?,
+        v.usizes("location_index")?,
+        v.usizes("noise_index")?,
     );
     let (noise, link, scale) = (
         v.f64s("noise_level")?,
@@ -246,12 +203,7 @@ fn curves(t: &Table) -> Result<Vec<Curve>, String> {
     );
     let mut out: Vec<Curve> = Vec::new();
     for i in 0..t.rows() {
-        let key = (
-            var[i].as_str(),
-            si[i] as usize,
-            li[i] as usize,
-            ni[i] as usize,
-        );
+        let key = (var[i].as_str(), si[i], li[i], ni[i]);
         let same = out.last().is_some_and(|c| {
             (
                 c.variability.as_str(),
@@ -393,6 +345,7 @@ fn draw_pod_model(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::output::table::Column;
 
     #[test]
     fn the_stems_of_these_figures_carry_their_group() {

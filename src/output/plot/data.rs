@@ -51,9 +51,9 @@ impl Tables {
 }
 
 /// Column access with the table named in every error.
-struct Cols<'a> {
-    name: &'a str,
-    t: &'a Table,
+pub(super) struct Cols<'a> {
+    pub(super) name: &'a str,
+    pub(super) t: &'a Table,
 }
 
 impl<'a> Cols<'a> {
@@ -68,7 +68,7 @@ impl<'a> Cols<'a> {
     }
 
     /// Floats; NULL as NaN.
-    fn f64s(&self, col: &str) -> Result<Vec<f64>, String> {
+    pub(super) fn f64s(&self, col: &str) -> Result<Vec<f64>, String> {
         match self.get(col)? {
             Column::F64(v) => Ok(v.clone()),
             Column::OptF64(v) => Ok(v.iter().map(|x| x.unwrap_or(f64::NAN)).collect()),
@@ -85,7 +85,7 @@ impl<'a> Cols<'a> {
     }
 
     /// Non-negative integers (indices, counts).
-    fn usizes(&self, col: &str) -> Result<Vec<usize>, String> {
+    pub(super) fn usizes(&self, col: &str) -> Result<Vec<usize>, String> {
         let v = match self.get(col)? {
             Column::I64(v) => v.iter().map(|&x| Some(x)).collect::<Vec<_>>(),
             Column::OptI64(v) => v.clone(),
@@ -110,7 +110,7 @@ impl<'a> Cols<'a> {
         }
     }
 
-    fn strs(&self, col: &str) -> Result<&'a [String], String> {
+    pub(super) fn strs(&self, col: &str) -> Result<&'a [String], String> {
         match self.get(col)? {
             Column::Str(v) => Ok(v),
             _ => Err(self.wrong(col, "a text column")),
