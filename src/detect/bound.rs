@@ -58,8 +58,14 @@
 //! P(L > η) = ½ + (1/π) ∫₀^∞ Im[e^(−itη) φ(t)] / t dt
 //! ```
 //!
-//! The threshold η solves P0(L > η) = α (bracketing + Illinois regula falsi) and
-//! POD_opt = P1(L > η). The integral runs in u = t·sd(L) over panels of width ≤ ½ and
+//! The threshold η solves P0(L > η) = α and POD_opt = P1(L > η). η is found by Newton's
+//! method from the Gaussian guess mean + sd·Q⁻¹(α), the density
+//! f(η) = (1/π) ∫₀^∞ Re[e^(−itη) φ(t)] dt coming from the same quadrature pass as P(L > η)
+//! (three or four passes to |P − α| ≤ 10⁻¹⁴, where bracketing with Illinois regula falsi
+//! took a dozen); when Newton does not settle within a few steps, or a step leaves ± one sd,
+//! the bracketing search decides. When a Chernoff bound puts the miss probability P1(L ≤ η)
+//! below 10⁻¹⁷, POD_opt is 1.0 to f64 precision and no quadrature is run: those are the
+//! costly ones, η many sd below the damaged mean needs panels of width ∝ 1/|mean − η|. The integral runs in u = t·sd(L) over panels of width ≤ ½ and
 //! ≤ 2/|mean − η|·sd (so each panel holds at most a third of an oscillation), 20-point
 //! Gauss–Legendre each, until |φ| < 10⁻¹⁶; samples that share the same Aᵢ (every sample, for
 //! a per-signal reference) are summed into one term, so a `std`/`rms`/`peak` bound costs
@@ -377,13 +383,18 @@ pub fn neyman_pearson(
     let damaged = QuadraticForm::new(&samples, Hypothesis::Damaged);
     let nodes = GaussLegendre::new(GL_POINTS);
     let eta = null.upper_quantile(false_alarm_rate, &nodes)?;
-    let pod = damaged.survival(eta, &nodes, 1.0)?;
-    let finer = damaged.survival(eta, &nodes, 0.5)?;
+    let (pod, quadrature_error) = if damaged.lower_tail_bound(eta) <= CERTAIN_MISS {
+        (1.0, 0.0)
+    } else {
+        let pod = damaged.survival(eta, &nodes, 1.0)?;
+        let finer = damaged.survival(eta, &nodes, 0.5)?;
+        (pod, (pod - finer).abs())
+    };
     Ok(NeymanPearson {
         pod: pod.clamp(0.0, 1.0),
         deflection: d,
         log_lr_threshold: eta,
-        quadrature_error: (pod - finer).abs(),
+        quadrature_error,
         method: NpMethod::GeneralisedChiSquare,
     })
 }
@@ -405,6 +416,14 @@ const GL_POINTS: usize = 20;
 /// integrand is bounded by |φ|/u and decays at least as fast as |φ| (1e−16 ≈ f64 epsilon
 /// relative to the result ½).
 const ENVELOPE_TOLERANCE: f64 = 1e-16;
+
+/// A miss probability P1(L ≤ η) at or below this makes POD_opt = 1 − P1 round to 1.0 in f64
+/// (the doubles below 1 are 1.1e−16 apart), so a Chernoff bound this small settles it.
+const CERTAIN_MISS: f64 = 1e-17;
+
+/// Newton steps of the threshold search before bracketing takes over (quadratic convergence
+/// from the Gaussian guess needs three or four).
+const NEWTON_STEPS: usize = 8;
 
 /// Panel budget of one Gil-Pelaez integral before [`BoundError::QuadratureNotConverged`].
 const MAX_PANELS: usize = 200_000;
@@ -503,13 +522,10 @@ impl QuadraticForm {
         if self.sd == 0.0 {
             return Ok(if self.mean > eta { 1.0 } else { 0.0 });
         }
-        match self.terms.as_slice() {
-            &[(a, n, b2)]
-                if a != 0.0 && n < POISSON_MAX_DOF && b2 / (8.0 * a * a) <= POISSON_MAX_MEAN =>
-            {
-                Ok(self.survival_poisson(eta))
-            }
-            _ => self.survival_gil_pelaez(eta, nodes, panel_scale),
+        if self.is_poisson() {
+            Ok(self.survival_poisson(eta))
+        } else {
+            self.survival_gil_pelaez(eta, nodes, panel_scale)
         }
     }
 
@@ -553,6 +569,62 @@ impl QuadraticForm {
         if a > 0.0 { 1.0 - cdf } else { cdf }
     }
 
+    /// A Chernoff bound on P(L ≤ η): inf over s > 0 of e^(sη)·E e^(−sL), with
+    /// ln E e^(−sL) = −sΣC + Σ [−(n/2)·ln(1 + 2sA) + s²B²/(2(1 + 2sA))] where every
+    /// 1 + 2sA > 0 (the moment generating function of the form, φ at t = is), minimised by
+    /// golden-section search (the logarithm is convex in s) on (0, hi], hi the smaller of
+    /// 0.999 × the largest admissible s and 10 × the Gaussian optimum (mean − η)/var. Any s
+    /// gives a valid bound; 1 when η ≥ mean.
+    fn lower_tail_bound(&self, eta: f64) -> f64 {
+        if self.sd == 0.0 || eta >= self.mean {
+            return 1.0;
+        }
+        let admissible = self
+            .terms
+            .iter()
+            .filter(|t| t.0 < 0.0)
+            .map(|t| -0.5 / t.0)
+            .fold(f64::INFINITY, f64::min);
+        let hi = (0.999 * admissible).min(10.0 * (self.mean - eta) / (self.sd * self.sd));
+        let log_bound = |s: f64| {
+            s * (eta - self.constant)
+                + self
+                    .terms
+                    .iter()
+                    .map(|&(a, n, b2)| {
+                        let w = 1.0 + 2.0 * s * a;
+                        -0.5 * n * w.ln() + s * s * b2 / (2.0 * w)
+                    })
+                    .sum::<f64>()
+        };
+        let r = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut a, mut b) = (0.0, hi);
+        let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
+        let (mut fc, mut fd) = (log_bound(c), log_bound(d));
+        for _ in 0..80 {
+            if fc < fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - r * (b - a);
+                fc = log_bound(c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + r * (b - a);
+                fd = log_bound(d);
+            }
+        }
+        fc.min(fd).min(0.0).exp()
+    }
+
+    /// Whether [`Self::survival`] takes the Poisson mixture (one term, few degrees of freedom).
+    fn is_poisson(&self) -> bool {
+        matches!(self.terms.as_slice(),
+            &[(a, n, b2)] if a != 0.0 && n < POISSON_MAX_DOF && b2 / (8.0 * a * a) <= POISSON_MAX_MEAN)
+    }
+
     /// P(L > η) by Gil-Pelaez, panels of width `panel_scale` × the default (module docs).
     fn survival_gil_pelaez(
         &self,
@@ -560,26 +632,64 @@ impl QuadraticForm {
         nodes: &GaussLegendre,
         panel_scale: f64,
     ) -> Result<f64, BoundError> {
-        let omega = (self.mean - eta) / self.sd;
-        let h = panel_scale * 0.5f64.min(2.0 / omega.abs());
         let integrand = |u: f64| {
             let t = u / self.sd;
             let (re, im) = self.log_cf(t);
             re.exp() * (im - t * eta).sin() / u
         };
+        self.gil_pelaez(eta, panel_scale, |lo, hi| {
+            nodes.integrate(&integrand, lo, hi)
+        })
+        .map(|total| 0.5 + total / std::f64::consts::PI)
+    }
+
+    /// (P(L > η), the density of L at η) from one Gil-Pelaez pass (module docs): both
+    /// integrands share φ, the density's is e^(Re ln φ)·cos(Im ln φ − tη) in u = t·sd.
+    fn survival_and_density(
+        &self,
+        eta: f64,
+        nodes: &GaussLegendre,
+    ) -> Result<(f64, f64), BoundError> {
+        let integrand = |u: f64| {
+            let t = u / self.sd;
+            let (re, im) = self.log_cf(t);
+            let (sin, cos) = (im - t * eta).sin_cos();
+            let e = re.exp();
+            (e * sin / u, e * cos)
+        };
+        let mut density = 0.0;
+        let survival = self.gil_pelaez(eta, 1.0, |lo, hi| {
+            let (s, d) = nodes.integrate_pair(&integrand, lo, hi);
+            density += d;
+            s
+        })?;
+        let pi = std::f64::consts::PI;
+        Ok((0.5 + survival / pi, density / (pi * self.sd)))
+    }
+
+    /// The sum of `panel(lo, hi)` over the panels of the Gil-Pelaez integral at η (width
+    /// `panel_scale` × the default), until the envelope |φ| falls below the tolerance.
+    fn gil_pelaez(
+        &self,
+        eta: f64,
+        panel_scale: f64,
+        mut panel: impl FnMut(f64, f64) -> f64,
+    ) -> Result<f64, BoundError> {
+        let omega = (self.mean - eta) / self.sd;
+        let h = panel_scale * 0.5f64.min(2.0 / omega.abs());
         let mut total = 0.0;
         let mut lo = 0.0;
-        for panel in 1..=MAX_PANELS {
+        for count in 1..=MAX_PANELS {
             let hi = lo + h;
-            total += nodes.integrate(&integrand, lo, hi);
+            total += panel(lo, hi);
             lo = hi;
             let envelope = self.log_cf(hi / self.sd).0.exp();
             if envelope < ENVELOPE_TOLERANCE {
-                return Ok(0.5 + total / std::f64::consts::PI);
+                return Ok(total);
             }
-            if panel == MAX_PANELS {
+            if count == MAX_PANELS {
                 return Err(BoundError::QuadratureNotConverged {
-                    panels: panel,
+                    panels: count,
                     u: hi,
                     envelope,
                 });
@@ -588,10 +698,46 @@ impl QuadraticForm {
         unreachable!("the loop returns on its last panel")
     }
 
-    /// The η with P(L > η) = `p`: a bracket from the Gaussian approximation widened by
-    /// doubling, then [`super::root::illinois`] to |P − p| ≤ 1e−14 or a bracket of
-    /// 1e−15·(|η| + sd).
+    /// The η with P(L > η) = `p`: [`Self::newton_quantile`] where it settles, else a bracket
+    /// from the Gaussian approximation widened by doubling, then [`super::root::illinois`] to
+    /// |P − p| ≤ 1e−14 or a bracket of 1e−15·(|η| + sd).
     fn upper_quantile(&self, p: f64, nodes: &GaussLegendre) -> Result<f64, BoundError> {
+        if let Some(eta) = self.newton_quantile(p, nodes)? {
+            return Ok(eta);
+        }
+        self.bracketed_quantile(p, nodes)
+    }
+
+    /// Newton's method on P(L > η) − p from the Gaussian guess (module docs): `Some(η)` once
+    /// |P − p| ≤ 1e−14 or a step is below 1e−15·(|η| + sd); `None` (bracketing decides) on
+    /// the Poisson path, for a step longer than sd or a density that is not positive, or
+    /// after [`NEWTON_STEPS`] steps.
+    fn newton_quantile(&self, p: f64, nodes: &GaussLegendre) -> Result<Option<f64>, BoundError> {
+        if self.sd == 0.0 || self.is_poisson() {
+            return Ok(None);
+        }
+        let mut eta = self.mean + self.sd * inverse_q_function(p);
+        for _ in 0..NEWTON_STEPS {
+            let (survival, density) = self.survival_and_density(eta, nodes)?;
+            let f = survival - p;
+            if f.abs() <= 1e-14 {
+                return Ok(Some(eta));
+            }
+            // d(P(L > η))/dη = −density.
+            let step = f / density;
+            if !(density > 0.0 && step.abs() <= self.sd) {
+                return Ok(None);
+            }
+            eta += step;
+            if step.abs() <= 1e-15 * (eta.abs() + self.sd) {
+                return Ok(Some(eta));
+            }
+        }
+        Ok(None)
+    }
+
+    /// [`Self::upper_quantile`] by bracketing and Illinois regula falsi.
+    fn bracketed_quantile(&self, p: f64, nodes: &GaussLegendre) -> Result<f64, BoundError> {
         let fail = |why: String| BoundError::ThresholdNotFound {
             false_alarm_rate: p,
             why,
@@ -667,12 +813,19 @@ impl GaussLegendre {
 
     /// ∫ₐᵇ f.
     fn integrate(&self, f: &impl Fn(f64) -> f64, a: f64, b: f64) -> f64 {
+        self.integrate_pair(&|x| (f(x), 0.0), a, b).0
+    }
+
+    /// (∫ₐᵇ f₀, ∫ₐᵇ f₁) for f = (f₀, f₁), at the same nodes.
+    fn integrate_pair(&self, f: &impl Fn(f64) -> (f64, f64), a: f64, b: f64) -> (f64, f64) {
         let (half, mid) = (0.5 * (b - a), 0.5 * (a + b));
-        let mut sum = 0.0;
+        let (mut s0, mut s1) = (0.0, 0.0);
         for (x, w) in self.nodes.iter().zip(&self.weights) {
-            sum += w * f(mid + half * x);
+            let (v0, v1) = f(mid + half * x);
+            s0 += w * v0;
+            s1 += w * v1;
         }
-        sum * half
+        (s0 * half, s1 * half)
     }
 }
 
@@ -897,6 +1050,100 @@ pub(super) mod tests {
             1e-11,
         );
         close("N = 20: Gil-Pelaez vs Poisson", quadrature, poisson, 1e-11);
+    }
+
+    /// The threshold search's fast path: Newton from the Gaussian guess settles (no
+    /// bracketing) on a per-signal form and on a two-term form, at a root of P0(L > η) = α
+    /// to 1e−14; the density it steps with equals the central difference of the survival
+    /// function (an independent route to f), and bracketing finds the same η.
+    #[test]
+    fn newton_threshold_settles_on_the_bracketed_root() {
+        let nodes = GaussLegendre::new(GL_POINTS);
+        let one: Vec<_> = (0..2000)
+            .map(|i| (0.05 * (i as f64 * 0.01).sin(), 1.0, 1.01))
+            .collect();
+        let two: Vec<_> = (0..500)
+            .map(|i| {
+                (
+                    0.1 * (i as f64 * 0.03).cos(),
+                    1.0,
+                    if i % 2 == 0 { 1.2 } else { 0.9 },
+                )
+            })
+            .collect();
+        for (name, samples) in [("one term", &one), ("two terms", &two)] {
+            let null = QuadraticForm::new(samples, Hypothesis::Null);
+            assert!(!null.is_poisson(), "{name}");
+            for alpha in [0.05, 0.001] {
+                let eta = null
+                    .newton_quantile(alpha, &nodes)
+                    .unwrap()
+                    .unwrap_or_else(|| panic!("{name}: Newton fell back at α = {alpha}"));
+                let p = null.survival(eta, &nodes, 1.0).unwrap();
+                close(
+                    &format!("{name}: P0(L > η) at α = {alpha}"),
+                    p,
+                    alpha,
+                    1e-14,
+                );
+                let bracketed = null.bracketed_quantile(alpha, &nodes).unwrap();
+                close(&format!("{name}: η"), eta, bracketed, 1e-9 * null.sd);
+                let h = 1e-4 * null.sd;
+                let (s_m, s_p) = (
+                    null.survival(eta - h, &nodes, 1.0).unwrap(),
+                    null.survival(eta + h, &nodes, 1.0).unwrap(),
+                );
+                let (_, density) = null.survival_and_density(eta, &nodes).unwrap();
+                close(
+                    &format!("{name}: density"),
+                    density,
+                    (s_m - s_p) / (2.0 * h),
+                    1e-6 * density,
+                );
+            }
+        }
+    }
+
+    /// The Chernoff bound on P(L ≤ η) is a bound (never below the quadrature's lower tail,
+    /// and within a few orders of magnitude of it in the far tail), and where it settles
+    /// POD = 1 the quadrature agrees to 1e−15.
+    #[test]
+    fn chernoff_lower_tail_bounds_the_quadrature() {
+        let nodes = GaussLegendre::new(GL_POINTS);
+        let samples: Vec<_> = (0..300)
+            .map(|i| {
+                (
+                    0.2 * (i as f64 * 0.05).sin(),
+                    1.0,
+                    if i % 3 == 0 { 1.1 } else { 0.95 },
+                )
+            })
+            .collect();
+        let damaged = QuadraticForm::new(&samples, Hypothesis::Damaged);
+        for k in [0.5, 2.0, 4.0, 6.0, 8.0] {
+            let eta = damaged.mean - k * damaged.sd;
+            let tail = 1.0 - damaged.survival(eta, &nodes, 1.0).unwrap();
+            let bound = damaged.lower_tail_bound(eta);
+            assert!(
+                bound >= tail - 1e-15 && bound <= 1.0,
+                "{k} sd: bound {bound:e} below the tail {tail:e}"
+            );
+            if tail > 1e-12 {
+                assert!(
+                    bound < 1e3 * tail.max(1e-300),
+                    "{k} sd: bound {bound:e}, tail {tail:e}"
+                );
+            }
+        }
+        let eta = damaged.mean - 12.0 * damaged.sd;
+        assert!(damaged.lower_tail_bound(eta) <= CERTAIN_MISS);
+        close(
+            "POD at 12 sd",
+            damaged.survival(eta, &nodes, 1.0).unwrap(),
+            1.0,
+            1e-15,
+        );
+        assert_eq!(damaged.lower_tail_bound(damaged.mean + damaged.sd), 1.0);
     }
 
     /// s ≠ 0 with σ1 = ρσ0 on every sample: completing the square, L ≷ η ⇔ ‖Δ − c‖² ≷ t with
