@@ -3,9 +3,10 @@
 //!
 //! 3. **Noise** (`noise::measurement`). y + ε·a·n with a the [`NoiseAmplitude`] of the clean
 //!    signal under the study's `noise_reference` and n unit Gaussian noise from a
-//!    counter-based stream keyed by (seed, purpose, realisation, slot) — never by damage or
-//!    noise level, so realisation r uses the same noise everywhere in the grid (common random
-//!    numbers): [`Purpose::BaselineNoise`] slots 0..K for the K baseline passes (the baseline
+//!    counter-based stream keyed by (seed, purpose, realisation, slot) — never by damage,
+//!    noise level, location or speed, so realisation r uses the same noise everywhere in the
+//!    grid (common random numbers; a slower speed's longer record extends the same stream, so
+//!    the speeds' estimates are paired, not independent): [`Purpose::BaselineNoise`] slots 0..K for the K baseline passes (the baseline
 //!    is their mean, [`mean_unit_noise`]), [`Purpose::DamagedNoise`] slot 0 for the tested
 //!    pass, [`Purpose::NullBaselineNoise`] slots 0..K and [`Purpose::NullHealthyNoise`] slot 0
 //!    for the null pairs (realisation = null pair index).
