@@ -246,9 +246,15 @@ fn refused(dir: &Path, shards: &[&str], expect: &[&str]) {
     assert!(!dir.join("refused").exists(), "merge wrote {stderr}");
 }
 
+/// [`study_text`] with three speeds: the assignment keeps a speed's chunks on one shard
+/// (their template bank is most of the study's cost), so three shards each hold a speed.
+fn three_speeds() -> String {
+    study_text("").replace("speeds_kmh = [100, 120]", "speeds_kmh = [100, 110, 120]")
+}
+
 #[test]
 fn merge_refuses_missing_mixed_and_corrupt_chunks_and_writes_nothing() {
-    let dir = setup(&study_text(""));
+    let dir = setup(&three_speeds());
     let d = dir.path();
     let s = shard_all(d, "study.toml", 3, "a");
     // A missing shard: its chunks are listed by name.
@@ -264,7 +270,7 @@ fn merge_refuses_missing_mixed_and_corrupt_chunks_and_writes_nothing() {
     // A mix of studies: another seed is another study hash.
     std::fs::write(
         d.join("other.toml"),
-        study_text("").replace("seed = 11", "seed = 12"),
+        three_speeds().replace("seed = 11", "seed = 12"),
     )
     .unwrap();
     let o = shard_all(d, "other.toml", 3, "b");
@@ -636,10 +642,15 @@ fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
         .unwrap();
         let plan = chunk_plan(&study, chunk);
         let full = (full, all.saved.into_inner().unwrap());
-        assert_eq!(full.1.len(), plan.len(), "{name}: the plan is the engine's");
+        assert_eq!(
+            full.1.len(),
+            plan.chunks.len(),
+            "{name}: the plan is the engine's"
+        );
         let mut got = std::collections::HashMap::new();
         for shard in 0..3 {
             let mine: std::collections::HashSet<ChunkKey> = plan
+                .chunks
                 .iter()
                 .enumerate()
                 .filter(|(i, _)| i % 3 == shard)
@@ -678,7 +689,8 @@ fn null_chunks_alone_read_the_healthy_pass_alone() {
     let plan = chunk_plan(&study, 64);
     let store = Recording {
         want: Some(
-            plan.iter()
+            plan.chunks
+                .iter()
                 .filter(|c| c.key.null && c.key.speed_index == 1)
                 .map(|c| c.key)
                 .collect(),

@@ -110,13 +110,14 @@ pub fn run_shard(args: RunArgs) -> anyhow::Result<ExitCode> {
         let plan = chunk_plan(&study, options.chunk);
         let owner = assign(&plan, spec.count);
         let owned: HashSet<ChunkKey> = plan
+            .chunks
             .iter()
             .zip(&owner)
             .filter(|&(_, &s)| s == spec.index)
             .map(|(c, _)| c.key)
             .collect();
         let cost = shard_costs(&plan, &owner, spec.count)[spec.index];
-        let total: u64 = plan.iter().map(|c| c.cost).sum();
+        let total: u64 = plan.chunks.iter().map(|c| c.cost).sum();
         if mode != Mode::Quiet {
             if let Some(n) = &note {
                 eprintln!("shard {spec} from {n}");
@@ -126,7 +127,7 @@ pub fn run_shard(args: RunArgs) -> anyhow::Result<ExitCode> {
                 "shard {spec}: {} of {} chunks, cost {cost} of {total} ({:.1} %), {} of the \
                  study's {} clean passes, into {}",
                 owned.len(),
-                plan.len(),
+                plan.chunks.len(),
                 100.0 * cost as f64 / total.max(1) as f64,
                 shard_passes(&plan, &owner, spec.index),
                 unsharded_passes(&plan),
@@ -237,8 +238,9 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
     let options = RunOptions::default();
     let plan = chunk_plan(&study, options.chunk);
     let held = chunks.keys();
-    let wanted: HashSet<ChunkKey> = plan.iter().map(|c| c.key).collect();
+    let wanted: HashSet<ChunkKey> = plan.chunks.iter().map(|c| c.key).collect();
     let missing: Vec<ChunkKey> = plan
+        .chunks
         .iter()
         .map(|c| c.key)
         .filter(|k| !held.contains(k))
@@ -248,7 +250,7 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
             "merge: {} of {} chunks are in none of the {} shard folders: {} (run the shards \
              that own them; `driveby validate STUDY --shards N` prints the assignment)",
             missing.len(),
-            plan.len(),
+            plan.chunks.len(),
             folders.len(),
             list(&missing)
         ))
@@ -354,7 +356,7 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
          forms) + {} × cars per pass simulated; {total} in all, {alone_cost} more for the \
          clean passes); clean passes: {passes} in all shards, {alone} unsharded ({} simulated \
          by more than one shard, {:.1} % of the study's cost; at most {:.0} %):\n",
-        plan.len(),
+        plan.chunks.len(),
         RunOptions::default().chunk,
         PASS_COST,
         passes - alone,
@@ -363,6 +365,7 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
     );
     for (i, cost) in costs.iter().enumerate() {
         let names: Vec<String> = plan
+            .chunks
             .iter()
             .zip(&owner)
             .filter(|&(_, &o)| o == i)
@@ -406,7 +409,12 @@ pub fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
         let owner = assign(&plan, spec.count);
         let run = journal::run_id(&f.fingerprint);
         let (mut done, mut missing) = (0, Vec::new());
-        for (c, _) in plan.iter().zip(&owner).filter(|&(_, &o)| o == spec.index) {
+        for (c, _) in plan
+            .chunks
+            .iter()
+            .zip(&owner)
+            .filter(|&(_, &o)| o == spec.index)
+        {
             let path = f.chunks_dir().join(c.key.file_name());
             let sound = std::fs::read(&path)
                 .ok()

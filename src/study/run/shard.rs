@@ -1,5 +1,6 @@
-//! Sharded runs (issue 10): which Monte Carlo chunks a study has ([`chunk_plan`]), how they
-//! are dealt to N shards ([`assign`]), and which shard this process is ([`ShardSpec`]).
+//! Sharded runs (issue 10): which Monte Carlo chunks a study has and which clean passes each
+//! reads ([`chunk_plan`]), how they are dealt to N shards ([`assign`]), and which shard this
+//! process is ([`ShardSpec`]).
 //!
 //! A shard runs the whole engine with a [`ChunkStore`](super::ChunkStore) whose
 //! [`wanted`](super::ChunkStore::wanted) is true for its own chunks only: it simulates the
@@ -9,23 +10,35 @@
 //! a chunk's peaks depend only on its key (counter-based noise streams), never on who
 //! computed them.
 //!
-//! **Assignment (choice).** The plan lists the chunks unit by unit (a speed, or a variability
-//! configuration), each unit's null chunks before its indicator chunks. A *group* is the
-//! null or the indicator chunks of one unit: the null chunks read the unit's healthy pass
-//! alone, the indicator chunks all its clean passes (a variability configuration whose every
-//! pass differs: one nominal reference pass; its other passes are its chunks' own). A shard
-//! simulates the passes of the groups it holds chunks of, and no other (`run::run_chunks`);
-//! so sharding costs more CPU than one machine only where a group is split across shards.
-//! [`assign`] starts with every group whole and, while there are fewer pieces than shards,
-//! splits the costliest piece once more (its group into k + 1 runs of consecutive chunks of
-//! about equal cost) — unless that group has no more chunks, or the passes simulated more than
-//! once would then exceed [`MAX_OVERHEAD`] of the study's cost. Then the pieces go to the
-//! shards, costliest first, each to the least loaded (ties: plan order, lowest shard). So the
-//! total CPU of the shards stays within [`MAX_OVERHEAD`] of one machine's (as far as the cost
-//! model is right), and a study whose clean passes outweigh its Monte Carlo (the paper's:
-//! 31 passes, 2 s of Monte Carlo) leaves shards idle rather than simulating its passes on
-//! each: `driveby validate --shards N` says so. Deterministic and depending on nothing but
-//! the study, so every shard of an array computes the same assignment on its own.
+//! **What a chunk reads.** The plan lists the chunks unit by unit (a speed, or a variability
+//! configuration), each unit's null chunks before its indicator chunks. Each chunk reads
+//! some of its unit's [`PassSet`]s, the sets of clean passes the engine simulates for the
+//! unit: a speed's healthy pass, its damaged passes, and with the scan (issue 12) its
+//! template bank (zones × levels passes); a variability configuration's nominal reference
+//! pass where every other pass is its chunks' own. A speed's null chunks read its healthy
+//! pass and its bank, its indicator chunks all three. A shard simulates, per unit, the union
+//! of the sets its chunks read, and nothing else (`run::run_chunks`); so sharding costs more
+//! CPU than one machine only where chunks that read a common set are on different shards:
+//! the **duplication** is Σ over shards of what each simulates − what one machine does.
+//!
+//! **Assignment (choice).** A *group* is the consecutive chunks of one unit of one kind
+//! (null or not) that read the same sets. [`assign`] cuts the plan into *sequences*, each
+//! dealt as k runs of consecutive chunks of about equal cost ([`split`]); a run is a
+//! *piece*, and costs its chunks plus the sets they read. It starts with one sequence per
+//! unit (no duplication) and, while there are fewer pieces than shards, refines the
+//! sequence of the costliest piece (ties: plan order) by the cheaper (in duplication) of:
+//! a unit's sequence not yet split becomes one sequence per group (what its groups read in
+//! common is then simulated once per group: for a speed, the healthy pass and the bank), or
+//! the sequence is split into k + 1 runs — whichever keeps the duplication (counted as if
+//! every piece were on its own shard: an upper bound) within [`MAX_OVERHEAD`] of the
+//! study's cost; when neither does, or the sequence has no more chunks, the refining stops.
+//! Then the pieces go to the shards, costliest first, each to the least loaded (ties: plan
+//! order, lowest shard). So the total CPU of the shards stays within [`MAX_OVERHEAD`] of one
+//! machine's (as far as the cost model is right), and a study whose clean passes outweigh
+//! its Monte Carlo (the paper's: 31 passes and a bank of 300, against 2 s of Monte Carlo)
+//! keeps a speed's chunks together and leaves shards idle rather than simulating its passes
+//! on each: `driveby validate --shards N` says so. Deterministic and depending on nothing
+//! but the study, so every shard of an array computes the same assignment on its own.
 //! [`shard_passes`] counts the clean passes a shard simulates, [`unsharded_passes`] those of
 //! one machine.
 //!
@@ -33,15 +46,14 @@
 //! each forms (the damage cases × noise levels of a realisation, the noise levels of a null
 //! pair), plus, in a variability configuration whose every pass differs, [`PASS_COST`] × cars
 //! per pass it simulates (K baseline passes and one tested pass per damage case a
-//! realisation, K + 1 a null pair). A group's clean passes cost [`PASS_COST`] × cars each;
-//! with the scan (issue 12), every chunk of a speed also reads that speed's template bank
-//! (zones × levels passes), so a bank counts as clean passes of both kinds of chunk and a
-//! speed is split across shards only while re-simulating its bank stays under the cap. A
-//! model of the time, for balance and for the overhead cap.
+//! realisation, K + 1 a null pair). A pass set costs [`PASS_COST`] × cars a pass. A model of
+//! the time, for balance and for the overhead cap.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
 
+use std::collections::BTreeMap;
 use std::fmt;
+use std::ops::Range;
 
 use super::chunks::{ChunkKey, chunk_ranges};
 use crate::study::Study;
@@ -56,6 +68,16 @@ pub const PASS_COST: u64 = 4000;
 /// (module docs): 5 %.
 pub const MAX_OVERHEAD: f64 = 0.05;
 
+/// One set of clean passes of a unit that chunks read (module docs).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PassSet {
+    /// What the passes are, e.g. `template bank`.
+    pub name: &'static str,
+    pub passes: usize,
+    /// What simulating them costs.
+    pub cost: u64,
+}
+
 /// One chunk of the plan, its cost, and the clean passes it reads (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlannedChunk {
@@ -63,16 +85,51 @@ pub struct PlannedChunk {
     pub cost: u64,
     /// The unit (speed or configuration, in plan order) whose clean passes it reads.
     pub unit: usize,
-    /// How many of the unit's clean passes it reads (its healthy pass, or all of them).
-    pub passes: usize,
-    /// What simulating those passes costs.
-    pub pass_cost: u64,
+    /// The unit's pass sets it reads: bit i stands for [`ChunkPlan::pass_sets`]`[unit][i]`.
+    pub reads: u64,
+}
+
+/// A study's chunks in the order the engine asks for them, and the pass sets of each unit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChunkPlan {
+    pub chunks: Vec<PlannedChunk>,
+    /// Per unit, its pass sets (at most 64).
+    pub pass_sets: Vec<Vec<PassSet>>,
+}
+
+impl ChunkPlan {
+    /// The clean passes one process computing `chunks` simulates, and their cost: per unit,
+    /// the union of the sets its chunks read.
+    pub fn passes_read<'a>(
+        &self,
+        chunks: impl IntoIterator<Item = &'a PlannedChunk>,
+    ) -> (usize, u64) {
+        let mut reads: BTreeMap<usize, u64> = BTreeMap::new();
+        for c in chunks {
+            *reads.entry(c.unit).or_default() |= c.reads;
+        }
+        let mut out = (0, 0);
+        for (unit, bits) in reads {
+            for (i, set) in self.pass_sets[unit].iter().enumerate() {
+                if bits >> i & 1 == 1 {
+                    out.0 += set.passes;
+                    out.1 += set.cost;
+                }
+            }
+        }
+        out
+    }
+
+    /// The cost of the plan's chunks, without the clean passes.
+    pub fn chunk_cost(&self) -> u64 {
+        self.chunks.iter().map(|c| c.cost).sum()
+    }
 }
 
 /// Every chunk a run of `study` with chunks of `chunk` realisations computes, in the order
 /// the engine asks for them: per configuration (variability) or speed, the null chunks, then
-/// the indicator chunks.
-pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
+/// the indicator chunks; with the pass sets each reads (module docs).
+pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
     let chunk = chunk.max(1);
     let levels = study.noise_levels.len() as u64;
     let cases = (study.damage_locations.len() * study.damage_levels.len()) as u64;
@@ -81,14 +138,32 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     let damaged =
         study.damage_locations.len() * study.damage_levels.iter().filter(|&&l| l > 0.0).count();
     // The scan's template passes (issue 12), which every chunk of a speed reads, null and
-    // indicator alike: a shard simulates its speeds' banks.
+    // indicator alike.
     let bank = study
         .scan
         .as_ref()
         .map_or(0, |b| super::bank::bank_zones(study, b).len() * b.levels);
+    let set = |name, passes: usize| PassSet {
+        name,
+        passes,
+        cost: passes as u64 * per_pass,
+    };
+    // The unit's pass sets with what its null and its indicator chunks read of them (bit
+    // masks); the plain engine's speed: healthy, damaged, bank.
+    let plain_unit = || {
+        let mut sets = vec![set("healthy pass", 1), set("damaged passes", damaged)];
+        let (mut null, mut cells) = (0b01, 0b11);
+        if bank > 0 {
+            sets.push(set("template bank", bank));
+            null |= 0b100;
+            cells |= 0b100;
+        }
+        (sets, null, cells)
+    };
     // Per unit: (configuration, speed index, passes per realisation and per null pair when
-    // every pass differs, clean passes of its indicator chunks).
-    let units: Vec<(usize, usize, (u64, u64), usize)> = match &study.variability {
+    // every pass differs, its pass sets, the null and indicator chunks' reads).
+    type Unit = (usize, usize, (u64, u64), (Vec<PassSet>, u64, u64));
+    let units: Vec<Unit> = match &study.variability {
         Some(v) => v
             .configurations()
             .iter()
@@ -100,73 +175,72 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
                 let k = v.baseline_passes as u64;
                 if plain {
                     // The plain engine: clean passes shared by the configuration's chunks.
-                    (c, 0, (0, 0), 1 + damaged)
+                    (c, 0, (0, 0), plain_unit())
                 } else {
                     // The ensemble: one nominal reference pass, every other pass its chunk's.
-                    (c, 0, (k + 1 + damaged as u64, k + 1), 1)
+                    let sets = vec![set("nominal reference pass", 1)];
+                    (c, 0, (k + 1 + damaged as u64, k + 1), (sets, 0b1, 0b1))
                 }
             })
             .collect(),
         None => (0..study.speeds_mps.len())
-            .map(|s| (0, s, (0, 0), 1 + damaged))
+            .map(|s| (0, s, (0, 0), plain_unit()))
             .collect(),
     };
-    let mut out = Vec::new();
-    for (unit, &(configuration, speed_index, (per_r, per_j), passes)) in units.iter().enumerate() {
+    let mut chunks = Vec::new();
+    let mut pass_sets = Vec::new();
+    for (unit, (configuration, speed_index, (per_r, per_j), (sets, null_reads, cell_reads))) in
+        units.into_iter().enumerate()
+    {
+        pass_sets.push(sets);
         for (null, total, per, sims, reads) in [
-            (true, study.null_pairs, levels, per_j, 1.min(passes) + bank),
-            (
-                false,
-                study.realisations,
-                cases * levels,
-                per_r,
-                passes + bank,
-            ),
+            (true, study.null_pairs, levels, per_j, null_reads),
+            (false, study.realisations, cases * levels, per_r, cell_reads),
         ] {
             for rs in chunk_ranges(total, chunk) {
-                out.push(PlannedChunk {
+                chunks.push(PlannedChunk {
                     key: ChunkKey::new(speed_index, null, &rs).in_configuration(configuration),
                     cost: rs.len() as u64 * (1 + per + sims * per_pass),
                     unit,
-                    passes: reads,
-                    pass_cost: reads as u64 * per_pass,
+                    reads,
                 });
             }
         }
     }
-    out
+    ChunkPlan { chunks, pass_sets }
 }
 
-/// The groups of `plan` (module docs): consecutive chunks of one unit and kind, as index
-/// ranges into the plan.
-fn groups(plan: &[PlannedChunk]) -> Vec<std::ops::Range<usize>> {
-    let mut out: Vec<std::ops::Range<usize>> = Vec::new();
+/// The maximal runs of consecutive chunks of `plan` on which `same` holds pairwise with the
+/// run's first chunk, as index ranges.
+fn runs_of(
+    plan: &[PlannedChunk],
+    same: impl Fn(&PlannedChunk, &PlannedChunk) -> bool,
+) -> Vec<Range<usize>> {
+    let mut out: Vec<Range<usize>> = Vec::new();
     for (i, c) in plan.iter().enumerate() {
         match out.last_mut() {
-            Some(g) if plan[g.start].unit == c.unit && plan[g.start].key.null == c.key.null => {
-                g.end = i + 1;
-            }
+            Some(g) if same(&plan[g.start], c) => g.end = i + 1,
             _ => out.push(i..i + 1),
         }
     }
     out
 }
 
-/// `k` runs (at most one a chunk) of consecutive chunks of `group` of about equal cost:
-/// chunk i of the group goes to run ⌊k·(C_i + c_i/2)/C⌋, C_i the cost of the group's chunks
+/// `k` runs (at most one a chunk) of consecutive chunks of `seq` of about equal cost:
+/// chunk i of the sequence goes to run ⌊k·(C_i + c_i/2)/C⌋, C_i the cost of its chunks
 /// before it, c_i its own, kept to the run of the chunk before or the next one and leaving a
 /// chunk for every later run, so that no run is empty.
-fn split(plan: &[PlannedChunk], group: &std::ops::Range<usize>, k: usize) -> Vec<usize> {
-    let n = group.len();
+fn split(plan: &[PlannedChunk], seq: &Range<usize>, k: usize) -> Vec<usize> {
+    let n = seq.len();
     let k = k.clamp(1, n.max(1));
-    let total: u128 = plan[group.clone()]
+    let total: u128 = plan[seq.clone()]
         .iter()
         .map(|c| c.cost as u128)
         .sum::<u128>()
         .max(1);
     let mut before = 0u128;
     let mut last = 0usize;
-    plan[group.clone()]
+    plan[seq.clone()]
         .iter()
         .enumerate()
         .map(|(j, c)| {
@@ -180,90 +254,129 @@ fn split(plan: &[PlannedChunk], group: &std::ops::Range<usize>, k: usize) -> Vec
         .collect()
 }
 
-/// The cost of each run of a group split by [`split`], its passes included.
-fn run_costs(plan: &[PlannedChunk], group: &std::ops::Range<usize>, run: &[usize]) -> Vec<u64> {
-    let runs = run.iter().max().map_or(0, |&r| r + 1);
-    let mut cost = vec![group_pass_cost(plan, group); runs];
-    for (i, &r) in group.clone().zip(run) {
-        cost[r] += plan[i].cost;
+/// A sequence of [`assign`]: consecutive chunks dealt as `k` runs, and per run its cost
+/// (chunks and the passes they read) and the cost of its passes alone.
+struct Sequence {
+    range: Range<usize>,
+    k: usize,
+    run: Vec<usize>,
+    cost: Vec<u64>,
+    passes: Vec<u64>,
+}
+
+impl Sequence {
+    fn new(plan: &ChunkPlan, range: Range<usize>, k: usize) -> Self {
+        let run = split(&plan.chunks, &range, k);
+        let runs = run.iter().max().map_or(0, |&r| r + 1);
+        let mut members: Vec<Vec<&PlannedChunk>> = vec![Vec::new(); runs];
+        for (c, &r) in plan.chunks[range.clone()].iter().zip(&run) {
+            members[r].push(c);
+        }
+        let passes: Vec<u64> = members
+            .iter()
+            .map(|m| plan.passes_read(m.iter().copied()).1)
+            .collect();
+        let cost = members
+            .iter()
+            .zip(&passes)
+            .map(|(m, p)| p + m.iter().map(|c| c.cost).sum::<u64>())
+            .collect();
+        Self {
+            range,
+            k: runs,
+            run,
+            cost,
+            passes,
+        }
     }
-    cost
-}
 
-/// The most clean passes' cost any chunk of `group` reads (a run of it simulates that).
-fn group_pass_cost(plan: &[PlannedChunk], group: &std::ops::Range<usize>) -> u64 {
-    plan[group.clone()]
-        .iter()
-        .map(|c| c.pass_cost)
-        .max()
-        .unwrap_or(0)
-}
-
-/// Whether every chunk of `group` is a null chunk.
-fn null_only(plan: &[PlannedChunk], group: &std::ops::Range<usize>) -> bool {
-    plan[group.clone()].iter().all(|c| c.key.null)
+    fn pass_cost(&self) -> u64 {
+        self.passes.iter().sum()
+    }
 }
 
 /// The shard (0-based) of each chunk of `plan` among `shards` (module docs); `shards` ≥ 1.
-pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
+pub fn assign(plan: &ChunkPlan, shards: usize) -> Vec<usize> {
     let shards = shards.max(1);
-    let groups = groups(plan);
-    let total = plan.iter().map(|c| c.cost).sum::<u64>() + unsharded_pass_cost(plan);
-    let budget = (MAX_OVERHEAD * total as f64) as u64;
-    // Every null group is counted as simulated apart from its unit's indicator group (its
-    // healthy pass once more, and the scan's template bank): conservative.
-    let pass_cost: Vec<u64> = groups.iter().map(|g| group_pass_cost(plan, g)).collect();
-    let mut extra: u64 = groups
-        .iter()
-        .zip(&pass_cost)
-        .filter(|(g, _)| null_only(plan, g))
-        .map(|(_, &p)| p)
-        .sum();
-    let mut k = vec![1usize; groups.len()];
-    let mut runs: Vec<Vec<usize>> = groups.iter().map(|g| split(plan, g, 1)).collect();
-    let mut costs: Vec<Vec<u64>> = groups
-        .iter()
-        .zip(&runs)
-        .map(|(g, r)| run_costs(plan, g, r))
+    let chunks = &plan.chunks;
+    let alone = unsharded_pass_cost(plan);
+    let budget = (MAX_OVERHEAD * (plan.chunk_cost() + alone) as f64) as u64;
+    let groups = runs_of(chunks, |a, b| {
+        a.unit == b.unit && a.key.null == b.key.null && a.reads == b.reads
+    });
+    let mut seqs: Vec<Sequence> = runs_of(chunks, |a, b| a.unit == b.unit)
+        .into_iter()
+        .map(|u| Sequence::new(plan, u, 1))
         .collect();
-    while k.iter().sum::<usize>() < shards {
-        // The group of the costliest piece (ties: plan order).
-        let Some(g) = (0..groups.len()).max_by_key(|&g| {
-            (
-                costs[g].iter().copied().max().unwrap_or(0),
-                std::cmp::Reverse(g),
-            )
-        }) else {
+    // Passes simulated more than once, counting every piece as on a shard of its own.
+    let mut extra = seqs.iter().map(Sequence::pass_cost).sum::<u64>() - alone;
+    while seqs.iter().map(|s| s.k).sum::<usize>() < shards {
+        // The sequence of the costliest piece (ties: plan order).
+        let Some(s) = seqs
+            .iter()
+            .enumerate()
+            .flat_map(|(s, q)| q.cost.iter().map(move |&c| (c, s)))
+            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))
+            .map(|(_, s)| s)
+        else {
             break;
         };
-        if k[g] >= groups[g].len() || extra + pass_cost[g] > budget {
-            break;
+        let q = &seqs[s];
+        let now = q.pass_cost();
+        // The refinements of it, each with the duplication it adds: a unit's sequence not yet
+        // split into one sequence per group, or one more run.
+        let mut options: Vec<(u64, Vec<Sequence>)> = Vec::new();
+        let inner: Vec<&Range<usize>> = groups
+            .iter()
+            .filter(|g| q.range.start <= g.start && g.end <= q.range.end)
+            .collect();
+        if q.k == 1 && inner.len() > 1 {
+            let v: Vec<Sequence> = inner
+                .iter()
+                .map(|g| Sequence::new(plan, (*g).clone(), 1))
+                .collect();
+            options.push((v.iter().map(Sequence::pass_cost).sum::<u64>() - now, v));
         }
-        extra += pass_cost[g];
-        k[g] += 1;
-        runs[g] = split(plan, &groups[g], k[g]);
-        costs[g] = run_costs(plan, &groups[g], &runs[g]);
+        if q.k < q.range.len() {
+            let v = Sequence::new(plan, q.range.clone(), q.k + 1);
+            options.push((v.pass_cost() - now, vec![v]));
+        }
+        // The cheapest within the cap (ties: the first).
+        let Some((added, v)) = options
+            .into_iter()
+            .filter(|(added, _)| extra + added <= budget)
+            .min_by_key(|(added, _)| *added)
+        else {
+            break;
+        };
+        extra += added;
+        seqs.splice(s..=s, v);
     }
     // The pieces, costliest first (ties: plan order), each to the least loaded shard.
-    let mut pieces: Vec<(u64, usize, usize)> = costs
+    let mut pieces: Vec<(u64, usize, usize)> = seqs
         .iter()
         .enumerate()
-        .flat_map(|(g, c)| c.iter().enumerate().map(move |(r, &cost)| (cost, g, r)))
+        .flat_map(|(s, q)| {
+            q.cost
+                .iter()
+                .enumerate()
+                .map(move |(r, &cost)| (cost, s, r))
+        })
         .collect();
     pieces.sort_by(|a, b| b.0.cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
     let mut load = vec![0u64; shards];
     let mut shard_of = std::collections::HashMap::new();
-    for (cost, g, r) in pieces {
-        let s = (0..shards)
-            .min_by_key(|&s| (load[s], s))
+    for (cost, s, r) in pieces {
+        let shard = (0..shards)
+            .min_by_key(|&i| (load[i], i))
             .expect("at least one shard");
-        load[s] += cost;
-        shard_of.insert((g, r), s);
+        load[shard] += cost;
+        shard_of.insert((s, r), shard);
     }
-    let mut owner = vec![0; plan.len()];
-    for (g, range) in groups.iter().enumerate() {
-        for (i, &r) in range.clone().zip(&runs[g]) {
-            owner[i] = shard_of[&(g, r)];
+    let mut owner = vec![0; chunks.len()];
+    for (s, q) in seqs.iter().enumerate() {
+        for (i, &r) in q.range.clone().zip(&q.run) {
+            owner[i] = shard_of[&(s, r)];
         }
     }
     owner
@@ -271,55 +384,44 @@ pub fn assign(plan: &[PlannedChunk], shards: usize) -> Vec<usize> {
 
 /// The total cost per shard of an assignment ([`assign`]): its chunks' costs, without the
 /// clean passes.
-pub fn shard_costs(plan: &[PlannedChunk], owner: &[usize], shards: usize) -> Vec<u64> {
+pub fn shard_costs(plan: &ChunkPlan, owner: &[usize], shards: usize) -> Vec<u64> {
     let mut load = vec![0u64; shards.max(1)];
-    for (c, &s) in plan.iter().zip(owner) {
+    for (c, &s) in plan.chunks.iter().zip(owner) {
         load[s] += c.cost;
     }
     load
 }
 
-/// Per unit shard `shard` holds chunks of, the chunk reading the most clean passes.
-fn shard_units(
-    plan: &[PlannedChunk],
-    owner: &[usize],
-    shard: usize,
-) -> std::collections::BTreeMap<usize, PlannedChunk> {
-    let mut per_unit = std::collections::BTreeMap::new();
-    for (c, _) in plan.iter().zip(owner).filter(|&(_, &o)| o == shard) {
-        let p = per_unit.entry(c.unit).or_insert(*c);
-        if c.passes > p.passes {
-            *p = *c;
-        }
-    }
-    per_unit
+/// The clean passes shard `shard` simulates under `owner`, and their cost: per unit it owns
+/// chunks of, the union of the sets they read.
+fn shard_reads(plan: &ChunkPlan, owner: &[usize], shard: usize) -> (usize, u64) {
+    plan.passes_read(
+        plan.chunks
+            .iter()
+            .zip(owner)
+            .filter(|&(_, &o)| o == shard)
+            .map(|(c, _)| c),
+    )
 }
 
-/// The clean passes shard `shard` simulates under `owner`: per unit it owns chunks of, the
-/// most any of them reads.
-pub fn shard_passes(plan: &[PlannedChunk], owner: &[usize], shard: usize) -> usize {
-    shard_units(plan, owner, shard)
-        .values()
-        .map(|c| c.passes)
-        .sum()
+/// The clean passes shard `shard` simulates under `owner` (module docs).
+pub fn shard_passes(plan: &ChunkPlan, owner: &[usize], shard: usize) -> usize {
+    shard_reads(plan, owner, shard).0
 }
 
 /// What simulating [`shard_passes`] costs.
-pub fn shard_pass_cost(plan: &[PlannedChunk], owner: &[usize], shard: usize) -> u64 {
-    shard_units(plan, owner, shard)
-        .values()
-        .map(|c| c.pass_cost)
-        .sum()
+pub fn shard_pass_cost(plan: &ChunkPlan, owner: &[usize], shard: usize) -> u64 {
+    shard_reads(plan, owner, shard).1
 }
 
 /// The clean passes one unsharded run simulates for `plan`'s chunks.
-pub fn unsharded_passes(plan: &[PlannedChunk]) -> usize {
-    shard_passes(plan, &vec![0; plan.len()], 0)
+pub fn unsharded_passes(plan: &ChunkPlan) -> usize {
+    plan.passes_read(&plan.chunks).0
 }
 
 /// What simulating [`unsharded_passes`] costs.
-pub fn unsharded_pass_cost(plan: &[PlannedChunk]) -> u64 {
-    shard_pass_cost(plan, &vec![0; plan.len()], 0)
+pub fn unsharded_pass_cost(plan: &ChunkPlan) -> u64 {
+    plan.passes_read(&plan.chunks).1
 }
 
 /// Which shard this is: `index` (0-based) of `count`.
@@ -539,26 +641,40 @@ mod tests {
         assert!(s(&[]).is_err());
     }
 
-    fn chunks(costs: &[(usize, bool, u64, usize, u64)]) -> Vec<PlannedChunk> {
-        costs
-            .iter()
-            .enumerate()
-            .map(|(i, &(unit, null, cost, passes, pass_cost))| PlannedChunk {
-                key: ChunkKey::new(unit, null, &(i * 64..(i + 1) * 64)),
-                cost,
-                unit,
-                passes,
-                pass_cost,
-            })
-            .collect()
+    /// A plan of one pass set per unit (`sets[unit]`: its passes and cost) and chunks
+    /// `(unit, null, cost)` that read it.
+    fn chunks(sets: &[(usize, u64)], costs: &[(usize, bool, u64)]) -> ChunkPlan {
+        ChunkPlan {
+            chunks: costs
+                .iter()
+                .enumerate()
+                .map(|(i, &(unit, null, cost))| PlannedChunk {
+                    key: ChunkKey::new(unit, null, &(i * 64..(i + 1) * 64)),
+                    cost,
+                    unit,
+                    reads: 1,
+                })
+                .collect(),
+            pass_sets: sets
+                .iter()
+                .map(|&(passes, cost)| {
+                    vec![PassSet {
+                        name: "passes",
+                        passes,
+                        cost,
+                    }]
+                })
+                .collect(),
+        }
     }
 
     #[test]
     fn assignment_is_balanced_and_covers_every_chunk_once() {
         // One group of ten chunks whose passes cost nothing: split freely.
         let plan = chunks(
+            &[(1, 0)],
             &(0..10)
-                .map(|i| (0, false, if i == 9 { 10 } else { 64 }, 1, 0))
+                .map(|i| (0, false, if i == 9 { 10 } else { 64 }))
                 .collect::<Vec<_>>(),
         );
         let owner = assign(&plan, 3);
@@ -578,12 +694,13 @@ mod tests {
         // (still a run of 2010) and 4 runs (+30); then B is (1400) and would add 1000: the
         // splitting stops.
         let plan = chunks(
+            &[(1, 10), (5, 1000)],
             &(0..8)
                 .map(|i| {
                     if i < 4 {
-                        (0, false, 1000, 1, 10)
+                        (0, false, 1000)
                     } else {
-                        (1, false, 100, 5, 1000)
+                        (1, false, 100)
                     }
                 })
                 .collect::<Vec<_>>(),
@@ -600,11 +717,12 @@ mod tests {
         assert_eq!(extra, 30);
     }
 
-    /// The paper's grid with two speeds and 1024 realisations: 31 clean passes a speed (cost
-    /// 31·4000 = 124 000); 16 null chunks (64·(1 + 2) = 192 each) and 16 indicator chunks
-    /// (64·(1 + 31·2) = 4032 each) a speed. Total 135 168 + 248 000, cap 19 158; the null
-    /// groups' healthy passes already count 8000, so an indicator group (124 000 more) is
-    /// never split: the four groups go whole to four shards, costliest first.
+    /// The paper's grid with two speeds and 1024 realisations, without the scan: 31 clean
+    /// passes a speed (cost 31·4000 = 124 000); 16 null chunks (64·(1 + 2) = 192 each) and 16
+    /// indicator chunks (64·(1 + 31·2) = 4032 each) a speed. Total 135 168 + 248 000, cap
+    /// 19 158: a speed's null chunks may go apart from its indicator chunks (4000 for the
+    /// healthy pass once more), an indicator group never (124 000 more): with four shards or
+    /// more, the four groups go whole to four shards, costliest first.
     #[test]
     fn shards_simulate_the_passes_of_their_own_chunks_only() {
         let study = crate::study::from_toml_str(
@@ -614,7 +732,7 @@ mod tests {
         )
         .unwrap();
         let plan = chunk_plan(&study, 64);
-        assert_eq!(plan.len(), 2 * (16 + 16));
+        assert_eq!(plan.chunks.len(), 2 * (16 + 16));
         assert_eq!(unsharded_passes(&plan), 2 * 31);
         assert_eq!(unsharded_pass_cost(&plan), 2 * 31 * PASS_COST);
         let passes = |n: usize| {
@@ -624,11 +742,115 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(passes(1), [62]);
-        // Shard 1: speed 0's indicators and null chunks (its healthy pass is one of the 31).
+        // Two shards: a speed each, nothing simulated twice.
         assert_eq!(passes(2), [31, 31]);
         assert_eq!(passes(4), [31, 31, 1, 1]);
         let mut many = passes(128);
         assert_eq!(many.drain(..4).collect::<Vec<_>>(), [31, 31, 1, 1]);
         assert!(many.iter().all(|&p| p == 0));
+    }
+
+    /// The oracle of the scan tests below, written out from the study's numbers and not from
+    /// the plan's pass sets: for a study on the paper's grid (1 healthy and 30 damaged passes
+    /// a speed, a one-car train) with the default bank (30 × 10 templates), what shard
+    /// `shard` simulates — per speed it has any chunk of, the healthy pass and the bank, and
+    /// the 30 damaged passes when it has an indicator chunk of it — and its load: 64·(1 + 6)
+    /// a null chunk of 64 pairs (six noise levels), 64·(1 + 31·6) an indicator chunk of 64
+    /// realisations, plus 4000 a pass.
+    fn paper_oracle(plan: &ChunkPlan, owner: &[usize], shard: usize) -> (usize, u64) {
+        let mut speeds = std::collections::BTreeMap::<usize, bool>::new();
+        let mut load = 0;
+        for (c, _) in plan.chunks.iter().zip(owner).filter(|&(_, &o)| o == shard) {
+            *speeds.entry(c.key.speed_index).or_default() |= !c.key.null;
+            load += c.key.len as u64 * if c.key.null { 1 + 6 } else { 1 + 31 * 6 };
+        }
+        let passes: usize = speeds
+            .values()
+            .map(|&cells| 1 + 300 + if cells { 30 } else { 0 })
+            .sum();
+        (passes, load + 4000 * passes as u64)
+    }
+
+    /// The paper's study as shipped (the scan's bank of 300 templates on): 1000 realisations
+    /// and 1000 null pairs, 194 000 of Monte Carlo against 331 passes (1 324 000), cap 75 900.
+    /// Putting the null chunks on a shard of their own would simulate the healthy pass and
+    /// the bank twice (301 × 4000 = 1 204 000), far over: every chunk stays on one shard, at
+    /// any shard count, and nothing is simulated twice.
+    #[test]
+    fn a_speeds_chunks_stay_together_when_splitting_them_would_pass_the_cap() {
+        let study = crate::study::from_toml_str("", std::path::Path::new("s.toml")).unwrap();
+        let plan = chunk_plan(&study, 64);
+        assert_eq!(unsharded_passes(&plan), 331);
+        let total = paper_oracle(&plan, &vec![0; plan.chunks.len()], 0).1;
+        assert_eq!(total, 194_000 + 1_324_000);
+        assert!(301 * 4000 > total / 20);
+        for n in [2, 4, 16] {
+            let owner = assign(&plan, n);
+            assert!(owner.iter().all(|&o| o == 0), "{n}: {owner:?}");
+            assert_eq!(paper_oracle(&plan, &owner, 0), (331, total));
+            assert_eq!(shard_passes(&plan, &owner, 0), 331);
+        }
+        // Three speeds: a speed a shard, every shard busy, still nothing twice.
+        let study = crate::study::from_toml_str(
+            "speeds_kmh = [100, 110, 120]",
+            std::path::Path::new("s.toml"),
+        )
+        .unwrap();
+        let plan = chunk_plan(&study, 64);
+        let owner = assign(&plan, 3);
+        let mut of_speed = vec![std::collections::BTreeSet::new(); 3];
+        for (c, &o) in plan.chunks.iter().zip(&owner) {
+            of_speed[c.key.speed_index].insert(o);
+        }
+        assert_eq!(of_speed, [[0].into(), [1].into(), [2].into()]);
+        for s in 0..3 {
+            assert_eq!(
+                paper_oracle(&plan, &owner, s),
+                (331, 1_518_000),
+                "shard {s}"
+            );
+        }
+    }
+
+    /// A million realisations and null pairs on the paper's grid with the bank: Monte Carlo
+    /// 187 000 000 (indicators) + 7 000 000 (null), passes 1 324 000, cap 9 766 200. The null
+    /// chunks go apart (+301 passes, 1 204 000); then each further piece of the indicator
+    /// group adds 331 passes (1 324 000): six of them fit (9 148 000), a seventh would not
+    /// (10 472 000). So 16 shards: the null group and 7 indicator runs on 8 shards, runs
+    /// within two chunks of each other, and the duplication within the cap.
+    #[test]
+    fn a_large_study_is_split_as_far_as_the_cap_allows_and_balanced() {
+        let study = crate::study::from_toml_str(
+            "realisations = 1000000\nnull_pairs = 1000000\n",
+            std::path::Path::new("s.toml"),
+        )
+        .unwrap();
+        let plan = chunk_plan(&study, 64);
+        let owner = assign(&plan, 16);
+        let shards: Vec<(usize, u64)> = (0..16).map(|s| paper_oracle(&plan, &owner, s)).collect();
+        let total: u64 = 187_000_000 + 7_000_000 + 1_324_000;
+        let budget = total / 20;
+        let passes: usize = shards.iter().map(|s| s.0).sum();
+        let extra = (passes - 331) as u64 * 4000;
+        assert_eq!(extra, 1_204_000 + 6 * 1_324_000);
+        assert!(extra <= budget && extra + 1_324_000 > budget);
+        assert_eq!(
+            (0..16)
+                .map(|s| shard_passes(&plan, &owner, s))
+                .sum::<usize>(),
+            passes
+        );
+        let busy: Vec<u64> = shards.iter().filter(|s| s.0 > 0).map(|s| s.1).collect();
+        assert_eq!(busy.len(), 8, "{shards:?}");
+        // The null group: 7 000 000 + 301 passes, the least of the loads.
+        let null = 7_000_000 + 301 * 4000;
+        assert_eq!(*busy.iter().min().unwrap(), null, "{shards:?}");
+        let runs: Vec<u64> = busy.iter().copied().filter(|&l| l != null).collect();
+        let chunk = 64 * (1 + 31 * 6);
+        assert!(
+            runs.iter().max().unwrap() - runs.iter().min().unwrap() <= 2 * chunk,
+            "{runs:?}"
+        );
+        assert_eq!(runs.iter().sum::<u64>(), 187_000_000 + 7 * 1_324_000);
     }
 }
