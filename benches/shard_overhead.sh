@@ -11,8 +11,8 @@ for st in bowe2015 var3; do
   rm -rf "out-$st"
   read c w < <(cpu $D run $st.toml --out out-$st/full --threads 1 --backend cpu --quiet)
   echo "$st unsharded cpu $c wall $w"
-  for n in 16 64; do
-    [ "$st" = bowe2015 ] && [ $n = 64 ] && continue
+  if [ "$st" = bowe2015 ]; then counts="2 4 16"; else counts="16 64"; fi
+  for n in $counts; do
     tot=0
     for i in $(seq 1 $n); do
       read c w < <(cpu $D run $st.toml --shard $i/$n --out out-$st/s$n/$i --threads 1 --backend cpu --quiet)

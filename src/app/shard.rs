@@ -384,6 +384,11 @@ pub fn assignment_text(study: &Study, n: usize) -> String {
             }
         ));
     }
+    s.push_str(&format!(
+        "merge: simulates the study's {alone} clean passes once more (the dataset's noise-free \
+         rows, bounds, signals and maps are computed from them), {:.1} % of the study's cost\n",
+        100.0 * alone_cost as f64 / (total + alone_cost).max(1) as f64
+    ));
     let idle = costs.iter().filter(|&&c| c == 0).count();
     if idle > 0 {
         s.push_str(&format!(
