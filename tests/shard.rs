@@ -213,6 +213,38 @@ fn direct_shards_merge_bit_for_bit_into_the_unsharded_dataset() {
     sharded_equals_unsharded(dir.path(), &[1, 2, 3, 7]);
 }
 
+/// [`study_text`] with a pass-count sweep (`[passes]`): 3 more points a speed, (1, 1),
+/// (1, 2) and (2, 1), each with its own null and indicator chunks (`…-b1t2`).
+fn pass_sweep_text(extra: &str) -> String {
+    format!(
+        "{}\n[passes]\ntested = [1, 2]\nbaseline = [1, 2]\n",
+        study_text(extra)
+    )
+}
+
+#[test]
+fn pass_sweep_shards_merge_bit_for_bit_into_the_unsharded_dataset() {
+    let dir = setup(&pass_sweep_text(""));
+    sharded_equals_unsharded(dir.path(), &[2, 5]);
+    // The sweep's tables are among those compared, and a shard held the sweep's chunks.
+    let full = dir.path().join("full");
+    assert!(full.join("pass_sweep.parquet").is_file());
+    assert!(full.join("pass_sweep_summary.parquet").is_file());
+    let plan = chunk_plan(
+        &from_toml_str(&pass_sweep_text(""), Path::new("study.toml")).unwrap(),
+        64,
+    );
+    // 2 speeds × (1 + 3 points) × (2 null + 3 indicator chunks).
+    assert_eq!(plan.len(), 2 * 4 * 5);
+    let names: Vec<String> = (1..=2)
+        .flat_map(|i| chunk_files(&dir.path().join(format!("s2/{i}"))))
+        .collect();
+    for c in &plan {
+        assert!(names.contains(&c.key.file_name()), "{}", c.key.file_name());
+    }
+    assert!(names.iter().any(|n| n.ends_with("-b1t2.parquet")), "{names:?}");
+}
+
 #[test]
 fn variability_shards_merge_bit_for_bit_into_the_unsharded_dataset() {
     let dir = setup(&variability_text());
@@ -614,6 +646,8 @@ fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
     let cases = [
         ("crn", study_text(""), 4 + 12),
         ("direct", study_text("method = \"direct\""), 4 + 12),
+        ("passes", pass_sweep_text(""), 4 + 12),
+        ("passes, direct", pass_sweep_text("method = \"direct\""), 4 + 12),
         ("variability", variability_text(), 0),
     ];
     for (name, text, shard_passes) in cases {

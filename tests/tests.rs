@@ -11,6 +11,7 @@ mod combine;
 mod common;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod pass_sweep;
 mod physics;
 mod recording;
 mod safety;

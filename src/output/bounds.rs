@@ -101,7 +101,7 @@ pub fn scenario_columns(t: Table, results: &StudyResults) -> Table {
 }
 
 /// A crossing's four columns (`name`, `_status`, `_lower_level`, `_upper_level`).
-fn crossing_columns(t: Table, name: &str, c: &[&GridCrossing]) -> Table {
+pub(super) fn crossing_columns(t: Table, name: &str, c: &[&GridCrossing]) -> Table {
     t.with(name, Column::OptF64(c.iter().map(|g| g.value).collect()))
         .with(
             &format!("{name}_status"),

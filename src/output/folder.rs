@@ -27,11 +27,13 @@ pub const LOCK_FILE: &str = ".driveby-lock";
 pub const PARTIAL_PREFIX: &str = ".driveby-partial-";
 
 /// The tables `driveby run` writes (`output::results`).
-const RUN_TABLES: [&str; 9] = [
+const RUN_TABLES: [&str; 11] = [
     "detectability.parquet",
     "roc.parquet",
     "pod_model.parquet",
     "pod_model_curves.parquet",
+    "pass_sweep.parquet",
+    "pass_sweep_summary.parquet",
     "summary.parquet",
     "realisations.parquet",
     "passes.parquet",

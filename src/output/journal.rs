@@ -39,7 +39,9 @@
 //! | `scale_index` | uint32 | the scale of the maximum (0-based into the study's scales) |
 //! | `sample` | uint32 | the sample of the maximum |
 //!
-//! The first five are the chunk's key, the same in every row. The file's key-value metadata
+//! The first five are the chunk's key, the same in every row (a chunk of the pass-count
+//! sweep, `study::run::pass_sweep`, also has its point in the header's `passes` line and in
+//! its file name, `mc-s0-r000064-n64-b4t2.parquet`). The file's key-value metadata
 //! `driveby.chunk` holds the header, one `name value` per line, in this order:
 //!
 //! ```text
@@ -49,6 +51,7 @@
 //! null false
 //! start 64
 //! len 64
+//! passes 4 2                  only at a point of the pass-count sweep: K_baseline K_test
 //! run <64 hex digits>         run_id(fingerprint) of the run that computed it
 //! peaks 192                   number of peaks (rows)
 //! payload_sha256 <64 hex>     SHA-256 of the peaks, 16 bytes each: value (f64 bits, u64),
@@ -205,13 +208,17 @@ fn chunk_schema() -> Schema {
 /// does not fit 32 bits (neither can happen: the transforms are far smaller).
 pub fn encode_chunk(key: &ChunkKey, run: &str, peaks: &[Peak]) -> Vec<u8> {
     let header = format!(
-        "{FORMAT_LINE}\nconfiguration {}\nspeed_index {}\nnull {}\nstart {}\nlen {}\nrun {run}\n\
+        "{FORMAT_LINE}\nconfiguration {}\nspeed_index {}\nnull {}\nstart {}\nlen {}\n{}run {run}\n\
          peaks {}\npayload_sha256 {}\n",
         key.configuration,
         key.speed_index,
         key.null,
         key.start,
         key.len,
+        key.passes.map_or(String::new(), |p| format!(
+            "passes {} {}\n",
+            p.baseline, p.tested
+        )),
         peaks.len(),
         hex(&Sha256::digest(payload(peaks)))
     );
@@ -265,6 +272,10 @@ fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
         let line = lines
             .next()
             .ok_or_else(|| bad(format!("no `{name}` line")))?;
+        if name.is_empty() {
+            // The next line whole (an optional line comes next).
+            return Ok(line);
+        }
         line.strip_prefix(name)
             .and_then(|v| v.strip_prefix(' '))
             .ok_or_else(|| bad(format!("expected `{name} …`, got `{line}`")))
@@ -293,7 +304,28 @@ fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
     };
     let start = number("start", field("start")?)?;
     let len = number("len", field("len")?)?;
-    let run = sha("run", field("run")?)?;
+    // A point of the pass-count sweep, only on its own chunks.
+    let mut next = field("")
+        .map_err(|_| bad("no `run` line".into()))?;
+    let passes = match next.strip_prefix("passes ") {
+        None => None,
+        Some(v) => {
+            let (b, t) = v
+                .split_once(' ')
+                .ok_or_else(|| bad(format!("passes: expected `passes B T`, got `{v}`")))?;
+            let point = crate::study::PassPoint {
+                baseline: number("passes", b)?,
+                tested: number("passes", t)?,
+            };
+            next = field("").map_err(|_| bad("no `run` line".into()))?;
+            Some(point)
+        }
+    };
+    let run = sha(
+        "run",
+        next.strip_prefix("run ")
+            .ok_or_else(|| bad(format!("expected `run …`, got `{next}`")))?,
+    )?;
     let peaks = number("peaks", field("peaks")?)?;
     let payload_sha256 = sha("payload_sha256", field("payload_sha256")?)?;
     if let Some(extra) = lines.next() {
@@ -309,6 +341,7 @@ fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
             null,
             start,
             len,
+            passes,
         },
         run,
         peaks,
@@ -697,6 +730,7 @@ mod tests {
             null: false,
             start,
             len: 3,
+            passes: None,
         }
     }
 

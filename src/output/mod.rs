@@ -10,6 +10,7 @@ pub mod journal;
 pub mod manifest;
 pub mod mat;
 pub mod meta;
+pub mod pass_sweep;
 pub mod plot;
 pub mod results;
 pub mod shard;

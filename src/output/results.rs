@@ -657,6 +657,19 @@ pub fn write_tables(
             with_meta(super::bounds::pod_model_curves_table(study, results), &meta),
         )?;
     }
+    if !results.pass_sweep.is_empty() {
+        put(
+            "pass_sweep",
+            with_meta(super::pass_sweep::pass_sweep_table(study, results), &meta),
+        )?;
+        put(
+            "pass_sweep_summary",
+            with_meta(
+                super::pass_sweep::pass_sweep_summary_table(study, results),
+                &meta,
+            ),
+        )?;
+    }
     Ok((written, kept))
 }
 

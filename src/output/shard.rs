@@ -153,10 +153,24 @@ pub struct MergedChunks {
 }
 
 /// [`ChunkKey`] ordered for listing.
-type ChunkKeyOrd = (usize, usize, bool, usize, usize);
+type ChunkKeyOrd = (
+    usize,
+    usize,
+    Option<crate::study::PassPoint>,
+    bool,
+    usize,
+    usize,
+);
 
 fn ord(k: &ChunkKey) -> ChunkKeyOrd {
-    (k.configuration, k.speed_index, !k.null, k.start, k.len)
+    (
+        k.configuration,
+        k.speed_index,
+        k.passes,
+        !k.null,
+        k.start,
+        k.len,
+    )
 }
 
 impl MergedChunks {
@@ -165,12 +179,13 @@ impl MergedChunks {
         self.chunks
             .keys()
             .map(
-                |&(configuration, speed_index, not_null, start, len)| ChunkKey {
+                |&(configuration, speed_index, passes, not_null, start, len)| ChunkKey {
                     configuration,
                     speed_index,
                     null: !not_null,
                     start,
                     len,
+                    passes,
                 },
             )
             .collect()

@@ -109,6 +109,8 @@ pub fn unit_of(name: &str) -> Option<&'static str> {
         | "index"
         | "null_pairs"
         | "baseline_passes"
+        | "tested_passes"
+        | "passes"
         | "detections"
         | "null_size"
         | "other" => "1",
@@ -130,7 +132,8 @@ pub fn unit_of(name: &str) -> Option<&'static str> {
         | "map_file"
         | "kind"
         | "d90_status"
-        | "d90_95_status" => "none",
+        | "d90_95_status"
+        | "sweep" => "none",
         _ => "",
     };
     if !by_name.is_empty() {

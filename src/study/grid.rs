@@ -104,6 +104,39 @@ impl Study {
             .sum()
     }
 
+    /// The pass-count sweep's sentence of [`Study::summary`] (empty without `[passes]`): its
+    /// points and their extra Monte Carlo cost, `indicators` being the study's own.
+    fn describe_pass_sweep(&self, indicators: usize) -> String {
+        let Some(p) = &self.passes else {
+            return String::new();
+        };
+        let points = p.points(self.baseline_passes);
+        let list = |v: &[usize]| {
+            v.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        // Unit noise signals drawn per realisation: the study's K + 1, a point's K_b + K_t.
+        let own = self.baseline_passes + 1;
+        let slots: usize = points.iter().map(|q| q.baseline + q.tested).sum();
+        format!(
+            " Pass-count sweep: K_test in [{}] at {} baseline passes, K_baseline in [{}] at \
+             one tested pass: {} more Monte Carlo points (each its own null pairs and \
+             threshold), {} more damage indicators ({:.1}× the study's own) and {:.1}× the \
+             study's unit-noise signals ({} per realisation and null pair over all points, \
+             {own} for the study's own).",
+            list(&p.tested),
+            self.baseline_passes,
+            list(&p.baseline),
+            points.len(),
+            points.len() * indicators,
+            points.len() as f64,
+            (own + slots) as f64 / own as f64,
+            slots,
+        )
+    }
+
     /// The variability sentence of [`Study::summary`], empty without `[variability]`.
     fn describe_variability(&self) -> String {
         let Some(v) = &self.variability else {
@@ -175,7 +208,7 @@ impl Study {
              passes to simulate at dt = {dt} s; {real} per scenario and {nulls} \
              (false-alarm rate {alpha}, baseline of {baseline}, localisation tolerance {tol} m): \
              {indicators} damage indicators; {scales} ({sv} samples, {freqs}), {disc} \
-             discretisation; backend {backend}, method {method}; seed {seed}.{variability}",
+             discretisation; backend {backend}, method {method}; seed {seed}.{variability}{sweep}",
             name = self.name,
             path = self.source_path.display(),
             n = self.scenario_count(),
@@ -212,6 +245,7 @@ impl Study {
             disc = self.discretisation.name(),
             seed = self.seed,
             variability = self.describe_variability(),
+            sweep = self.describe_pass_sweep(indicators),
         )
     }
 }

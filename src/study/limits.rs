@@ -11,7 +11,8 @@
 //!   (10 channels per step) and one difference map per pass (scales × steps), 8 bytes each;
 //! - **noise samples**: the baseline of each realisation and null pair is the mean of
 //!   `baseline_passes` unit noises of a pass's length: speeds × (realisations + null pairs)
-//!   × `baseline_passes` × steps per pass;
+//!   × `baseline_passes` × steps per pass, plus K_baseline + K_test per point of a
+//!   `[passes]` sweep (the memory of its tallies too: as many again per point);
 //! - **elements**: bridge elements (the banded model grows with them; `modes` is dense).
 //!
 //! The commands that run one thing check the same limits before any work ([`Limits`],
@@ -103,7 +104,14 @@ pub fn estimate(study: &Study) -> Estimate {
         * study.noise_levels.len() as f64;
     let realisations = study.realisations as f64;
     let nulls = study.speeds_mps.len() as f64 * study.noise_levels.len() as f64;
-    let indicators = scenarios * realisations + nulls * study.null_pairs as f64;
+    // The pass-count sweep: each point's tallies as the study's own (its realisation rows
+    // are not written, which the 16 bytes per indicator below over-count).
+    let points = study
+        .passes
+        .as_ref()
+        .map_or(Vec::new(), |p| p.points(study.baseline_passes));
+    let indicators =
+        (1.0 + points.len() as f64) * (scenarios * realisations + nulls * study.null_pairs as f64);
     if study.variability.is_some() {
         // Each realisation and null pair simulates its own baseline and tested passes.
         let slowest = study
@@ -128,9 +136,10 @@ pub fn estimate(study: &Study) -> Estimate {
         .iter()
         .map(|&v| steps_per_pass(study, v))
         .fold(0.0, f64::max);
+    let sweep_slots: usize = points.iter().map(|p| p.baseline + p.tested).sum();
     let noise_samples = study.speeds_mps.len() as f64
         * (realisations + study.null_pairs as f64)
-        * study.baseline_passes as f64
+        * (study.baseline_passes + sweep_slots) as f64
         * longest;
     Estimate {
         time_steps,

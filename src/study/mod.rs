@@ -33,5 +33,5 @@ pub mod variability;
 
 pub use diag::{Diagnostics, Problem, StudyErrors};
 pub use grid::Scenario;
-pub use types::{DamageLocation, Method, Outputs, ScanBank, Study};
+pub use types::{DamageLocation, Method, Outputs, PassPoint, PassSweep, ScanBank, Study, Sweep};
 pub use validate::{from_toml_str, load};

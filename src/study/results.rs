@@ -133,6 +133,49 @@ pub struct SummaryRow {
     pub d90_scan: Option<GridCrossing>,
 }
 
+/// One scenario at one count of the pass-count sweep (`[passes]`, `study::run::pass_sweep`):
+/// the POD of the CWT rule when the tested signal is the mean of `point.tested` noisy passes
+/// and the baseline the mean of `point.baseline`, against that point's own threshold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassSweepRow {
+    /// The scenario of the grid (its keys are in [`StudyResults::scenarios`]).
+    pub scenario: usize,
+    pub sweep: crate::study::Sweep,
+    /// The swept count: K_test (`Tested`) or K_baseline (`Baseline`).
+    pub passes: usize,
+    pub point: crate::study::PassPoint,
+    pub realisations: usize,
+    /// τ(ε; K_baseline, K_test) of this point's null pairs.
+    pub threshold: f64,
+    pub detections: usize,
+    pub pod: f64,
+    pub pod_ci_low: f64,
+    pub pod_ci_high: f64,
+    /// The matched filter's deflection d and POD Q(Q⁻¹(α) − d) at this point (`run::bounds`).
+    pub deflection: f64,
+    pub pod_matched_filter: f64,
+}
+
+/// d90 of one (noise level, speed, location) at one count of the pass-count sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassSweepSummaryRow {
+    pub noise_index: usize,
+    pub noise_level: f64,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    pub damage_elements: Vec<usize>,
+    pub damage_x_m: f64,
+    pub sweep: crate::study::Sweep,
+    pub passes: usize,
+    pub point: crate::study::PassPoint,
+    pub threshold: f64,
+    /// As [`SummaryRow::d90`], [`SummaryRow::d90_95`] and [`SummaryRow::d90_matched_filter`].
+    pub d90: GridCrossing,
+    pub d90_95: GridCrossing,
+    pub d90_matched_filter: GridCrossing,
+}
+
 /// One Monte Carlo realisation of one scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealisationRow {
@@ -366,4 +409,8 @@ pub struct StudyResults {
     pub roc: Vec<RocRow>,
     /// The handbook POD models (`pod_model.parquet`).
     pub pod_models: Vec<PodModelRow>,
+    /// The pass-count sweep (`pass_sweep.parquet`, `pass_sweep_summary.parquet`; empty
+    /// without `[passes]`).
+    pub pass_sweep: Vec<PassSweepRow>,
+    pub pass_sweep_summary: Vec<PassSweepSummaryRow>,
 }

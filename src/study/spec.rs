@@ -54,6 +54,8 @@ pub struct RawStudy {
     pub outputs: Option<Spanned<RawOutputs>>,
     /// The scan detector's template bank (`[scan]`, issue 12).
     pub scan: Option<Spanned<RawScan>>,
+    /// The pass-count sweep (`[passes]`, issue 12).
+    pub passes: Option<Spanned<RawPasses>>,
     /// Robustness studies (`study::variability`).
     pub variability: Option<Spanned<super::variability::RawVariability>>,
     pub analysis: Option<Spanned<super::variability::RawAnalysis>>,
@@ -177,6 +179,16 @@ pub struct RawScan {
     pub levels: Option<Spanned<i64>>,
     /// The bank's largest damage level (default: the grid's largest).
     pub max_level: Option<Spanned<f64>>,
+}
+
+/// `[passes]`: the numbers of passes swept (`super::PassSweep`).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPasses {
+    /// K_test, swept at the study's `baseline_passes`.
+    pub tested: Option<SpannedElements>,
+    /// K_baseline, swept at K_test = 1.
+    pub baseline: Option<SpannedElements>,
 }
 
 /// What a [`ListOr`] table form says it expects when the value has the wrong type.

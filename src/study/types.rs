@@ -59,6 +59,89 @@ pub struct ScanBank {
     pub max_level: f64,
 }
 
+/// How many passes (`[passes]`, issue 12; `study::run::pass_sweep`): the numbers of tested
+/// passes K_test swept at the study's `baseline_passes`, and of baseline passes K_baseline
+/// swept at K_test = 1, each list ascending, without repeats, in 1 ..= [`PassSweep::MAX`].
+/// Plain studies only. Either list may be empty.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PassSweep {
+    pub tested: Vec<usize>,
+    pub baseline: Vec<usize>,
+}
+
+/// One point (K_baseline, K_test) of a [`PassSweep`]: the baseline is the mean of
+/// `baseline` noisy healthy passes, the tested signal the mean of `tested` noisy passes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PassPoint {
+    pub baseline: usize,
+    pub tested: usize,
+}
+
+/// The two sweeps of a [`PassSweep`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sweep {
+    /// K_test swept at the study's baseline passes.
+    Tested,
+    /// K_baseline swept at K_test = 1.
+    Baseline,
+}
+
+impl Sweep {
+    /// Both, in the order of the tables.
+    pub const ALL: [Sweep; 2] = [Self::Tested, Self::Baseline];
+
+    /// `tested` or `baseline` (the `sweep` column).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tested => "tested",
+            Self::Baseline => "baseline",
+        }
+    }
+}
+
+impl PassSweep {
+    /// The largest number of passes a sweep may average.
+    pub const MAX: usize = 64;
+
+    /// The swept counts of `sweep`.
+    pub fn counts(&self, sweep: Sweep) -> &[usize] {
+        match sweep {
+            Sweep::Tested => &self.tested,
+            Sweep::Baseline => &self.baseline,
+        }
+    }
+
+    /// The point of count `k` of `sweep` in a study of `baseline_passes`.
+    pub fn point(sweep: Sweep, k: usize, baseline_passes: usize) -> PassPoint {
+        match sweep {
+            Sweep::Tested => PassPoint {
+                baseline: baseline_passes,
+                tested: k,
+            },
+            Sweep::Baseline => PassPoint {
+                baseline: k,
+                tested: 1,
+            },
+        }
+    }
+
+    /// Every distinct point of both sweeps, ascending (a point in both, K_baseline =
+    /// `baseline_passes` and K_test = 1, once): what the engine computes.
+    pub fn points(&self, baseline_passes: usize) -> Vec<PassPoint> {
+        let mut v: Vec<PassPoint> = Sweep::ALL
+            .iter()
+            .flat_map(|&s| {
+                self.counts(s)
+                    .iter()
+                    .map(move |&k| Self::point(s, k, baseline_passes))
+            })
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
 /// How the Monte Carlo indicators are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
@@ -133,6 +216,8 @@ pub struct Study {
     /// The scan detector's template bank; `None`: no scan (`[scan] enabled = false`, or a
     /// variability study, where the difference signal is not one known signal).
     pub scan: Option<ScanBank>,
+    /// The pass-count sweep (`[passes]`); `None`: none.
+    pub passes: Option<PassSweep>,
     /// Pass-to-pass variability (`[variability]`); `None`: every pass of a scenario is the
     /// same clean pass and only the measurement noise is random.
     pub variability: Option<super::variability::Variability>,

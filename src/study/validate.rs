@@ -41,9 +41,9 @@ use super::fields::Written;
 use super::model_spec::read_study_sections;
 use super::spec::{
     ListOr, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawRange, RawScaleTable,
-    RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
+    RawPasses, RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
-use super::types::{DamageLocation, Method, Outputs, ScanBank, Study};
+use super::types::{DamageLocation, Method, Outputs, PassSweep, ScanBank, Study};
 use crate::backend::BackendChoice;
 use crate::detect::stats::min_null_samples;
 use crate::model::{ModelParams, kmh_to_mps};
@@ -678,6 +678,7 @@ impl Study {
             raw.variability.is_some(),
             &mut c,
         );
+        let passes = passes(raw.passes.as_ref(), raw.variability.is_some(), &mut c);
 
         let study = (|| {
             let (scale_spec, scales, discretisation, backend, method) = wavelet?;
@@ -706,6 +707,7 @@ impl Study {
                 seed,
                 outputs: outputs?,
                 scan: scan?,
+                passes: passes?,
                 variability: variability?,
                 warnings: std::mem::take(&mut c.warnings),
             })
@@ -1579,6 +1581,79 @@ fn scan(
     }))
 }
 
+/// `[passes]` (the pass-count sweep, [`PassSweep`]): `Some(None)` when absent, `None` after
+/// a problem. Each list: whole numbers in 1 ..= [`PassSweep::MAX`], ascending, no repeats;
+/// at least one value in all; not in a variability study.
+fn passes(
+    raw: Option<&Spanned<RawPasses>>,
+    variability: bool,
+    c: &mut Checker<'_>,
+) -> Option<Option<PassSweep>> {
+    let Some(raw) = raw else {
+        return Some(None);
+    };
+    if variability {
+        c.at(
+            raw,
+            "passes",
+            "a variability study has no pass-count sweep (there every pass differs and the \
+             fleet averaged into the baseline is [variability] baseline_passes); remove the \
+             [passes] table",
+            "[passes]",
+        );
+        return None;
+    }
+    let r = raw.get_ref();
+    let mut list = |v: &Option<SpannedElements>, field: &str| -> Option<Vec<usize>> {
+        let Some(v) = v else {
+            return Some(Vec::new());
+        };
+        let mut out: Vec<usize> = Vec::with_capacity(v.get_ref().len());
+        let mut ok = true;
+        for k in v.get_ref() {
+            let n = *k.get_ref();
+            if !(1..=PassSweep::MAX as i64).contains(&n) {
+                c.at(
+                    k,
+                    field,
+                    &format!(
+                        "must be whole numbers of passes in 1 ..= {} (each a Monte Carlo of \
+                         its own)",
+                        PassSweep::MAX
+                    ),
+                    n,
+                );
+                ok = false;
+            } else if out.last().is_some_and(|&last| n as usize <= last) {
+                c.at(
+                    k,
+                    field,
+                    "must be ascending without repeats",
+                    format!("{n} after {}", out.last().expect("checked")),
+                );
+                ok = false;
+            } else {
+                out.push(n as usize);
+            }
+        }
+        ok.then_some(out)
+    };
+    let tested = list(&r.tested, "passes.tested");
+    let baseline = list(&r.baseline, "passes.baseline");
+    let (tested, baseline) = (tested?, baseline?);
+    if tested.is_empty() && baseline.is_empty() {
+        c.at(
+            raw,
+            "passes",
+            "needs `tested` or `baseline`, a list of numbers of passes (e.g. tested = [1, 2, \
+             4, 8, 16])",
+            "[passes]",
+        );
+        return None;
+    }
+    Some(Some(PassSweep { tested, baseline }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1778,6 +1853,59 @@ mod tests {
         assert_eq!(p.len(), 1, "{p:?}");
         assert!(
             p[0].starts_with("t.toml:3:13: simulation.speed_kmh: "),
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn pass_sweep_rules() {
+        assert_eq!(study("").passes, None);
+        let s = study("baseline_passes = 3\n[passes]\ntested = [1, 2, 4]\nbaseline = [1, 3]\n");
+        let sweep = s.passes.clone().unwrap();
+        assert_eq!(sweep.tested, [1, 2, 4]);
+        assert_eq!(sweep.baseline, [1, 3]);
+        // (3, 1) is in both sweeps, computed once.
+        let pts: Vec<(usize, usize)> = sweep
+            .points(3)
+            .iter()
+            .map(|p| (p.baseline, p.tested))
+            .collect();
+        assert_eq!(pts, [(1, 1), (3, 1), (3, 2), (3, 4)]);
+        // `driveby validate` says what the sweep costs: 4 points, each as many indicators as
+        // the study, and unit-noise signals per realisation (1 + 1) + (3 + 1) + (3 + 2) +
+        // (3 + 4) = 18 beside the study's 3 + 1 = 4: (4 + 18)/4 = 5.5×.
+        let text = s.summary();
+        assert!(text.contains("K_test in [1, 2, 4] at 3 baseline passes"), "{text}");
+        assert!(text.contains("4 more Monte Carlo points"), "{text}");
+        assert!(text.contains("(4.0× the study's own)"), "{text}");
+        assert!(text.contains("5.5× the study's unit-noise signals (18 per"), "{text}");
+        for (src, expected) in [
+            (
+                "[passes]\ntested = [1, 0]\n",
+                "t.toml:2:14: passes.tested: must be whole numbers of passes in 1 ..= 64",
+            ),
+            (
+                "[passes]\nbaseline = [65]\n",
+                "t.toml:2:13: passes.baseline: must be whole numbers of passes in 1 ..= 64",
+            ),
+            (
+                "[passes]\ntested = [2, 2]\n",
+                "t.toml:2:14: passes.tested: must be ascending without repeats, got 2 after 2",
+            ),
+            (
+                "[passes]\ntested = [4, 1]\n",
+                "t.toml:2:14: passes.tested: must be ascending without repeats, got 1 after 4",
+            ),
+            ("[passes]\ntested = []\n", "t.toml:1:1: passes: needs `tested`"),
+            ("[passes]\ncount = 3\n", "t.toml:2:1: passes"),
+        ] {
+            let p = problems(src);
+            assert!(p.iter().any(|m| m.starts_with(expected)), "{src}: {p:?}");
+        }
+        let p = problems("[variability]\nbaseline_passes = 2\n[passes]\ntested = [1, 2]\n");
+        assert!(
+            p.iter()
+                .any(|m| m.contains("passes: a variability study has no pass-count sweep")),
             "{p:?}"
         );
     }

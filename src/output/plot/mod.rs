@@ -16,7 +16,10 @@
 //!   noise level;
 //! - `roc_*` and `pod_model_*` ([`bounds`], the detection limits): the ROC of the paper's
 //!   rule, the scan and the matched-filter bound; the MIL-HDBK-1823A hit/miss fit with its
-//!   95 % lower bound over the Monte Carlo POD.
+//!   95 % lower bound over the Monte Carlo POD;
+//! - `passes_needed_*` and `d90_vs_passes_*` ([`passes`], the pass-count sweep): the tested
+//!   passes needed for POD 0.9 against damage per noise level, and d90 against the passes
+//!   averaged.
 //!
 //! **Adding a figure.** Write a module with a [`FigureKind`] — the tables it reads, the
 //! function that lays out its figures from a [`FigureData`] (each a file stem, a size and a
@@ -39,6 +42,7 @@ pub mod damage;
 pub mod data;
 pub mod maps;
 pub mod names;
+pub mod passes;
 pub mod pod;
 pub mod render;
 pub mod style;
@@ -84,6 +88,8 @@ pub const FIGURES: &[FigureKind] = &[
     d90::KIND,
     bounds::ROC,
     bounds::POD_MODEL,
+    passes::PASSES_NEEDED,
+    passes::D90_VS_PASSES,
 ];
 
 /// The tables every figure of [`FIGURES`] reads, each once.

@@ -31,33 +31,10 @@ pub(super) fn scenario_bounds(
     alpha: f64,
     k: usize,
 ) -> (f64, f64, Option<f64>) {
-    let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
-    let y_d = &passes[case.pass].front_bogie_acc_mps2;
-    let s: Vec<f64> = y_h.iter().zip(y_d).map(|(a, b)| a - b).collect();
-    if eps == 0.0 {
-        let changed = s.iter().any(|&v| v != 0.0);
-        let (d, pod) = if changed {
-            (f64::INFINITY, 1.0)
-        } else {
-            (0.0, alpha)
-        };
+    let s = difference_signal(setup, passes, case);
+    let Some((sigma0, sigma1)) = sigmas(setup, case, eps, (k, 1)) else {
+        let (d, pod) = noise_free(&s, alpha);
         return (d, pod, Some(pod));
-    }
-    let per_signal = (
-        setup.amp_h.linear_weight(eps),
-        case.amplitude.linear_weight(eps),
-    );
-    let (sigma0, sigma1): (Vec<f64>, Vec<f64>) = match per_signal {
-        (Some(h), Some(d)) => (
-            vec![difference_sigma(h, h, k)],
-            vec![difference_sigma(h, d, k)],
-        ),
-        _ => (0..setup.n)
-            .map(|i| {
-                let (h, d) = (eps * setup.amp_h.at(i), eps * case.amplitude.at(i));
-                (difference_sigma(h, h, k), difference_sigma(h, d, k))
-            })
-            .unzip(),
     };
     let d = deflection(&s, &sigma0);
     let pod_mf = pod_matched_filter(alpha, d);
@@ -65,4 +42,73 @@ pub(super) fn scenario_bounds(
         .ok()
         .map(|b| b.pod);
     (d, pod_mf, np)
+}
+
+/// d and the matched-filter POD of `case` when the baseline is the mean of `k_b` passes and
+/// the tested signal the mean of `k_t` (the pass-count sweep, `pass_sweep`): σ0ᵢ² =
+/// ε²·a_hᵢ²·(1/K_b + 1/K_t).
+pub(super) fn matched_filter_at(
+    setup: &SpeedSetup,
+    passes: &[PassRecord],
+    case: &Case,
+    eps: f64,
+    alpha: f64,
+    (k_b, k_t): (usize, usize),
+) -> (f64, f64) {
+    let s = difference_signal(setup, passes, case);
+    match sigmas(setup, case, eps, (k_b, k_t)) {
+        None => noise_free(&s, alpha),
+        Some((sigma0, _)) => {
+            let d = deflection(&s, &sigma0);
+            (d, pod_matched_filter(alpha, d))
+        }
+    }
+}
+
+/// s = y_h − y_d over the whole record.
+fn difference_signal(setup: &SpeedSetup, passes: &[PassRecord], case: &Case) -> Vec<f64> {
+    let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
+    let y_d = &passes[case.pass].front_bogie_acc_mps2;
+    y_h.iter().zip(y_d).map(|(a, b)| a - b).collect()
+}
+
+/// At ε = 0: d = ∞ and POD 1 when the damage changes the signal, d = 0 and POD α when not.
+fn noise_free(s: &[f64], alpha: f64) -> (f64, f64) {
+    if s.iter().any(|&v| v != 0.0) {
+        (f64::INFINITY, 1.0)
+    } else {
+        (0.0, alpha)
+    }
+}
+
+/// (σ0, σ1) of the difference of a mean of `k_b` baseline passes and a mean of `k_t` tested
+/// passes: one value when the noise amplitude is per signal, one per sample otherwise;
+/// `None` at ε = 0.
+fn sigmas(
+    setup: &SpeedSetup,
+    case: &Case,
+    eps: f64,
+    (k_b, k_t): (usize, usize),
+) -> Option<(Vec<f64>, Vec<f64>)> {
+    if eps == 0.0 {
+        return None;
+    }
+    // The mean of K_t tested passes has σ/√K_t (exactly σ when K_t = 1).
+    let t = |a: f64| if k_t == 1 { a } else { a / (k_t as f64).sqrt() };
+    let per_signal = (
+        setup.amp_h.linear_weight(eps),
+        case.amplitude.linear_weight(eps),
+    );
+    Some(match per_signal {
+        (Some(h), Some(d)) => (
+            vec![difference_sigma(h, t(h), k_b)],
+            vec![difference_sigma(h, t(d), k_b)],
+        ),
+        _ => (0..setup.n)
+            .map(|i| {
+                let (h, d) = (eps * setup.amp_h.at(i), eps * case.amplitude.at(i));
+                (difference_sigma(h, t(h), k_b), difference_sigma(h, t(d), k_b))
+            })
+            .unzip(),
+    })
 }

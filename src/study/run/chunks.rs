@@ -7,6 +7,7 @@
 use std::ops::Range;
 
 use super::{Engine, RunError};
+use crate::study::PassPoint;
 use crate::wavelet::Peak;
 
 /// The peak a chunk this run does not compute stands for ([`ChunkStore::wanted`]).
@@ -27,6 +28,8 @@ pub struct ChunkKey {
     pub null: bool,
     pub start: usize,
     pub len: usize,
+    /// A point of the pass-count sweep (`pass_sweep`); `None`: the study's own chunks.
+    pub passes: Option<PassPoint>,
 }
 
 impl ChunkKey {
@@ -38,7 +41,13 @@ impl ChunkKey {
             null,
             start: realisations.start,
             len: realisations.len(),
+            passes: None,
         }
+    }
+
+    /// The same chunk at point `passes` of the pass-count sweep (`None`: the study's own).
+    pub fn at_passes(self, passes: Option<PassPoint>) -> Self {
+        Self { passes, ..self }
     }
 
     /// The same chunk in variability configuration `configuration`.
@@ -50,15 +59,19 @@ impl ChunkKey {
     }
 
     /// A file name for the chunk, e.g. `mc-s0-r000064-n64.parquet` (`c2-mc-s0-…` in
-    /// configuration 2 of a variability study).
+    /// configuration 2 of a variability study, `mc-s0-r000064-n64-b4t2.parquet` at the
+    /// sweep's point K_baseline = 4, K_test = 2).
     pub fn file_name(&self) -> String {
         let config = if self.configuration > 0 {
             format!("c{}-", self.configuration)
         } else {
             String::new()
         };
+        let passes = self
+            .passes
+            .map_or(String::new(), |p| format!("-b{}t{}", p.baseline, p.tested));
         format!(
-            "{config}{}-s{}-r{:06}-n{}.parquet",
+            "{config}{}-s{}-r{:06}-n{}{passes}.parquet",
             if self.null { "null" } else { "mc" },
             self.speed_index,
             self.start,
@@ -143,6 +156,14 @@ mod tests {
         assert_eq!(
             k.in_configuration(3).file_name(),
             "c3-mc-s2-r000064-n64.parquet"
+        );
+        let p = PassPoint {
+            baseline: 4,
+            tested: 16,
+        };
+        assert_eq!(
+            k.at_passes(Some(p)).file_name(),
+            "mc-s2-r000064-n64-b4t16.parquet"
         );
     }
 }

@@ -6,6 +6,7 @@
 //! | 1–2 | `passes.rs` | the clean passes (one per speed × location × level > 0, plus one healthy per speed), each speed's window, plan, noise amplitudes and clean difference maps R_d = W(y_h − y_d) |
 //! | 3–5 | `monte_carlo.rs` | unit noise from counter-based streams, the null pairs and the thresholds τ(ε), the indicators DI of every realisation (common random numbers or direct) |
 //! | 6 | `tabulate.rs` | the per-(case, noise level) tallies, a row per scenario and per realisation, d90 and d90/95 |
+//! | 4–6 | `pass_sweep.rs` | how many passes (`[passes]`): phases 4 and 5 again at each (K_baseline, K_test) of the sweep, and their POD and d90 |
 //! | — | `maps.rs` | the difference maps of `scalograms.parquet` (noise-free and one noisy example) |
 //! | — | `chunks.rs` | the unit of Monte Carlo work ([`ChunkKey`]) and where finished ones are kept ([`ChunkStore`]) |
 //! | — | `shard.rs` | sharded runs: the study's chunk plan, its assignment to N shards, `--shard` |
@@ -35,6 +36,7 @@ mod finite;
 mod handbook;
 mod maps;
 mod monte_carlo;
+mod pass_sweep;
 mod passes;
 pub mod shard;
 mod stopwatch;
@@ -315,6 +317,8 @@ fn run_with(
         warnings: Vec::new(),
         roc: Vec::new(),
         pod_models: Vec::new(),
+        pass_sweep: Vec::new(),
+        pass_sweep_summary: Vec::new(),
     })
 }
 
@@ -360,13 +364,20 @@ pub(super) fn run_plain(
     };
 
     let before = e.clock.total();
-    let total = (study.speeds_mps.len() * (study.null_pairs + study.realisations)) as u64;
+    let points = pass_sweep::points(study);
+    let total = ((1 + points.len()) * study.speeds_mps.len() * (study.null_pairs + study.realisations))
+        as u64;
     progress.begin("monte carlo", total);
     let mut outcomes = Vec::with_capacity(setups.len());
+    let mut sweeps = Vec::with_capacity(setups.len());
     for (si, setup) in setups.iter().enumerate() {
         let bank = banks.get(si);
-        let null = e.thresholds(setup, &passes, bank)?;
-        let cells = e.indicators(setup, &passes, bank)?;
+        // The order of `shard::chunk_plan`: null chunks, the sweep's, indicator chunks, the
+        // sweep's.
+        let null = e.thresholds(setup, &passes, bank, None)?;
+        let sweep_tau = e.sweep_thresholds(setup, &passes, &points)?;
+        let cells = e.indicators(setup, &passes, bank, None)?;
+        sweeps.push(e.sweep_indicators(setup, &passes, &points, sweep_tau)?);
         let outcome = SpeedOutcome {
             tau: null.tau,
             null_di: null.null_di,
@@ -394,6 +405,9 @@ pub(super) fn run_plain(
         let summary = tabulate::summarise(study, &rows);
         (rows, realisations, summary, curves)
     });
+    let (pass_sweep, pass_sweep_summary) = e.clock.time(Phase::Statistics, || {
+        pass_sweep::tabulate(study, &scenarios, &setups, &passes, &sweeps)
+    });
     let maps = e
         .clock
         .time(Phase::Cwt, || e.difference_maps(&setups, &passes))?;
@@ -418,6 +432,8 @@ pub(super) fn run_plain(
         warnings,
         roc: curves.roc,
         pod_models: curves.pod_models,
+        pass_sweep,
+        pass_sweep_summary,
     })
 }
 
@@ -442,16 +458,26 @@ struct Engine<'a> {
 
 impl Engine<'_> {
     /// Whether the store wants any null chunk (`null`) or any indicator chunk of speed
-    /// `speed_index` of configuration `configuration` ([`ChunkStore::wanted`]).
-    fn wants_any(&self, configuration: usize, speed_index: usize, null: bool) -> bool {
+    /// `speed_index` of configuration `configuration` at `point` of the pass-count sweep
+    /// (`None`: the study's own) ([`ChunkStore::wanted`]).
+    fn wants_any(
+        &self,
+        configuration: usize,
+        speed_index: usize,
+        null: bool,
+        point: Option<crate::study::PassPoint>,
+    ) -> bool {
         let total = if null {
             self.study.null_pairs
         } else {
             self.study.realisations
         };
         chunks::chunk_ranges(total, self.chunk).any(|rs| {
-            self.store
-                .wanted(&ChunkKey::new(speed_index, null, &rs).in_configuration(configuration))
+            self.store.wanted(
+                &ChunkKey::new(speed_index, null, &rs)
+                    .in_configuration(configuration)
+                    .at_passes(point),
+            )
         })
     }
 
@@ -464,12 +490,24 @@ impl Engine<'_> {
     ) -> Result<StudyResults, RunError> {
         let study = self.study;
         let speeds = study.speeds_mps.len();
-        let nulls: Vec<bool> = (0..speeds).map(|s| self.wants_any(0, s, true)).collect();
-        let cells: Vec<bool> = (0..speeds).map(|s| self.wants_any(0, s, false)).collect();
+        // The study's own chunks, then each point of the pass-count sweep.
+        let points: Vec<Option<crate::study::PassPoint>> = std::iter::once(None)
+            .chain(pass_sweep::points(study).into_iter().map(Some))
+            .collect();
+        let wanted = |e: &Self, s: usize, null: bool| -> Vec<bool> {
+            points
+                .iter()
+                .map(|&p| e.wants_any(0, s, null, p))
+                .collect()
+        };
+        let null_points: Vec<Vec<bool>> = (0..speeds).map(|s| wanted(self, s, true)).collect();
+        let cell_points: Vec<Vec<bool>> = (0..speeds).map(|s| wanted(self, s, false)).collect();
+        let nulls: Vec<bool> = null_points.iter().map(|v| v.contains(&true)).collect();
+        let cells: Vec<bool> = cell_points.iter().map(|v| v.contains(&true)).collect();
         // Null chunks read the healthy pass only; indicator chunks every pass of the speed.
         specs.retain(|s| cells[s.speed_index] || (nulls[s.speed_index] && s.damage.is_none()));
         let passes = self.simulate(specs)?;
-        let total = (speeds * (study.null_pairs + study.realisations)) as u64;
+        let total = (points.len() * speeds * (study.null_pairs + study.realisations)) as u64;
         self.progress.begin("monte carlo", total);
         let before = self.clock.total();
         let mut templates = 0;
@@ -486,11 +524,12 @@ impl Engine<'_> {
                 None => None,
             };
             templates += bank.as_ref().map_or(0, |b| b.templates.len());
-            if nulls[si] {
-                self.thresholds(&setup, &passes, bank.as_ref())?;
+            // The order of `shard::chunk_plan`; a point's bank is the study's only.
+            for (&p, _) in points.iter().zip(&null_points[si]).filter(|(_, w)| **w) {
+                self.thresholds(&setup, &passes, bank.as_ref().filter(|_| p.is_none()), p)?;
             }
-            if cells[si] {
-                self.indicators(&setup, &passes, bank.as_ref())?;
+            for (&p, _) in points.iter().zip(&cell_points[si]).filter(|(_, w)| **w) {
+                self.indicators(&setup, &passes, bank.as_ref().filter(|_| p.is_none()), p)?;
             }
         }
         self.progress.end(
@@ -514,6 +553,8 @@ impl Engine<'_> {
             warnings: Vec::new(),
             roc: Vec::new(),
             pod_models: Vec::new(),
+            pass_sweep: Vec::new(),
+            pass_sweep_summary: Vec::new(),
         })
     }
 }

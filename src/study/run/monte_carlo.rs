@@ -42,6 +42,7 @@ use crate::detect::stats::threshold;
 use crate::noise::NoiseAmplitude;
 use crate::noise::stream::{Purpose, mean_unit_noise, unit_noise};
 use crate::solver::PassRecord;
+use crate::study::PassPoint;
 use crate::wavelet::{Combinations, Peak};
 
 /// A placeholder peak for output buffers.
@@ -88,12 +89,15 @@ pub(super) struct ScanNull {
 
 impl Engine<'_> {
     /// Phase 4: the null DIs of `null_pairs` healthy pairs and τ(ε) per noise level, and
-    /// with a template bank the scan's (`bank`), from the same pairs.
+    /// with a template bank the scan's (`bank`), from the same pairs; at `point` of the
+    /// pass-count sweep (`pass_sweep`; `None`: the study's own K baseline passes and one
+    /// tested pass).
     pub(super) fn thresholds(
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
         bank: Option<&SpeedBank>,
+        point: Option<PassPoint>,
     ) -> Result<NullOutcome, RunError> {
         let study = self.study;
         let levels = &study.noise_levels;
@@ -105,9 +109,9 @@ impl Engine<'_> {
             // with a bank one unit scan maximum per pair.
             let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
             let expected = cwt + if bank.is_some() { rs.len() } else { 0 };
-            let key = ChunkKey::new(setup.speed_index, true, &rs);
+            let key = ChunkKey::new(setup.speed_index, true, &rs).at_passes(point);
             let peaks = self.stored_or(&key, expected, |e| {
-                e.null_chunk(setup, passes, bank, rs.clone())
+                e.null_chunk(setup, passes, bank, rs.clone(), point)
             })?;
             let (peaks, scan) = peaks.split_at(cwt);
             if self.direct {
@@ -152,13 +156,14 @@ impl Engine<'_> {
         passes: &[PassRecord],
         bank: Option<&SpeedBank>,
         rs: Range<usize>,
+        point: Option<PassPoint>,
     ) -> Result<Vec<Peak>, RunError> {
         // (n̄_null, n_null) unit noises, one pair per null realisation.
         let pairs = self.noise_pairs(
             setup,
             rs,
-            Purpose::NullBaselineNoise,
-            Purpose::NullHealthyNoise,
+            (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
+            point,
         );
         let scan = bank.map(|b| self.scan_null(b, setup, &pairs));
         let mut peaks = self.null_cwt_peaks(setup, passes, &pairs)?;
@@ -204,12 +209,14 @@ impl Engine<'_> {
     }
 
     /// Phase 5: the DIs of every realisation, case and noise level of one speed, chunk by
-    /// chunk, tallied into one [`Cell`] per (case, noise level), `[case · E + e]`.
+    /// chunk, tallied into one [`Cell`] per (case, noise level), `[case · E + e]`; at `point`
+    /// of the pass-count sweep as [`Self::thresholds`].
     pub(super) fn indicators(
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
         bank: Option<&SpeedBank>,
+        point: Option<PassPoint>,
     ) -> Result<Vec<Cell>, RunError> {
         let study = self.study;
         let n_eps = study.noise_levels.len();
@@ -226,13 +233,13 @@ impl Engine<'_> {
             Some(self.crn_table(setup)?)
         };
         for rs in chunk_ranges(study.realisations, self.chunk) {
-            let key = ChunkKey::new(setup.speed_index, false, &rs);
+            let key = ChunkKey::new(setup.speed_index, false, &rs).at_passes(point);
             // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
             // the same order.
             let cwt = rs.len() * per_realisation;
             let expected = if bank.is_some() { 2 * cwt } else { cwt };
             let peaks = self.stored_or(&key, expected, |e| {
-                e.indicator_chunk(setup, passes, crn.as_ref(), bank, rs.clone())
+                e.indicator_chunk(setup, passes, (crn.as_ref(), bank), rs.clone(), point)
             })?;
             let (peaks, scan) = peaks.split_at(cwt);
             self.clock.time(Phase::Statistics, || {
@@ -258,12 +265,18 @@ impl Engine<'_> {
         &self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
-        crn: Option<&Combinations>,
-        bank: Option<&SpeedBank>,
+        (crn, bank): (Option<&Combinations>, Option<&SpeedBank>),
         rs: Range<usize>,
+        point: Option<PassPoint>,
     ) -> Result<Vec<Peak>, RunError> {
-        // Unit noises: n̄_b (baseline mean) and n_d (tested pass) per realisation.
-        let noises = self.noise_pairs(setup, rs, Purpose::BaselineNoise, Purpose::DamagedNoise);
+        // Unit noises: n̄_b (baseline mean) and n_d (tested pass, or the mean of the tested
+        // passes) per realisation.
+        let noises = self.noise_pairs(
+            setup,
+            rs,
+            (Purpose::BaselineNoise, Purpose::DamagedNoise),
+            point,
+        );
         let mut peaks = match crn {
             None => self.direct_peaks(setup, passes, &noises)?,
             Some(table) => self.crn_peaks(setup, table, &noises)?,
@@ -378,24 +391,30 @@ impl Engine<'_> {
         Ok(all)
     }
 
-    /// (mean of K unit noises of `baseline`, unit noise of `other`) for each realisation of
-    /// `rs` (K = the study's baseline passes), in parallel over realisations, returned in
-    /// index order.
+    /// (mean of K_b unit noises of `baseline`, mean of K_t unit noises of `other`) for each
+    /// realisation of `rs`, slots 0..K of each purpose: K_b = the study's baseline passes and
+    /// K_t = 1 (slot 0 itself), or those of `point` of the pass-count sweep (nested: its
+    /// first slots are the study's own). In parallel over realisations, in index order.
     fn noise_pairs(
         &self,
         setup: &SpeedSetup,
         rs: Range<usize>,
-        baseline: Purpose,
-        other: Purpose,
+        (baseline, other): (Purpose, Purpose),
+        point: Option<PassPoint>,
     ) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let (seed, k, n) = (self.study.seed, self.study.baseline_passes as u64, setup.n);
+        let (kb, kt) = point.map_or((self.study.baseline_passes, 1), |p| (p.baseline, p.tested));
+        let (seed, n) = (self.study.seed, setup.n);
         self.clock.time(Phase::Noise, || {
             rs.into_par_iter()
                 .map(|r| {
                     let r = r as u64;
                     (
-                        mean_unit_noise(seed, baseline, r, k, n),
-                        unit_noise(seed, other, r, 0, n),
+                        mean_unit_noise(seed, baseline, r, kb as u64, n),
+                        if kt == 1 {
+                            unit_noise(seed, other, r, 0, n)
+                        } else {
+                            mean_unit_noise(seed, other, r, kt as u64, n)
+                        },
                     )
                 })
                 .collect()

@@ -36,8 +36,10 @@
 //! realisation, K + 1 a null pair). A group's clean passes cost [`PASS_COST`] × cars each;
 //! with the scan (issue 12), every chunk of a speed also reads that speed's template bank
 //! (zones × levels passes), so a bank counts as clean passes of both kinds of chunk and a
-//! speed is split across shards only while re-simulating its bank stays under the cap. A
-//! model of the time, for balance and for the overhead cap.
+//! speed is split across shards only while re-simulating its bank stays under the cap. The
+//! pass-count sweep's chunks (`pass_sweep`) follow the study's own null (indicator) chunks
+//! of a speed in its null (indicator) group, each costing one unit more per noise slot
+//! beyond the study's K + 1. A model of the time, for balance and for the overhead cap.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
 
@@ -111,6 +113,18 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
             .map(|s| (0, s, (0, 0), 1 + damaged))
             .collect(),
     };
+    // The pass-count sweep (`pass_sweep`, plain studies): after the study's own null (or
+    // indicator) chunks of a speed, each point's, in the same group; a point's chunk reads
+    // what the study's own does and costs a unit more per noise slot beyond the study's
+    // K + 1.
+    let own = (study.baseline_passes + 1) as u64;
+    let points: Vec<(Option<crate::study::PassPoint>, u64)> = std::iter::once((None, 0))
+        .chain(
+            super::pass_sweep::points(study)
+                .into_iter()
+                .map(|p| (Some(p), ((p.baseline + p.tested) as u64).saturating_sub(own))),
+        )
+        .collect();
     let mut out = Vec::new();
     for (unit, &(configuration, speed_index, (per_r, per_j), passes)) in units.iter().enumerate() {
         for (null, total, per, sims, reads) in [
@@ -123,14 +137,18 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
                 passes + bank,
             ),
         ] {
-            for rs in chunk_ranges(total, chunk) {
-                out.push(PlannedChunk {
-                    key: ChunkKey::new(speed_index, null, &rs).in_configuration(configuration),
-                    cost: rs.len() as u64 * (1 + per + sims * per_pass),
-                    unit,
-                    passes: reads,
-                    pass_cost: reads as u64 * per_pass,
-                });
+            for &(point, slots) in &points {
+                for rs in chunk_ranges(total, chunk) {
+                    out.push(PlannedChunk {
+                        key: ChunkKey::new(speed_index, null, &rs)
+                            .in_configuration(configuration)
+                            .at_passes(point),
+                        cost: rs.len() as u64 * (1 + per + slots + sims * per_pass),
+                        unit,
+                        passes: reads,
+                        pass_cost: reads as u64 * per_pass,
+                    });
+                }
             }
         }
     }
