@@ -121,13 +121,17 @@ impl Study {
         let own = self.baseline_passes + 1;
         let slots: usize = points.iter().map(|q| q.baseline + q.tested).sum();
         format!(
-            " Pass-count sweep: K_test in [{}] at {} baseline passes, K_baseline in [{}] at \
+            " Pass-count sweep: K_test in [{}] at a baseline of {}, K_baseline in [{}] at \
              one tested pass: {} more Monte Carlo points (each its own null pairs and \
              threshold), {} more damage indicators ({:.1}× the study's own) and {:.1}× the \
              study's unit-noise signals ({} per realisation and null pair over all points, \
              {own} for the study's own).",
             list(&p.tested),
-            self.baseline_passes,
+            if self.baseline_passes == 1 {
+                "1 pass".to_string()
+            } else {
+                format!("{} passes", self.baseline_passes)
+            },
             list(&p.baseline),
             points.len(),
             points.len() * indicators,

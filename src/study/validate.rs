@@ -1875,7 +1875,7 @@ mod tests {
         // the study, and unit-noise signals per realisation (1 + 1) + (3 + 1) + (3 + 2) +
         // (3 + 4) = 18 beside the study's 3 + 1 = 4: (4 + 18)/4 = 5.5×.
         let text = s.summary();
-        assert!(text.contains("K_test in [1, 2, 4] at 3 baseline passes"), "{text}");
+        assert!(text.contains("K_test in [1, 2, 4] at a baseline of 3 passes"), "{text}");
         assert!(text.contains("4 more Monte Carlo points"), "{text}");
         assert!(text.contains("(4.0× the study's own)"), "{text}");
         assert!(text.contains("5.5× the study's unit-noise signals (18 per"), "{text}");

@@ -3,8 +3,9 @@
 //!
 //! - `passes_needed_*`: for each damaged level, the smallest swept K_test (the `tested`
 //!   sweep, at the study's baseline passes) whose POD ≥ 0.9, one line per noise level > 0;
-//!   a level no swept K_test reaches is an open triangle above the largest K_test (“not
-//!   reached”), and the line breaks there;
+//!   a level no swept K_test reaches is a cross above the largest K_test (“not reached”,
+//!   each noise level a little higher than the one before so that they do not hide each
+//!   other), counted in the legend;
 //! - `d90_vs_passes_*`: d90 against the swept count, one colour per noise level > 0, the
 //!   `tested` sweep solid and the `baseline` sweep dashed; a count whose d90 is above the
 //!   grid has no point.
@@ -122,8 +123,8 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
             labels: 10,
         },
     )?;
-    let not_reached_y = 1.1 * k_max;
     for (k, &eps) in g.noise().iter().filter(|&&e| e > 0.0).enumerate() {
+        let not_reached_y = (1.06 + 0.03 * k as f64) * k_max;
         let rows: Vec<(usize, f64)> = g
             .rows
             .iter()
@@ -131,7 +132,6 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
             .map(|r| (r.scenario, r.damage_level))
             .collect();
         let needed = passes_needed(&points, &rows);
-        // The reached levels, a line broken at each level not reached.
         let reached: Vec<(f64, f64)> = needed
             .iter()
             .filter_map(|&(l, n)| n.map(|n| (100.0 * l, n as f64)))
@@ -148,10 +148,10 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
             format!(
                 "noise {} %{}",
                 style::pct(eps),
-                if missing.is_empty() {
-                    String::new()
-                } else {
-                    format!(", {} levels not reached (open △)", missing.len())
+                match missing.len() {
+                    0 => String::new(),
+                    1 => ", 1 level not reached (×)".to_string(),
+                    n => format!(", {n} levels not reached (×)"),
                 }
             ),
         )?;
@@ -160,7 +160,7 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
             .draw_series(
                 missing
                     .iter()
-                    .map(|&p| TriangleMarker::new(p, 7, c.stroke_width(2))),
+                    .map(|&p| Cross::new(p, 6, c.stroke_width(2))),
             )
             .map_err(s)?;
     }
