@@ -151,7 +151,10 @@ fn the_sweep_follows_the_algebra_of_averaged_passes() {
         assert!(spread > 0.0, "{spread}");
         let sigma_rel =
             2f64.sqrt() * (alpha * (1.0 - alpha) / n).sqrt() * spread / (0.02 * control.threshold);
-        assert!(sigma_rel < 0.02, "the null sample is too small: {sigma_rel}");
+        assert!(
+            sigma_rel < 0.02,
+            "the null sample is too small: {sigma_rel}"
+        );
         for sweep in Sweep::ALL {
             for &k in s.passes.as_ref().unwrap().counts(sweep) {
                 let p = rows(&r, sweep, k)
@@ -171,7 +174,12 @@ fn the_sweep_follows_the_algebra_of_averaged_passes() {
     }
 
     // POD ≤ the matched filter at the realised false-alarm rate.
-    let healthy = &r.signals.iter().find(|c| c.damage_level == 0.0).unwrap().acc_mps2;
+    let healthy = &r
+        .signals
+        .iter()
+        .find(|c| c.damage_level == 0.0)
+        .unwrap()
+        .acc_mps2;
     let mut checked = 0;
     for p in &r.pass_sweep {
         let sc = &r.scenarios[p.scenario];
@@ -203,8 +211,11 @@ fn the_sweep_follows_the_algebra_of_averaged_passes() {
                     && r.scenarios[q.scenario].damage_level == 0.0
             })
             .unwrap();
-        let (_, far_high) =
-            clopper_pearson(control.detections as u64, control.realisations as u64, CONFIDENCE);
+        let (_, far_high) = clopper_pearson(
+            control.detections as u64,
+            control.realisations as u64,
+            CONFIDENCE,
+        );
         let (pod_low, _) = clopper_pearson(p.detections as u64, p.realisations as u64, CONFIDENCE);
         let bound = q_function(inverse_q_function(far_high.clamp(1e-12, 1.0 - 1e-12)) - d);
         assert!(
@@ -243,7 +254,13 @@ fn the_sweep_is_the_same_at_any_thread_count_and_chunk() {
     let bits = |r: &StudyResults| -> Vec<u64> {
         r.pass_sweep
             .iter()
-            .flat_map(|p| [p.threshold.to_bits(), p.pod.to_bits(), p.deflection.to_bits()])
+            .flat_map(|p| {
+                [
+                    p.threshold.to_bits(),
+                    p.pod.to_bits(),
+                    p.deflection.to_bits(),
+                ]
+            })
             .collect()
     };
     assert_eq!(bits(&a), bits(&b));

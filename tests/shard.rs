@@ -242,7 +242,10 @@ fn pass_sweep_shards_merge_bit_for_bit_into_the_unsharded_dataset() {
     for c in &plan {
         assert!(names.contains(&c.key.file_name()), "{}", c.key.file_name());
     }
-    assert!(names.iter().any(|n| n.ends_with("-b1t2.parquet")), "{names:?}");
+    assert!(
+        names.iter().any(|n| n.ends_with("-b1t2.parquet")),
+        "{names:?}"
+    );
 }
 
 #[test]
@@ -647,7 +650,11 @@ fn any_subset_of_chunks_computed_alone_has_the_unsharded_peaks() {
         ("crn", study_text(""), 4 + 12),
         ("direct", study_text("method = \"direct\""), 4 + 12),
         ("passes", pass_sweep_text(""), 4 + 12),
-        ("passes, direct", pass_sweep_text("method = \"direct\""), 4 + 12),
+        (
+            "passes, direct",
+            pass_sweep_text("method = \"direct\""),
+            4 + 12,
+        ),
         ("variability", variability_text(), 0),
     ];
     for (name, text, shard_passes) in cases {

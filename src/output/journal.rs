@@ -305,8 +305,7 @@ fn parse_header(text: &str) -> Result<ChunkHeader, ChunkFault> {
     let start = number("start", field("start")?)?;
     let len = number("len", field("len")?)?;
     // A point of the pass-count sweep, only on its own chunks.
-    let mut next = field("")
-        .map_err(|_| bad("no `run` line".into()))?;
+    let mut next = field("").map_err(|_| bad("no `run` line".into()))?;
     let passes = match next.strip_prefix("passes ") {
         None => None,
         Some(v) => {
@@ -791,6 +790,50 @@ mod tests {
             verify_chunk(&bytes, None, &run_id("fp 2\n")),
             Err(ChunkFault::Run { .. })
         ));
+    }
+
+    /// A chunk of the pass-count sweep carries its point in a `passes` line of the header;
+    /// it reads back with it, and is not the study's own chunk of the same realisations.
+    #[test]
+    fn a_sweep_chunk_reads_back_with_its_point() {
+        let run = run_id("fp 1\n");
+        let point = crate::study::PassPoint {
+            baseline: 4,
+            tested: 16,
+        };
+        let k = key(6).at_passes(Some(point));
+        let bytes = encode_chunk(&k, &run, &peaks());
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(text.contains("\nlen 3\npasses 4 16\nrun "), "{text}");
+        let (h, back) = read_chunk(&bytes).unwrap();
+        same(&back, &peaks());
+        assert_eq!(h.key, k);
+        assert!(verify_chunk(&bytes, Some(&k), &run).is_ok());
+        assert!(matches!(
+            verify_chunk(&bytes, Some(&key(6)), &run),
+            Err(ChunkFault::Key { .. })
+        ));
+        // A damaged `passes` line is a fault of the header, named.
+        let sha = "0".repeat(64);
+        let header = |passes: &str| {
+            format!(
+                "{FORMAT_LINE}\nconfiguration 0\nspeed_index 0\nnull true\nstart 0\nlen 3\n\
+                 {passes}run {sha}\npeaks 3\npayload_sha256 {sha}\n"
+            )
+        };
+        assert_eq!(
+            parse_header(&header("passes 4 16\n")).unwrap().key.passes,
+            Some(point)
+        );
+        assert_eq!(parse_header(&header("")).unwrap().key.passes, None);
+        for bad in ["passes 4 x6\n", "passes 4\n", "passes\n"] {
+            match parse_header(&header(bad)) {
+                Err(ChunkFault::Header(m)) => {
+                    assert!(m.contains("passes") || m.contains("run"), "{m}")
+                }
+                other => panic!("{bad:?}: {other:?}"),
+            }
+        }
     }
 
     #[test]

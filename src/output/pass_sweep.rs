@@ -20,12 +20,18 @@ use crate::study::Study;
 use crate::study::results::{PassSweepRow, PassSweepSummaryRow, StudyResults};
 
 /// The point columns shared by both tables.
-fn point_columns(t: Table, rows: &[(crate::study::Sweep, usize, crate::study::PassPoint)]) -> Table {
+fn point_columns(
+    t: Table,
+    rows: &[(crate::study::Sweep, usize, crate::study::PassPoint)],
+) -> Table {
     t.with(
         "sweep",
         Column::Str(rows.iter().map(|r| r.0.name().to_string()).collect()),
     )
-    .with("passes", Column::I64(rows.iter().map(|r| r.1 as i64).collect()))
+    .with(
+        "passes",
+        Column::I64(rows.iter().map(|r| r.1 as i64).collect()),
+    )
     .with(
         "baseline_passes",
         Column::I64(rows.iter().map(|r| r.2.baseline as i64).collect()),
@@ -42,28 +48,31 @@ pub fn pass_sweep_table(study: &Study, results: &StudyResults) -> Table {
     let scenarios: Vec<usize> = rows.iter().map(|r| r.scenario).collect();
     let f = |g: fn(&PassSweepRow) -> f64| Column::F64(rows.iter().map(g).collect());
     let points: Vec<_> = rows.iter().map(|r| (r.sweep, r.passes, r.point)).collect();
-    point_columns(scenario_keys(Table::new(), study, results, &scenarios), &points)
-        .with(
-            "realisations",
-            Column::I64(rows.iter().map(|r| r.realisations as i64).collect()),
-        )
-        .with("threshold", f(|r| r.threshold))
-        .with(
-            "detections",
-            Column::I64(rows.iter().map(|r| r.detections as i64).collect()),
-        )
-        .with("pod", f(|r| r.pod))
-        .with("pod_ci_low", f(|r| r.pod_ci_low))
-        .with("pod_ci_high", f(|r| r.pod_ci_high))
-        .with(
-            "deflection",
-            Column::OptF64(
-                rows.iter()
-                    .map(|r| Some(r.deflection).filter(|d| d.is_finite()))
-                    .collect(),
-            ),
-        )
-        .with("pod_matched_filter", f(|r| r.pod_matched_filter))
+    point_columns(
+        scenario_keys(Table::new(), study, results, &scenarios),
+        &points,
+    )
+    .with(
+        "realisations",
+        Column::I64(rows.iter().map(|r| r.realisations as i64).collect()),
+    )
+    .with("threshold", f(|r| r.threshold))
+    .with(
+        "detections",
+        Column::I64(rows.iter().map(|r| r.detections as i64).collect()),
+    )
+    .with("pod", f(|r| r.pod))
+    .with("pod_ci_low", f(|r| r.pod_ci_low))
+    .with("pod_ci_high", f(|r| r.pod_ci_high))
+    .with(
+        "deflection",
+        Column::OptF64(
+            rows.iter()
+                .map(|r| Some(r.deflection).filter(|d| d.is_finite()))
+                .collect(),
+        ),
+    )
+    .with("pod_matched_filter", f(|r| r.pod_matched_filter))
 }
 
 /// `pass_sweep_summary.parquet` (module docs).
@@ -104,10 +113,17 @@ pub fn pass_sweep_summary_table(study: &Study, results: &StudyResults) -> Table 
         Column::F64(rows.iter().map(|r| r.threshold).collect()),
     );
     let t = crossing_columns(t, "d90", &rows.iter().map(|r| &r.d90).collect::<Vec<_>>());
-    let t = crossing_columns(t, "d90_95", &rows.iter().map(|r| &r.d90_95).collect::<Vec<_>>());
+    let t = crossing_columns(
+        t,
+        "d90_95",
+        &rows.iter().map(|r| &r.d90_95).collect::<Vec<_>>(),
+    );
     crossing_columns(
         t,
         "d90_matched_filter",
-        &rows.iter().map(|r| &r.d90_matched_filter).collect::<Vec<_>>(),
+        &rows
+            .iter()
+            .map(|r| &r.d90_matched_filter)
+            .collect::<Vec<_>>(),
     )
 }

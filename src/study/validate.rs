@@ -40,8 +40,8 @@ use super::diag::{Diagnostics, Problem, StudyErrors};
 use super::fields::Written;
 use super::model_spec::read_study_sections;
 use super::spec::{
-    ListOr, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawRange, RawScaleTable,
-    RawPasses, RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
+    ListOr, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawPasses, RawRange,
+    RawScaleTable, RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
 use super::types::{DamageLocation, Method, Outputs, PassSweep, ScanBank, Study};
 use crate::backend::BackendChoice;
@@ -1875,10 +1875,16 @@ mod tests {
         // the study, and unit-noise signals per realisation (1 + 1) + (3 + 1) + (3 + 2) +
         // (3 + 4) = 18 beside the study's 3 + 1 = 4: (4 + 18)/4 = 5.5×.
         let text = s.summary();
-        assert!(text.contains("K_test in [1, 2, 4] at a baseline of 3 passes"), "{text}");
+        assert!(
+            text.contains("K_test in [1, 2, 4] at a baseline of 3 passes"),
+            "{text}"
+        );
         assert!(text.contains("4 more Monte Carlo points"), "{text}");
         assert!(text.contains("(4.0× the study's own)"), "{text}");
-        assert!(text.contains("5.5× the study's unit-noise signals (18 per"), "{text}");
+        assert!(
+            text.contains("5.5× the study's unit-noise signals (18 per"),
+            "{text}"
+        );
         for (src, expected) in [
             (
                 "[passes]\ntested = [1, 0]\n",
@@ -1896,7 +1902,10 @@ mod tests {
                 "[passes]\ntested = [4, 1]\n",
                 "t.toml:2:14: passes.tested: must be ascending without repeats, got 1 after 4",
             ),
-            ("[passes]\ntested = []\n", "t.toml:1:1: passes: needs `tested`"),
+            (
+                "[passes]\ntested = []\n",
+                "t.toml:1:1: passes: needs `tested`",
+            ),
             ("[passes]\ncount = 3\n", "t.toml:2:1: passes"),
         ] {
             let p = problems(src);

@@ -76,6 +76,15 @@ fn passes_needed(points: &[SweepPoint], rows: &[(usize, f64)]) -> Vec<(f64, Opti
     out
 }
 
+/// The group's largest damage level (1 when it has no damaged level): the damage axis.
+fn top_level(g: &Group) -> f64 {
+    g.levels()
+        .last()
+        .copied()
+        .filter(|v| *v > 0.0)
+        .unwrap_or(1.0)
+}
+
 fn passes_needed_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
     let Some(table) = data.tables.get("pass_sweep").filter(|t| t.rows() > 0) else {
         return Vec::new();
@@ -99,7 +108,7 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
             .map(|p| p.passes as f64),
     );
     let k_max = tested.last().copied().unwrap_or(1.0);
-    let top = g.levels().last().copied().filter(|v| *v > 0.0).unwrap_or(1.0);
+    let top = top_level(g);
     let swept: Vec<String> = tested.iter().map(|k| style::number(*k, 3)).collect();
     let title = format!(
         "tested passes needed for POD {} (K_test in {{{}}}; {})",
@@ -157,11 +166,7 @@ fn draw_passes_needed(root: &Canvas, table: &Table, g: &Group) -> Result<(), Str
         )?;
         let c = style::series_colour(k);
         chart
-            .draw_series(
-                missing
-                    .iter()
-                    .map(|&p| Cross::new(p, 6, c.stroke_width(2))),
-            )
+            .draw_series(missing.iter().map(|&p| Cross::new(p, 6, c.stroke_width(2))))
             .map_err(s)?;
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
@@ -224,7 +229,7 @@ fn draw_d90(root: &Canvas, table: &Table, g: &Group) -> Result<(), String> {
         .filter(|r| r.speed_index == g.speed_index && r.location_index == g.location_index)
         .collect();
     let k_max = rows.iter().map(|r| r.passes).max().unwrap_or(1) as f64;
-    let top = g.levels().last().copied().filter(|v| *v > 0.0).unwrap_or(1.0);
+    let top = top_level(g);
     let title = format!(
         "d90 against passes averaged: tested (solid), baseline (dashed) ({})",
         g.label

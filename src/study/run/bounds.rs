@@ -107,7 +107,10 @@ fn sigmas(
         _ => (0..setup.n)
             .map(|i| {
                 let (h, d) = (eps * setup.amp_h.at(i), eps * case.amplitude.at(i));
-                (difference_sigma(h, t(h), k_b), difference_sigma(h, t(d), k_b))
+                (
+                    difference_sigma(h, t(h), k_b),
+                    difference_sigma(h, t(d), k_b),
+                )
             })
             .unzip(),
     })

@@ -130,7 +130,10 @@ impl Engine<'_> {
         let mut out = EnsembleOutcome::default();
         let per_config = self.study.scenarios().len();
         for (ci, config) in configs.iter().enumerate() {
-            if self.chunks_only && !self.wants_any(ci, 0, true, None) && !self.wants_any(ci, 0, false, None) {
+            if self.chunks_only
+                && !self.wants_any(ci, 0, true, None)
+                && !self.wants_any(ci, 0, false, None)
+            {
                 // A shard that owns none of this configuration's chunks.
                 continue;
             }

@@ -365,8 +365,9 @@ pub(super) fn run_plain(
 
     let before = e.clock.total();
     let points = pass_sweep::points(study);
-    let total = ((1 + points.len()) * study.speeds_mps.len() * (study.null_pairs + study.realisations))
-        as u64;
+    let total = ((1 + points.len())
+        * study.speeds_mps.len()
+        * (study.null_pairs + study.realisations)) as u64;
     progress.begin("monte carlo", total);
     let mut outcomes = Vec::with_capacity(setups.len());
     let mut sweeps = Vec::with_capacity(setups.len());
@@ -495,10 +496,7 @@ impl Engine<'_> {
             .chain(pass_sweep::points(study).into_iter().map(Some))
             .collect();
         let wanted = |e: &Self, s: usize, null: bool| -> Vec<bool> {
-            points
-                .iter()
-                .map(|&p| e.wants_any(0, s, null, p))
-                .collect()
+            points.iter().map(|&p| e.wants_any(0, s, null, p)).collect()
         };
         let null_points: Vec<Vec<bool>> = (0..speeds).map(|s| wanted(self, s, true)).collect();
         let cell_points: Vec<Vec<bool>> = (0..speeds).map(|s| wanted(self, s, false)).collect();

@@ -155,11 +155,14 @@ pub(super) fn tabulate(
                             .iter()
                             .zip(these)
                             .filter(|(sc, _)| {
-                                sc.noise_index == e && sc.speed_index == si && sc.location_index == li
+                                sc.noise_index == e
+                                    && sc.speed_index == si
+                                    && sc.location_index == li
                             })
                             .collect();
                         group.sort_by(|a, b| a.0.damage_level.total_cmp(&b.0.damage_level));
-                        let levels: Vec<f64> = group.iter().map(|(sc, _)| sc.damage_level).collect();
+                        let levels: Vec<f64> =
+                            group.iter().map(|(sc, _)| sc.damage_level).collect();
                         let crossing = |g: fn(&PassSweepRow) -> f64| {
                             let v: Vec<f64> = group.iter().map(|(_, r)| g(r)).collect();
                             crossing_on_damage_grid(&levels, &v, POD_TARGET)

@@ -119,11 +119,12 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> Vec<PlannedChunk> {
     // K + 1.
     let own = (study.baseline_passes + 1) as u64;
     let points: Vec<(Option<crate::study::PassPoint>, u64)> = std::iter::once((None, 0))
-        .chain(
-            super::pass_sweep::points(study)
-                .into_iter()
-                .map(|p| (Some(p), ((p.baseline + p.tested) as u64).saturating_sub(own))),
-        )
+        .chain(super::pass_sweep::points(study).into_iter().map(|p| {
+            (
+                Some(p),
+                ((p.baseline + p.tested) as u64).saturating_sub(own),
+            )
+        }))
         .collect();
     let mut out = Vec::new();
     for (unit, &(configuration, speed_index, (per_r, per_j), passes)) in units.iter().enumerate() {
