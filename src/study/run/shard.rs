@@ -46,8 +46,11 @@
 //! each forms (the damage cases × noise levels of a realisation, the noise levels of a null
 //! pair), plus, in a variability configuration whose every pass differs, [`PASS_COST`] × cars
 //! per pass it simulates (K baseline passes and one tested pass per damage case a
-//! realisation, K + 1 a null pair). A pass set costs [`PASS_COST`] × cars a pass. A model of
-//! the time, for balance and for the overhead cap.
+//! realisation, K + 1 a null pair). A pass set costs [`PASS_COST`] × cars a pass. The
+//! pass-count sweep's chunks (`pass_sweep`) follow the study's own null (indicator) chunks
+//! of a speed in its null (indicator) group and read the same pass sets, each costing one
+//! unit more per noise slot beyond the study's K + 1. A model of the time, for balance and
+//! for the overhead cap.
 //!
 //! Pure: no file or environment access (the environment comes in as a lookup function).
 
@@ -187,6 +190,19 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
             .map(|s| (0, s, (0, 0), plain_unit()))
             .collect(),
     };
+    // The pass-count sweep (`pass_sweep`, plain studies): after the study's own null (or
+    // indicator) chunks of a speed, each point's, in the same group; a point's chunk reads
+    // what the study's own does and costs a unit more per noise slot beyond the study's
+    // K + 1.
+    let own = (study.baseline_passes + 1) as u64;
+    let points: Vec<(Option<crate::study::PassPoint>, u64)> = std::iter::once((None, 0))
+        .chain(super::pass_sweep::points(study).into_iter().map(|p| {
+            (
+                Some(p),
+                ((p.baseline + p.tested) as u64).saturating_sub(own),
+            )
+        }))
+        .collect();
     let mut chunks = Vec::new();
     let mut pass_sets = Vec::new();
     for (unit, (configuration, speed_index, (per_r, per_j), (sets, null_reads, cell_reads))) in
@@ -197,13 +213,17 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
             (true, study.null_pairs, levels, per_j, null_reads),
             (false, study.realisations, cases * levels, per_r, cell_reads),
         ] {
-            for rs in chunk_ranges(total, chunk) {
-                chunks.push(PlannedChunk {
-                    key: ChunkKey::new(speed_index, null, &rs).in_configuration(configuration),
-                    cost: rs.len() as u64 * (1 + per + sims * per_pass),
-                    unit,
-                    reads,
-                });
+            for &(point, slots) in &points {
+                for rs in chunk_ranges(total, chunk) {
+                    chunks.push(PlannedChunk {
+                        key: ChunkKey::new(speed_index, null, &rs)
+                            .in_configuration(configuration)
+                            .at_passes(point),
+                        cost: rs.len() as u64 * (1 + per + slots + sims * per_pass),
+                        unit,
+                        reads,
+                    });
+                }
             }
         }
     }
