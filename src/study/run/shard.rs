@@ -23,7 +23,7 @@
 //!
 //! **Assignment (choice).** A *group* is the consecutive chunks of one unit of one kind
 //! (null or not) that read the same sets. [`assign`] cuts the plan into *sequences*, each
-//! dealt as k runs of consecutive chunks of about equal cost ([`split`]); a run is a
+//! dealt as k runs of consecutive chunks of about equal cost (`split`); a run is a
 //! *piece*, and costs its chunks plus the sets they read. It starts with one sequence per
 //! unit (no duplication) and, while there are fewer pieces than shards, refines the
 //! sequence of the costliest piece (ties: plan order) by the cheaper (in duplication) of:
