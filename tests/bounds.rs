@@ -22,7 +22,7 @@ use std::path::Path;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use driveby::detect::bound::{neyman_pearson, pod_matched_filter, q_function};
+use driveby::detect::bound::{neyman_pearson, pod_known_draws, pod_matched_filter, q_function};
 use driveby::detect::stats::clopper_pearson;
 use driveby::noise::{NoiseAmplitude, NoiseReference};
 use driveby::study::results::{ScenarioRow, StudyResults};
@@ -241,4 +241,117 @@ fn pod_lies_between_the_single_coefficient_bound_and_the_optimal_detector() {
     }
     assert_eq!(checked, 16);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A variability study (the site's rail profile and its evolution drawn per realisation,
+/// absolute noise, time domain so Δ's noise is white): the CWT rule's and the scan's POD stay
+/// below the bound of the detector that knows every pass's draws at the realised
+/// false-alarm rate (the control's Clopper–Pearson upper limit), up to the binomial
+/// interval; the bound is recomputed here from the realisations' own d_r
+/// (`realisations.parquet`'s `deflection`) with `pod_known_draws`, whose λ allocation its unit
+/// tests check against brute force.
+#[test]
+fn variability_pod_stays_below_the_known_draws_bound() {
+    let src = r#"
+name = "varbounds"
+seed = 31
+realisations = 150
+null_pairs = 150
+
+[damage]
+levels = [0.0, 0.05, 0.12]
+elements = [30, 31]
+
+[noise]
+levels = [0.006, 0.02]
+reference = "absolute"
+
+[wavelet]
+scales = { start = 10, end = 50, step = 10 }
+backend = "cpu"
+
+[scan]
+locations = 6
+levels = 2
+
+[variability]
+baseline_passes = 2
+speed_kmh = 120
+
+[variability.track_profile]
+spectrum = "fra:5"
+wavelength_band_m = [1, 100]
+
+[variability.track_evolution]
+spectrum = "fra:6"
+scale = 0.1
+
+[outputs]
+realisations = true
+signals = false
+scalograms = []
+plots = false
+"#;
+    let study = from_toml_str(src, Path::new("varbounds.toml")).unwrap();
+    let results = run_study(&study, study.backend, &RunOptions::default()).unwrap();
+    let alpha = study.false_alarm_rate;
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for r in results.scenarios.iter().filter(|r| r.damage_level > 0.0) {
+        let d: Vec<f64> = results
+            .realisations
+            .iter()
+            .filter(|x| x.scenario == r.scenario)
+            .map(|x| {
+                x.deflection
+                    .expect("white noise: every realisation has d_r")
+            })
+            .collect();
+        assert_eq!(d.len(), r.realisations);
+        let b = r.bounds.as_ref().expect("variability studies carry bounds");
+        let at = format!("damage {}, noise {}", r.damage_level, r.noise_level);
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        if ((b.deflection - rms) / rms).abs() > 1e-12 {
+            failures.push(format!(
+                "{at}: deflection {} vs rms d_r {rms}",
+                b.deflection
+            ));
+        }
+        let pod = pod_known_draws(alpha, &d);
+        if (b.pod_matched_filter - pod).abs() > 1e-12 || b.pod_neyman_pearson != Some(pod) {
+            failures.push(format!("{at}: bound {:?} vs {pod}", b));
+        }
+        let control = results
+            .scenarios
+            .iter()
+            .find(|c| c.damage_level == 0.0 && c.noise_level == r.noise_level)
+            .unwrap();
+        let far_hi = interval(control.detections, control.realisations)
+            .1
+            .min(1.0 - 1e-12);
+        let opt = pod_known_draws(far_hi, &d);
+        let (lo, _) = interval(r.detections, r.realisations);
+        let scan = b.scan.as_ref().expect("the study scans");
+        let (scan_lo, _) = interval(scan.detections, r.realisations);
+        if lo > opt || scan_lo > opt {
+            failures.push(format!(
+                "{at}: POD_MC {} (CI low {lo}), POD_scan {} (CI low {scan_lo}) > POD_opt {opt}",
+                r.pod, scan.pod
+            ));
+        }
+        eprintln!(
+            "{at}: POD_MC {:.3}, POD_scan {:.3} ≤ POD_opt {opt:.3} (d_r {:.2} … {:.2})",
+            r.pod,
+            scan.pod,
+            d.iter().copied().fold(f64::INFINITY, f64::min),
+            d.iter().copied().fold(0.0, f64::max)
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 4);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // The ROC of every detector, the clairvoyant's included, is in roc.parquet's rows.
+    for det in ["cwt", "scan", "matched_filter"] {
+        assert!(results.roc.iter().any(|x| x.detector == det), "{det}");
+    }
 }

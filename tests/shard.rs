@@ -63,7 +63,6 @@ plots = false
 fn variability_text() -> String {
     study_text("")
         .replace("speeds_kmh = [100, 120]\n", "")
-        .replace("[scan]\nlocations = 3\nlevels = 2\n", "")
         .replace("realisations = 150", "realisations = 2")
         .replace("null_pairs = 70", "null_pairs = 20")
         + "\n[variability]\nbaseline_passes = 2\nfactorial = true\n\

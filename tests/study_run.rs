@@ -18,13 +18,9 @@ use driveby::wavelet::CpuCwt;
 
 use crate::common::{Interrupted, cpu_run, driveby};
 
-/// The tiny studies' scan bank (4 locations × 2 levels: 8 template passes, not 300); a
-/// variability study has none (`without_scan`).
+/// The tiny studies' scan bank (4 locations × 2 levels: 8 template passes, not 300), in
+/// plain and variability studies alike.
 const SCAN: &str = "\n[scan]\nlocations = 4\nlevels = 2\n";
-
-fn without_scan(src: &str) -> String {
-    src.replace(SCAN, "")
-}
 
 /// A tiny study on the paper's model: one speed, elements 22–23, coarse scales.
 fn toml(levels: &str, noise: &str, realisations: usize, null_pairs: usize, extra: &str) -> String {
@@ -811,23 +807,27 @@ fn rows_bits(r: &StudyResults) -> Vec<Vec<u64>> {
 #[test]
 fn variability_with_every_factor_fixed_gives_the_plain_study() {
     let base = toml("[0.0, 0.05, 0.1]", "[0.0, 0.02]", 30, 30, "");
-    let mut plain = run_in_pool(
+    let plain = run_in_pool(
         &study(&base.replace("seed = 11", "seed = 11\nbaseline_passes = 3")),
         2,
         64,
     );
-    // A variability study has no scan (issue 12); its fixed configuration has the bounds.
-    for b in plain.scenarios.iter_mut().filter_map(|r| r.bounds.as_mut()) {
-        b.scan = None;
-    }
     let fixed = format!(
         "{}\n[variability]\nname = \"fixed\"\nbaseline_passes = 3\nspeed_kmh = 120\n\
          payload_kg = 0\ntemperature_c = 20\n",
-        without_scan(&base).replace("speeds_kmh = [120]\n", "")
+        base.replace("speeds_kmh = [120]\n", "")
     );
     let var = run_in_pool(&study(&fixed), 2, 64);
     assert_eq!(var.configurations, ["fixed"]);
+    // Every column, the bounds and the scan included (issue 12), and the ROC curves.
+    assert!(
+        var.scenarios
+            .iter()
+            .all(|r| r.bounds.as_ref().is_some_and(|b| b.scan.is_some()))
+    );
     assert_eq!(rows_bits(&var), rows_bits(&plain));
+    assert_eq!(format!("{:?}", var.roc), format!("{:?}", plain.roc));
+    assert_eq!(var.pod_models.len(), plain.pod_models.len());
 }
 
 /// The ensemble engine itself (forced by the position domain, every factor fixed, so the grid
@@ -848,7 +848,7 @@ fn ensemble_engine_with_fixed_factors_matches_the_plain_engine() {
     );
     let forced = format!(
         "{}\n[variability]\nbaseline_passes = 2\n[analysis]\ndomain = \"position\"\n",
-        without_scan(&base)
+        base
     );
     let ens = run_in_pool(&study(&forced), 2, 64);
     assert_eq!(ens.scenarios.len(), plain.scenarios.len());
@@ -886,8 +886,7 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
         "{}\n[variability]\nbaseline_passes = 2\nspeed_kmh = {{ mean = 120, std = 2 }}\n\
          payload_kg = {{ uniform = [0, 3000] }}\n[variability.track_profile]\nspectrum = \
          {{ values = [\"fra:5\", \"fra:6\"] }}\n",
-        without_scan(&toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, ""))
-            .replace("speeds_kmh = [120]\n", "")
+        toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, "").replace("speeds_kmh = [120]\n", "")
     );
     let s = study(&src);
     let a = run_in_pool(&s, 1, 4);
@@ -908,8 +907,9 @@ fn variability_results_do_not_depend_on_threads_or_chunks() {
     assert!(speeds.windows(2).any(|w| w[0] != w[1]), "speeds {speeds:?}");
     assert!(a.scenarios[0].threshold > 0.0);
     // Every pass is distinct (its own speed and payload): R·(K + cases) + N·(K + 1) with
-    // R = 6, N = 20, K = 2 and the healthy and 10 % cases, on any thread count and chunking.
-    assert_eq!(a.passes_simulated, 6 * (2 + 2) + 20 * (2 + 1));
+    // R = 6, N = 20, K = 2 and the healthy and 10 % cases, on any thread count and chunking,
+    // and the scan's 4 × 2 templates at the nominal configuration.
+    assert_eq!(a.passes_simulated, 6 * (2 + 2) + 20 * (2 + 1) + 8);
     assert_eq!(b.passes_simulated, a.passes_simulated);
 }
 

@@ -85,6 +85,41 @@
 //! **Which samples.** Pass every sample the rule can see: a CWT coefficient over the
 //! analysis window depends on the signal up to the wavelet's support beyond the window, so
 //! the window alone does not give a valid bound for the CWT rule; the whole record does.
+//!
+//! # A detector that knows every pass's draws (variability studies)
+//!
+//! In a variability study (`study::variability`) each realisation r has its own draws ω_r
+//! (speeds, vehicles, temperatures, rail profiles of its K baseline passes and its tested
+//! pass). The clairvoyant detector knows ω_r and the damage and faces only the sensor noise:
+//! conditional on ω_r it tests two simple hypotheses — the tested pass healthy or damaged,
+//! with the same draws — whose difference signals differ by the known
+//! s_r = y_test,healthy − y_test,damaged, in white Gaussian noise of the known per-sample σ of
+//! Δ (the K baseline passes' and the tested pass's own noise amplitudes). With equal variances
+//! its likelihood ratio is Λ_r = exp(d_r z − d_r²/2), z the whitened matched-filter statistic
+//! (N(0, 1) under H0, N(d_r, 1) under H1), d_r = ‖s_r/σ‖ its deflection.
+//!
+//! Over realisations (ω drawn from the study's distributions, uniformly over the R realised
+//! ones) the most powerful test at mean false-alarm rate α is, by the Neyman–Pearson lemma
+//! applied to the joint density of (ω, Δ) — ω has the same law under both hypotheses, so
+//! the likelihood ratio is Λ_r itself — Λ_r > λ with **one common λ**. Its false-alarm rate in
+//! realisation r is α_r = P0(d_r z − d_r²/2 > ln λ), i.e.
+//!
+//! ```text
+//! Q⁻¹(α_r) = (ln λ + d_r²/2)/d_r,     mean_r α_r = α  (λ by bisection on ln λ),
+//! POD_opt = mean_r Q(Q⁻¹(α_r) − d_r)                  ([`pod_known_draws`])
+//! ```
+//!
+//! Spending false alarms where d_r is large is what the common λ does; it is the maximum of
+//! mean_r Q(Q⁻¹(α_r) − d_r) over every allocation with mean α_r = α (the Lagrange condition
+//! of that maximum is exactly the common λ, and each term is concave in α_r), so it is at
+//! least the equal allocation mean_r Q(Q⁻¹(α) − d_r), and with one d for every realisation
+//! both are Q(Q⁻¹(α) − d). A realisation with d_r = 0 has Λ_r ≡ 1: it is rejected when λ < 1,
+//! never when λ > 1, and at λ = 1 with the probability that makes the mean α (a randomised
+//! test); one with d_r = ∞ (noise level 0) is detected with no false alarm. Any detector that
+//! sees less (the CWT rule, the scan: no draws, no damage) has a POD at most POD_opt at its
+//! own false-alarm rate. With a signal-dependent noise scale (`std`, `rms`, `peak`,
+//! `pointwise`) the variances differ between the hypotheses and this closed form is the
+//! clairvoyant matched filter's POD, not a bound (as for [`pod_matched_filter`]).
 use super::stats::d90;
 
 /// Q(x) = P(Z > x) for Z ~ N(0, 1), the Gaussian tail: ½ erfc(x/√2), with erfc from the
@@ -193,6 +228,127 @@ pub fn pod_matched_filter(false_alarm_rate: f64, deflection: f64) -> f64 {
         "pod_matched_filter: deflection must be ≥ 0, got {deflection}"
     );
     q_function(inverse_q_function(false_alarm_rate) - deflection)
+}
+
+/// The POD of the detector that knows every realisation's draws (module docs, "A detector
+/// that knows every pass's draws"): the likelihood ratio exp(d_r z − d_r²/2) of each
+/// realisation's deflection d_r (`deflections`, one per realisation, each ≥ 0, +∞ allowed)
+/// thresholded at one common λ chosen so that the mean false-alarm rate over the
+/// realisations is `false_alarm_rate`; POD = mean_r Q(Q⁻¹(α_r) − d_r). ln λ is found by
+/// bisection to the last bit; realisations with d_r = 0 are randomised at λ = 1 when the
+/// mean needs it. 1 when even rejecting every realisation with d_r < ∞ keeps the mean
+/// false-alarm rate below α.
+///
+/// ```
+/// use driveby::detect::bound::{pod_known_draws, pod_matched_filter};
+/// // One deflection for every realisation: the matched filter's Q(Q⁻¹(α) − d).
+/// let pod = pod_known_draws(0.05, &[2.0; 5]);
+/// assert!((pod - pod_matched_filter(0.05, 2.0)).abs() < 1e-12);
+/// ```
+///
+/// # Panics
+/// If α is outside (0, 1), `deflections` is empty, or a deflection is negative or NaN.
+pub fn pod_known_draws(false_alarm_rate: f64, deflections: &[f64]) -> f64 {
+    let alpha = false_alarm_rate;
+    assert!(
+        alpha > 0.0 && alpha < 1.0,
+        "pod_known_draws: false-alarm rate must be in (0, 1), got {alpha}"
+    );
+    assert!(!deflections.is_empty(), "pod_known_draws: no realisations");
+    assert!(
+        deflections.iter().all(|d| *d >= 0.0),
+        "pod_known_draws: deflections must be ≥ 0 (and not NaN)"
+    );
+    let n = deflections.len() as f64;
+    let finite: Vec<f64> = deflections
+        .iter()
+        .copied()
+        .filter(|d| *d > 0.0 && d.is_finite())
+        .collect();
+    let zeros = deflections.iter().filter(|d| **d == 0.0).count() as f64;
+    let certain = deflections.iter().filter(|d| d.is_infinite()).count() as f64;
+    // Σ α_r and Σ POD_r over the finite positive deflections at t = ln λ.
+    let false_alarms = |t: f64| {
+        finite
+            .iter()
+            .map(|&d| q_function(t / d + d / 2.0))
+            .sum::<f64>()
+    };
+    let detections = |t: f64| {
+        finite
+            .iter()
+            .map(|&d| q_function(t / d - d / 2.0))
+            .sum::<f64>()
+    };
+    let target = n * alpha;
+    if target >= finite.len() as f64 + zeros {
+        // Rejecting everything that is not certain still leaves false alarms to spend.
+        return 1.0;
+    }
+    let at_zero = false_alarms(0.0);
+    // The share g of the d = 0 realisations rejected, and t.
+    let (t, g) = if zeros > 0.0 && at_zero <= target && target <= at_zero + zeros {
+        (0.0, (target - at_zero) / zeros)
+    } else if target < at_zero {
+        // λ > 1: no d = 0 realisation is rejected; Σ α_r(t) = target on t > 0.
+        (bisect(&false_alarms, target, 0.0), 0.0)
+    } else {
+        // λ < 1: every d = 0 realisation is rejected; Σ α_r(t) = target − zeros on t < 0.
+        (bisect(&false_alarms, target - zeros, 0.0), 1.0)
+    };
+    (detections(t) + zeros * g + certain) / n
+}
+
+/// The area under the ROC of the detector that knows every realisation's draws
+/// ([`pod_known_draws`]): P(ℓ₁ > ℓ₀) for the log-likelihood ratio ℓ of a damaged pass in one
+/// realisation and of a healthy pass in an independent one (each uniform over the
+/// realisations). ℓ = d z − d²/2 is N(d²/2, d²) under H1 and N(−d²/2, d²) under H0, so a pair
+/// (d₁, d₀) contributes Φ(√(d₁² + d₀²)/2) (½ when both are 0, 1 when either is ∞); Φ(d/√2)
+/// for one d. O(R²).
+///
+/// # Panics
+/// If `deflections` is empty or a deflection is negative or NaN.
+pub fn auc_known_draws(deflections: &[f64]) -> f64 {
+    assert!(!deflections.is_empty(), "auc_known_draws: no realisations");
+    assert!(
+        deflections.iter().all(|d| *d >= 0.0),
+        "auc_known_draws: deflections must be ≥ 0 (and not NaN)"
+    );
+    let mut sum = 0.0;
+    for &d1 in deflections {
+        for &d0 in deflections {
+            sum += q_function(-d1.hypot(d0) / 2.0);
+        }
+    }
+    sum / (deflections.len() * deflections.len()) as f64
+}
+
+/// The t with `f(t) = target` for a continuous decreasing `f`, starting the bracket at
+/// `from` and doubling outwards; bisected to 10⁻¹⁵ of max(1, |t|) (or until the bracket
+/// stops shrinking).
+fn bisect(f: &dyn Fn(f64) -> f64, target: f64, from: f64) -> f64 {
+    let (mut lo, mut hi) = (from, from);
+    let mut step = 1.0;
+    while f(hi) > target && step < 1e300 {
+        hi = from + step;
+        step *= 2.0;
+    }
+    step = 1.0;
+    while f(lo) < target && step < 1e300 {
+        lo = from - step;
+        step *= 2.0;
+    }
+    loop {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi || hi - lo <= 1e-15 * mid.abs().max(1.0) {
+            return mid;
+        }
+        if f(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
 }
 
 /// d90 of the matched-filter bound over an ascending damage grid: [`d90`] (the first
@@ -696,6 +852,84 @@ pub(super) mod tests {
     /// 1.3 at 50 digits (root of ln Q(x) = ln p), rounded to f64. scipy 1.17.1 `norm.isf`
     /// is 1–2 ulp off some of them (1.6448536269514729 at 0.05, 1.959963984540054 at 0.025).
     /// Tolerance: 2 ulp.
+
+    /// The allocation bound against plainly written oracles: one deflection for every
+    /// realisation is the matched filter; two deflections are the best split of the false
+    /// alarms α₁ + α₂ = 2α found by a brute-force grid over α₁; it is never below the equal
+    /// allocation; d = 0 and d = ∞ realisations as the module docs say.
+    #[test]
+    fn known_draws_bound_is_the_best_allocation_of_the_false_alarms() {
+        for &(alpha, d) in &[(0.05, 0.3), (0.05, 2.0), (0.01, 4.0), (0.2, 1.0)] {
+            let want = q_function(inverse_q_function(alpha) - d);
+            let got = pod_known_draws(alpha, &[d; 7]);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "α {alpha} d {d}: {got} vs {want}"
+            );
+        }
+        for &(alpha, d1, d2) in &[(0.05, 0.5, 3.0), (0.05, 1.0, 1.5), (0.1, 0.2, 5.0)] {
+            let pod = |a1: f64, a2: f64| {
+                (q_function(inverse_q_function(a1) - d1) + q_function(inverse_q_function(a2) - d2))
+                    / 2.0
+            };
+            let steps = 200_000;
+            let mut best = 0.0_f64;
+            for i in 1..steps {
+                let a1 = 2.0 * alpha * i as f64 / steps as f64;
+                let a2 = 2.0 * alpha - a1;
+                if a1 < 1.0 && a2 < 1.0 {
+                    best = best.max(pod(a1, a2));
+                }
+            }
+            let got = pod_known_draws(alpha, &[d1, d2]);
+            assert!(
+                got >= best - 1e-12 && got - best < 1e-7,
+                "α {alpha} d {d1}, {d2}: {got} vs grid {best}"
+            );
+            assert!(
+                got >= pod(alpha, alpha) - 1e-15,
+                "not below the equal allocation"
+            );
+        }
+        // d = 0 everywhere: the test is a coin, POD = α.
+        assert!((pod_known_draws(0.05, &[0.0, 0.0]) - 0.05).abs() < 1e-15);
+        // One certain realisation: its false alarms go to the other (α₂ = 2α), POD (1 + 2α)/2.
+        let p = pod_known_draws(0.05, &[f64::INFINITY, 0.0]);
+        assert!((p - (1.0 + 0.1) / 2.0).abs() < 1e-15, "{p}");
+        assert_eq!(pod_known_draws(0.05, &[f64::INFINITY; 3]), 1.0);
+        // A zero beside a positive deflection: both sides of λ = 1 come out of one formula,
+        // the oracle the brute-force split over (α₁ for d = 0, POD α₁) and α₂.
+        let (alpha, d) = (0.05, 2.5);
+        let mut best = 0.0_f64;
+        for i in 1..200_000 {
+            let a1 = 2.0 * alpha * i as f64 / 200_000.0;
+            best = best.max((a1 + q_function(inverse_q_function(2.0 * alpha - a1) - d)) / 2.0);
+        }
+        let got = pod_known_draws(alpha, &[0.0, d]);
+        assert!(got >= best - 1e-12 && got - best < 1e-7, "{got} vs {best}");
+    }
+
+    /// The AUC of the known-draws detector against the trapezoid area under its ROC on a fine
+    /// false-alarm grid, and Φ(d/√2) for one deflection.
+    #[test]
+    fn known_draws_auc_is_the_area_under_its_roc() {
+        let d = 1.3;
+        let want = q_function(-d / std::f64::consts::SQRT_2);
+        assert!((auc_known_draws(&[d; 3]) - want).abs() < 1e-15);
+        let ds = [0.4, 1.1, 2.7];
+        let n = 4000;
+        let mut area = 0.0;
+        let mut prev = (0.0, 0.0);
+        for i in 1..=n {
+            let f = i as f64 / n as f64;
+            let p = if i == n { 1.0 } else { pod_known_draws(f, &ds) };
+            area += (f - prev.0) * (p + prev.1) / 2.0;
+            prev = (f, p);
+        }
+        let got = auc_known_draws(&ds);
+        assert!((got - area).abs() < 1e-4, "{got} vs trapezoid {area}");
+    }
+
     #[test]
     fn q_function_and_inverse_match_published_values() {
         let ulps2 = |x: f64| 2.0 * f64::EPSILON * x.abs();

@@ -13,7 +13,11 @@
 //!   group's largest): the fitted POD and its 95 % lower bound (NULL where the bound does not
 //!   exist) — what the `pod_model_*` figures draw, and a user can draw without refitting.
 //!
-//! A study without bounds (a variability study) writes neither the columns nor `roc.parquet`.
+//! A variability study has them too (`study::run::ensemble`: the bound of the detector that
+//! knows every pass's draws, NULL where the noise of Δ is not white on the analysis axis;
+//! `deflection` the rms of the realisations' d_r), and `realisations.parquet` adds each
+//! realisation's `deflection` d_r there. A study without bounds writes neither the columns nor
+//! `roc.parquet`.
 
 use super::results::{damage_label, fraction, nano, opt, scenario_keys, study_column};
 use super::table::{Column, Table};
@@ -46,7 +50,6 @@ pub fn scenario_columns(t: Table, results: &StudyResults) -> Table {
         .iter()
         .map(|r| r.bounds.as_ref().expect("has_bounds"))
         .collect();
-    let f = |g: &dyn Fn(&ScenarioBounds) -> f64| Column::F64(rows.iter().map(|b| g(b)).collect());
     let o = |g: &dyn Fn(&ScenarioBounds) -> f64| {
         Column::OptF64(rows.iter().map(|b| opt(g(b))).collect())
     };
@@ -61,7 +64,7 @@ pub fn scenario_columns(t: Table, results: &StudyResults) -> Table {
                     .collect(),
             ),
         )
-        .with("pod_matched_filter", f(&|b| b.pod_matched_filter))
+        .with("pod_matched_filter", o(&|b| b.pod_matched_filter))
         .with(
             "pod_neyman_pearson",
             Column::OptF64(rows.iter().map(|b| b.pod_neyman_pearson).collect()),
@@ -136,6 +139,19 @@ pub fn summary_columns(mut t: Table, rows: &[SummaryRow]) -> Table {
 
 /// `realisations.parquet`'s scan columns, when every realisation has them.
 pub fn realisation_columns(t: Table, rows: &[RealisationRow]) -> Table {
+    // d_r of a variability study (NULL where infinite: noise level 0).
+    let t = if rows.iter().any(|r| r.deflection.is_some()) {
+        t.with(
+            "deflection",
+            Column::OptF64(
+                rows.iter()
+                    .map(|r| r.deflection.filter(|d| d.is_finite()))
+                    .collect(),
+            ),
+        )
+    } else {
+        t
+    };
     if rows.is_empty() || rows.iter().any(|r| r.scan.is_none()) {
         return t;
     }

@@ -153,6 +153,10 @@ pub struct RealisationRow {
     pub tested: Option<PassFactors>,
     /// The scan on the same realisation (None without a scan).
     pub scan: Option<RealisationScan>,
+    /// The deflection d_r of this realisation's own draws (variability studies, where the
+    /// noise of Δ is white on the analysis axis; `study::run::ensemble`, "The bound"); +∞ at
+    /// noise level 0 when the damage changes the signal.
+    pub deflection: Option<f64>,
 }
 
 /// The scan detector on one realisation.

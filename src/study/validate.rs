@@ -675,7 +675,6 @@ impl Study {
             &model,
             damage_levels.as_deref(),
             damage_locations.as_deref(),
-            raw.variability.is_some(),
             &mut c,
         );
 
@@ -1486,27 +1485,17 @@ fn outputs(
 }
 
 /// `[scan]` (the scan detector's template bank, [`ScanBank`]): `Some(None)` when the scan is
-/// off (`enabled = false`, or a variability study), `None` after a problem.
+/// off (`enabled = false`), `None` after a problem. The same rules in a variability study,
+/// whose bank is simulated at the nominal configuration (`study::run::ensemble`).
 fn scan(
     raw: Option<&Spanned<RawScan>>,
     model: &crate::model::ModelParams,
     damage_levels: Option<&[f64]>,
     damage_locations: Option<&[DamageLocation]>,
-    variability: bool,
     c: &mut Checker<'_>,
 ) -> Option<Option<ScanBank>> {
     let default = RawScan::default();
     let r = raw.map_or(&default, |s| s.get_ref());
-    if let (true, Some(raw)) = (variability, raw) {
-        c.at(
-            raw,
-            "scan",
-            "a variability study has no scan detector (each pass differs, so there is no one \
-             difference signal to build templates of); remove the [scan] table",
-            "[scan]",
-        );
-        return None;
-    }
     let enabled = r.enabled.as_ref().is_none_or(|e| *e.get_ref());
     let count =
         |c: &mut Checker<'_>, v: &Option<Spanned<i64>>, field: &str, max: i64, d: usize| match v {
@@ -1569,7 +1558,7 @@ fn scan(
         (None, Some(_)) => Some(0.3),
         (None, None) => None,
     };
-    if !enabled || variability {
+    if !enabled {
         return Some(None);
     }
     Some(Some(ScanBank {
@@ -1823,10 +1812,18 @@ mod tests {
             assert_eq!(p.len(), 1, "{src}: {p:?}");
             assert!(p[0].starts_with(needle), "{src}: {p:?}");
         }
-        let p = problems("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 2\n");
+        // A variability study scans too, with the same defaults and rules.
+        let s = study("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 2\n");
+        assert_eq!(
+            s.scan.map(|b| (b.locations, b.levels)),
+            Some((DEFAULT_SCAN_LOCATIONS, 2))
+        );
+        let s = study("[variability]\nbaseline_passes = 2\n");
+        assert_eq!(s.scan.map(|b| b.levels), Some(DEFAULT_SCAN_LEVELS));
+        let p = problems("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 0\n");
         assert!(
             p.iter()
-                .any(|m| m.contains("scan: a variability study has no scan")),
+                .any(|m| m.contains("scan.levels: must be at least 1")),
             "{p:?}"
         );
     }

@@ -24,6 +24,9 @@
 //! (one maximum serves every ε > 0). The location estimate is the winning template's zone
 //! centre, the size estimate its level × θ̂ (θ̂ = S/‖u_k̂‖, the fitted amplitude).
 //!
+//! A variability study's bank is simulated once at the nominal configuration by the
+//! ensemble engine ([`Engine::template_passes`]; `ensemble.rs`, "The scan").
+//!
 //! Each chunk's scan peaks are stored after its CWT peaks in the same chunk
 //! (`Peak { value: S, scale_index: k̂, sample: 0 }`), so the run journal, sharding and
 //! merging keep them with no change of format, and the statistics phase reads them back
@@ -144,21 +147,50 @@ impl Engine<'_> {
     ) -> Result<Vec<SpeedBank>, RunError> {
         let study = self.study;
         let templates = templates(study, bank);
-        let jobs: Vec<(usize, usize)> = (0..setups.len())
-            .flat_map(|si| (0..templates.len()).map(move |t| (si, t)))
+        let models: Vec<ModelParams> = setups
+            .iter()
+            .map(|setup| {
+                let mut model = study.model.clone();
+                model.simulation.speed_mps = setup.speed_mps;
+                model
+            })
+            .collect();
+        let sims = self.template_passes(bank, &models, &templates)?;
+        let mut out = Vec::with_capacity(setups.len());
+        for (setup, sims) in setups.iter().zip(sims.chunks(templates.len().max(1))) {
+            out.push(self.clock.time(Phase::Statistics, || {
+                speed_bank(setup, passes, sims, &templates)
+            })?);
+        }
+        Ok(out)
+    }
+
+    /// The template passes of `templates` on each model of `models` (model-major), in
+    /// parallel over passes (the simulation phase).
+    ///
+    /// # Errors
+    /// A failed pass.
+    pub(super) fn template_passes(
+        &self,
+        bank: &ScanBank,
+        models: &[ModelParams],
+        templates: &[Template],
+    ) -> Result<Vec<PassRecord>, RunError> {
+        let study = self.study;
+        let jobs: Vec<(usize, usize)> = (0..models.len())
+            .flat_map(|m| (0..templates.len()).map(move |t| (m, t)))
             .collect();
         self.progress.begin("template bank", jobs.len() as u64);
         let sims: Vec<PassRecord> = self.clock.time(Phase::Simulation, || {
             jobs.par_iter()
-                .map(|&(si, t)| {
+                .map(|&(m, t)| {
                     let tpl = &templates[t];
-                    let mut model: ModelParams = study.model.clone();
-                    model.simulation.speed_mps = setups[si].speed_mps;
+                    let model = &models[m];
                     let damage = Damage {
                         dead_load_sag: study.dead_load_sag,
                         ..Damage::single(tpl.level, &tpl.elements)
                     };
-                    let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
+                    let r = simulate_pass(model, &damage).map_err(|source| RunError::Simulation {
                         speed_kmh: mps_to_kmh(model.simulation.speed_mps),
                         level: tpl.level,
                         elements: tpl.elements.clone(),
@@ -179,13 +211,7 @@ impl Engine<'_> {
                 bank.levels
             ),
         );
-        let mut out = Vec::with_capacity(setups.len());
-        for (setup, sims) in setups.iter().zip(sims.chunks(templates.len().max(1))) {
-            out.push(self.clock.time(Phase::Statistics, || {
-                speed_bank(setup, passes, sims, &templates)
-            })?);
-        }
-        Ok(out)
+        Ok(sims)
     }
 
     /// The unit scan maximum of each null pair, `Peak { value: max_k c_k(a_h ⊙ (n̄ − n)),
@@ -282,7 +308,7 @@ fn amplified(a: &NoiseAmplitude, n: &[f64], out: &mut [f64]) {
 }
 
 /// A scan peak as the chunk stores it.
-fn as_peak(p: crate::detect::scan::ScanPeak) -> Peak {
+pub(super) fn as_peak(p: crate::detect::scan::ScanPeak) -> Peak {
     Peak {
         value: p.value,
         scale_index: p.template,

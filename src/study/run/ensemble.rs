@@ -36,6 +36,41 @@
 //!    grid position of the argmax. Null pairs give DI_null(ε) and τ(ε) as in
 //!    `monte_carlo.rs`; the statistics are those of `tabulate.rs`.
 //!
+//! 5. **The scan** (issue 12; `bank.rs` for the plain engine). Its template bank is
+//!    simulated once per study at the **nominal** configuration (every factor at its
+//!    nominal value, level rail, front bogie, on the analysis axis: in the position domain
+//!    sample j of a nominal pass is at x_j, so no resampling), with the zones × levels of
+//!    `[scan]` ([`super::bank::templates`]); u_k = y_nominal,healthy − y_k. Each realisation's
+//!    statistic is the one-sided GLR S = max_k ⟨Δ, u_k⟩/‖u_k‖ of its noisy difference Δ (the
+//!    signal the CWT rule transforms, over the whole axis), by linearity
+//!    c(Δ(ε)) = c(b̄ − t) + ε·c(m̄ − n_t), two correlations per tested pass; its threshold is
+//!    the (1 − α) conformal quantile over the configuration's own null pairs (fresh fleets
+//!    against healthy tested passes: it pays for the variability as the CWT rule does);
+//!    same realisations as the CWT rule (paired).
+//! 6. **The bound** (the derivation is `detect::bound`'s, "A detector that knows every
+//!    pass's draws"). Conditional on realisation r's draws the clairvoyant detector tests
+//!    the healthy against the damaged tested pass with the same draws (the grid's healthy
+//!    control case, always simulated, shares the tested draws), s_r = t_healthy − t_damaged
+//!    on the axis, in the noise of Δ: σ_Δᵢ² = ε²(Σ_k var_kᵢ/K² + var_tᵢ), var the per-sample
+//!    variance of each pass's sensor-averaged noise with its own amplitudes (the healthy
+//!    tested pass's under H0). d_r = ‖s_r/σ_Δ‖; one common likelihood-ratio threshold over
+//!    the realisations gives `pod_matched_filter` = mean_r Q(Q⁻¹(α_r) − d_r)
+//!    ([`pod_known_draws`]); `deflection` = √(mean_r d_r²). With absolute noise the variances
+//!    are the same under both hypotheses and that is the Neyman–Pearson bound
+//!    (`pod_neyman_pearson`); with a signal-dependent σ it is the clairvoyant matched filter's
+//!    POD and `pod_neyman_pearson` is None (the unequal-variance bound with a common λ is not
+//!    derived here). The noise of Δ must be white on the axis: it is in the time domain and
+//!    where every sensor sample of the grid is a record sample (the position domain at the
+//!    nominal speed, front bogie); a resampled pass's noise is correlated between grid
+//!    points, and then the bound is NaN (NULL columns) — the clairvoyant bound for
+//!    correlated noise, sᵀΣ⁻¹s, is not computed.
+//! 7. **Chunks.** A null chunk holds the CWT peaks of its pairs (one per noise level) and
+//!    then, with a bank, their scan peaks; a realisation chunk the CWT peaks, then one unit
+//!    deflection d_r·ε per case and realisation (NaN where the noise is not white), then
+//!    the scan peaks in the CWT's order — so the journal, sharding and merging keep all of
+//!    them with no change of format. The ROC curves and the POD models are those of
+//!    `tabulate.rs` and `handbook.rs` on the configuration's null and test statistics.
+//!
 //! A configuration in which nothing varies, read by the front bogie in the time domain, is
 //! the plain engine's study with K baseline passes, and runs there: a variability study with
 //! every factor fixed gives exactly the plain study's results.
@@ -49,24 +84,35 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::bank::{ALTERNATIVE, SpeedBank, as_peak};
 use super::chunks::{ChunkKey, chunk_ranges};
+use super::handbook;
+use super::monte_carlo::ScanNull;
 use super::stopwatch::Phase;
-use super::tabulate::{Cell, NoiseFree, scenario_row};
+use super::tabulate::{
+    Cell, NoiseFree, matched_filter_roc, quantile_of, roc_rows, scan_stats, scenario_row,
+};
 use super::{Engine, RunError};
+use crate::detect::bound::{deflection, pod_known_draws};
 use crate::detect::indicator::damage_centre_m;
 use crate::detect::indicator::{is_hit, locate};
+use crate::detect::roc::roc;
+use crate::detect::scan::TemplateBank;
 use crate::detect::stats::{is_detected, threshold};
 use crate::model::profile::RailProfile;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::factors::Distribution;
 use crate::noise::irregularity::realise;
 use crate::noise::stream::{Purpose, fill_unit_noise, slot_stream};
-use crate::noise::{NoiseAmplitude, NoiseWindow};
+use crate::noise::{NoiseAmplitude, NoiseReference, NoiseWindow};
 use crate::recording::resample::sinc_interpolate;
 use crate::solver::{PassRecord, simulate_passes_over};
-use crate::study::Study;
-use crate::study::results::{PassDraw, PassFactors, RealisationRow, ScenarioRow};
+use crate::study::results::{
+    PassDraw, PassFactors, PodModelRow, RealisationRow, RealisationScan, RocRow, ScenarioBounds,
+    ScenarioRow,
+};
 use crate::study::variability::{Configuration, Domain, ProfileSpec, Sensors, Variability};
+use crate::study::{ScanBank, Study};
 use crate::wavelet::{CwtPlan, Peak};
 
 /// Sub-slots of the vehicle factors in their stream's slot (`slot | index << 40`).
@@ -103,6 +149,12 @@ struct Setup<'a> {
     cases: Vec<Case>,
     /// The rail line every profile must cover, m.
     site: (f64, f64),
+    /// The nominal healthy pass's front-bogie signal on the analysis axis (the scan's
+    /// templates are differences from it).
+    nominal_healthy: Vec<f64>,
+    /// The scan's template bank (module docs, "The scan"); `None` with `[scan] enabled =
+    /// false`. Its `clean` is empty: every realisation has its own clean difference.
+    bank: Option<&'a SpeedBank>,
 }
 
 /// What a pass is and where its randomness comes from.
@@ -121,6 +173,10 @@ struct PassJob {
 struct PassSignal {
     clean: Vec<f64>,
     noise: Vec<f64>,
+    /// The per-sample variance of `noise` when it is white on the axis (every sensor's
+    /// samples are record samples: the time domain, or the position domain at the nominal
+    /// speed read by the front bogie), `None` otherwise (resampled noise is correlated).
+    noise_var: Option<Vec<f64>>,
 }
 
 impl Engine<'_> {
@@ -129,29 +185,40 @@ impl Engine<'_> {
         let configs = v.configurations();
         let mut out = EnsembleOutcome::default();
         let per_config = self.study.scenarios().len();
+        // The scan's bank, simulated at the nominal configuration once for every ensemble
+        // configuration (a plain configuration's engine builds its own).
+        let mut bank = None;
         for (ci, config) in configs.iter().enumerate() {
             if self.chunks_only && !self.wants_any(ci, 0, true) && !self.wants_any(ci, 0, false) {
                 // A shard that owns none of this configuration's chunks.
                 continue;
             }
-            let (mut rows, mut realisations, draws) = if !config.varying.any()
+            let mut c = if !config.varying.any()
                 && v.sensors == Sensors::FrontBogie
                 && v.domain == Domain::Time
             {
                 self.plain_configuration(ci, config, v)?
             } else {
-                self.ensemble_configuration(ci, config, v)?
+                self.ensemble_configuration(ci, config, v, &mut bank)?
             };
-            for r in &mut rows {
+            for r in &mut c.rows {
                 r.configuration = ci;
                 r.scenario += ci * per_config;
             }
-            for r in &mut realisations {
+            for r in &mut c.realisations {
                 r.scenario += ci * per_config;
             }
-            out.rows.extend(rows);
-            out.realisations.extend(realisations);
-            out.passes.extend(draws);
+            for r in &mut c.roc {
+                r.scenario += ci * per_config;
+            }
+            for m in &mut c.pod_models {
+                m.configuration = ci;
+            }
+            out.rows.extend(c.rows);
+            out.realisations.extend(c.realisations);
+            out.passes.extend(c.draws);
+            out.roc.extend(c.roc);
+            out.pod_models.extend(c.pod_models);
         }
         out.configurations = configs.into_iter().map(|c| c.name).collect();
         Ok(out)
@@ -188,7 +255,13 @@ impl Engine<'_> {
         self.resumed += results.resumed_chunks;
         self.simulated += results.passes_simulated;
         self.clock.absorb(&results.timings);
-        Ok((results.scenarios, results.realisations, Vec::new()))
+        Ok(ConfigurationRows {
+            rows: results.scenarios,
+            realisations: results.realisations,
+            draws: Vec::new(),
+            roc: results.roc,
+            pod_models: results.pod_models,
+        })
     }
 
     /// A configuration with variation: the ensemble of the module docs.
@@ -197,29 +270,51 @@ impl Engine<'_> {
         ci: usize,
         config: &Configuration,
         v: &Variability,
+        bank: &mut Option<SpeedBank>,
     ) -> Result<ConfigurationRows, RunError> {
-        let setup = self.ensemble_setup(ci, config, v)?;
+        let mut setup = self.ensemble_setup(ci, config, v)?;
         let study = self.study;
+        if let Some(scan) = &study.scan
+            && bank.is_none()
+        {
+            // Simulated once per study, at the first configuration that scans.
+            let b = self.nominal_bank(scan, &setup)?;
+            self.simulated += b.templates.len();
+            *bank = Some(b);
+        }
+        setup.bank = bank.as_ref();
+        let scanning = usize::from(setup.bank.is_some());
         let n_eps = study.noise_levels.len();
         let d_count = setup.cases.len();
-        // Null pairs and τ(ε).
+        // Null pairs and τ(ε), the CWT rule's and the scan's.
         let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); n_eps];
+        let mut null_scan: Vec<Vec<f64>> = vec![Vec::new(); n_eps * scanning];
         for js in chunk_ranges(study.null_pairs, self.chunk) {
             let key = ChunkKey::new(0, true, &js).in_configuration(ci);
-            let peaks = self.stored_or(&key, js.len() * n_eps, |e| {
+            let cwt = js.len() * n_eps;
+            let peaks = self.stored_or(&key, cwt * (1 + scanning), |e| {
                 e.ensemble_chunk(&setup, js.clone(), true)
             })?;
-            for per_j in peaks.chunks(n_eps) {
-                for (e, p) in per_j.iter().enumerate() {
-                    null_di[e].push(p.value);
+            let (peaks, scan) = peaks.split_at(cwt);
+            for (blocks, out) in [(peaks, &mut null_di), (scan, &mut null_scan)] {
+                for per_j in blocks.chunks(n_eps) {
+                    for (e, p) in per_j.iter().enumerate() {
+                        out[e].push(p.value);
+                    }
                 }
             }
             self.progress.advance(js.len() as u64);
         }
-        let tau: Vec<f64> = null_di
-            .iter()
-            .map(|d| threshold(d, study.false_alarm_rate))
-            .collect();
+        let tau_of = |d: &[Vec<f64>]| -> Vec<f64> {
+            d.iter()
+                .map(|d| threshold(d, study.false_alarm_rate))
+                .collect()
+        };
+        let tau = tau_of(&null_di);
+        let scan_null = setup.bank.map(|_| ScanNull {
+            tau: tau_of(&null_scan),
+            null: null_scan,
+        });
         // Indicators: per realisation (cases + noise-free) × levels.
         let per_r = d_count * (n_eps + 1);
         let mut cells: Vec<Cell> = setup
@@ -230,12 +325,17 @@ impl Engine<'_> {
             })
             .collect();
         let mut noise_free: Vec<Peak> = Vec::with_capacity(d_count);
+        let mut noise_free_scan: Vec<f64> = Vec::with_capacity(d_count * scanning);
+        let mut unit_deflections: Vec<Vec<f64>> = vec![Vec::new(); d_count];
         for rs in chunk_ranges(study.realisations, self.chunk) {
             let key = ChunkKey::new(0, false, &rs).in_configuration(ci);
-            let peaks = self.stored_or(&key, rs.len() * per_r, |e| {
+            let (cwt, defl) = (rs.len() * per_r, rs.len() * d_count);
+            let peaks = self.stored_or(&key, cwt + defl + cwt * scanning, |e| {
                 e.ensemble_chunk(&setup, rs.clone(), false)
             })?;
             self.clock.time(Phase::Statistics, || {
+                let (peaks, rest) = peaks.split_at(cwt);
+                let (defl, scan) = rest.split_at(defl);
                 for (i, per) in peaks.chunks(per_r).enumerate() {
                     for d in 0..d_count {
                         let base = d * (n_eps + 1);
@@ -251,12 +351,28 @@ impl Engine<'_> {
                         }
                     }
                 }
+                for per in defl.chunks(d_count) {
+                    for (d, p) in per.iter().enumerate() {
+                        unit_deflections[d].push(p.value);
+                    }
+                }
+                for (i, per) in scan.chunks(per_r).enumerate() {
+                    for d in 0..d_count {
+                        let base = d * (n_eps + 1);
+                        if rs.start + i == 0 {
+                            noise_free_scan.push(per[base + n_eps].value);
+                        }
+                        for e in 0..n_eps {
+                            cells[d * n_eps + e].add_scan(per[base + e]);
+                        }
+                    }
+                }
             });
             self.progress.advance(rs.len() as u64);
         }
         if self.chunks_only {
             self.simulated += setup.simulated.load(std::sync::atomic::Ordering::Relaxed) + 1;
-            return Ok((Vec::new(), Vec::new(), Vec::new()));
+            return Ok(ConfigurationRows::default());
         }
         let (draws, tested) = if study.outputs.realisations {
             self.ensemble_draws(&setup)
@@ -273,11 +389,63 @@ impl Engine<'_> {
             &clean,
             &cells,
         )?;
-        let (rows, realisations) = self.clock.time(Phase::Statistics, || {
-            ensemble_rows(&setup, study, &tau, &cells, &noise_free, &tested)
+        let null = Null {
+            tau: &tau,
+            di: &null_di,
+            scan: scan_null.as_ref(),
+        };
+        let per_case = PerCase {
+            noise_free: &noise_free,
+            noise_free_scan: &noise_free_scan,
+            unit_deflections: &unit_deflections,
+        };
+        let mut out = self.clock.time(Phase::Statistics, || {
+            ensemble_rows(&setup, study, &null, &cells, &per_case, &tested)
         });
+        out.draws = draws;
         self.simulated += setup.simulated.load(std::sync::atomic::Ordering::Relaxed);
-        Ok((rows, realisations, draws))
+        Ok(out)
+    }
+
+    /// The scan's template bank of a variability study (module docs, "The scan"): every
+    /// template of `[scan]` simulated once at the nominal configuration, its difference from
+    /// the nominal healthy pass on the analysis axis.
+    ///
+    /// # Errors
+    /// A failed pass, a pass too short for the axis, or a template the damage leaves
+    /// unchanged.
+    fn nominal_bank(&self, scan: &ScanBank, setup: &Setup<'_>) -> Result<SpeedBank, RunError> {
+        let templates = super::bank::templates(self.study, scan);
+        let sims = self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates)?;
+        let n = setup.len;
+        let speed_kmh = mps_to_kmh(setup.nominal_speed);
+        let mut data = Vec::with_capacity(sims.len() * n);
+        for (p, tpl) in sims.iter().zip(&templates) {
+            let y = &p.front_bogie_acc_mps2;
+            let fits = match setup.v.domain {
+                Domain::Time => y.len() == n,
+                Domain::Position => y.len() >= n,
+            };
+            if !fits || setup.nominal_healthy.len() < n {
+                return Err(RunError::LengthMismatch {
+                    speed_kmh,
+                    level: tpl.level,
+                    expected: n,
+                    got: y.len().min(setup.nominal_healthy.len()),
+                });
+            }
+            // Position domain: sample j of a nominal pass is at x₀ + j·v₀·dt, the grid's x_j.
+            data.extend((0..n).map(|i| setup.nominal_healthy[i] - y[i]));
+        }
+        let bank = TemplateBank::try_new(&data, n, &[1.0]).map_err(|e| RunError::Scan {
+            speed_kmh,
+            message: e.to_string(),
+        })?;
+        Ok(SpeedBank {
+            bank,
+            templates,
+            clean: Vec::new(),
+        })
     }
 
     /// The configuration's nominal model, axis, window, plan and cases.
@@ -382,12 +550,17 @@ impl Engine<'_> {
             plan,
             cases,
             site,
+            nominal_healthy: reference.front_bogie_acc_mps2,
+            bank: None,
         })
     }
 
-    /// The peaks of realisations (or null pairs) `rs`: per realisation, for every case and
-    /// noise level, then the noise-free peak of each case (`[d·(E+1) + e]`, e = E the
-    /// noise-free); per null pair, one peak per noise level.
+    /// The peaks of realisations (or null pairs) `rs`, in three blocks (module docs,
+    /// "Chunks"): the CWT's — per realisation, for every case and noise level, then the
+    /// noise-free peak of each case (`[d·(E+1) + e]`, e = E the noise-free); per null pair,
+    /// one per noise level —; for realisations, the unit deflection of each case
+    /// (`Peak { value: d_r·ε }`, NaN where the noise is not white); with a bank, the scan's
+    /// peaks in the CWT's order (`Peak { value: S, scale_index: k̂ }`).
     fn ensemble_chunk(
         &self,
         setup: &Setup<'_>,
@@ -412,23 +585,16 @@ impl Engine<'_> {
             setup.cases.len() * (n_eps + 1)
         };
         let mut all = Vec::with_capacity(rs.len() * per_r);
+        let mut deflections = Vec::new();
+        let mut scans = Vec::new();
         for sig in &signals {
+            let (base, tested) = sig.split_at(k);
+            let (bbar, mbar) = self
+                .clock
+                .time(Phase::Noise, || baseline_mean(base, setup.len));
             let diffs =
                 self.clock.time(Phase::Noise, || {
-                    let (base, tested) = sig.split_at(k);
                     let len = setup.len;
-                    let mut bbar = vec![0.0; len];
-                    let mut mbar = vec![0.0; len];
-                    for b in base {
-                        for i in 0..len {
-                            bbar[i] += b.clean[i];
-                            mbar[i] += b.noise[i];
-                        }
-                    }
-                    for i in 0..len {
-                        bbar[i] /= k as f64;
-                        mbar[i] /= k as f64;
-                    }
                     let mut out = Vec::with_capacity(per_r * len);
                     for t in tested {
                         for &eps in &study.noise_levels {
@@ -461,7 +627,26 @@ impl Engine<'_> {
                 )
             })?;
             all.extend(peaks);
+            if !null {
+                deflections.extend(
+                    tested
+                        .iter()
+                        .map(|t| unit_deflection(base, &tested[0], t))
+                        .map(|d| Peak {
+                            value: d,
+                            scale_index: 0,
+                            sample: 0,
+                        }),
+                );
+            }
+            if let Some(b) = setup.bank {
+                scans.extend(self.clock.time(Phase::Statistics, || {
+                    scan_peaks(b, &bbar, &mbar, tested, &study.noise_levels, !null)
+                }));
+            }
         }
+        all.extend(deflections);
+        all.extend(scans);
         Ok(all)
     }
 
@@ -503,6 +688,8 @@ pub(super) struct EnsembleOutcome {
     pub rows: Vec<ScenarioRow>,
     pub realisations: Vec<RealisationRow>,
     pub passes: Vec<PassDraw>,
+    pub roc: Vec<RocRow>,
+    pub pod_models: Vec<PodModelRow>,
 }
 
 /// A [`ChunkStore`](super::ChunkStore) seen from one configuration: its keys carry the
@@ -525,11 +712,18 @@ impl super::ChunkStore for Namespaced<'_> {
     }
 }
 
-/// Every factor at its nominal value.
-/// What one configuration contributes to the results: its scenarios, realisations and drawn
-/// passes.
-type ConfigurationRows = (Vec<ScenarioRow>, Vec<RealisationRow>, Vec<PassDraw>);
+/// What one configuration contributes to the results: its scenarios, realisations, drawn
+/// passes, ROC curves and POD models.
+#[derive(Default)]
+struct ConfigurationRows {
+    rows: Vec<ScenarioRow>,
+    realisations: Vec<RealisationRow>,
+    draws: Vec<PassDraw>,
+    roc: Vec<RocRow>,
+    pod_models: Vec<PodModelRow>,
+}
 
+/// Every factor at its nominal value.
 fn nominal_factors(v: &Variability) -> PassFactors {
     PassFactors {
         speed_mps: v.speed_mps.nominal(),
@@ -812,6 +1006,7 @@ fn pass_signal(
     let len = setup.len;
     let mut clean = vec![0.0; len];
     let mut noise = vec![0.0; len];
+    let mut var = Some(vec![0.0; len]);
     let span = setup.nominal.span_m();
     let window = rec.front_bogie_on_bridge(span);
     let over = match study.noise_window {
@@ -846,6 +1041,11 @@ fn pass_signal(
                     clean[i] += y[i];
                     noise[i] += scaled[i];
                 }
+                if let Some(var) = &mut var {
+                    for (i, v) in var.iter_mut().enumerate() {
+                        *v += amplitude.at(i).powi(2);
+                    }
+                }
             }
             Domain::Position => {
                 let offset = rec.bogie_offsets_m[b];
@@ -860,6 +1060,12 @@ fn pass_signal(
                     );
                     clean[j] += yc;
                     noise[j] += nc;
+                    // White only where the grid point is a record sample (to rounding).
+                    let i = s.round();
+                    var = var.filter(|_| (s - i).abs() < 1e-9);
+                    if let Some(var) = &mut var {
+                        var[j] += amplitude.at(i as usize).powi(2);
+                    }
                 }
             }
         }
@@ -869,7 +1075,107 @@ fn pass_signal(
         clean[i] /= nb;
         noise[i] /= nb;
     }
-    Ok(PassSignal { clean, noise })
+    if let Some(var) = &mut var {
+        for v in var.iter_mut() {
+            *v /= nb * nb;
+        }
+    }
+    Ok(PassSignal {
+        clean,
+        noise,
+        noise_var: var,
+    })
+}
+
+/// The mean of the baseline passes' clean signals and of their unit-level noises.
+fn baseline_mean(base: &[PassSignal], len: usize) -> (Vec<f64>, Vec<f64>) {
+    let k = base.len() as f64;
+    let mut bbar = vec![0.0; len];
+    let mut mbar = vec![0.0; len];
+    for b in base {
+        for i in 0..len {
+            bbar[i] += b.clean[i];
+            mbar[i] += b.noise[i];
+        }
+    }
+    for i in 0..len {
+        bbar[i] /= k;
+        mbar[i] /= k;
+    }
+    (bbar, mbar)
+}
+
+/// The deflection at noise level 1 of the tested pass `tested` against the healthy tested
+/// pass `healthy` with the same draws (module docs, "The bound"): d = ‖s/σ_Δ‖,
+/// s = y_healthy − y_tested, σ_Δᵢ² = Σ_k var_kᵢ/K² + var_healthyᵢ (the K baseline passes'
+/// noise with their own amplitudes, and the healthy tested pass's); NaN where a pass's noise
+/// is not white on the axis. d(ε) = d/ε.
+fn unit_deflection(base: &[PassSignal], healthy: &PassSignal, tested: &PassSignal) -> f64 {
+    let k2 = (base.len() * base.len()) as f64;
+    let Some(var_h) = &healthy.noise_var else {
+        return f64::NAN;
+    };
+    let mut var: Vec<f64> = var_h.clone();
+    for b in base {
+        let Some(vb) = &b.noise_var else {
+            return f64::NAN;
+        };
+        for (v, x) in var.iter_mut().zip(vb) {
+            *v += x / k2;
+        }
+    }
+    let sigma: Vec<f64> = var.iter().map(|v| v.sqrt()).collect();
+    let s: Vec<f64> = healthy
+        .clean
+        .iter()
+        .zip(&tested.clean)
+        .map(|(h, t)| h - t)
+        .collect();
+    deflection(&s, &sigma)
+}
+
+/// The scan peaks of one realisation (`damaged`: every case, each noise level and then its
+/// noise-free difference) or null pair (the healthy tested pass, each noise level): the
+/// one-sided S of Δ(ε) = (b̄ − t) + ε·(m̄ − n_t) by linearity, two correlations per tested
+/// pass ([`TemplateBank::peak_of_combination`]).
+fn scan_peaks(
+    b: &SpeedBank,
+    bbar: &[f64],
+    mbar: &[f64],
+    tested: &[PassSignal],
+    levels: &[f64],
+    damaged: bool,
+) -> Vec<Peak> {
+    let t = b.bank.templates();
+    let (mut cs, mut cn) = (vec![0.0; t], vec![0.0; t]);
+    let mut v = vec![0.0; bbar.len()];
+    let mut out = Vec::new();
+    for p in tested {
+        for (i, vi) in v.iter_mut().enumerate() {
+            *vi = bbar[i] - p.clean[i];
+        }
+        b.bank.correlate(&v, &mut cs);
+        for (i, vi) in v.iter_mut().enumerate() {
+            *vi = mbar[i] - p.noise[i];
+        }
+        b.bank.correlate(&v, &mut cn);
+        for &eps in levels {
+            let terms: &[(f64, &[f64])] = if eps == 0.0 { &[] } else { &[(eps, &cn)] };
+            out.push(as_peak(b.bank.peak_of_combination(
+                Some(&cs),
+                terms,
+                ALTERNATIVE,
+            )));
+        }
+        if damaged {
+            out.push(as_peak(b.bank.peak_of_combination(
+                Some(&cs),
+                &[],
+                ALTERNATIVE,
+            )));
+        }
+    }
+    out
 }
 
 /// A pass whose record does not reach position `x` of the analysis grid.
@@ -889,18 +1195,54 @@ fn interpolate(y: &[f64], s: f64) -> Option<f64> {
     (s >= 0.0 && s <= (y.len() - 1) as f64).then(|| sinc_interpolate(y, s))
 }
 
+/// The null statistics of a configuration: τ(ε) and the null DIs per noise level, and the
+/// scan's.
+struct Null<'a> {
+    tau: &'a [f64],
+    di: &'a [Vec<f64>],
+    scan: Option<&'a ScanNull>,
+}
+
+/// What each case of a configuration carries besides its cells: realisation 0's noise-free
+/// CWT peak and scan statistic, and every realisation's unit deflection.
+struct PerCase<'a> {
+    noise_free: &'a [Peak],
+    noise_free_scan: &'a [f64],
+    unit_deflections: &'a [Vec<f64>],
+}
+
+/// d_r(ε) of every realisation from its unit deflection (d/ε; at ε = 0, ∞ where the damage
+/// changes the signal and 0 where it does not); `None` when any realisation's noise is not
+/// white on the axis (module docs, "The bound").
+fn deflections_at(unit: &[f64], eps: f64) -> Option<Vec<f64>> {
+    if unit.is_empty() || unit.iter().any(|d| d.is_nan()) {
+        return None;
+    }
+    Some(
+        unit.iter()
+            .map(|&d| match (eps == 0.0, d > 0.0) {
+                (false, _) => d / eps,
+                (true, true) => f64::INFINITY,
+                (true, false) => 0.0,
+            })
+            .collect(),
+    )
+}
+
 /// The rows of a configuration: one per grid scenario (speed × location × level × noise),
-/// the noise-free columns those of realisation 0's clean passes.
+/// the noise-free columns those of realisation 0's clean passes; with the bound, the scan,
+/// the ROC curves and the POD models (module docs).
 fn ensemble_rows(
     setup: &Setup<'_>,
     study: &Study,
-    tau: &[f64],
+    null: &Null<'_>,
     cells: &[Cell],
-    noise_free: &[Peak],
+    per_case: &PerCase<'_>,
     tested: &[PassFactors],
-) -> (Vec<ScenarioRow>, Vec<RealisationRow>) {
+) -> ConfigurationRows {
     let n_eps = study.noise_levels.len();
     let tol = study.localisation_tolerance_m;
+    let alpha = study.false_alarm_rate;
     let case_of = |li: usize, di: usize| {
         setup
             .cases
@@ -908,19 +1250,20 @@ fn ensemble_rows(
             .position(|c| c.x_c.is_some() && c.location_index == li && c.damage_index == di)
             .unwrap_or(0)
     };
-    let mut rows = Vec::new();
-    let mut realisations = Vec::new();
+    let mut out = ConfigurationRows::default();
+    let mut samples = Vec::new();
     for sc in study.scenarios() {
         let c = if sc.damage_level == 0.0 {
             0
         } else {
             case_of(sc.location_index, sc.damage_index)
         };
+        let e = sc.noise_index;
         let case = &setup.cases[c];
-        let cell = &cells[c * n_eps + sc.noise_index];
-        let t = tau[sc.noise_index];
+        let cell = &cells[c * n_eps + e];
+        let t = null.tau[e];
         let located = case.x_c.is_some();
-        let nf = noise_free.get(c).copied();
+        let nf = per_case.noise_free.get(c).copied();
         let if_located = |v: f64| if located { v } else { f64::NAN };
         let mut row = scenario_row(
             study,
@@ -935,11 +1278,62 @@ fn ensemble_rows(
             },
         );
         row.configuration = setup.configuration;
-        rows.push(row);
+        // The bound of the detector that knows every pass's draws.
+        let d_r = deflections_at(&per_case.unit_deflections[c], sc.noise_level);
+        let (deflection, pod_mf) = d_r.as_ref().map_or((f64::NAN, f64::NAN), |d| {
+            let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+            (rms, pod_known_draws(alpha, d))
+        });
+        // Equal variances under both hypotheses only for absolute noise.
+        let pod_np = d_r
+            .as_ref()
+            .filter(|_| study.noise_reference == NoiseReference::Absolute)
+            .map(|_| pod_mf);
+        let scan = setup.bank.zip(null.scan).map(|(b, sn)| {
+            scan_stats(
+                cell,
+                b,
+                sn.tau[e],
+                &sn.null[e],
+                per_case.noise_free_scan[c],
+                case.x_c,
+                tol,
+            )
+        });
+        let cwt_roc = roc(&null.di[e], &cell.di);
+        row.bounds = Some(ScenarioBounds {
+            deflection,
+            pod_matched_filter: pod_mf,
+            pod_neyman_pearson: pod_np,
+            auc: cwt_roc.auc,
+            scan: scan.clone(),
+        });
+        roc_rows(&mut out.roc, sc.index, "cwt", &cwt_roc, alpha);
+        if let Some(sn) = null.scan {
+            let r = roc(&sn.null[e], &cell.scan);
+            roc_rows(&mut out.roc, sc.index, "scan", &r, alpha);
+        }
+        if let Some(d) = &d_r {
+            matched_filter_roc(&mut out.roc, sc.index, d, alpha);
+        }
+        samples.push(handbook::Sample {
+            row: out.rows.len(),
+            di: &cell.di,
+            tau: t,
+            null_median: quantile_of(&null.di[e], 0.5),
+            scan: null.scan.map(|sn| {
+                (
+                    cell.scan.as_slice(),
+                    sn.tau[e],
+                    quantile_of(&sn.null[e], 0.5),
+                )
+            }),
+        });
+        out.rows.push(row);
         if study.outputs.realisations {
             for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
                 let x_hat = locate(&setup.x_axis, smp as usize);
-                realisations.push(RealisationRow {
+                out.realisations.push(RealisationRow {
                     scenario: sc.index,
                     realisation: r,
                     di,
@@ -951,10 +1345,126 @@ fn ensemble_rows(
                     hit: case.x_c.is_some_and(|xc| is_hit(x_hat, xc, tol)),
                     detected: is_detected(di, t),
                     tested: tested.get(r).copied(),
-                    scan: None,
+                    scan: setup.bank.zip(scan.as_ref()).map(|(b, st)| {
+                        let k = cell.scan_template[r] as usize;
+                        let value = cell.scan[r];
+                        RealisationScan {
+                            di: value,
+                            detected: is_detected(value, st.threshold),
+                            x_hat_m: b.templates[k].x_m,
+                            size: b.size_estimate(k, value),
+                        }
+                    }),
+                    deflection: d_r.as_ref().map(|d| d[r]),
                 });
             }
         }
     }
-    (rows, realisations)
+    out.pod_models = handbook::pod_models(&out.rows, &samples);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::simulate_pass;
+    use crate::study::run::{NoProgress, NoStore};
+    use crate::study::validate::from_toml_str;
+    use crate::wavelet::CpuCwt;
+    use std::path::Path;
+
+    /// One realisation's scan statistics and deflections recomputed literally: Δ formed as
+    /// the mean of the noisy baseline passes minus the noisy tested pass, the templates
+    /// simulated here (nominal healthy minus nominal damaged pass), S = max_k ⟨Δ, u_k⟩/‖u_k‖
+    /// by plain sums; d = ‖s‖/√(1/K + 1) for absolute noise (unit σ on every pass) with s
+    /// the healthy minus the damaged tested pass.
+    #[test]
+    fn a_realisations_scan_and_deflection_are_those_of_its_signals() {
+        let src = "name = \"t\"\nseed = 5\nrealisations = 2\nnull_pairs = 20\n\
+            [damage]\nlevels = [0.0, 0.1]\nelements = [22, 23]\n\
+            [noise]\nlevels = [0.0, 0.02]\nreference = \"absolute\"\n\
+            [wavelet]\nscales = [10, 30, 50]\nbackend = \"cpu\"\n\
+            [scan]\nlocations = 3\nlevels = 2\n\
+            [variability]\nbaseline_passes = 2\nspeed_kmh = 120\n\
+            payload_kg = { uniform = [0, 3000] }\n";
+        let study = from_toml_str(src, Path::new("t.toml")).unwrap();
+        let v = study.variability.as_ref().unwrap();
+        let configs = v.configurations();
+        let cpu = CpuCwt::new();
+        let e = Engine {
+            study: &study,
+            backend: &cpu,
+            progress: &NoProgress,
+            store: &NoStore,
+            resumed: 0,
+            simulated: 0,
+            chunk: 64,
+            direct: true,
+            chunks_only: false,
+            clock: Default::default(),
+        };
+        let mut setup = e.ensemble_setup(0, &configs[0], v).unwrap();
+        let scan = study.scan.as_ref().unwrap();
+        let bank = e.nominal_bank(scan, &setup).unwrap();
+        setup.bank = Some(&bank);
+        let peaks = e.ensemble_chunk(&setup, 1..2, false).unwrap();
+        let levels = [0.0, 0.02];
+        let cases = setup.cases.len();
+        assert_eq!(cases, 2);
+        let per_r = cases * (levels.len() + 1);
+        assert_eq!(peaks.len(), per_r + cases + per_r);
+        // The realisation's passes, and the templates, simulated here.
+        let jobs = vec![realisation_jobs(&setup, study.seed, 1, false)];
+        let sig = simulate_jobs(&study, &NoProgress, &setup, &jobs)
+            .unwrap()
+            .remove(0);
+        let (k, len) = (2, setup.len);
+        let healthy = simulate_pass(&setup.nominal, &Damage::none()).unwrap();
+        let u: Vec<Vec<f64>> = super::super::bank::templates(&study, scan)
+            .iter()
+            .map(|t| {
+                let p =
+                    simulate_pass(&setup.nominal, &Damage::single(t.level, &t.elements)).unwrap();
+                (0..len)
+                    .map(|i| healthy.front_bogie_acc_mps2[i] - p.front_bogie_acc_mps2[i])
+                    .collect()
+            })
+            .collect();
+        for c in 0..cases {
+            let t = &sig[k + c];
+            for (ei, &eps) in levels.iter().enumerate() {
+                let delta: Vec<f64> = (0..len)
+                    .map(|i| {
+                        let b: f64 = (0..k)
+                            .map(|j| sig[j].clean[i] + eps * sig[j].noise[i])
+                            .sum::<f64>()
+                            / k as f64;
+                        b - (t.clean[i] + eps * t.noise[i])
+                    })
+                    .collect();
+                let want = u
+                    .iter()
+                    .map(|u| {
+                        let dot: f64 = delta.iter().zip(u).map(|(a, b)| a * b).sum();
+                        dot / u.iter().map(|x| x * x).sum::<f64>().sqrt()
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let got = peaks[per_r + cases + c * (levels.len() + 1) + ei].value;
+                assert!(
+                    (got - want).abs() <= 1e-9 * want.abs().max(1e-6),
+                    "case {c} ε {eps}: S {got} vs {want}"
+                );
+            }
+            let s2: f64 = (0..len)
+                .map(|i| (sig[k].clean[i] - t.clean[i]).powi(2))
+                .sum();
+            let want = s2.sqrt() / (1.0 / k as f64 + 1.0).sqrt();
+            let got = peaks[per_r + c].value;
+            assert!(
+                (got - want).abs() <= 1e-12 * want.max(1e-300),
+                "case {c}: d {got} vs {want}"
+            );
+            assert_eq!(c == 0, got == 0.0, "the control's d is 0, the damage's not");
+        }
+    }
 }

@@ -313,8 +313,8 @@ fn run_with(
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings: Vec::new(),
-        roc: Vec::new(),
-        pod_models: Vec::new(),
+        roc: out.roc,
+        pod_models: out.pod_models,
     })
 }
 

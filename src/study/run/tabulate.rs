@@ -20,7 +20,7 @@ use super::handbook;
 use super::monte_carlo::ScanNull;
 use super::passes::{Case, SpeedSetup};
 use crate::detect::GridCrossing;
-use crate::detect::bound::{pod_matched_filter, q_function};
+use crate::detect::bound::{auc_known_draws, pod_known_draws, pod_matched_filter, q_function};
 use crate::detect::indicator::{Localisation, damage_centre_m, is_hit, locate};
 use crate::detect::roc::{Roc, roc};
 use crate::detect::stats::{
@@ -267,7 +267,7 @@ pub(super) fn scenario_rows(
         matched_filter_roc(
             &mut curves.roc,
             sc.index,
-            deflection,
+            &[deflection],
             study.false_alarm_rate,
         );
         samples.push(handbook::Sample {
@@ -310,6 +310,7 @@ pub(super) fn scenario_rows(
                             size: b.size_estimate(k, value),
                         }
                     }),
+                    deflection: None,
                 });
             }
         }
@@ -319,7 +320,7 @@ pub(super) fn scenario_rows(
 }
 
 /// The empirical quantile p of `v` (NaN when empty), linear between order statistics.
-fn quantile_of(v: &[f64], p: f64) -> f64 {
+pub(super) fn quantile_of(v: &[f64], p: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -341,7 +342,13 @@ fn roc_grid(alpha: f64) -> Vec<f64> {
 
 /// The rows of an empirical ROC at [`roc_grid`]: at each rate f the best threshold rule
 /// with false-alarm rate ≤ f ([`Roc::pod_at`]) and its threshold.
-fn roc_rows(out: &mut Vec<RocRow>, scenario: usize, detector: &'static str, r: &Roc, alpha: f64) {
+pub(super) fn roc_rows(
+    out: &mut Vec<RocRow>,
+    scenario: usize,
+    detector: &'static str,
+    r: &Roc,
+    alpha: f64,
+) {
     if r.points.is_empty() {
         return;
     }
@@ -363,16 +370,24 @@ fn roc_rows(out: &mut Vec<RocRow>, scenario: usize, detector: &'static str, r: &
     }
 }
 
-/// The matched filter's analytical ROC Q(Q⁻¹(f) − d) at [`roc_grid`], AUC Φ(d/√2).
-fn matched_filter_roc(out: &mut Vec<RocRow>, scenario: usize, d: f64, alpha: f64) {
-    let auc = q_function(-d / std::f64::consts::SQRT_2);
+/// The matched filter's analytical ROC at [`roc_grid`]: Q(Q⁻¹(f) − d), AUC Φ(d/√2), for one
+/// deflection; for one deflection per realisation (a variability study) the detector that
+/// knows every realisation's draws, [`pod_known_draws`] at each f and AUC
+/// [`auc_known_draws`].
+pub(super) fn matched_filter_roc(out: &mut Vec<RocRow>, scenario: usize, d: &[f64], alpha: f64) {
+    let auc = match d {
+        [d] => q_function(-d / std::f64::consts::SQRT_2),
+        _ => auc_known_draws(d),
+    };
     for f in roc_grid(alpha) {
         let pod = if f <= 0.0 {
-            if d.is_infinite() { 1.0 } else { 0.0 }
+            d.iter().filter(|d| d.is_infinite()).count() as f64 / d.len() as f64
         } else if f >= 1.0 {
             1.0
+        } else if let [d] = d {
+            pod_matched_filter(f, *d)
         } else {
-            pod_matched_filter(f, d)
+            pod_known_draws(f, d)
         };
         out.push(RocRow {
             scenario,
@@ -386,7 +401,7 @@ fn matched_filter_roc(out: &mut Vec<RocRow>, scenario: usize, d: f64, alpha: f64
 }
 
 /// The scan's statistics of one scenario (`x_c`: the damage centre, None for the control).
-fn scan_stats(
+pub(super) fn scan_stats(
     cell: &Cell,
     b: &SpeedBank,
     tau: f64,
@@ -457,7 +472,8 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
                     threshold: rs.first().map_or(f64::NAN, |r| r.threshold),
                     d90: crossing_on_damage_grid(&levels, &pods, POD_TARGET),
                     d90_95: crossing_on_damage_grid(&levels, &lows, POD_TARGET),
-                    d90_matched_filter: of(|b| Some(b.pod_matched_filter)),
+                    // NaN: a variability configuration whose noise is not white (no bound).
+                    d90_matched_filter: of(|b| Some(b.pod_matched_filter).filter(|p| !p.is_nan())),
                     d90_neyman_pearson: of(|b| b.pod_neyman_pearson),
                     d90_scan: of(|b| b.scan.as_ref().map(|s| s.pod)),
                 });
