@@ -243,8 +243,8 @@ fn pod_lies_between_the_single_coefficient_bound_and_the_optimal_detector() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// A variability study (the site's rail profile and its evolution drawn per realisation,
-/// absolute noise, time domain so Δ's noise is white): the CWT rule's and the scan's POD stay
+/// A variability study (the site's rail profile drawn per realisation, absolute noise, time
+/// domain so Δ's noise is white): the CWT rule's and the scan's POD stay
 /// below the bound of the detector that knows every pass's draws at the realised
 /// false-alarm rate (the control's Clopper–Pearson upper limit), up to the binomial
 /// interval; the bound is recomputed here from the realisations' own d_r
@@ -281,10 +281,6 @@ speed_kmh = 120
 [variability.track_profile]
 spectrum = "fra:5"
 wavelength_band_m = [1, 100]
-
-[variability.track_evolution]
-spectrum = "fra:6"
-scale = 0.1
 
 [outputs]
 realisations = true

@@ -847,12 +847,6 @@ pub(super) mod tests {
         );
     }
 
-    /// Published Φ⁻¹(0.95) = 1.6448536269514722 (Abramowitz & Stegun 1964, Table 26.5, to
-    /// 10 digits); the full-precision references are the exact Q⁻¹ of each f64 p by mpmath
-    /// 1.3 at 50 digits (root of ln Q(x) = ln p), rounded to f64. scipy 1.17.1 `norm.isf`
-    /// is 1–2 ulp off some of them (1.6448536269514729 at 0.05, 1.959963984540054 at 0.025).
-    /// Tolerance: 2 ulp.
-
     /// The allocation bound against plainly written oracles: one deflection for every
     /// realisation is the matched filter; two deflections are the best split of the false
     /// alarms α₁ + α₂ = 2α found by a brute-force grid over α₁; it is never below the equal
@@ -930,6 +924,11 @@ pub(super) mod tests {
         assert!((got - area).abs() < 1e-4, "{got} vs trapezoid {area}");
     }
 
+    /// Published Φ⁻¹(0.95) = 1.6448536269514722 (Abramowitz & Stegun 1964, Table 26.5, to
+    /// 10 digits); the full-precision references are the exact Q⁻¹ of each f64 p by mpmath
+    /// 1.3 at 50 digits (root of ln Q(x) = ln p), rounded to f64. scipy 1.17.1 `norm.isf`
+    /// is 1–2 ulp off some of them (1.6448536269514729 at 0.05, 1.959963984540054 at 0.025).
+    /// Tolerance: 2 ulp.
     #[test]
     fn q_function_and_inverse_match_published_values() {
         let ulps2 = |x: f64| 2.0 * f64::EPSILON * x.abs();
