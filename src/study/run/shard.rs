@@ -46,7 +46,11 @@
 //! each forms (the damage cases × noise levels of a realisation, the noise levels of a null
 //! pair), plus, in a variability configuration whose every pass differs, [`PASS_COST`] × cars
 //! per pass it simulates (K baseline passes and one tested pass per damage case a
-//! realisation, K + 1 a null pair). A pass set costs [`PASS_COST`] × cars a pass. The
+//! realisation, K + 1 a null pair). A pass set costs [`PASS_COST`] × cars a pass. With the
+//! scan, a variability study's ensemble configurations all read one study-wide set, the
+//! nominal template bank ([`ChunkPlan::shared_sets`]): every shard holding any of their
+//! chunks simulates it once, so spreading configurations over shards duplicates it and the
+//! cap weighs that too (a configuration the plain engine runs has its own bank). The
 //! pass-count sweep's chunks (`pass_sweep`) follow the study's own null (indicator) chunks
 //! of a speed in its null (indicator) group and read the same pass sets, each costing one
 //! unit more per noise slot beyond the study's K + 1. A model of the time, for balance and
@@ -90,6 +94,8 @@ pub struct PlannedChunk {
     pub unit: usize,
     /// The unit's pass sets it reads: bit i stands for [`ChunkPlan::pass_sets`]`[unit][i]`.
     pub reads: u64,
+    /// Whether it also reads the study-wide sets, [`ChunkPlan::shared_sets`].
+    pub shared: bool,
 }
 
 /// A study's chunks in the order the engine asks for them, and the pass sets of each unit.
@@ -98,6 +104,9 @@ pub struct ChunkPlan {
     pub chunks: Vec<PlannedChunk>,
     /// Per unit, its pass sets (at most 64).
     pub pass_sets: Vec<Vec<PassSet>>,
+    /// Pass sets that belong to no one unit: a variability study's nominal template bank,
+    /// which every ensemble configuration's chunks read (simulated once per process).
+    pub shared_sets: Vec<PassSet>,
 }
 
 impl ChunkPlan {
@@ -108,10 +117,18 @@ impl ChunkPlan {
         chunks: impl IntoIterator<Item = &'a PlannedChunk>,
     ) -> (usize, u64) {
         let mut reads: BTreeMap<usize, u64> = BTreeMap::new();
+        let mut shared = false;
         for c in chunks {
             *reads.entry(c.unit).or_default() |= c.reads;
+            shared |= c.shared;
         }
         let mut out = (0, 0);
+        if shared {
+            for set in &self.shared_sets {
+                out.0 += set.passes;
+                out.1 += set.cost;
+            }
+        }
         for (unit, bits) in reads {
             for (i, set) in self.pass_sets[unit].iter().enumerate() {
                 if bits >> i & 1 == 1 {
@@ -164,8 +181,15 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
         (sets, null, cells)
     };
     // Per unit: (configuration, speed index, passes per realisation and per null pair when
-    // every pass differs, its pass sets, the null and indicator chunks' reads).
-    type Unit = (usize, usize, (u64, u64), (Vec<PassSet>, u64, u64));
+    // every pass differs, its pass sets, the null and indicator chunks' reads, whether its
+    // chunks read the study-wide sets).
+    type Unit = (usize, usize, (u64, u64), (Vec<PassSet>, u64, u64), bool);
+    // A variability study's ensemble configurations share one nominal template bank.
+    let shared_sets: Vec<PassSet> = if study.variability.is_some() && bank > 0 {
+        vec![set("nominal template bank", bank)]
+    } else {
+        Vec::new()
+    };
     let units: Vec<Unit> = match &study.variability {
         Some(v) => v
             .configurations()
@@ -178,16 +202,24 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
                 let k = v.baseline_passes as u64;
                 if plain {
                     // The plain engine: clean passes shared by the configuration's chunks.
-                    (c, 0, (0, 0), plain_unit())
+                    (c, 0, (0, 0), plain_unit(), false)
                 } else {
-                    // The ensemble: one nominal reference pass, every other pass its chunk's.
+                    // The ensemble: one nominal reference pass, every other pass its chunk's,
+                    // and with the scan the study's nominal bank.
                     let sets = vec![set("nominal reference pass", 1)];
-                    (c, 0, (k + 1 + damaged as u64, k + 1), (sets, 0b1, 0b1))
+                    let shared = !shared_sets.is_empty();
+                    (
+                        c,
+                        0,
+                        (k + 1 + damaged as u64, k + 1),
+                        (sets, 0b1, 0b1),
+                        shared,
+                    )
                 }
             })
             .collect(),
         None => (0..study.speeds_mps.len())
-            .map(|s| (0, s, (0, 0), plain_unit()))
+            .map(|s| (0, s, (0, 0), plain_unit(), false))
             .collect(),
     };
     // The pass-count sweep (`pass_sweep`, plain studies): after the study's own null (or
@@ -205,8 +237,10 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
         .collect();
     let mut chunks = Vec::new();
     let mut pass_sets = Vec::new();
-    for (unit, (configuration, speed_index, (per_r, per_j), (sets, null_reads, cell_reads))) in
-        units.into_iter().enumerate()
+    for (
+        unit,
+        (configuration, speed_index, (per_r, per_j), (sets, null_reads, cell_reads), shared),
+    ) in units.into_iter().enumerate()
     {
         pass_sets.push(sets);
         for (null, total, per, sims, reads) in [
@@ -222,12 +256,17 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
                         cost: rs.len() as u64 * (1 + per + slots + sims * per_pass),
                         unit,
                         reads,
+                        shared,
                     });
                 }
             }
         }
     }
-    ChunkPlan { chunks, pass_sets }
+    ChunkPlan {
+        chunks,
+        pass_sets,
+        shared_sets,
+    }
 }
 
 /// The maximal runs of consecutive chunks of `plan` on which `same` holds pairwise with the
@@ -673,8 +712,10 @@ mod tests {
                     cost,
                     unit,
                     reads: 1,
+                    shared: false,
                 })
                 .collect(),
+            shared_sets: Vec::new(),
             pass_sets: sets
                 .iter()
                 .map(|&(passes, cost)| {
