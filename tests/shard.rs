@@ -234,11 +234,11 @@ fn pass_sweep_shards_merge_bit_for_bit_into_the_unsharded_dataset() {
         64,
     );
     // 2 speeds × (1 + 3 points) × (2 null + 3 indicator chunks).
-    assert_eq!(plan.len(), 2 * 4 * 5);
+    assert_eq!(plan.chunks.len(), 2 * 4 * 5);
     let names: Vec<String> = (1..=2)
         .flat_map(|i| chunk_files(&dir.path().join(format!("s2/{i}"))))
         .collect();
-    for c in &plan {
+    for c in &plan.chunks {
         assert!(names.contains(&c.key.file_name()), "{}", c.key.file_name());
     }
     assert!(
