@@ -811,6 +811,63 @@ mod tests {
         assert!(many.iter().all(|&p| p == 0));
     }
 
+    /// A variability study with the scan: its ensemble configurations read one study-wide
+    /// nominal bank, counted once for any set of their chunks however many configurations
+    /// it spans (the engine simulates it once per process), while the configuration the
+    /// plain engine runs ("none") has its own bank beside its healthy and damaged passes.
+    /// Expected counts from the study's numbers: zones × levels templates, 1 healthy and
+    /// 2 damaged passes, 1 nominal reference pass per ensemble configuration.
+    #[test]
+    fn a_variability_studys_nominal_bank_is_counted_once_per_process() {
+        let study = crate::study::from_toml_str(
+            "realisations = 2
+null_pairs = 20
+[damage]
+levels = [0.0, 0.1, 0.2]
+             [scan]
+locations = 3
+levels = 2
+[variability]
+baseline_passes = 2
+             factorial = true
+payload_kg = { uniform = [0, 3000] }
+             temperature_c = { uniform = [0, 20] }
+",
+            std::path::Path::new("s.toml"),
+        )
+        .unwrap();
+        let bank = 3 * 2;
+        let plan = chunk_plan(&study, 64);
+        assert_eq!(plan.shared_sets.len(), 1);
+        assert_eq!(plan.shared_sets[0].passes, bank);
+        let units = plan.pass_sets.len();
+        assert!(units >= 3, "none, payload, temperature, all: {units}");
+        let ensemble: Vec<&PlannedChunk> = plan.chunks.iter().filter(|c| c.shared).collect();
+        let plain: Vec<&PlannedChunk> = plan.chunks.iter().filter(|c| !c.shared).collect();
+        let ensemble_units: std::collections::BTreeSet<usize> =
+            ensemble.iter().map(|c| c.unit).collect();
+        assert_eq!(ensemble_units.len(), units - 1);
+        assert_eq!(plan.passes_read(plain.iter().copied()).0, 1 + 2 + bank);
+        assert_eq!(
+            plan.passes_read(ensemble.iter().copied()).0,
+            ensemble_units.len() + bank
+        );
+        assert_eq!(
+            unsharded_passes(&plan),
+            1 + 2 + bank + ensemble_units.len() + bank
+        );
+        let first = ensemble[0].unit;
+        let one: Vec<&PlannedChunk> = ensemble
+            .iter()
+            .copied()
+            .filter(|c| c.unit == first)
+            .collect();
+        assert_eq!(
+            plan.passes_read(one.iter().copied()),
+            (1 + bank, (1 + bank) as u64 * PASS_COST)
+        );
+    }
+
     /// The oracle of the scan tests below, written out from the study's numbers and not from
     /// the plan's pass sets: for a study on the paper's grid (1 healthy and 30 damaged passes
     /// a speed, a one-car train) with the default bank (30 × 10 templates), what shard
