@@ -50,7 +50,9 @@
 //! scan, a variability study's ensemble configurations all read one study-wide set, the
 //! nominal template bank ([`ChunkPlan::shared_sets`]): every shard holding any of their
 //! chunks simulates it once, so spreading configurations over shards duplicates it and the
-//! cap weighs that too (a configuration the plain engine runs has its own bank). The
+//! cap weighs that too: when a shard per configuration would pass the cap, those
+//! configurations start as one sequence whose runs part only while it holds (a
+//! configuration the plain engine runs has its own bank). The
 //! pass-count sweep's chunks (`pass_sweep`) follow the study's own null (indicator) chunks
 //! of a speed in its null (indicator) group and read the same pass sets, each costing one
 //! unit more per noise slot beyond the study's K + 1. A model of the time, for balance and
@@ -363,7 +365,21 @@ pub fn assign(plan: &ChunkPlan, shards: usize) -> Vec<usize> {
     let groups = runs_of(chunks, |a, b| {
         a.unit == b.unit && a.key.null == b.key.null && a.reads == b.reads
     });
-    let mut seqs: Vec<Sequence> = runs_of(chunks, |a, b| a.unit == b.unit)
+    // One sequence per unit; but when the units that read the study-wide sets would
+    // duplicate them past the cap that way, those units start as one sequence (their runs
+    // then part only while the cap allows).
+    let by_unit = runs_of(chunks, |a, b| a.unit == b.unit);
+    let separate = by_unit
+        .iter()
+        .map(|u| plan.passes_read(&chunks[u.clone()]).1)
+        .sum::<u64>()
+        - alone;
+    let start = if separate > budget {
+        runs_of(chunks, |a, b| a.unit == b.unit || (a.shared && b.shared))
+    } else {
+        by_unit
+    };
+    let mut seqs: Vec<Sequence> = start
         .into_iter()
         .map(|u| Sequence::new(plan, u, 1))
         .collect();
@@ -856,6 +872,14 @@ payload_kg = { uniform = [0, 3000] }
             unsharded_passes(&plan),
             1 + 2 + bank + ensemble_units.len() + bank
         );
+        // Spread over 16 shards, the bank's duplication stays within the cap.
+        for shards in [2, 4, 16] {
+            let owner = assign(&plan, shards);
+            let total: u64 = (0..shards).map(|s| shard_pass_cost(&plan, &owner, s)).sum();
+            let extra = total - unsharded_pass_cost(&plan);
+            let cap = MAX_OVERHEAD * (plan.chunk_cost() + unsharded_pass_cost(&plan)) as f64;
+            assert!(extra as f64 <= cap, "{shards} shards: {extra} > {cap}");
+        }
         let first = ensemble[0].unit;
         let one: Vec<&PlannedChunk> = ensemble
             .iter()
