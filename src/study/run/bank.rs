@@ -36,12 +36,15 @@ use rayon::prelude::*;
 
 use super::passes::SpeedSetup;
 use super::stopwatch::Phase;
+use super::tabulate::Cell;
 use super::{Engine, RunError};
 use crate::detect::indicator::damage_centre_m;
 use crate::detect::scan::{Alternative, TemplateBank};
+use crate::detect::stats::is_detected;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::NoiseAmplitude;
 use crate::solver::{PassRecord, simulate_pass};
+use crate::study::results::RealisationScan;
 use crate::study::{ScanBank, Study};
 use crate::wavelet::Peak;
 
@@ -74,6 +77,19 @@ impl SpeedBank {
         self.bank
             .peak_of_combination(Some(&self.clean[case]), &[], ALTERNATIVE)
             .value
+    }
+
+    /// The scan's row of realisation `r` of `cell` (its statistic and winning template as
+    /// tallied) against the scan's threshold `threshold`.
+    pub fn realisation(&self, cell: &Cell, r: usize, threshold: f64) -> RealisationScan {
+        let k = cell.scan_template[r] as usize;
+        let value = cell.scan[r];
+        RealisationScan {
+            di: value,
+            detected: is_detected(value, threshold),
+            x_hat_m: self.templates[k].x_m,
+            size: self.size_estimate(k, value),
+        }
     }
 
     /// The size estimate of a realisation won by template `k` with statistic `s`:

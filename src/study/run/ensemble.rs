@@ -108,8 +108,7 @@ use crate::noise::{NoiseAmplitude, NoiseReference, NoiseWindow};
 use crate::recording::resample::sinc_interpolate;
 use crate::solver::{PassRecord, simulate_passes_over};
 use crate::study::results::{
-    PassDraw, PassFactors, PodModelRow, RealisationRow, RealisationScan, RocRow, ScenarioBounds,
-    ScenarioRow,
+    PassDraw, PassFactors, PodModelRow, RealisationRow, RocRow, ScenarioBounds, ScenarioRow,
 };
 use crate::study::variability::{Configuration, Domain, ProfileSpec, Sensors, Variability};
 use crate::study::{ScanBank, Study};
@@ -1348,16 +1347,10 @@ fn ensemble_rows(
                     hit: case.x_c.is_some_and(|xc| is_hit(x_hat, xc, tol)),
                     detected: is_detected(di, t),
                     tested: tested.get(r).copied(),
-                    scan: setup.bank.zip(scan.as_ref()).map(|(b, st)| {
-                        let k = cell.scan_template[r] as usize;
-                        let value = cell.scan[r];
-                        RealisationScan {
-                            di: value,
-                            detected: is_detected(value, st.threshold),
-                            x_hat_m: b.templates[k].x_m,
-                            size: b.size_estimate(k, value),
-                        }
-                    }),
+                    scan: setup
+                        .bank
+                        .zip(scan.as_ref())
+                        .map(|(b, st)| b.realisation(cell, r, st.threshold)),
                     deflection: d_r.as_ref().map(|d| d[r]),
                 });
             }

@@ -30,8 +30,7 @@ use crate::solver::PassRecord;
 use crate::study::Study;
 use crate::study::grid::Scenario;
 use crate::study::results::{
-    PodModelRow, RealisationRow, RealisationScan, RocRow, ScanStats, ScenarioBounds, ScenarioRow,
-    SummaryRow,
+    PodModelRow, RealisationRow, RocRow, ScanStats, ScenarioBounds, ScenarioRow, SummaryRow,
 };
 use crate::wavelet::Peak;
 
@@ -300,16 +299,9 @@ pub(super) fn scenario_rows(
                     hit: located && is_hit(x_hat, case.x_c, tol),
                     detected: is_detected(di, tau),
                     tested: None,
-                    scan: bank.zip(scan.as_ref()).map(|(b, st)| {
-                        let k = cell.scan_template[r] as usize;
-                        let value = cell.scan[r];
-                        RealisationScan {
-                            di: value,
-                            detected: is_detected(value, st.threshold),
-                            x_hat_m: b.templates[k].x_m,
-                            size: b.size_estimate(k, value),
-                        }
-                    }),
+                    scan: bank
+                        .zip(scan.as_ref())
+                        .map(|(b, st)| b.realisation(cell, r, st.threshold)),
                     deflection: None,
                 });
             }
