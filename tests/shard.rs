@@ -741,3 +741,70 @@ fn null_chunks_alone_read_the_healthy_pass_alone() {
     assert_eq!(r.passes_simulated, 1 + 6);
     assert_eq!(store.saved.into_inner().unwrap().len(), 2);
 }
+
+/// Serves the chunks `saved` holds (a merge's or a resumed run's store).
+struct Replay(std::collections::HashMap<ChunkKey, PeakBits>);
+
+impl ChunkStore for Replay {
+    fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
+        self.0.get(key).map(|bits| {
+            bits.iter()
+                .map(|&(v, scale_index, sample)| Peak {
+                    value: f64::from_bits(v),
+                    scale_index,
+                    sample,
+                })
+                .collect()
+        })
+    }
+    fn save(&self, key: &ChunkKey, _: &[Peak]) -> Result<(), String> {
+        panic!("{} computed though it is stored", key.file_name())
+    }
+}
+
+/// A run that finds every chunk in its store — a merge, or a run resumed after its Monte
+/// Carlo — simulates no template pass of the scan (the statistics read the bank's summary
+/// from the first indicator chunk) and gives the same results bit for bit: the rows, the
+/// realisations, the ROC curves and the POD models.
+#[test]
+fn a_run_whose_chunks_are_all_stored_simulates_no_template_pass() {
+    // (name, text, the clean passes a replay simulates: the healthy and the damaged pass of
+    // each plain speed — the variability study's fixed configuration has one speed, and
+    // its ensemble configurations' passes are all their chunks' own).
+    let cases = [
+        ("crn", study_text(""), 2 * 2),
+        ("direct", study_text("method = \"direct\""), 2 * 2),
+        ("variability", variability_text(), 2),
+    ];
+    for (name, text, clean) in cases {
+        let study = from_toml_str(&text, Path::new("study.toml")).unwrap();
+        let cpu = CpuCwt::new();
+        let options = RunOptions { chunk: 16 };
+        let all = Recording {
+            want: None,
+            saved: Default::default(),
+        };
+        let info = || backend_info(&cpu, "test");
+        let full = run_resumable(&study, &cpu, info(), &options, &NoProgress, &all).unwrap();
+        let replay = Replay(all.saved.into_inner().unwrap());
+        let again = run_resumable(&study, &cpu, info(), &options, &NoProgress, &replay).unwrap();
+        assert_eq!(again.resumed_chunks, replay.0.len(), "{name}");
+        assert_eq!(again.passes_simulated, clean, "{name}");
+        // The first run simulated the banks: 3 × 2 templates a speed (the variability
+        // study: its nominal bank and the fixed configuration's own).
+        assert!(full.passes_simulated >= clean + 2 * 6, "{name}");
+        let text = |r: &driveby::study::results::StudyResults| {
+            format!(
+                "{:?}\n{:?}\n{:?}\n{:?}\n{:?}",
+                r.scenarios, r.summary, r.realisations, r.roc, r.pod_models
+            )
+        };
+        assert!(text(&full) == text(&again), "{name}: results differ");
+        assert!(
+            full.scenarios
+                .iter()
+                .all(|r| r.bounds.as_ref().is_some_and(|b| b.scan.is_some())),
+            "{name}: every row has the scan"
+        );
+    }
+}

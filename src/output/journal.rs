@@ -35,7 +35,7 @@
 //! | `null` | bool | null pairs (true) or realisations (false) |
 //! | `start`, `len` | int64 | the chunk's realisations (or null pairs): `start..start + len` |
 //! | `peak` | uint32 | the peak's place in the chunk, 0, 1, … (the engine's order) |
-//! | `value` | double | the peak: max \|W\| of the signal's transform |
+//! | `value` | double | the peak: max \|W\| of the signal's transform (or another statistic the engine stores in the chunk's order: the scan's S, a unit deflection, and in the first realisation chunk of a study with `[scan]` its bank's template norms; `study::run::bank`, "The summary") |
 //! | `scale_index` | uint32 | the scale of the maximum (0-based into the study's scales) |
 //! | `sample` | uint32 | the sample of the maximum |
 //!
@@ -702,6 +702,11 @@ impl ChunkStore for Journal {
                 None
             }
         }
+    }
+
+    fn contains(&self, key: &ChunkKey) -> bool {
+        // `open` checked every file there; one damaged since fails at `load`.
+        self.dir.join(key.file_name()).is_file()
     }
 
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {

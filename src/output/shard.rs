@@ -228,6 +228,10 @@ impl ChunkStore for MergedChunks {
             key.file_name()
         ))
     }
+
+    fn contains(&self, key: &ChunkKey) -> bool {
+        self.chunks.contains_key(&ord(key))
+    }
 }
 
 /// Reads and verifies every chunk of `folders` (module docs).
@@ -363,6 +367,9 @@ impl ChunkStore for ShardStore {
     }
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
         self.journal.save(key, peaks)
+    }
+    fn contains(&self, key: &ChunkKey) -> bool {
+        self.journal.contains(key)
     }
     fn wanted(&self, key: &ChunkKey) -> bool {
         self.asked

@@ -31,6 +31,17 @@
 //! (`Peak { value: S, scale_index: k̂, sample: 0 }`), so the run journal, sharding and
 //! merging keep them with no change of format, and the statistics phase reads them back
 //! like the CWT's.
+//!
+//! **The summary** ([`BankSummary`]). Once every chunk is done the statistics read no more
+//! of a bank than its templates (zone centre and level, from the study), their norms ‖u_k‖
+//! (the size estimate) and, in the plain engine, each case's noise-free statistic. The
+//! speed's first indicator chunk of the study's own pass counts (realisations 0 …; in a
+//! variability study each configuration's first realisation chunk) stores them after its
+//! peaks: T peaks `Peak { value: ‖u_k‖, scale_index: k, sample: 0 }`, then (plain engine)
+//! one `Peak { value: S_c, scale_index: c, sample: 1 }` per case. The bank itself is a
+//! [`LazyBank`], simulated when the first chunk not in the store needs it: a merge, or a
+//! run resumed after its Monte Carlo, finds every chunk and simulates no template pass (the
+//! bank was 82 % of a bowe2015 merge's CPU before).
 
 use rayon::prelude::*;
 
@@ -67,16 +78,83 @@ pub(super) struct SpeedBank {
     pub bank: TemplateBank,
     /// Location-major, level-minor.
     pub templates: Vec<Template>,
-    /// c(s) of each case of the speed (T values; zeros for the healthy control).
+    /// c(s) of each case of the speed (T values; zeros for the healthy control); empty in a
+    /// variability study, where every realisation has its own clean difference.
     pub clean: Vec<Vec<f64>>,
 }
 
 impl SpeedBank {
+    /// What the statistics read of the bank (module docs, "The summary").
+    pub fn summary(&self) -> BankSummary {
+        BankSummary {
+            templates: self.templates.clone(),
+            norms: (0..self.bank.templates())
+                .map(|k| self.bank.template_norm(k))
+                .collect(),
+            noise_free: self
+                .clean
+                .iter()
+                .map(|c| {
+                    self.bank
+                        .peak_of_combination(Some(c), &[], ALTERNATIVE)
+                        .value
+                })
+                .collect(),
+        }
+    }
+}
+
+/// What the statistics phase reads of a bank once its chunks are done (module docs, "The
+/// summary"): the templates, their norms and each case's noise-free statistic. Stored
+/// after the peaks of the speed's first indicator chunk, so a merge or a resumed run that
+/// finds every chunk done simulates no template pass.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct BankSummary {
+    /// Location-major, level-minor.
+    pub templates: Vec<Template>,
+    /// ‖u_k‖ of each template.
+    pub norms: Vec<f64>,
+    /// S = max_k c_k(s) of each case's noise-free difference (the plain engine; empty in a
+    /// variability study, whose realisations carry their own).
+    pub noise_free: Vec<f64>,
+}
+
+impl BankSummary {
+    /// The peaks it is stored as: one per template norm (`Peak { value: ‖u_k‖,
+    /// scale_index: k }`), then one per case (`Peak { value: S, scale_index: c, sample: 1 }`).
+    pub fn peaks(&self) -> Vec<Peak> {
+        let norms = self.norms.iter().enumerate().map(|(k, &value)| Peak {
+            value,
+            scale_index: k,
+            sample: 0,
+        });
+        let cases = self.noise_free.iter().enumerate().map(|(c, &value)| Peak {
+            value,
+            scale_index: c,
+            sample: 1,
+        });
+        norms.chain(cases).collect()
+    }
+
+    /// The summary [`Self::peaks`] stored for `templates` and `cases` damage cases.
+    pub fn from_peaks(templates: Vec<Template>, cases: usize, peaks: &[Peak]) -> Self {
+        let t = templates.len();
+        debug_assert_eq!(peaks.len(), t + cases);
+        Self {
+            templates,
+            norms: peaks[..t].iter().map(|p| p.value).collect(),
+            noise_free: peaks[t..].iter().map(|p| p.value).collect(),
+        }
+    }
+
+    /// The number of peaks it is stored as, for `cases` damage cases.
+    pub fn stored_len(templates: usize, cases: usize) -> usize {
+        templates + cases
+    }
+
     /// S of case `case`'s noise-free difference, max_k c_k(s).
     pub fn noise_free(&self, case: usize) -> f64 {
-        self.bank
-            .peak_of_combination(Some(&self.clean[case]), &[], ALTERNATIVE)
-            .value
+        self.noise_free[case]
     }
 
     /// The scan's row of realisation `r` of `cell` (its statistic and winning template as
@@ -95,7 +173,61 @@ impl SpeedBank {
     /// The size estimate of a realisation won by template `k` with statistic `s`:
     /// level_k · θ̂, θ̂ = s/‖u_k‖.
     pub fn size_estimate(&self, k: usize, s: f64) -> f64 {
-        self.templates[k].level * s / self.bank.template_norm(k)
+        self.templates[k].level * s / self.norms[k]
+    }
+}
+
+/// A bank simulated the first time a chunk that is not in the store needs it, and never
+/// when every chunk that reads it is stored (a merge, or a run resumed after its Monte
+/// Carlo): module docs, "The summary".
+#[derive(Default)]
+pub(super) struct LazyBank(std::sync::OnceLock<SpeedBank>);
+
+impl LazyBank {
+    /// The bank, built by `build` on first use.
+    ///
+    /// # Errors
+    /// What `build` returns.
+    pub fn get_or_build(
+        &self,
+        build: impl FnOnce() -> Result<SpeedBank, RunError>,
+    ) -> Result<&SpeedBank, RunError> {
+        if let Some(b) = self.0.get() {
+            return Ok(b);
+        }
+        let b = build()?;
+        Ok(self.0.get_or_init(|| b))
+    }
+
+    /// Template passes simulated for it (0 when it was never needed).
+    pub fn simulated(&self) -> usize {
+        self.0.get().map_or(0, |b| b.templates.len())
+    }
+}
+
+/// The scan of one speed in the plain engine: the bank's specification, its template count
+/// and the bank, built when a chunk first needs it ([`LazyBank`]).
+#[derive(Clone, Copy)]
+pub(super) struct Scan<'a> {
+    pub spec: &'a ScanBank,
+    /// T, the number of templates.
+    pub templates: usize,
+    pub bank: &'a LazyBank,
+}
+
+impl<'a> Scan<'a> {
+    /// The speed's bank, simulated on first use.
+    ///
+    /// # Errors
+    /// As [`Engine::speed_template_bank`].
+    pub fn bank(
+        self,
+        e: &Engine<'_>,
+        setup: &SpeedSetup,
+        passes: &[PassRecord],
+    ) -> Result<&'a SpeedBank, RunError> {
+        self.bank
+            .get_or_build(|| e.speed_template_bank(self.spec, setup, passes))
     }
 }
 
@@ -149,36 +281,26 @@ pub(super) fn templates(study: &Study, bank: &ScanBank) -> Vec<Template> {
 }
 
 impl Engine<'_> {
-    /// Each speed's bank: its template passes simulated (in parallel over passes, the
+    /// One speed's bank: its template passes simulated (in parallel over passes, the
     /// simulation phase) and correlated with the cases' clean differences.
     ///
     /// # Errors
     /// A failed pass, a pass of another length than the healthy one, or a template the
     /// damage leaves unchanged (zero norm).
-    pub(super) fn template_banks(
+    pub(super) fn speed_template_bank(
         &self,
-        bank: &ScanBank,
-        setups: &[SpeedSetup],
+        spec: &ScanBank,
+        setup: &SpeedSetup,
         passes: &[PassRecord],
-    ) -> Result<Vec<SpeedBank>, RunError> {
+    ) -> Result<SpeedBank, RunError> {
         let study = self.study;
-        let templates = templates(study, bank);
-        let models: Vec<ModelParams> = setups
-            .iter()
-            .map(|setup| {
-                let mut model = study.model.clone();
-                model.simulation.speed_mps = setup.speed_mps;
-                model
-            })
-            .collect();
-        let sims = self.template_passes(bank, &models, &templates)?;
-        let mut out = Vec::with_capacity(setups.len());
-        for (setup, sims) in setups.iter().zip(sims.chunks(templates.len().max(1))) {
-            out.push(self.clock.time(Phase::Statistics, || {
-                speed_bank(setup, passes, sims, &templates)
-            })?);
-        }
-        Ok(out)
+        let templates = templates(study, spec);
+        let mut model = study.model.clone();
+        model.simulation.speed_mps = setup.speed_mps;
+        let sims = self.template_passes(spec, std::slice::from_ref(&model), &templates)?;
+        self.clock.time(Phase::Statistics, || {
+            speed_bank(setup, passes, &sims, &templates)
+        })
     }
 
     /// The template passes of `templates` on each model of `models` (model-major), in

@@ -92,6 +92,12 @@ pub trait ChunkStore: Sync {
     /// # Errors
     /// A message naming what could not be written.
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String>;
+    /// Whether [`Self::load`] would find `key`, answered cheaply where the store can (a
+    /// chunk found here may still fail its checks when loaded, and is then recomputed). The
+    /// engine asks before it simulates what only missing chunks need (the scan's bank).
+    fn contains(&self, key: &ChunkKey) -> bool {
+        self.load(key).is_some()
+    }
     /// Whether this run computes `key` at all (true by default). A shard of a sharded run
     /// (`shard`) computes only its own chunks: for any other the engine uses placeholder
     /// peaks and saves nothing, so its statistics mean nothing and are not written.
@@ -121,6 +127,26 @@ pub(super) fn chunk_ranges(total: usize, chunk: usize) -> impl Iterator<Item = R
 }
 
 impl Engine<'_> {
+    /// The study's own null and indicator chunks of speed `speed_index` in configuration
+    /// `configuration` (not the pass-count sweep's): the chunks that read the scan's bank.
+    pub(super) fn own_keys(&self, configuration: usize, speed_index: usize) -> Vec<ChunkKey> {
+        let study = self.study;
+        [(true, study.null_pairs), (false, study.realisations)]
+            .into_iter()
+            .flat_map(|(null, total)| {
+                chunk_ranges(total, self.chunk).map(move |rs| {
+                    ChunkKey::new(speed_index, null, &rs).in_configuration(configuration)
+                })
+            })
+            .collect()
+    }
+
+    /// Whether any of `keys` is a chunk this run computes and the store does not hold.
+    pub(super) fn any_pending(&self, keys: &[ChunkKey]) -> bool {
+        keys.iter()
+            .any(|k| self.store.wanted(k) && !self.store.contains(k))
+    }
+
     /// The peaks of chunk `key` from the store when it holds `expected` of them, else
     /// computed by `compute` and saved before they are used.
     pub(super) fn stored_or(

@@ -67,8 +67,9 @@
 //! 7. **Chunks.** A null chunk holds the CWT peaks of its pairs (one per noise level) and
 //!    then, with a bank, their scan peaks; a realisation chunk the CWT peaks, then one unit
 //!    deflection d_r·ε per case and realisation (NaN where the noise is not white), then
-//!    the scan peaks in the CWT's order — so the journal, sharding and merging keep all of
-//!    them with no change of format. The ROC curves and the POD models are those of
+//!    the scan peaks in the CWT's order, and the first one the bank's template norms
+//!    (`bank.rs`, "The summary": a merge simulates no template) — so the journal, sharding
+//!    and merging keep all of them with no change of format. The ROC curves and the POD models are those of
 //!    `tabulate.rs` and `handbook.rs` on the configuration's null and test statistics.
 //!
 //! A configuration in which nothing varies, read by the front bogie in the time domain, is
@@ -84,7 +85,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::bank::{ALTERNATIVE, SpeedBank, as_peak};
+use super::bank::{ALTERNATIVE, BankSummary, LazyBank, SpeedBank, as_peak};
 use super::chunks::{ChunkKey, chunk_ranges};
 use super::handbook;
 use super::monte_carlo::ScanNull;
@@ -151,9 +152,10 @@ struct Setup<'a> {
     /// The nominal healthy pass's front-bogie signal on the analysis axis (the scan's
     /// templates are differences from it).
     nominal_healthy: Vec<f64>,
-    /// The scan's template bank (module docs, "The scan"); `None` with `[scan] enabled =
-    /// false`. Its `clean` is empty: every realisation has its own clean difference.
-    bank: Option<&'a SpeedBank>,
+    /// The scan's template bank (module docs, "The scan"), simulated when a chunk not in
+    /// the store first needs it; `None` with `[scan] enabled = false`. Its `clean` is empty:
+    /// every realisation has its own clean difference.
+    bank: Option<&'a LazyBank>,
 }
 
 /// What a pass is and where its randomness comes from.
@@ -185,8 +187,9 @@ impl Engine<'_> {
         let mut out = EnsembleOutcome::default();
         let per_config = self.study.scenarios().len();
         // The scan's bank, simulated at the nominal configuration once for every ensemble
-        // configuration (a plain configuration's engine builds its own).
-        let mut bank = None;
+        // configuration (a plain configuration's engine builds its own), and only if a chunk
+        // that reads it is not in the store.
+        let bank = LazyBank::default();
         for (ci, config) in configs.iter().enumerate() {
             if self.chunks_only
                 && !self.wants_any(ci, 0, true, None)
@@ -201,7 +204,7 @@ impl Engine<'_> {
             {
                 self.plain_configuration(ci, config, v)?
             } else {
-                self.ensemble_configuration(ci, config, v, &mut bank)?
+                self.ensemble_configuration(ci, config, v, &bank)?
             };
             for r in &mut c.rows {
                 r.configuration = ci;
@@ -223,6 +226,7 @@ impl Engine<'_> {
             out.pod_models.extend(c.pod_models);
         }
         out.configurations = configs.into_iter().map(|c| c.name).collect();
+        self.simulated += bank.simulated();
         Ok(out)
     }
 
@@ -272,20 +276,20 @@ impl Engine<'_> {
         ci: usize,
         config: &Configuration,
         v: &Variability,
-        bank: &mut Option<SpeedBank>,
+        bank: &LazyBank,
     ) -> Result<ConfigurationRows, RunError> {
         let mut setup = self.ensemble_setup(ci, config, v)?;
         let study = self.study;
-        if let Some(scan) = &study.scan
-            && bank.is_none()
-        {
-            // Simulated once per study, at the first configuration that scans.
-            let b = self.nominal_bank(scan, &setup)?;
-            self.simulated += b.templates.len();
-            *bank = Some(b);
+        setup.bank = study.scan.as_ref().map(|_| bank);
+        if setup.bank.is_some() && self.any_pending(&self.own_keys(ci, 0)) {
+            // Simulated once per study, by the first configuration with a chunk to compute.
+            self.ensemble_bank(&setup)?;
         }
-        setup.bank = bank.as_ref();
         let scanning = usize::from(setup.bank.is_some());
+        let templates = study
+            .scan
+            .as_ref()
+            .map_or(0, |b| super::bank::templates(study, b).len());
         let n_eps = study.noise_levels.len();
         let d_count = setup.cases.len();
         // Null pairs and τ(ε), the CWT rule's and the scan's.
@@ -329,12 +333,28 @@ impl Engine<'_> {
         let mut noise_free: Vec<Peak> = Vec::with_capacity(d_count);
         let mut noise_free_scan: Vec<f64> = Vec::with_capacity(d_count * scanning);
         let mut unit_deflections: Vec<Vec<f64>> = vec![Vec::new(); d_count];
+        let mut bank_summary = None;
         for rs in chunk_ranges(study.realisations, self.chunk) {
             let key = ChunkKey::new(0, false, &rs).in_configuration(ci);
             let (cwt, defl) = (rs.len() * per_r, rs.len() * d_count);
-            let peaks = self.stored_or(&key, cwt + defl + cwt * scanning, |e| {
-                e.ensemble_chunk(&setup, rs.clone(), false)
+            // The first chunk carries the bank's summary (`bank.rs`, "The summary").
+            let summary = if rs.start == 0 {
+                templates * scanning
+            } else {
+                0
+            };
+            let peaks = self.stored_or(&key, cwt + defl + cwt * scanning + summary, |e| {
+                let mut p = e.ensemble_chunk(&setup, rs.clone(), false)?;
+                if let Some(b) = e.ensemble_bank(&setup)?.filter(|_| summary > 0) {
+                    p.extend(b.summary().peaks());
+                }
+                Ok(p)
             })?;
+            let (peaks, stored) = peaks.split_at(peaks.len() - summary);
+            if let Some(spec) = study.scan.as_ref().filter(|_| summary > 0) {
+                let t = super::bank::templates(study, spec);
+                bank_summary = Some(BankSummary::from_peaks(t, 0, stored));
+            }
             self.clock.time(Phase::Statistics, || {
                 let (peaks, rest) = peaks.split_at(cwt);
                 let (defl, scan) = rest.split_at(defl);
@@ -397,6 +417,7 @@ impl Engine<'_> {
             scan: scan_null.as_ref(),
         };
         let per_case = PerCase {
+            bank: bank_summary.as_ref(),
             noise_free: &noise_free,
             noise_free_scan: &noise_free_scan,
             unit_deflections: &unit_deflections,
@@ -409,6 +430,20 @@ impl Engine<'_> {
         Ok(out)
     }
 
+    /// The configuration's scan bank, simulated if no chunk has needed it yet; `None`
+    /// without the scan.
+    ///
+    /// # Errors
+    /// As [`Self::nominal_bank`].
+    fn ensemble_bank<'b>(&self, setup: &Setup<'b>) -> Result<Option<&'b SpeedBank>, RunError> {
+        match (setup.bank, &self.study.scan) {
+            (Some(lazy), Some(spec)) => lazy
+                .get_or_build(|| self.nominal_bank(spec, setup))
+                .map(Some),
+            _ => Ok(None),
+        }
+    }
+
     /// The scan's template bank of a variability study (module docs, "The scan"): every
     /// template of `[scan]` simulated once at the nominal configuration, its difference from
     /// the nominal healthy pass on the analysis axis.
@@ -417,6 +452,7 @@ impl Engine<'_> {
     /// A failed pass, a pass too short for the axis, or a template the damage leaves
     /// unchanged.
     fn nominal_bank(&self, scan: &ScanBank, setup: &Setup<'_>) -> Result<SpeedBank, RunError> {
+        // Its passes are the nominal configuration's, whichever configuration asks first.
         let templates = super::bank::templates(self.study, scan);
         let sims = self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates)?;
         let n = setup.len;
@@ -571,6 +607,7 @@ impl Engine<'_> {
     ) -> Result<Vec<Peak>, RunError> {
         let study = self.study;
         let k = setup.v.baseline_passes;
+        let bank = self.ensemble_bank(setup)?;
         // The jobs of every realisation of the chunk: K baseline passes, then the tested ones.
         let jobs: Vec<Vec<PassJob>> = rs
             .clone()
@@ -641,7 +678,7 @@ impl Engine<'_> {
                         }),
                 );
             }
-            if let Some(b) = setup.bank {
+            if let Some(b) = bank {
                 scans.extend(self.clock.time(Phase::Statistics, || {
                     scan_peaks(b, &bbar, &mbar, tested, &study.noise_levels, !null)
                 }));
@@ -711,6 +748,10 @@ impl super::ChunkStore for Namespaced<'_> {
     }
     fn wanted(&self, key: &ChunkKey) -> bool {
         self.inner.wanted(&key.in_configuration(self.configuration))
+    }
+    fn contains(&self, key: &ChunkKey) -> bool {
+        self.inner
+            .contains(&key.in_configuration(self.configuration))
     }
 }
 
@@ -1208,6 +1249,8 @@ struct Null<'a> {
 /// What each case of a configuration carries besides its cells: realisation 0's noise-free
 /// CWT peak and scan statistic, and every realisation's unit deflection.
 struct PerCase<'a> {
+    /// The scan's bank, as the statistics read it.
+    bank: Option<&'a BankSummary>,
     noise_free: &'a [Peak],
     noise_free_scan: &'a [f64],
     unit_deflections: &'a [Vec<f64>],
@@ -1291,7 +1334,7 @@ fn ensemble_rows(
             .as_ref()
             .filter(|_| study.noise_reference == NoiseReference::Absolute)
             .map(|_| pod_mf);
-        let scan = setup.bank.zip(null.scan).map(|(b, sn)| {
+        let scan = per_case.bank.zip(null.scan).map(|(b, sn)| {
             scan_stats(
                 cell,
                 b,
@@ -1347,7 +1390,7 @@ fn ensemble_rows(
                     hit: case.x_c.is_some_and(|xc| is_hit(x_hat, xc, tol)),
                     detected: is_detected(di, t),
                     tested: tested.get(r).copied(),
-                    scan: setup
+                    scan: per_case
                         .bank
                         .zip(scan.as_ref())
                         .map(|(b, st)| b.realisation(cell, r, st.threshold)),
@@ -1401,7 +1444,7 @@ mod tests {
         };
         let mut setup = e.ensemble_setup(0, &configs[0], v).unwrap();
         let scan = study.scan.as_ref().unwrap();
-        let bank = e.nominal_bank(scan, &setup).unwrap();
+        let bank = LazyBank::default();
         setup.bank = Some(&bank);
         let peaks = e.ensemble_chunk(&setup, 1..2, false).unwrap();
         let levels = [0.0, 0.02];

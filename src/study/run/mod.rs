@@ -358,11 +358,33 @@ pub(super) fn run_plain(
             .collect::<Result<Vec<_>, _>>()
     })?;
 
-    let banks = match &study.scan {
-        Some(bank) => e.template_banks(bank, &setups, &passes)?,
-        None => Vec::new(),
+    // Each speed's bank, simulated only if a chunk that reads it is not in the store.
+    let banks: Vec<bank::LazyBank> = study
+        .scan
+        .iter()
+        .flat_map(|_| setups.iter().map(|_| bank::LazyBank::default()))
+        .collect();
+    let templates = study
+        .scan
+        .as_ref()
+        .map_or(0, |b| bank::templates(study, b).len());
+    let scan_of = |si: usize| {
+        study.scan.as_ref().map(|spec| bank::Scan {
+            spec,
+            templates,
+            bank: &banks[si],
+        })
     };
 
+    // A bank a chunk still to compute reads is simulated now, before the Monte Carlo
+    // reports its progress (else when that chunk first needs it).
+    for (si, setup) in setups.iter().enumerate() {
+        if let Some(scan) = scan_of(si)
+            && e.any_pending(&e.own_keys(0, si))
+        {
+            scan.bank(&e, setup, &passes)?;
+        }
+    }
     let before = e.clock.total();
     let points = pass_sweep::points(study);
     let total = ((1 + points.len())
@@ -372,17 +394,17 @@ pub(super) fn run_plain(
     let mut outcomes = Vec::with_capacity(setups.len());
     let mut sweeps = Vec::with_capacity(setups.len());
     for (si, setup) in setups.iter().enumerate() {
-        let bank = banks.get(si);
         // The order of `shard::chunk_plan`: null chunks, the sweep's, indicator chunks, the
         // sweep's.
-        let null = e.thresholds(setup, &passes, bank, None)?;
+        let null = e.thresholds(setup, &passes, scan_of(si), None)?;
         let sweep_tau = e.sweep_thresholds(setup, &passes, &points)?;
-        let cells = e.indicators(setup, &passes, bank, None)?;
+        let (cells, bank) = e.indicators(setup, &passes, scan_of(si), None)?;
         sweeps.push(e.sweep_indicators(setup, &passes, &points, sweep_tau)?);
         let outcome = SpeedOutcome {
             tau: null.tau,
             null_di: null.null_di,
             scan: null.scan,
+            bank,
             cells,
         };
         finite::check(study, setup, &outcome)?;
@@ -402,7 +424,7 @@ pub(super) fn run_plain(
 
     let (rows, realisations, summary, curves) = e.clock.time(Phase::Statistics, || {
         let (rows, realisations, curves) =
-            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes, &banks);
+            tabulate::scenario_rows(study, &scenarios, &setups, &passes, &outcomes);
         let summary = tabulate::summarise(study, &rows);
         (rows, realisations, summary, curves)
     });
@@ -427,7 +449,7 @@ pub(super) fn run_plain(
         realisations,
         signals,
         maps,
-        passes_simulated: passes.len() + banks.iter().map(|b| b.templates.len()).sum::<usize>(),
+        passes_simulated: passes.len() + banks.iter().map(bank::LazyBank::simulated).sum::<usize>(),
         resumed_chunks: e.resumed,
         timings: e.clock.timings(),
         warnings,
@@ -509,26 +531,35 @@ impl Engine<'_> {
         self.progress.begin("monte carlo", total);
         let before = self.clock.total();
         let mut templates = 0;
+        let per_bank = study
+            .scan
+            .as_ref()
+            .map_or(0, |b| bank::templates(study, b).len());
         for si in (0..speeds).filter(|&s| nulls[s] || cells[s]) {
             let setup = self
                 .clock
                 .time(Phase::Cwt, || self.prepare_speed(si, specs, &passes))?;
-            // The scan's template bank of this speed, when the study scans (its passes are
-            // simulated by every shard that needs the speed).
-            let bank = match &study.scan {
-                Some(b) => self
-                    .template_banks(b, std::slice::from_ref(&setup), &passes)?
-                    .pop(),
-                None => None,
-            };
-            templates += bank.as_ref().map_or(0, |b| b.templates.len());
+            // The scan's template bank of this speed, when the study scans: simulated by
+            // every shard with a chunk of the speed still to compute.
+            let lazy = bank::LazyBank::default();
+            let scan = study.scan.as_ref().map(|spec| bank::Scan {
+                spec,
+                templates: per_bank,
+                bank: &lazy,
+            });
+            if let Some(scan) = scan
+                && self.any_pending(&self.own_keys(0, si))
+            {
+                scan.bank(self, &setup, &passes)?;
+            }
             // The order of `shard::chunk_plan`; a point's bank is the study's only.
             for (&p, _) in points.iter().zip(&null_points[si]).filter(|(_, w)| **w) {
-                self.thresholds(&setup, &passes, bank.as_ref().filter(|_| p.is_none()), p)?;
+                self.thresholds(&setup, &passes, scan.filter(|_| p.is_none()), p)?;
             }
             for (&p, _) in points.iter().zip(&cell_points[si]).filter(|(_, w)| **w) {
-                self.indicators(&setup, &passes, bank.as_ref().filter(|_| p.is_none()), p)?;
+                self.indicators(&setup, &passes, scan.filter(|_| p.is_none()), p)?;
             }
+            templates += lazy.simulated();
         }
         self.progress.end(
             "monte carlo",

@@ -33,7 +33,7 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use super::bank::SpeedBank;
+use super::bank::{BankSummary, Scan, SpeedBank};
 use super::chunks::{ChunkKey, chunk_ranges};
 use super::passes::{Case, SpeedSetup};
 use super::stopwatch::Phase;
@@ -97,21 +97,22 @@ impl Engine<'_> {
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
-        bank: Option<&SpeedBank>,
+        scan: Option<Scan<'_>>,
         point: Option<PassPoint>,
     ) -> Result<NullOutcome, RunError> {
         let study = self.study;
         let levels = &study.noise_levels;
         let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); levels.len()];
         let mut null_scan: Vec<Vec<f64>> =
-            vec![Vec::new(); if bank.is_some() { levels.len() } else { 0 }];
+            vec![Vec::new(); if scan.is_some() { levels.len() } else { 0 }];
         for rs in chunk_ranges(study.null_pairs, self.chunk) {
             // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
             // with a bank one unit scan maximum per pair.
             let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
-            let expected = cwt + if bank.is_some() { rs.len() } else { 0 };
+            let expected = cwt + if scan.is_some() { rs.len() } else { 0 };
             let key = ChunkKey::new(setup.speed_index, true, &rs).at_passes(point);
             let peaks = self.stored_or(&key, expected, |e| {
+                let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
                 e.null_chunk(setup, passes, bank, rs.clone(), point)
             })?;
             let (peaks, scan) = peaks.split_at(cwt);
@@ -140,7 +141,7 @@ impl Engine<'_> {
             };
             NullOutcome {
                 tau: tau_of(&null_di),
-                scan: bank.map(|_| ScanNull {
+                scan: scan.map(|_| ScanNull {
                     tau: tau_of(&null_scan),
                     null: null_scan.clone(),
                 }),
@@ -211,14 +212,15 @@ impl Engine<'_> {
 
     /// Phase 5: the DIs of every realisation, case and noise level of one speed, chunk by
     /// chunk, tallied into one [`Cell`] per (case, noise level), `[case · E + e]`; at `point`
-    /// of the pass-count sweep as [`Self::thresholds`].
+    /// of the pass-count sweep as [`Self::thresholds`]. With the scan, also the bank's
+    /// summary, which the first chunk stores after its peaks (`bank.rs`, "The summary").
     pub(super) fn indicators(
         &mut self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
-        bank: Option<&SpeedBank>,
+        scan: Option<Scan<'_>>,
         point: Option<PassPoint>,
-    ) -> Result<Vec<Cell>, RunError> {
+    ) -> Result<(Vec<Cell>, Option<BankSummary>), RunError> {
         let study = self.study;
         let n_eps = study.noise_levels.len();
         let x = &passes[setup.healthy].front_bogie_x_m;
@@ -233,15 +235,41 @@ impl Engine<'_> {
         } else {
             Some(self.crn_table(setup)?)
         };
+        let mut bank_summary = None;
         for rs in chunk_ranges(study.realisations, self.chunk) {
             let key = ChunkKey::new(setup.speed_index, false, &rs).at_passes(point);
             // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
             // the same order.
             let cwt = rs.len() * per_realisation;
-            let expected = if bank.is_some() { 2 * cwt } else { cwt };
+            // The study's own first chunk carries the bank's summary.
+            let summary = scan
+                .filter(|_| rs.start == 0 && point.is_none())
+                .map_or(0, |s| {
+                    BankSummary::stored_len(s.templates, setup.cases.len())
+                });
+            let expected = cwt + if scan.is_some() { cwt } else { 0 } + summary;
             let peaks = self.stored_or(&key, expected, |e| {
-                e.indicator_chunk(setup, passes, (crn.as_ref(), bank), rs.clone(), point)
+                let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
+                let mut p =
+                    e.indicator_chunk(setup, passes, (crn.as_ref(), bank), rs.clone(), point)?;
+                if summary > 0
+                    && let Some(b) = bank
+                {
+                    p.extend(b.summary().peaks());
+                }
+                Ok(p)
             })?;
+            let (peaks, stored) = peaks.split_at(expected - summary);
+            if summary > 0
+                && let Some(s) = scan
+            {
+                let templates = super::bank::templates(study, s.spec);
+                bank_summary = Some(BankSummary::from_peaks(
+                    templates,
+                    setup.cases.len(),
+                    stored,
+                ));
+            }
             let (peaks, scan) = peaks.split_at(cwt);
             self.clock.time(Phase::Statistics, || {
                 for per_r in peaks.chunks(per_realisation) {
@@ -257,7 +285,7 @@ impl Engine<'_> {
             });
             self.progress.advance(rs.len() as u64);
         }
-        Ok(cells)
+        Ok((cells, bank_summary))
     }
 
     /// The indicator peaks of realisations `rs`, `[i · C·E + c · E + e]` for realisation

@@ -83,7 +83,7 @@ impl Engine<'_> {
     ) -> Result<Vec<PointOutcome>, RunError> {
         let mut out = Vec::with_capacity(points.len());
         for (&point, tau) in points.iter().zip(tau) {
-            let cells = self.indicators(setup, passes, None, Some(point))?;
+            let (cells, _) = self.indicators(setup, passes, None, Some(point))?;
             out.push(PointOutcome { point, tau, cells });
         }
         Ok(out)

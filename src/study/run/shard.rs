@@ -8,7 +8,8 @@
 //! for the chunks of other shards) are never written. `merge` runs the engine once more with
 //! every chunk from the shards, so the statistics are those of an unsharded run, bit for bit:
 //! a chunk's peaks depend only on its key (counter-based noise streams), never on who
-//! computed them.
+//! computed them. It simulates the study's clean passes again, not the scan's template
+//! banks, whose summary the first realisation chunks carry (`bank.rs`, "The summary").
 //!
 //! **What a chunk reads.** The plan lists the chunks unit by unit (a speed, or a variability
 //! configuration), each unit's null chunks before its indicator chunks. Each chunk reads

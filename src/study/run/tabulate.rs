@@ -14,7 +14,7 @@
 
 use rayon::prelude::*;
 
-use super::bank::SpeedBank;
+use super::bank::BankSummary;
 use super::bounds::scenario_bounds;
 use super::handbook;
 use super::monte_carlo::ScanNull;
@@ -100,6 +100,8 @@ pub(super) struct SpeedOutcome {
     pub tau: Vec<f64>,
     pub null_di: Vec<Vec<f64>>,
     pub scan: Option<ScanNull>,
+    /// The scan's bank, as the statistics read it.
+    pub bank: Option<BankSummary>,
     pub cells: Vec<Cell>,
 }
 
@@ -173,7 +175,6 @@ pub(super) fn scenario_rows(
     setups: &[SpeedSetup],
     passes: &[PassRecord],
     outcomes: &[SpeedOutcome],
-    banks: &[SpeedBank],
 ) -> (Vec<ScenarioRow>, Vec<RealisationRow>, Curves) {
     let n_eps = study.noise_levels.len();
     let tol = study.localisation_tolerance_m;
@@ -224,7 +225,7 @@ pub(super) fn scenario_rows(
             },
         );
         let null = &outcome.null_di[sc.noise_index];
-        let bank = banks.get(sc.speed_index);
+        let bank = outcome.bank.as_ref();
         let scan_null = outcome.scan.as_ref();
         let scan = bank.zip(scan_null).map(|(b, sn)| {
             let tau_s = sn.tau[sc.noise_index];
@@ -395,7 +396,7 @@ pub(super) fn matched_filter_roc(out: &mut Vec<RocRow>, scenario: usize, d: &[f6
 /// The scan's statistics of one scenario (`x_c`: the damage centre, None for the control).
 pub(super) fn scan_stats(
     cell: &Cell,
-    b: &SpeedBank,
+    b: &BankSummary,
     tau: f64,
     null: &[f64],
     noise_free: f64,
