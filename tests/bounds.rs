@@ -244,12 +244,15 @@ fn pod_lies_between_the_single_coefficient_bound_and_the_optimal_detector() {
 }
 
 /// A variability study (the site's rail profile drawn per realisation, absolute noise, time
-/// domain so Δ's noise is white): the CWT rule's and the scan's POD stay
+/// domain so Δ's noise is white; then the train's speed drawn per pass, in the position
+/// domain, so every pass is resampled onto the grid and Δ's noise is correlated between grid
+/// points, `study::run::axis_noise`): the CWT rule's and the scan's POD stay
 /// below the bound of the detector that knows every pass's draws at the realised
 /// false-alarm rate (the control's Clopper–Pearson upper limit), up to the binomial
 /// interval; the bound is recomputed here from the realisations' own d_r
 /// (`realisations.parquet`'s `deflection`) with `pod_known_draws`, whose λ allocation its unit
-/// tests check against brute force.
+/// tests check against brute force (and the resampled d_r against a dense covariance, the
+/// unit tests of `axis_noise`).
 #[test]
 fn variability_pod_stays_below_the_known_draws_bound() {
     let src = r#"
@@ -288,6 +291,26 @@ signals = false
 scalograms = []
 plots = false
 "#;
+    let resampled = src
+        .replace(
+            "realisations = 150\nnull_pairs = 150",
+            "realisations = 100\nnull_pairs = 100",
+        )
+        .replace(
+            "speed_kmh = 120\n",
+            "speed_kmh = { mean = 120, std = 3 }\n[analysis]\ndomain = \"position\"\n",
+        )
+        .replace(
+            "[variability.track_profile]\nspectrum = \"fra:5\"\nwavelength_band_m = [1, 100]\n",
+            "",
+        );
+    assert!(resampled.contains("domain") && !resampled.contains("fra:5"));
+    check_known_draws_bound(src);
+    check_known_draws_bound(&resampled);
+}
+
+/// The checks of [`variability_pod_stays_below_the_known_draws_bound`] on the study `src`.
+fn check_known_draws_bound(src: &str) {
     let study = from_toml_str(src, Path::new("varbounds.toml")).unwrap();
     let results = run_study(&study, study.backend, &RunOptions::default()).unwrap();
     let alpha = study.false_alarm_rate;
@@ -298,10 +321,7 @@ plots = false
             .realisations
             .iter()
             .filter(|x| x.scenario == r.scenario)
-            .map(|x| {
-                x.deflection
-                    .expect("white noise: every realisation has d_r")
-            })
+            .map(|x| x.deflection.expect("every realisation has d_r"))
             .collect();
         assert_eq!(d.len(), r.realisations);
         let b = r.bounds.as_ref().expect("variability studies carry bounds");

@@ -504,12 +504,21 @@ fn filter_zero_phase(x: &[f64], h: &[f64]) -> Vec<f64> {
 /// resampled alike.
 pub(crate) fn sinc_interpolate(y: &[f64], u: f64) -> f64 {
     let last = y.len() as isize - 1;
+    let mut acc = 0.0;
+    for (i, w) in sinc_kernel(u) {
+        acc += w * y[i.clamp(0, last) as usize];
+    }
+    acc
+}
+
+/// The taps of [`sinc_interpolate`] at `u`: (sample index before clamping, weight
+/// sinc(u − i)·w(u − i)) for the [`INTERP_HALF_WIDTH`] samples either side.
+fn sinc_kernel(u: f64) -> impl Iterator<Item = (isize, f64)> {
     let k = u.floor() as isize;
     let half = INTERP_HALF_WIDTH as isize;
     let span = 2.0 * INTERP_HALF_WIDTH as f64;
     let pi = std::f64::consts::PI;
-    let mut acc = 0.0;
-    for i in k - half + 1..=k + half {
+    (k - half + 1..=k + half).map(move |i| {
         let d = u - i as f64;
         let sinc = if d == 0.0 {
             1.0
@@ -518,9 +527,26 @@ pub(crate) fn sinc_interpolate(y: &[f64], u: f64) -> f64 {
         };
         let phase = 2.0 * pi * (d + INTERP_HALF_WIDTH as f64) / span;
         let window = 0.42 - 0.5 * phase.cos() + 0.08 * (2.0 * phase).cos();
-        acc += sinc * window * y[i.clamp(0, last) as usize];
+        (i, sinc * window)
+    })
+}
+
+/// [`sinc_interpolate`] of a series of `len` samples at `u` as a linear map: the first
+/// sample it reads and the weight of each consecutive sample from there (the taps clamped
+/// onto the ends merged), so that it is Σ_k weights[k]·y[first + k]. How the study engine
+/// finds the covariance of resampled noise (`study::run::ensemble`, "The bound").
+pub(crate) fn sinc_weights(len: usize, u: f64) -> (usize, Vec<f64>) {
+    let last = len as isize - 1;
+    let taps: Vec<(usize, f64)> = sinc_kernel(u)
+        .map(|(i, w)| (i.clamp(0, last) as usize, w))
+        .collect();
+    let first = taps.iter().map(|t| t.0).min().unwrap_or(0);
+    let end = taps.iter().map(|t| t.0).max().unwrap_or(0) + 1;
+    let mut weights = vec![0.0; end - first];
+    for (i, w) in taps {
+        weights[i - first] += w;
     }
-    acc
+    (first, weights)
 }
 
 #[cfg(test)]
@@ -554,6 +580,22 @@ mod tests {
             accel_column: "acc_mps2".into(),
             position_column: Some("x_m".into()),
             units: AccelUnits::Mps2,
+        }
+    }
+
+    /// `sinc_weights` is `sinc_interpolate` as a linear map, inside the series and where
+    /// its taps are clamped onto either end.
+    #[test]
+    fn sinc_weights_reproduce_the_interpolation() {
+        let y: Vec<f64> = (0..40)
+            .map(|i| (0.37 * i as f64).sin() + 0.01 * i as f64)
+            .collect();
+        for u in [0.0, 0.3, 2.5, 7.9, 17.25, 20.0, 33.6, 38.2, 39.0] {
+            let (first, w) = sinc_weights(y.len(), u);
+            assert!(first + w.len() <= y.len());
+            let got: f64 = w.iter().enumerate().map(|(k, w)| w * y[first + k]).sum();
+            let want = sinc_interpolate(&y, u);
+            assert!((got - want).abs() < 1e-14, "u {u}: {got} vs {want}");
         }
     }
 

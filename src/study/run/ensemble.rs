@@ -59,14 +59,13 @@
 //!    are the same under both hypotheses and that is the Neyman–Pearson bound
 //!    (`pod_neyman_pearson`); with a signal-dependent σ it is the clairvoyant matched filter's
 //!    POD and `pod_neyman_pearson` is None (the unequal-variance bound with a common λ is not
-//!    derived here). The noise of Δ must be white on the axis: it is in the time domain and
-//!    where every sensor sample of the grid is a record sample (the position domain at the
+//!    derived here). The noise of Δ is white on the axis in the time domain and where
+//!    every sensor sample of the grid is a record sample (the position domain at the
 //!    nominal speed, front bogie); a resampled pass's noise is correlated between grid
-//!    points, and then the bound is NaN (NULL columns) — the clairvoyant bound for
-//!    correlated noise, sᵀΣ⁻¹s, is not computed.
+//!    points, and then d_r² = s_rᵀ Σ_Δ⁻¹ s_r with Σ_Δ's banded covariance (`axis_noise`).
 //! 7. **Chunks.** A null chunk holds the CWT peaks of its pairs (one per noise level) and
 //!    then, with a bank, their scan peaks; a realisation chunk the CWT peaks, then one unit
-//!    deflection d_r·ε per case and realisation (NaN where the noise is not white), then
+//!    deflection d_r·ε per case and realisation (NaN where Σ_Δ cannot be factored), then
 //!    the scan peaks in the CWT's order, and the first one the bank's template norms
 //!    (`bank.rs`, "The summary": a merge simulates no template) — so the journal, sharding
 //!    and merging keep all of them with no change of format. The ROC curves and the POD models are those of
@@ -85,6 +84,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::axis_noise::{AxisNoise, ResampledSensor, unit_deflections};
 use super::bank::{ALTERNATIVE, BankSummary, LazyBank, SpeedBank, as_peak};
 use super::chunks::{ChunkKey, chunk_ranges};
 use super::handbook;
@@ -94,7 +94,7 @@ use super::tabulate::{
     Cell, NoiseFree, matched_filter_roc, quantile_of, roc_rows, scan_stats, scenario_row,
 };
 use super::{Engine, RunError};
-use crate::detect::bound::{deflection, pod_known_draws};
+use crate::detect::bound::pod_known_draws;
 use crate::detect::indicator::damage_centre_m;
 use crate::detect::indicator::{is_hit, locate};
 use crate::detect::roc::roc;
@@ -174,10 +174,10 @@ struct PassJob {
 struct PassSignal {
     clean: Vec<f64>,
     noise: Vec<f64>,
-    /// The per-sample variance of `noise` when it is white on the axis (every sensor's
-    /// samples are record samples: the time domain, or the position domain at the nominal
-    /// speed read by the front bogie), `None` otherwise (resampled noise is correlated).
-    noise_var: Option<Vec<f64>>,
+    /// How `noise` came onto the axis: white (every sensor's samples are record samples:
+    /// the time domain, or the position domain at the nominal speed read by the front
+    /// bogie) or resampled, for its covariance (`axis_noise`).
+    noise_cov: AxisNoise,
 }
 
 impl Engine<'_> {
@@ -597,7 +597,7 @@ impl Engine<'_> {
     /// "Chunks"): the CWT's — per realisation, for every case and noise level, then the
     /// noise-free peak of each case (`[d·(E+1) + e]`, e = E the noise-free); per null pair,
     /// one per noise level —; for realisations, the unit deflection of each case
-    /// (`Peak { value: d_r·ε }`, NaN where the noise is not white); with a bank, the scan's
+    /// (`Peak { value: d_r·ε }`, NaN where Σ_Δ cannot be factored); with a bank, the scan's
     /// peaks in the CWT's order (`Peak { value: S, scale_index: k̂ }`).
     fn ensemble_chunk(
         &self,
@@ -667,16 +667,24 @@ impl Engine<'_> {
             })?;
             all.extend(peaks);
             if !null {
-                deflections.extend(
-                    tested
-                        .iter()
-                        .map(|t| unit_deflection(base, &tested[0], t))
-                        .map(|d| Peak {
-                            value: d,
-                            scale_index: 0,
-                            sample: 0,
-                        }),
-                );
+                let base: Vec<(&[f64], &AxisNoise)> = base
+                    .iter()
+                    .map(|b| (b.clean.as_slice(), &b.noise_cov))
+                    .collect();
+                let cases: Vec<&[f64]> = tested.iter().map(|t| t.clean.as_slice()).collect();
+                let d = self.clock.time(Phase::Statistics, || {
+                    unit_deflections(
+                        &setup.x_axis,
+                        &base,
+                        (&tested[0].clean, &tested[0].noise_cov),
+                        &cases,
+                    )
+                });
+                deflections.extend(d.into_iter().map(|d| Peak {
+                    value: d,
+                    scale_index: 0,
+                    sample: 0,
+                }));
             }
             if let Some(b) = bank {
                 scans.extend(self.clock.time(Phase::Statistics, || {
@@ -1050,6 +1058,7 @@ fn pass_signal(
     let mut clean = vec![0.0; len];
     let mut noise = vec![0.0; len];
     let mut var = Some(vec![0.0; len]);
+    let mut resampled = Vec::new();
     let span = setup.nominal.span_m();
     let window = rec.front_bogie_on_bridge(span);
     let over = match study.noise_window {
@@ -1094,6 +1103,13 @@ fn pass_signal(
                 let offset = rec.bogie_offsets_m[b];
                 let x0 = rec.front_bogie_x_m[0];
                 let (v, dt) = (job.factors.speed_mps, rec.dt_s);
+                resampled.push(ResampledSensor {
+                    amplitude: amplitude.clone(),
+                    len: rec.len(),
+                    x0_m: x0,
+                    offset_m: offset,
+                    step_m: v * dt,
+                });
                 for (j, &x) in setup.x_axis.iter().enumerate() {
                     // The sample time at which this sensor is at x.
                     let s = (x + offset - x0) / (v * dt);
@@ -1126,7 +1142,10 @@ fn pass_signal(
     Ok(PassSignal {
         clean,
         noise,
-        noise_var: var,
+        noise_cov: match var {
+            Some(v) => AxisNoise::White(v),
+            None => AxisNoise::Resampled(resampled),
+        },
     })
 }
 
@@ -1146,35 +1165,6 @@ fn baseline_mean(base: &[PassSignal], len: usize) -> (Vec<f64>, Vec<f64>) {
         mbar[i] /= k;
     }
     (bbar, mbar)
-}
-
-/// The deflection at noise level 1 of the tested pass `tested` against the healthy tested
-/// pass `healthy` with the same draws (module docs, "The bound"): d = ‖s/σ_Δ‖,
-/// s = y_healthy − y_tested, σ_Δᵢ² = Σ_k var_kᵢ/K² + var_healthyᵢ (the K baseline passes'
-/// noise with their own amplitudes, and the healthy tested pass's); NaN where a pass's noise
-/// is not white on the axis. d(ε) = d/ε.
-fn unit_deflection(base: &[PassSignal], healthy: &PassSignal, tested: &PassSignal) -> f64 {
-    let k2 = (base.len() * base.len()) as f64;
-    let Some(var_h) = &healthy.noise_var else {
-        return f64::NAN;
-    };
-    let mut var: Vec<f64> = var_h.clone();
-    for b in base {
-        let Some(vb) = &b.noise_var else {
-            return f64::NAN;
-        };
-        for (v, x) in var.iter_mut().zip(vb) {
-            *v += x / k2;
-        }
-    }
-    let sigma: Vec<f64> = var.iter().map(|v| v.sqrt()).collect();
-    let s: Vec<f64> = healthy
-        .clean
-        .iter()
-        .zip(&tested.clean)
-        .map(|(h, t)| h - t)
-        .collect();
-    deflection(&s, &sigma)
 }
 
 /// The scan peaks of one realisation (`damaged`: every case, each noise level and then its
@@ -1257,8 +1247,8 @@ struct PerCase<'a> {
 }
 
 /// d_r(ε) of every realisation from its unit deflection (d/ε; at ε = 0, ∞ where the damage
-/// changes the signal and 0 where it does not); `None` when any realisation's noise is not
-/// white on the axis (module docs, "The bound").
+/// changes the signal and 0 where it does not); `None` when any realisation's d_r is NaN
+/// (its Σ_Δ could not be factored; module docs, "The bound").
 fn deflections_at(unit: &[f64], eps: f64) -> Option<Vec<f64>> {
     if unit.is_empty() || unit.iter().any(|d| d.is_nan()) {
         return None;

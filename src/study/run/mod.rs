@@ -28,6 +28,7 @@
 //! saved before the next begins, so a run stopped after k chunks redoes only the rest and
 //! gives the same bits (`output::journal` keeps the chunks in the results folder).
 
+mod axis_noise;
 mod bank;
 mod bounds;
 mod chunks;
