@@ -274,8 +274,8 @@ impl BandedSym {
 }
 
 /// Two symmetric banded matrices of the same shape (a mass and a damping matrix), stored as
-/// compressed rows of the union of their non-zeros (both triangles; one index per entry
-/// serves both value arrays), for the fused product
+/// compressed rows of the union of their non-zeros (both triangles; one index and one
+/// `[M, C]` pair per entry), for the fused product
 /// `y = M·x_m + C·x_c` of a Newmark right-hand side.
 ///
 /// Measured (perf, paper pass): the track + bridge band (kd = 6) is about half empty, and a
@@ -284,7 +284,10 @@ impl BandedSym {
 /// its terms in a fixed order, so the result is deterministic.
 ///
 /// The inputs are *padded*: `kd` zeros, the `n` values, `kd` zeros ([`Self::padded_len`]);
-/// stored column indices point into the padded vector.
+/// stored column indices point into the padded vector. The two inputs come interleaved,
+/// entry `j` being `[x_m[j], x_c[j]]`, so that an entry's two products read one pair of
+/// values and one pair of coefficients (fewer loads than four separate streams; measured:
+/// the product was a third of the banded time step).
 #[derive(Debug, Clone)]
 pub struct BandPair {
     n: usize,
@@ -292,9 +295,8 @@ pub struct BandPair {
     row_start: Vec<u32>,
     /// Column indices (into a padded vector) of the union of both non-zero patterns.
     col: Vec<u32>,
-    /// `M` and `C` entries at `col` (one of them may be zero).
-    val_m: Vec<f64>,
-    val_c: Vec<f64>,
+    /// `[M, C]` entries at `col` (one of them may be zero).
+    val: Vec<[f64; 2]>,
 }
 
 impl BandPair {
@@ -310,15 +312,14 @@ impl BandPair {
         );
         let (n, kd) = (m.n, m.kd);
         let mut row_start = Vec::with_capacity(n + 1);
-        let (mut col, mut val_m, mut val_c) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut col, mut val) = (Vec::new(), Vec::new());
         for i in 0..n {
             row_start.push(col.len() as u32);
             for j in i.saturating_sub(kd)..(i + kd + 1).min(n) {
                 let (vm, vc) = (m.get(i, j), c.get(i, j));
                 if vm != 0.0 || vc != 0.0 {
                     col.push((j + kd) as u32);
-                    val_m.push(vm);
-                    val_c.push(vc);
+                    val.push([vm, vc]);
                 }
             }
         }
@@ -328,8 +329,7 @@ impl BandPair {
             kd,
             row_start,
             col,
-            val_m,
-            val_c,
+            val,
         }
     }
 
@@ -343,24 +343,23 @@ impl BandPair {
         self.kd
     }
 
-    /// `y = M·x_m + C·x_c` with padded `x_m`, `x_c` (docs of [`BandPair`]).
+    /// `y = M·x_m + C·x_c` with padded, interleaved `x[j] = [x_m[j], x_c[j]]` (docs of
+    /// [`BandPair`]). Each `y[i]` adds `x_m[j]·M[i][j] + x_c[j]·C[i][j]` over the row's
+    /// entries in increasing `j`.
     ///
     /// # Panics
     /// If the lengths are wrong.
-    pub fn mul_add<T: Lanes>(&self, xm: &[T], xc: &[T], y: &mut [T]) {
-        assert_eq!(xm.len(), self.padded_len());
-        assert_eq!(xc.len(), self.padded_len());
+    pub fn mul_add<T: Lanes>(&self, x: &[[T; 2]], y: &mut [T]) {
+        assert_eq!(x.len(), self.padded_len());
         assert_eq!(y.len(), self.n);
         for (yi, r) in y.iter_mut().zip(self.row_start.windows(2)) {
             let (a, b) = (r[0] as usize, r[1] as usize);
             let mut s = T::default();
-            for ((&j, &vm), &vc) in self.col[a..b]
-                .iter()
-                .zip(&self.val_m[a..b])
-                .zip(&self.val_c[a..b])
-            {
-                let j = j as usize;
-                s += xm[j] * vm + xc[j] * vc;
+            for (&j, v) in self.col[a..b].iter().zip(&self.val[a..b]) {
+                // SAFETY: `new` stores column indices `j + kd` with `j < n`, all below
+                // `n + 2·kd = padded_len()`, and `x.len() == padded_len()` is asserted above.
+                let xj = unsafe { x.get_unchecked(j as usize) };
+                s += xj[0] * v[0] + xj[1] * v[1];
             }
             *yi = s;
         }
@@ -458,13 +457,12 @@ pub(crate) mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let xm: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
             let xc: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let pad = |x: &[f64]| {
-                let mut p = vec![0.0; pair.padded_len()];
-                p[pair.pad()..pair.pad() + n].copy_from_slice(x);
-                p
-            };
+            let mut x = vec![[0.0; 2]; pair.padded_len()];
+            for (i, p) in x[pair.pad()..pair.pad() + n].iter_mut().enumerate() {
+                *p = [xm[i], xc[i]];
+            }
             let mut y = vec![0.0; n];
-            pair.mul_add(&pad(&xm), &pad(&xc), &mut y);
+            pair.mul_add(&x, &mut y);
             let yd = &dm * DVector::from_vec(xm) + &dc * DVector::from_vec(xc);
             for i in 0..n {
                 let tol = 1e-12 * (1.0 + yd[i].abs()) * (kd as f64 + 1.0);

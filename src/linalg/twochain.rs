@@ -28,6 +28,15 @@
 //! the paper pass went from 50.4–54.9 ms to 38.9–39.7 ms (`newmark/paper_pass_1core`, two
 //! runs on the idle 2-core machine, both builds measured back to back; BENCHMARKS.md).
 //! (`m ≤ nb` by construction, so the forward loop's tail runs `B` alone.)
+//!
+//! **Packed chains.** The two chains do the same operations on different numbers, so they
+//! are stored side by side: entry `p` of the solve buffer is `[y_A[p], y_B[p]]` and the
+//! factors of the common rows `0..m` are packed the same way, so one row of both chains is
+//! one pass over `kd` pairs (two-wide vector operations for one pass on SSE2) instead of two
+//! interleaved scalar rows. Each lane does exactly the arithmetic of its chain in the same
+//! order: the solution is bit for bit that of the unpacked solve. Measured (perf, a 3-car
+//! pass): the two interleaved scalar chains were about a fifth of a pass, issue-bound
+//! (≈ 18 µops per row and chain) rather than latency-bound.
 
 // Index loops mirror the matrix formulas in the docs.
 #![allow(clippy::needless_range_loop)]
@@ -48,6 +57,10 @@ pub struct TwoChain {
     /// The factors of `A` and `B` in the solve layout.
     ca: Chain,
     cb: Chain,
+    /// `ca.fwd` and `cb.fwd` packed for the rows `0..m` both chains have ([`pack`]).
+    fwd2: Vec<[f64; 2]>,
+    /// `ca.bwd` and `cb.bwd` packed likewise.
+    bwd2: Vec<[f64; 2]>,
     /// `L_SA[s][t]` for the last `kd` DOFs of `A` (`t` ↔ original `m − kd + t`).
     lsa: Vec<f64>,
     /// `L_SB[s][t]` for the last `kd` DOFs of `B` (`t` ↔ B position `nb − kd + t`).
@@ -153,13 +166,18 @@ impl TwoChain {
             d[i] = v;
             ls[i * kd + i] = 1.0 / v;
         }
+        let (ca, cb) = (Chain::new(&la), Chain::new(&lb));
+        let fwd2 = pack(&ca.fwd, &cb.fwd[..m * kd]);
+        let bwd2 = pack(&ca.bwd, &cb.bwd[..m * kd]);
         Ok(Self {
             n,
             kd,
             m,
             nb,
-            ca: Chain::new(&la),
-            cb: Chain::new(&lb),
+            ca,
+            cb,
+            fwd2,
+            bwd2,
             lsa,
             lsb,
             ls,
@@ -181,13 +199,14 @@ impl TwoChain {
     }
 
     /// [`Self::solve_in_place`] with a caller-kept scratch buffer (no allocation once warm):
-    /// `A` and `B` (the latter in its reversed numbering) are copied into it with `kd` zeros
-    /// either side, so that every row of both chains is the same fixed-length dot product
-    /// (module docs, "Solve layout").
+    /// `A` and `B` (the latter in its reversed numbering) are copied into it side by side,
+    /// `A` in lane 0 and `B` in lane 1 of each entry, with `kd` zeros either side, so that
+    /// every row of both chains is the same fixed-length dot product (module docs, "Solve
+    /// layout" and "Packed chains").
     ///
     /// # Panics
     /// If `b.len() != n`.
-    pub fn solve_in_place_with<T: Lanes>(&self, b: &mut [T], scratch: &mut Vec<T>) {
+    pub fn solve_in_place_with<T: Lanes>(&self, b: &mut [T], scratch: &mut Vec<[T; 2]>) {
         match self.kd {
             6 => self.solve_impl::<6, T>(b, scratch),
             _ => self.solve_impl::<0, T>(b, scratch),
@@ -197,36 +216,40 @@ impl TwoChain {
     /// The solve with the half-bandwidth fixed at compile time (`K = kd`), or read at run
     /// time (`K = 0`): the same arithmetic in the same order either way.
     #[inline(always)]
-    fn solve_impl<const K: usize, T: Lanes>(&self, b: &mut [T], scratch: &mut Vec<T>) {
+    fn solve_impl<const K: usize, T: Lanes>(&self, b: &mut [T], scratch: &mut Vec<[T; 2]>) {
         assert_eq!(b.len(), self.n);
         let (kd, m, nb) = (self.kd, self.m, self.nb);
         let k = if K > 0 { K } else { kd };
         debug_assert_eq!(k, kd);
         let (head, rest) = b.split_at_mut(m);
         let (sep, tail) = rest.split_at_mut(kd);
-        let (la, lb) = (m + 2 * kd, nb + 2 * kd);
+        // Lane 0 (A) stays zero past its `m` rows: B's extra rows run on lane 1 alone.
         scratch.clear();
-        scratch.resize(la + lb, T::default());
-        let (ya, yb) = scratch.split_at_mut(la);
-        ya[kd..kd + m].copy_from_slice(head);
-        for (y, t) in yb[kd..kd + nb].iter_mut().zip(tail.iter().rev()) {
-            *y = *t;
+        scratch.resize(nb + 2 * kd, [T::default(); 2]);
+        let y = &mut scratch[..];
+        for (yp, h) in y[kd..kd + m].iter_mut().zip(head.iter()) {
+            yp[0] = *h;
         }
-        let (ca, cb) = (&self.ca, &self.cb);
-        // Forward sweeps, interleaved.
-        for p in 0..m {
-            forward_row::<K, T>(k, &ca.fwd, ya, p);
-            forward_row::<K, T>(k, &cb.fwd, yb, p);
+        for (yp, t) in y[kd..kd + nb].iter_mut().zip(tail.iter().rev()) {
+            yp[1] = *t;
+        }
+        // Forward sweeps: both chains in one packed row, then B's last row(s) alone.
+        if K > 0 {
+            forward_pairs::<K, T>(&self.fwd2, y, m);
+        } else {
+            for p in 0..m {
+                forward_pair::<K, T>(k, &self.fwd2, y, p);
+            }
         }
         for p in m..nb {
-            forward_row::<K, T>(k, &cb.fwd, yb, p);
+            forward_row::<K, T>(k, &self.cb.fwd, y, p);
         }
         // Separator: y_S = L_S⁻¹·(b_S − L_SA·y_A − L_SB·y_B).
         for s in 0..kd {
             let mut v = sep[s];
             for t in 0..kd {
-                v -= ya[m + t] * self.lsa[s * kd + t];
-                v -= yb[nb + t] * self.lsb[s * kd + t];
+                v -= y[m + t][0] * self.lsa[s * kd + t];
+                v -= y[nb + t][1] * self.lsb[s * kd + t];
             }
             for q in 0..s {
                 v -= sep[q] * self.ls[s * kd + q];
@@ -234,11 +257,11 @@ impl TwoChain {
             sep[s] = v;
         }
         // Diagonal.
-        for (y, d) in ya[kd..kd + m].iter_mut().zip(&ca.dinv) {
-            *y *= *d;
+        for (yp, d) in y[kd..kd + m].iter_mut().zip(&self.ca.dinv) {
+            yp[0] *= *d;
         }
-        for (y, d) in yb[kd..kd + nb].iter_mut().zip(&cb.dinv) {
-            *y *= *d;
+        for (yp, d) in y[kd..kd + nb].iter_mut().zip(&self.cb.dinv) {
+            yp[1] *= *d;
         }
         for s in 0..kd {
             sep[s] *= self.ls[s * kd + s];
@@ -253,23 +276,34 @@ impl TwoChain {
         for s in 0..kd {
             let xs = sep[s];
             for t in 0..kd {
-                ya[m + t] -= xs * self.lsa[s * kd + t];
-                yb[nb + t] -= xs * self.lsb[s * kd + t];
+                y[m + t][0] -= xs * self.lsa[s * kd + t];
+                y[nb + t][1] -= xs * self.lsb[s * kd + t];
             }
         }
-        // Backward sweeps, interleaved.
+        // Backward sweeps: B's last row(s) alone, then both chains packed.
         for p in (m..nb).rev() {
-            backward_row::<K, T>(k, &cb.bwd, yb, p);
+            backward_row::<K, T>(k, &self.cb.bwd, y, p);
         }
-        for p in (0..m).rev() {
-            backward_row::<K, T>(k, &ca.bwd, ya, p);
-            backward_row::<K, T>(k, &cb.bwd, yb, p);
+        if K > 0 {
+            backward_pairs::<K, T>(&self.bwd2, y, m);
+        } else {
+            for p in (0..m).rev() {
+                backward_pair::<K, T>(k, &self.bwd2, y, p);
+            }
         }
-        head.copy_from_slice(&ya[kd..kd + m]);
-        for (t, y) in tail.iter_mut().zip(yb[kd..kd + nb].iter().rev()) {
-            *t = *y;
+        for (h, yp) in head.iter_mut().zip(&y[kd..kd + m]) {
+            *h = yp[0];
+        }
+        for (t, yp) in tail.iter_mut().zip(y[kd..kd + nb].iter().rev()) {
+            *t = yp[1];
         }
     }
+}
+
+/// The factors of `A` and `B` side by side for their common rows `0..m` (lane 0 `A`,
+/// lane 1 `B`), in the layout of [`Chain`].
+fn pack(a: &[f64], b: &[f64]) -> Vec<[f64; 2]> {
+    a.iter().zip(b).map(|(&x, &y)| [x, y]).collect()
 }
 
 /// One chain's factor in the solve layout (module docs): `fwd` row `p` holds
@@ -304,11 +338,11 @@ impl Chain {
     }
 }
 
-/// `y[kd+p] ← y[kd+p] − Σₜ fwd[p][t]·y[p+t]` on a buffer padded with `kd` zeros either
-/// side; the newest value `y[kd+p−1]` is subtracted last so that the dependency from one row
-/// to the next is one multiply and one subtract.
+/// `y[kd+p] ← y[kd+p] − Σₜ fwd[p][t]·y[p+t]` on lane 1 (chain `B`) of a packed buffer
+/// padded with `kd` zeros either side; the newest value `y[kd+p−1]` is subtracted last so that
+/// the dependency from one row to the next is one multiply and one subtract.
 #[inline(always)]
-fn forward_row<const K: usize, T: Lanes>(k: usize, fwd: &[f64], y: &mut [T], p: usize) {
+fn forward_row<const K: usize, T: Lanes>(k: usize, fwd: &[f64], y: &mut [[T; 2]], p: usize) {
     if k == 0 {
         return;
     }
@@ -316,16 +350,88 @@ fn forward_row<const K: usize, T: Lanes>(k: usize, fwd: &[f64], y: &mut [T], p: 
     let win = &y[p..p + k];
     let mut s = T::default();
     for t in 0..k - 1 {
-        s += win[t] * l[t];
+        s += win[t][1] * l[t];
     }
-    let v = (y[p + k] - s) - win[k - 1] * l[k - 1];
-    y[p + k] = v;
+    let v = (y[p + k][1] - s) - win[k - 1][1] * l[k - 1];
+    y[p + k][1] = v;
 }
 
-/// `x[p] ← z[p] − Σₜ bwd[p][t]·x[p+1+t]` (padded buffer, offset `kd`); the newest value
-/// `x[p+1]` is subtracted last.
+/// [`forward_row`] for both chains at once: lane `c` of every value meets lane `c` of the
+/// packed factor, in the same order as the one-chain row (so each lane is bit for bit its
+/// chain's), and the compiler can issue the two chains' products as one vector operation.
 #[inline(always)]
-fn backward_row<const K: usize, T: Lanes>(k: usize, bwd: &[f64], y: &mut [T], p: usize) {
+fn forward_pair<const K: usize, T: Lanes>(k: usize, fwd: &[[f64; 2]], y: &mut [[T; 2]], p: usize) {
+    if k == 0 {
+        return;
+    }
+    let l = &fwd[p * k..p * k + k];
+    let win = &y[p..p + k];
+    let mut s = [T::default(); 2];
+    for t in 0..k - 1 {
+        for c in 0..2 {
+            s[c] += win[t][c] * l[t][c];
+        }
+    }
+    y[p + k] = row_end(y[p + k], s, win[k - 1], l[k - 1]);
+}
+
+/// The end of a packed row, lane by lane: `(b − s) − x·l` with the newest value `x` last.
+#[inline(always)]
+fn row_end<T: Lanes>(b: [T; 2], s: [T; 2], x: [T; 2], l: [f64; 2]) -> [T; 2] {
+    [(b[0] - s[0]) - x[0] * l[0], (b[1] - s[1]) - x[1] * l[1]]
+}
+
+/// [`forward_pair`] for the rows `0..rows` with the half-bandwidth `K > 0` known at compile
+/// time, the last `K` results kept in registers: row `p + 1` then waits on row `p` for one
+/// multiply and one subtract, not also for a store and a reload of the value just written
+/// (store-to-load forwarding adds about five cycles to each row of the dependency chain).
+/// The same arithmetic in the same order as the row-by-row loop.
+#[inline(always)]
+fn forward_pairs<const K: usize, T: Lanes>(fwd: &[[f64; 2]], y: &mut [[T; 2]], rows: usize) {
+    // win[t] = y[p + t]: the K values before row p's.
+    let mut win: [[T; 2]; K] = std::array::from_fn(|t| y[t]);
+    for (p, l) in fwd.chunks_exact(K).take(rows).enumerate() {
+        let mut s = [T::default(); 2];
+        for t in 0..K - 1 {
+            for c in 0..2 {
+                s[c] += win[t][c] * l[t][c];
+            }
+        }
+        let v = row_end(y[p + K], s, win[K - 1], l[K - 1]);
+        y[p + K] = v;
+        for t in 0..K - 1 {
+            win[t] = win[t + 1];
+        }
+        win[K - 1] = v;
+    }
+}
+
+/// [`backward_pair`] for the rows `rows − 1` down to `0` with `K > 0` known at compile time,
+/// the `K` results after row `p` kept in registers (see [`forward_pairs`]).
+#[inline(always)]
+fn backward_pairs<const K: usize, T: Lanes>(bwd: &[[f64; 2]], y: &mut [[T; 2]], rows: usize) {
+    // win[t] = y[p + K + 1 + t]: the K values after row p's, for p = rows − 1 first.
+    let mut win: [[T; 2]; K] = std::array::from_fn(|t| y[rows + K + t]);
+    for (p, u) in bwd.chunks_exact(K).take(rows).enumerate().rev() {
+        let mut s = [T::default(); 2];
+        for t in 1..K {
+            for c in 0..2 {
+                s[c] += win[t][c] * u[t][c];
+            }
+        }
+        let v = row_end(y[p + K], s, win[0], u[0]);
+        y[p + K] = v;
+        for t in (1..K).rev() {
+            win[t] = win[t - 1];
+        }
+        win[0] = v;
+    }
+}
+
+/// `x[p] ← z[p] − Σₜ bwd[p][t]·x[p+1+t]` on lane 1 (chain `B`) of a packed buffer (offset
+/// `kd`); the newest value `x[p+1]` is subtracted last.
+#[inline(always)]
+fn backward_row<const K: usize, T: Lanes>(k: usize, bwd: &[f64], y: &mut [[T; 2]], p: usize) {
     if k == 0 {
         return;
     }
@@ -333,10 +439,27 @@ fn backward_row<const K: usize, T: Lanes>(k: usize, bwd: &[f64], y: &mut [T], p:
     let win = &y[p + k + 1..p + 2 * k + 1];
     let mut s = T::default();
     for t in 1..k {
-        s += win[t] * u[t];
+        s += win[t][1] * u[t];
     }
-    let v = (y[p + k] - s) - win[0] * u[0];
-    y[p + k] = v;
+    let v = (y[p + k][1] - s) - win[0][1] * u[0];
+    y[p + k][1] = v;
+}
+
+/// [`backward_row`] for both chains at once (see [`forward_pair`]).
+#[inline(always)]
+fn backward_pair<const K: usize, T: Lanes>(k: usize, bwd: &[[f64; 2]], y: &mut [[T; 2]], p: usize) {
+    if k == 0 {
+        return;
+    }
+    let u = &bwd[p * k..p * k + k];
+    let win = &y[p + k + 1..p + 2 * k + 1];
+    let mut s = [T::default(); 2];
+    for t in 1..k {
+        for c in 0..2 {
+            s[c] += win[t][c] * u[t][c];
+        }
+    }
+    y[p + k] = row_end(y[p + k], s, win[0], u[0]);
 }
 
 #[cfg(test)]

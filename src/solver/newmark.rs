@@ -92,14 +92,56 @@ impl NewmarkConstants {
         }
     }
 
+    /// `[a₀·u + a₂·v + a₃·a, a₁·u + a₄·v + a₅·a]`: one DOF's pair of predictors
+    /// ([`Self::predictors`]), as [`crate::linalg::banded::BandPair::mul_add`] takes them.
+    #[inline(always)]
+    pub fn predictor_pair<T: Lanes>(&self, u: T, v: T, a: T) -> [T; 2] {
+        [
+            u * self.a0 + v * self.a2 + a * self.a3,
+            u * self.a1 + v * self.a4 + a * self.a5,
+        ]
+    }
+
+    /// The step's new acceleration and velocity from the new displacement `u_new` and the
+    /// old `u`, `v`, `a`: `a' = a₀·(u_new − u) − a₂·v − a₃·a`, `v' = v + (a₆·a + a₇·a')`.
+    #[inline(always)]
+    fn advance<T: Lanes>(&self, u_new: T, u: T, v: T, a: T) -> (T, T) {
+        let a_new = (u_new - u) * self.a0 - v * self.a2 - a * self.a3;
+        (a_new, v + (a * self.a6 + a_new * self.a7))
+    }
+
     /// Given the new displacement `u_new`, updates `u`, `v`, `a` in place to step n+1.
     #[inline]
     pub fn update<T: Lanes>(&self, u_new: &[T], u: &mut [T], v: &mut [T], a: &mut [T]) {
         for i in 0..u.len() {
-            let a_new = (u_new[i] - u[i]) * self.a0 - v[i] * self.a2 - a[i] * self.a3;
-            v[i] += a[i] * self.a6 + a_new * self.a7;
+            let (a_new, v_new) = self.advance(u_new[i], u[i], v[i], a[i]);
+            v[i] = v_new;
             a[i] = a_new;
             u[i] = u_new[i];
+        }
+    }
+
+    /// [`Self::update`] and, in the same sweep, the next step's predictors of the new state
+    /// into `p` ([`Self::predictor_pair`]): one pass over the DOF vectors instead of two,
+    /// with the same arithmetic as `update` followed by `predictors`.
+    ///
+    /// # Panics
+    /// If the lengths differ.
+    #[inline]
+    pub fn update_and_predict<T: Lanes>(
+        &self,
+        u_new: &[T],
+        u: &mut [T],
+        v: &mut [T],
+        a: &mut [T],
+        p: &mut [[T; 2]],
+    ) {
+        let n = u.len();
+        assert!(u_new.len() == n && v.len() == n && a.len() == n && p.len() == n);
+        for ((((un, ui), vi), ai), pi) in u_new.iter().zip(u).zip(v).zip(a).zip(p) {
+            let (a_new, v_new) = self.advance(*un, *ui, *vi, *ai);
+            *pi = self.predictor_pair(*un, v_new, a_new);
+            (*ui, *vi, *ai) = (*un, v_new, a_new);
         }
     }
 }

@@ -127,6 +127,17 @@ fn dot_point<T: Lanes>(p: &LinePoint, v: &[f64; 4], x: &[T]) -> T {
     s
 }
 
+/// [`dot_point`] over lane `lane` of interleaved pairs (the predictors of `Coupled::p`).
+fn dot_point_lane<T: Lanes>(p: &LinePoint, v: &[f64; 4], x: &[[T; 2]], lane: usize) -> T {
+    let mut s = T::default();
+    for r in 0..4 {
+        if let Some(d) = p.dofs[r] {
+            s += x[d][lane] * v[r];
+        }
+    }
+    s
+}
+
 fn dot6<T: Lanes>(a: &[f64; NQ], b: &[T; NQ]) -> T {
     let mut s = T::default();
     for k in 0..NQ {
@@ -169,10 +180,13 @@ pub(crate) struct Coupled<T: Lanes = f64> {
     pub(crate) q: Vec<[T; NQ]>,
     pub(crate) qd: Vec<[T; NQ]>,
     pub(crate) qdd: Vec<[T; NQ]>,
-    pm: Vec<T>,
-    pc: Vec<T>,
+    /// The predictors `[a₀u + a₂u̇ + a₃ü, a₁u + a₄u̇ + a₅ü]` of the current state, padded for
+    /// [`BandPair::mul_add`]; kept up to date by every step's update
+    /// ([`NewmarkConstants::update_and_predict`]), so `u`, `ud`, `udd` change only there.
+    p: Vec<[T; 2]>,
     rhs: Vec<T>,
-    scratch: Vec<T>,
+    /// The two-chain solve's packed buffer ([`TwoChain::solve_in_place_with`]).
+    scratch: Vec<[T; 2]>,
     contacts: Vec<LinePoint>,
     rq: Vec<[T; NQ]>,
     q_new: Vec<[T; NQ]>,
@@ -337,7 +351,11 @@ impl<T: Lanes> Coupled<T> {
         let cols = InverseColumns::new(&keff_band, &visited);
         drop(keff_band);
         let mc = BandPair::new(&tb.m, &tb.c);
-        let padded = mc.padded_len();
+        let mut p = vec![[T::default(); 2]; mc.padded_len()];
+        let zero = T::default();
+        for (pi, ui) in p[mc.pad()..].iter_mut().zip(&u0) {
+            *pi = nk.predictor_pair(*ui, zero, zero);
+        }
 
         Ok(Self {
             speed: v,
@@ -359,8 +377,7 @@ impl<T: Lanes> Coupled<T> {
             q: q0,
             qd: vec![[T::default(); NQ]; cars],
             qdd: vec![[T::default(); NQ]; cars],
-            pm: vec![T::default(); padded],
-            pc: vec![T::default(); padded],
+            p,
             rhs: vec![T::default(); n],
             scratch: Vec::with_capacity(n),
             contacts,
@@ -414,14 +431,7 @@ impl<T: Lanes> Coupled<T> {
             &mut self.contacts,
         )?;
         let (p0, n) = (self.mc.pad(), self.u.len());
-        nk.predictors(
-            &self.u,
-            &self.ud,
-            &self.udd,
-            &mut self.pm[p0..p0 + n],
-            &mut self.pc[p0..p0 + n],
-        );
-        self.mc.mul_add(&self.pm, &self.pc, &mut self.rhs);
+        self.mc.mul_add(&self.p, &mut self.rhs);
         if let Some(w) = &self.self_weight {
             for (r, g) in self.rhs.iter_mut().zip(w) {
                 *r += T::splat(*g);
@@ -451,16 +461,15 @@ impl<T: Lanes> Coupled<T> {
             }
             pcq_car.push(pcq);
         }
-        let pm = &self.pm[p0..p0 + n];
-        let pc = &self.pc[p0..p0 + n];
+        let p = &self.p[p0..p0 + n];
         for i in 0..self.contacts.len() {
             let c = &self.contacts[i];
             let (car, e) = (i / 4, &veh.attach[i % 4]);
             let h = &c.shape;
-            let npm = dot_point(c, &h.n, pm);
-            let npc = dot_point(c, &h.n, pc);
+            let npm = dot_point_lane(c, &h.n, p, 0);
+            let npc = dot_point_lane(c, &h.n, p, 1);
             let n1pc = if self.conv {
-                dot_point(c, &h.d1, pc)
+                dot_point_lane(c, &h.d1, p, 1)
             } else {
                 T::default()
             };
@@ -492,7 +501,13 @@ impl<T: Lanes> Coupled<T> {
             &self.rq,
             &mut self.q_new,
         );
-        nk.update(&self.rhs, &mut self.u, &mut self.ud, &mut self.udd);
+        nk.update_and_predict(
+            &self.rhs,
+            &mut self.u,
+            &mut self.ud,
+            &mut self.udd,
+            &mut self.p[p0..p0 + n],
+        );
         for car in 0..self.train.cars {
             let (q, qd, qdd) = (&mut self.q[car], &mut self.qd[car], &mut self.qdd[car]);
             let q_new = &self.q_new[car];
