@@ -214,7 +214,9 @@ impl BandedSym {
     ///
     /// Four right-hand sides are solved together, interleaved row by row, so that the
     /// substitutions run four independent chains (SIMD-friendly) instead of one
-    /// latency-bound chain; the forward sweep starts at the first non-zero row.
+    /// latency-bound chain; the forward sweep starts at the first non-zero row. For the
+    /// track + bridge band (`kd = 6`) the sweeps keep their last `kd` rows in registers
+    /// ([`Self::inverse_group`]).
     ///
     /// # Panics
     /// If the matrix is not factored or a DOF is out of range.
@@ -225,6 +227,13 @@ impl BandedSym {
         let kd = self.kd;
         let w = kd + 1;
         let mut out = vec![0.0; dofs.len() * n];
+        if kd == 6 && n > kd {
+            let mut y = vec![[0.0f64; W]; n + kd];
+            for (group, cols) in dofs.chunks(W).zip(out.chunks_mut(W * n)) {
+                self.inverse_group::<6>(group, &mut y, cols);
+            }
+            return out;
+        }
         let mut y = vec![[0.0f64; W]; n];
         for (g, group) in dofs.chunks(W).enumerate() {
             y.iter_mut().for_each(|r| *r = [0.0; W]);
@@ -273,6 +282,86 @@ impl BandedSym {
     }
 }
 
+impl BandedSym {
+    /// Up to four columns `B⁻¹e_d` (`d` in `group`) into `out` (column after column), with
+    /// `K = kd` known at compile time and `y` a scratch of `n + K` rows. The same arithmetic
+    /// in the same order as the general loop of [`Self::inverse_columns`], so the same bits:
+    ///
+    /// - rows are full width `K` over `y` padded with `K` zero rows in front (row `i` at
+    ///   `y[i + K]`); the stored slots before column 0 are zeros, so the extra terms subtract
+    ///   `0·0 = +0`, which leaves every sum unchanged;
+    /// - the forward sweep `s = y_i − Σₜ L[i][i−K+t]·y_{i−K+t}` keeps the last `K` results in
+    ///   registers (no store-to-load wait on the newest), and writes row `i − K`, which no later
+    ///   row reads any more, already scaled by `1/D` (the diagonal step, fused);
+    /// - the backward sweep `y_j −= L[i][j]·x_i` (rows `i` from the last down) keeps the `K`
+    ///   rows still being updated in registers and writes each `x_i` straight into its
+    ///   column, which saves the copy out.
+    fn inverse_group<const K: usize>(&self, group: &[usize], y: &mut [[f64; 4]], out: &mut [f64]) {
+        let (n, w) = (self.n, K + 1);
+        debug_assert!(self.kd == K && n > K && y.len() == n + K);
+        y.iter_mut().for_each(|r| *r = [0.0; 4]);
+        for (c, &d) in group.iter().enumerate() {
+            assert!(d < n, "DOF {d} out of range {n}");
+            y[d + K][c] = 1.0;
+        }
+        let start = group.iter().copied().min().unwrap_or(0);
+        let dinv = |i: usize| self.data[i * w + K];
+        // Forward, L·z' = e, then z = D⁻¹·z'. Rows before `start` are zero.
+        let mut win = [[0.0f64; 4]; K];
+        for i in start..n {
+            let row = &self.data[i * w..i * w + K];
+            let mut s = y[i + K];
+            for t in 0..K {
+                for c in 0..4 {
+                    s[c] -= row[t] * win[t][c];
+                }
+            }
+            if i >= K {
+                let d = dinv(i - K);
+                y[i] = scale4(win[0], d);
+            }
+            for t in 0..K - 1 {
+                win[t] = win[t + 1];
+            }
+            win[K - 1] = s;
+        }
+        for (t, v) in win.iter().enumerate() {
+            // The window holds rows n − K + t (rows below `start` are zero).
+            if let Some(r) = (n + t).checked_sub(K) {
+                let d = dinv(r);
+                y[r + K] = scale4(*v, d);
+            }
+        }
+        // Backward, Lᵀ·x = z: `cur` is row i (final), win[t] row i − K + t.
+        let mut cur = y[n - 1 + K];
+        let mut win: [[f64; 4]; K] = std::array::from_fn(|t| y[n - 1 + t]);
+        for i in (0..n).rev() {
+            let xi = cur;
+            for (c, col) in out.chunks_exact_mut(n).take(group.len()).enumerate() {
+                col[i] = xi[c];
+            }
+            let row = &self.data[i * w..i * w + K];
+            for t in 0..K {
+                for c in 0..4 {
+                    win[t][c] -= row[t] * xi[c];
+                }
+            }
+            cur = win[K - 1];
+            for t in (1..K).rev() {
+                win[t] = win[t - 1];
+            }
+            // Row i − K − 1 enters (padded index i − 1; nothing is left once i = 0).
+            win[0] = if i > 0 { y[i - 1] } else { [0.0; 4] };
+        }
+    }
+}
+
+/// `v·d` lane by lane.
+#[inline(always)]
+fn scale4(v: [f64; 4], d: f64) -> [f64; 4] {
+    [v[0] * d, v[1] * d, v[2] * d, v[3] * d]
+}
+
 /// Two symmetric banded matrices of the same shape (a mass and a damping matrix), stored as
 /// compressed rows of the union of their non-zeros (both triangles; one index and one
 /// `[M, C]` pair per entry), for the fused product
@@ -288,6 +377,15 @@ impl BandedSym {
 /// entry `j` being `[x_m[j], x_c[j]]`, so that an entry's two products read one pair of
 /// values and one pair of coefficients (fewer loads than four separate streams; measured:
 /// the product was a third of the banded time step).
+///
+/// **Row pairs (one pass).** A row's sum is one dependent chain of additions, one per entry
+/// (the product was latency-bound: perf put its time on the instruction after each add).
+/// For a single right-hand side the rows are therefore also stored in pairs, rows `2b` and
+/// `2b + 1` entry by entry side by side, so that one loop runs two independent chains. The
+/// shorter row of a pair is filled up with entries `0` at column `0`, a padding slot whose
+/// value is always zero: each adds `+0` to a sum that started at `+0`, which leaves it
+/// unchanged bit for bit, so both layouts give the same result. Lanes ([`Lanes`] wider than
+/// one) already run independent chains and keep the plain compressed rows.
 #[derive(Debug, Clone)]
 pub struct BandPair {
     n: usize,
@@ -297,6 +395,12 @@ pub struct BandPair {
     col: Vec<u32>,
     /// `[M, C]` entries at `col` (one of them may be zero).
     val: Vec<[f64; 2]>,
+    /// Start of row pair `b` (rows `2b`, `2b + 1`) in `pair_col` and `pair_val`.
+    pair_start: Vec<u32>,
+    /// Per entry of a row pair, the column of each of its two rows.
+    pair_col: Vec<[u32; 2]>,
+    /// Per entry of a row pair, the `[M, C]` entry of each of its two rows.
+    pair_val: Vec<[[f64; 2]; 2]>,
 }
 
 impl BandPair {
@@ -324,13 +428,39 @@ impl BandPair {
             }
         }
         row_start.push(col.len() as u32);
-        Self {
+        let mut pair = Self {
             n,
             kd,
             row_start,
             col,
             val,
+            pair_start: Vec::with_capacity(n / 2 + 1),
+            pair_col: Vec::new(),
+            pair_val: Vec::new(),
+        };
+        pair.pair_rows();
+        pair
+    }
+
+    /// The row pairs of the type docs from the compressed rows.
+    fn pair_rows(&mut self) {
+        let row = |i: usize| self.row_start[i] as usize..self.row_start[i + 1] as usize;
+        for b in 0..self.n / 2 {
+            self.pair_start.push(self.pair_col.len() as u32);
+            let (r0, r1) = (row(2 * b), row(2 * b + 1));
+            for k in 0..r0.len().max(r1.len()) {
+                // Past its end a row reads the zero padding slot 0 with zero coefficients.
+                let entry = |r: &std::ops::Range<usize>| {
+                    r.clone()
+                        .nth(k)
+                        .map_or((0, [0.0; 2]), |e| (self.col[e], self.val[e]))
+                };
+                let ((c0, v0), (c1, v1)) = (entry(&r0), entry(&r1));
+                self.pair_col.push([c0, c1]);
+                self.pair_val.push([v0, v1]);
+            }
         }
+        self.pair_start.push(self.pair_col.len() as u32);
     }
 
     /// Length of a padded input vector: `n + 2·kd`.
@@ -345,19 +475,50 @@ impl BandPair {
 
     /// `y = M·x_m + C·x_c` with padded, interleaved `x[j] = [x_m[j], x_c[j]]` (docs of
     /// [`BandPair`]). Each `y[i]` adds `x_m[j]·M[i][j] + x_c[j]·C[i][j]` over the row's
-    /// entries in increasing `j`.
+    /// entries in increasing `j`: in row pairs for one lane, in compressed rows for more.
     ///
     /// # Panics
     /// If the lengths are wrong.
     pub fn mul_add<T: Lanes>(&self, x: &[[T; 2]], y: &mut [T]) {
         assert_eq!(x.len(), self.padded_len());
         assert_eq!(y.len(), self.n);
-        for (yi, r) in y.iter_mut().zip(self.row_start.windows(2)) {
+        if T::WIDTH > 1 {
+            self.mul_add_rows(x, y, 0);
+            return;
+        }
+        let rows = y.chunks_exact_mut(2).zip(self.pair_start.windows(2));
+        for (yb, r) in rows {
+            let (a, b) = (r[0] as usize, r[1] as usize);
+            let (mut s0, mut s1) = (T::default(), T::default());
+            for (j, v) in self.pair_col[a..b].iter().zip(&self.pair_val[a..b]) {
+                // SAFETY: stored columns are `j + kd` with `j < n`, or the padding slot 0,
+                // all below `n + 2·kd = padded_len()`, and `x.len() == padded_len()` (above).
+                let (x0, x1) = unsafe {
+                    (
+                        x.get_unchecked(j[0] as usize),
+                        x.get_unchecked(j[1] as usize),
+                    )
+                };
+                s0 += x0[0] * v[0][0] + x0[1] * v[0][1];
+                s1 += x1[0] * v[1][0] + x1[1] * v[1][1];
+            }
+            yb[0] = s0;
+            yb[1] = s1;
+        }
+        if self.n % 2 == 1 {
+            self.mul_add_rows(x, y, self.n - 1);
+        }
+    }
+
+    /// The compressed rows from `first` on (`x`, `y` checked by [`Self::mul_add`]).
+    fn mul_add_rows<T: Lanes>(&self, x: &[[T; 2]], y: &mut [T], first: usize) {
+        let rows = self.row_start[first..].windows(2);
+        for (yi, r) in y[first..].iter_mut().zip(rows) {
             let (a, b) = (r[0] as usize, r[1] as usize);
             let mut s = T::default();
             for (&j, v) in self.col[a..b].iter().zip(&self.val[a..b]) {
                 // SAFETY: `new` stores column indices `j + kd` with `j < n`, all below
-                // `n + 2·kd = padded_len()`, and `x.len() == padded_len()` is asserted above.
+                // `n + 2·kd = padded_len()`, and `mul_add` asserts `x.len() == padded_len()`.
                 let xj = unsafe { x.get_unchecked(j as usize) };
                 s += xj[0] * v[0] + xj[1] * v[1];
             }
@@ -463,6 +624,14 @@ pub(crate) mod tests {
             }
             let mut y = vec![0.0; n];
             pair.mul_add(&x, &mut y);
+            // The row pairs and the compressed rows agree bit for bit.
+            let mut rows = vec![0.0; n];
+            pair.mul_add_rows(&x, &mut rows, 0);
+            assert_eq!(
+                y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                rows.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "n={n}: row pairs vs compressed rows"
+            );
             let yd = &dm * DVector::from_vec(xm) + &dc * DVector::from_vec(xc);
             for i in 0..n {
                 let tol = 1e-12 * (1.0 + yd[i].abs()) * (kd as f64 + 1.0);
