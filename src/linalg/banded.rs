@@ -216,7 +216,7 @@ impl BandedSym {
     /// substitutions run four independent chains (SIMD-friendly) instead of one
     /// latency-bound chain; the forward sweep starts at the first non-zero row. For the
     /// track + bridge band (`kd = 6`) the sweeps keep their last `kd` rows in registers
-    /// ([`Self::inverse_group`]).
+    /// (`inverse_group`).
     ///
     /// # Panics
     /// If the matrix is not factored or a DOF is out of range.

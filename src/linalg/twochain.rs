@@ -34,9 +34,11 @@
 //! factors of the common rows `0..m` are packed the same way, so one row of both chains is
 //! one pass over `kd` pairs (two-wide vector operations for one pass on SSE2) instead of two
 //! interleaved scalar rows. Each lane does exactly the arithmetic of its chain in the same
-//! order: the solution is bit for bit that of the unpacked solve. Measured (perf, a 3-car
-//! pass): the two interleaved scalar chains were about a fifth of a pass, issue-bound
-//! (≈ 18 µops per row and chain) rather than latency-bound.
+//! order: the solution is bit for bit that of the unpacked solve. The sweeps over the common
+//! rows also keep the last `kd` results in registers (`forward_pairs`, `backward_pairs`),
+//! so that a row waits on the previous one for a multiply and a subtract only, not for a
+//! store and its reload. Measured (perf): the solve was about a fifth of a 3-car pass
+//! before and is 18 % after (with the rest of the step also faster; BENCHMARKS.md, issue 9).
 
 // Index loops mirror the matrix formulas in the docs.
 #![allow(clippy::needless_range_loop)]

@@ -23,9 +23,11 @@
 //! **Time stepping.** Newmark-β on the whole system ([`super::newmark`]) with the matrices at
 //! `t_{n+1}`. The effective matrix splits into the constant banded `B = K + a₀M + a₁C` of the
 //! track + bridge (factored once per pass), the constant vehicle block `V`, and the moving
-//! coupling handled by the bordered update of [`super::coupling`]. Per step: predictors, one
-//! fused `M·p_m + C·p_c` product ([`BandPair`]), the moving-contact terms on
-//! ≤ 16 rail DOFs, one two-chain banded solve ([`TwoChain`]), the bordered update.
+//! coupling handled by the bordered update of [`super::coupling`]. Per step: one fused
+//! `M·p_m + C·p_c` product ([`BandPair`]) of the predictors, the moving-contact terms on
+//! ≤ 16 rail DOFs, one two-chain banded solve ([`TwoChain`]), the bordered update, and the
+//! Newmark update, which also forms the next step's predictors in the same sweep
+//! ([`NewmarkConstants::update_and_predict`]).
 //!
 //! **Dead-load state.** The rail is level in the dead-load state: track is laid and surveyed on
 //! the structure after it carries its own weight. The system is linear, so the dynamic problem
