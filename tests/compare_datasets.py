@@ -7,8 +7,9 @@ Every Parquet file of either folder must exist in both, with the same schema, th
 of rows and, row by row, the same values: floats compared by their bit patterns (so NaN equals
 NaN, and -0.0 differs from 0.0), lists element by element. The Parquet key-value metadata must
 match too, and so must manifest.json, except for what differs between two runs of the same
-study by nature: the timings (`timings_s`) and the study's path. PNG plots are compared byte
-for byte. Exits 0 when everything matches, 1 listing the first differences otherwise.
+study by nature: the timings (`timings_s`), the study's path, and `passes_simulated` (the effort
+of the process that wrote it: a merge or a resumed run simulates fewer passes for the same
+dataset). PNG plots are compared byte for byte. Exits 0 when everything matches, 1 listing the first differences otherwise.
 
 `--rows-only` compares the Parquet rows and the plots only (not the metadata or the
 manifest, which name the thread count): for two runs of one build with other settings that
@@ -29,7 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 # Key-value metadata and manifest entries that legitimately differ between two runs.
-IGNORED_MANIFEST_KEYS = {"timings_s"}
+IGNORED_MANIFEST_KEYS = {"timings_s", "passes_simulated"}
 IGNORED_STUDY_KEYS = {"path"}
 
 
