@@ -19,10 +19,11 @@
 //! realisation's `deflection` d_r there. A study without bounds writes neither the columns nor
 //! `roc.parquet`.
 
-use super::results::{damage_label, fraction, nano, opt, scenario_keys, study_column};
+use super::results::{
+    GroupKey, fraction, group_key_columns, nano, opt, scenario_keys, study_column,
+};
 use super::table::{Column, Table};
 use crate::detect::GridCrossing;
-use crate::model::mps_to_kmh;
 use crate::study::Study;
 use crate::study::results::{RealisationRow, ScanStats, ScenarioBounds, StudyResults, SummaryRow};
 
@@ -215,49 +216,36 @@ pub fn pod_model_table(study: &Study, results: &StudyResults) -> Table {
     let i = |g: fn(&crate::study::results::PodModelRow) -> usize| {
         Column::I64(rows.iter().map(|r| g(r) as i64).collect())
     };
-    let mut t = Table::new()
-        .with("study", study_column(study, n))
-        .with(
-            "variability",
-            Column::Str(
-                rows.iter()
-                    .map(|r| results.configurations[r.configuration].clone())
-                    .collect(),
-            ),
-        )
-        .with("noise_index", i(|r| r.noise_index))
-        .with(
-            "noise_level",
-            Column::F64(rows.iter().map(|r| fraction(r.noise_level)).collect()),
-        )
-        .with("speed_index", i(|r| r.speed_index))
-        .with(
-            "speed_kmh",
-            Column::F64(rows.iter().map(|r| nano(mps_to_kmh(r.speed_mps))).collect()),
-        )
-        .with("location_index", i(|r| r.location_index))
-        .with(
-            "damage_label",
-            Column::Str(
-                rows.iter()
-                    .map(|r| damage_label(&r.damage_elements))
-                    .collect(),
-            ),
-        )
-        .with("detector", s(|r| r.detector))
-        .with("model", s(|r| r.model))
-        .with("link", s(|r| r.link))
-        .with("size_scale", s(|r| r.size_scale))
-        .with("response_scale", s(|r| r.response_scale))
-        .with(
-            "chosen",
-            Column::Bool(rows.iter().map(|r| r.chosen).collect()),
-        )
-        .with("observations", i(|r| r.observations))
-        .with("hits", i(|r| r.hits))
-        .with("intercept", f(|r| r.intercept))
-        .with("slope", f(|r| r.slope))
-        .with("sigma", f(|r| r.sigma));
+    let t = Table::new().with("study", study_column(study, n)).with(
+        "variability",
+        Column::Str(
+            rows.iter()
+                .map(|r| results.configurations[r.configuration].clone())
+                .collect(),
+        ),
+    );
+    let mut t = group_key_columns(t, rows, |r| GroupKey {
+        noise_index: r.noise_index,
+        noise_level: r.noise_level,
+        speed_index: r.speed_index,
+        speed_mps: r.speed_mps,
+        location_index: r.location_index,
+        damage_elements: &r.damage_elements,
+    })
+    .with("detector", s(|r| r.detector))
+    .with("model", s(|r| r.model))
+    .with("link", s(|r| r.link))
+    .with("size_scale", s(|r| r.size_scale))
+    .with("response_scale", s(|r| r.response_scale))
+    .with(
+        "chosen",
+        Column::Bool(rows.iter().map(|r| r.chosen).collect()),
+    )
+    .with("observations", i(|r| r.observations))
+    .with("hits", i(|r| r.hits))
+    .with("intercept", f(|r| r.intercept))
+    .with("slope", f(|r| r.slope))
+    .with("sigma", f(|r| r.sigma));
     for a in 0..3 {
         for b in a..3 {
             t = t.with(
@@ -304,59 +292,39 @@ pub fn pod_model_curves_table(study: &Study, results: &StudyResults) -> Table {
         .flat_map(|m| m.curve.iter().map(move |&p| (*m, p)))
         .collect();
     let n = rows.len();
-    let i = |g: fn(&crate::study::results::PodModelRow) -> usize| {
-        Column::I64(rows.iter().map(|(r, _)| g(r) as i64).collect())
-    };
     let s = |g: fn(&crate::study::results::PodModelRow) -> &str| {
         Column::Str(rows.iter().map(|(r, _)| g(r).to_string()).collect())
     };
-    Table::new()
-        .with("study", study_column(study, n))
-        .with(
-            "variability",
-            Column::Str(
-                rows.iter()
-                    .map(|(r, _)| results.configurations[r.configuration].clone())
-                    .collect(),
-            ),
-        )
-        .with("noise_index", i(|r| r.noise_index))
-        .with(
-            "noise_level",
-            Column::F64(rows.iter().map(|(r, _)| fraction(r.noise_level)).collect()),
-        )
-        .with("speed_index", i(|r| r.speed_index))
-        .with(
-            "speed_kmh",
-            Column::F64(
-                rows.iter()
-                    .map(|(r, _)| nano(mps_to_kmh(r.speed_mps)))
-                    .collect(),
-            ),
-        )
-        .with("location_index", i(|r| r.location_index))
-        .with(
-            "damage_label",
-            Column::Str(
-                rows.iter()
-                    .map(|(r, _)| damage_label(&r.damage_elements))
-                    .collect(),
-            ),
-        )
-        .with("detector", s(|r| r.detector))
-        .with("link", s(|r| r.link))
-        .with("size_scale", s(|r| r.size_scale))
-        .with(
-            "a90_95",
-            Column::OptF64(rows.iter().map(|(r, _)| opt(r.a90_95)).collect()),
-        )
-        .with(
-            "damage_level",
-            Column::F64(rows.iter().map(|(_, p)| p.0).collect()),
-        )
-        .with("pod", Column::F64(rows.iter().map(|(_, p)| p.1).collect()))
-        .with(
-            "pod_lower95",
-            Column::OptF64(rows.iter().map(|(_, p)| opt(p.2)).collect()),
-        )
+    let t = Table::new().with("study", study_column(study, n)).with(
+        "variability",
+        Column::Str(
+            rows.iter()
+                .map(|(r, _)| results.configurations[r.configuration].clone())
+                .collect(),
+        ),
+    );
+    group_key_columns(t, &rows, |(r, _)| GroupKey {
+        noise_index: r.noise_index,
+        noise_level: r.noise_level,
+        speed_index: r.speed_index,
+        speed_mps: r.speed_mps,
+        location_index: r.location_index,
+        damage_elements: &r.damage_elements,
+    })
+    .with("detector", s(|r| r.detector))
+    .with("link", s(|r| r.link))
+    .with("size_scale", s(|r| r.size_scale))
+    .with(
+        "a90_95",
+        Column::OptF64(rows.iter().map(|(r, _)| opt(r.a90_95)).collect()),
+    )
+    .with(
+        "damage_level",
+        Column::F64(rows.iter().map(|(_, p)| p.0).collect()),
+    )
+    .with("pod", Column::F64(rows.iter().map(|(_, p)| p.1).collect()))
+    .with(
+        "pod_lower95",
+        Column::OptF64(rows.iter().map(|(_, p)| opt(p.2)).collect()),
+    )
 }

@@ -13,11 +13,10 @@
 //! Neither is written without `[passes]`.
 
 use super::bounds::crossing_columns;
-use super::results::{damage_label, fraction, nano, scenario_keys, study_column};
+use super::results::{GroupKey, group_key_columns, nano, scenario_keys, study_column};
 use super::table::{Column, Table};
-use crate::model::mps_to_kmh;
 use crate::study::Study;
-use crate::study::results::{PassSweepRow, PassSweepSummaryRow, StudyResults};
+use crate::study::results::{PassSweepRow, StudyResults};
 
 /// The point columns shared by both tables.
 fn point_columns(
@@ -79,35 +78,20 @@ pub fn pass_sweep_table(study: &Study, results: &StudyResults) -> Table {
 pub fn pass_sweep_summary_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.pass_sweep_summary;
     let n = rows.len();
-    let i = |g: fn(&PassSweepSummaryRow) -> usize| {
-        Column::I64(rows.iter().map(|r| g(r) as i64).collect())
-    };
     let points: Vec<_> = rows.iter().map(|r| (r.sweep, r.passes, r.point)).collect();
-    let t = Table::new()
-        .with("study", study_column(study, n))
-        .with("noise_index", i(|r| r.noise_index))
-        .with(
-            "noise_level",
-            Column::F64(rows.iter().map(|r| fraction(r.noise_level)).collect()),
-        )
-        .with("speed_index", i(|r| r.speed_index))
-        .with(
-            "speed_kmh",
-            Column::F64(rows.iter().map(|r| nano(mps_to_kmh(r.speed_mps))).collect()),
-        )
-        .with("location_index", i(|r| r.location_index))
-        .with(
-            "damage_label",
-            Column::Str(
-                rows.iter()
-                    .map(|r| damage_label(&r.damage_elements))
-                    .collect(),
-            ),
-        )
-        .with(
-            "damage_x_m",
-            Column::F64(rows.iter().map(|r| nano(r.damage_x_m)).collect()),
-        );
+    let t = Table::new().with("study", study_column(study, n));
+    let t = group_key_columns(t, rows, |r| GroupKey {
+        noise_index: r.noise_index,
+        noise_level: r.noise_level,
+        speed_index: r.speed_index,
+        speed_mps: r.speed_mps,
+        location_index: r.location_index,
+        damage_elements: &r.damage_elements,
+    })
+    .with(
+        "damage_x_m",
+        Column::F64(rows.iter().map(|r| nano(r.damage_x_m)).collect()),
+    );
     let t = point_columns(t, &points).with(
         "threshold",
         Column::F64(rows.iter().map(|r| r.threshold).collect()),

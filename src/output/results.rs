@@ -402,6 +402,47 @@ pub(super) fn scenario_keys(
         )
 }
 
+/// The keys of a row grouped by (noise level, speed, damage location), as
+/// [`group_key_columns`] writes them.
+pub(super) struct GroupKey<'a> {
+    pub noise_index: usize,
+    pub noise_level: f64,
+    pub speed_index: usize,
+    pub speed_mps: f64,
+    pub location_index: usize,
+    pub damage_elements: &'a [usize],
+}
+
+/// `noise_index`, `noise_level`, `speed_index`, `speed_kmh`, `location_index` and
+/// `damage_label` of each row's [`GroupKey`], in that order, after `t`'s columns.
+pub(super) fn group_key_columns<R>(
+    t: Table,
+    rows: &[R],
+    key: impl for<'r> Fn(&'r R) -> GroupKey<'r>,
+) -> Table {
+    let keys: Vec<GroupKey<'_>> = rows.iter().map(key).collect();
+    let i = |g: fn(&GroupKey<'_>) -> usize| Column::I64(keys.iter().map(|k| g(k) as i64).collect());
+    t.with("noise_index", i(|k| k.noise_index))
+        .with(
+            "noise_level",
+            Column::F64(keys.iter().map(|k| fraction(k.noise_level)).collect()),
+        )
+        .with("speed_index", i(|k| k.speed_index))
+        .with(
+            "speed_kmh",
+            Column::F64(keys.iter().map(|k| nano(mps_to_kmh(k.speed_mps))).collect()),
+        )
+        .with("location_index", i(|k| k.location_index))
+        .with(
+            "damage_label",
+            Column::Str(
+                keys.iter()
+                    .map(|k| damage_label(k.damage_elements))
+                    .collect(),
+            ),
+        )
+}
+
 /// `realisations.parquet`: one row per (scenario, realisation).
 pub fn realisations_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.realisations;
