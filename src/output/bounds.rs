@@ -203,6 +203,18 @@ pub fn roc_table(study: &Study, results: &StudyResults) -> Table {
         )
 }
 
+/// The group keys of a POD model's row.
+fn model_key(r: &crate::study::results::PodModelRow) -> GroupKey<'_> {
+    GroupKey {
+        noise_index: r.noise_index,
+        noise_level: r.noise_level,
+        speed_index: r.speed_index,
+        speed_mps: r.speed_mps,
+        location_index: r.location_index,
+        damage_elements: &r.damage_elements,
+    }
+}
+
 /// `pod_model.parquet`: one row per fitted model (`study::run::handbook`).
 pub fn pod_model_table(study: &Study, results: &StudyResults) -> Table {
     let rows = &results.pod_models;
@@ -224,28 +236,21 @@ pub fn pod_model_table(study: &Study, results: &StudyResults) -> Table {
                 .collect(),
         ),
     );
-    let mut t = group_key_columns(t, rows, |r| GroupKey {
-        noise_index: r.noise_index,
-        noise_level: r.noise_level,
-        speed_index: r.speed_index,
-        speed_mps: r.speed_mps,
-        location_index: r.location_index,
-        damage_elements: &r.damage_elements,
-    })
-    .with("detector", s(|r| r.detector))
-    .with("model", s(|r| r.model))
-    .with("link", s(|r| r.link))
-    .with("size_scale", s(|r| r.size_scale))
-    .with("response_scale", s(|r| r.response_scale))
-    .with(
-        "chosen",
-        Column::Bool(rows.iter().map(|r| r.chosen).collect()),
-    )
-    .with("observations", i(|r| r.observations))
-    .with("hits", i(|r| r.hits))
-    .with("intercept", f(|r| r.intercept))
-    .with("slope", f(|r| r.slope))
-    .with("sigma", f(|r| r.sigma));
+    let mut t = group_key_columns(t, rows, model_key)
+        .with("detector", s(|r| r.detector))
+        .with("model", s(|r| r.model))
+        .with("link", s(|r| r.link))
+        .with("size_scale", s(|r| r.size_scale))
+        .with("response_scale", s(|r| r.response_scale))
+        .with(
+            "chosen",
+            Column::Bool(rows.iter().map(|r| r.chosen).collect()),
+        )
+        .with("observations", i(|r| r.observations))
+        .with("hits", i(|r| r.hits))
+        .with("intercept", f(|r| r.intercept))
+        .with("slope", f(|r| r.slope))
+        .with("sigma", f(|r| r.sigma));
     for a in 0..3 {
         for b in a..3 {
             t = t.with(
@@ -303,28 +308,21 @@ pub fn pod_model_curves_table(study: &Study, results: &StudyResults) -> Table {
                 .collect(),
         ),
     );
-    group_key_columns(t, &rows, |(r, _)| GroupKey {
-        noise_index: r.noise_index,
-        noise_level: r.noise_level,
-        speed_index: r.speed_index,
-        speed_mps: r.speed_mps,
-        location_index: r.location_index,
-        damage_elements: &r.damage_elements,
-    })
-    .with("detector", s(|r| r.detector))
-    .with("link", s(|r| r.link))
-    .with("size_scale", s(|r| r.size_scale))
-    .with(
-        "a90_95",
-        Column::OptF64(rows.iter().map(|(r, _)| opt(r.a90_95)).collect()),
-    )
-    .with(
-        "damage_level",
-        Column::F64(rows.iter().map(|(_, p)| p.0).collect()),
-    )
-    .with("pod", Column::F64(rows.iter().map(|(_, p)| p.1).collect()))
-    .with(
-        "pod_lower95",
-        Column::OptF64(rows.iter().map(|(_, p)| opt(p.2)).collect()),
-    )
+    group_key_columns(t, &rows, |(r, _)| model_key(r))
+        .with("detector", s(|r| r.detector))
+        .with("link", s(|r| r.link))
+        .with("size_scale", s(|r| r.size_scale))
+        .with(
+            "a90_95",
+            Column::OptF64(rows.iter().map(|(r, _)| opt(r.a90_95)).collect()),
+        )
+        .with(
+            "damage_level",
+            Column::F64(rows.iter().map(|(_, p)| p.0).collect()),
+        )
+        .with("pod", Column::F64(rows.iter().map(|(_, p)| p.1).collect()))
+        .with(
+            "pod_lower95",
+            Column::OptF64(rows.iter().map(|(_, p)| opt(p.2)).collect()),
+        )
 }
