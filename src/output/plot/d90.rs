@@ -74,6 +74,19 @@ fn draw(
     );
     let (body, note) = root.split_vertically(root.dim_in_pixel().1 - 34);
     let (title, px) = super::maps::fitted_title(&body, &title, body.dim_in_pixel().0);
+    // Each configuration's name within its slot of the x axis (long names in a factorial
+    // study, e.g. `track_profile` beside `track_evolution`, would run into each other).
+    let slot = body.dim_in_pixel().0.saturating_sub(65 + 2 * 15) / n.max(1) as u32;
+    let tick_px = (10..=TICK - 2)
+        .rev()
+        .find(|&px| {
+            let font = TextStyle::from((style::FAMILY, px).into_font());
+            configurations.iter().all(|c| {
+                body.estimate_text_size(c, &font)
+                    .is_ok_and(|(w, _)| w + 10 <= slot)
+            })
+        })
+        .unwrap_or(10);
     let mut chart = ChartBuilder::on(&body)
         .caption(title, (style::FAMILY, px))
         .margin(15)
@@ -100,7 +113,8 @@ fn draw(
         .x_desc("variability configuration")
         .y_desc(yt.title("d90 (loss of section depth), %"))
         .axis_desc_style((style::FAMILY, AXIS))
-        .label_style((style::FAMILY, TICK - 2))
+        .x_label_style((style::FAMILY, tick_px))
+        .y_label_style((style::FAMILY, TICK - 2))
         .draw()
         .map_err(s)?;
     chart
