@@ -137,11 +137,11 @@ impl BankSummary {
     }
 
     /// The summary [`Self::peaks`] stored for `templates` and `cases` damage cases.
-    pub fn from_peaks(templates: Vec<Template>, cases: usize, peaks: &[Peak]) -> Self {
+    pub fn from_peaks(templates: &[Template], cases: usize, peaks: &[Peak]) -> Self {
         let t = templates.len();
         debug_assert_eq!(peaks.len(), t + cases);
         Self {
-            templates,
+            templates: templates.to_vec(),
             norms: peaks[..t].iter().map(|p| p.value).collect(),
             noise_free: peaks[t..].iter().map(|p| p.value).collect(),
         }
@@ -205,13 +205,13 @@ impl LazyBank {
     }
 }
 
-/// The scan of one speed in the plain engine: the bank's specification, its template count
-/// and the bank, built when a chunk first needs it ([`LazyBank`]).
+/// The scan of one speed in the plain engine: the bank's specification, its templates
+/// ([`templates`], formed once per run) and the bank, built when a chunk first needs it
+/// ([`LazyBank`]).
 #[derive(Clone, Copy)]
 pub(super) struct Scan<'a> {
     pub spec: &'a ScanBank,
-    /// T, the number of templates.
-    pub templates: usize,
+    pub templates: &'a [Template],
     pub bank: &'a LazyBank,
 }
 

@@ -289,7 +289,7 @@ impl Engine<'_> {
         let templates = study
             .scan
             .as_ref()
-            .map_or(0, |b| super::bank::templates(study, b).len());
+            .map_or(Vec::new(), |b| super::bank::templates(study, b));
         let n_eps = study.noise_levels.len();
         let d_count = setup.cases.len();
         // Null pairs and τ(ε), the CWT rule's and the scan's.
@@ -339,7 +339,7 @@ impl Engine<'_> {
             let (cwt, defl) = (rs.len() * per_r, rs.len() * d_count);
             // The first chunk carries the bank's summary (`bank.rs`, "The summary").
             let summary = if rs.start == 0 {
-                templates * scanning
+                templates.len() * scanning
             } else {
                 0
             };
@@ -351,9 +351,8 @@ impl Engine<'_> {
                 Ok(p)
             })?;
             let (peaks, stored) = peaks.split_at(peaks.len() - summary);
-            if let Some(spec) = study.scan.as_ref().filter(|_| summary > 0) {
-                let t = super::bank::templates(study, spec);
-                bank_summary = Some(BankSummary::from_peaks(t, 0, stored));
+            if summary > 0 {
+                bank_summary = Some(BankSummary::from_peaks(&templates, 0, stored));
             }
             self.clock.time(Phase::Statistics, || {
                 let (peaks, rest) = peaks.split_at(cwt);

@@ -368,11 +368,11 @@ pub(super) fn run_plain(
     let templates = study
         .scan
         .as_ref()
-        .map_or(0, |b| bank::templates(study, b).len());
+        .map_or(Vec::new(), |b| bank::templates(study, b));
     let scan_of = |si: usize| {
         study.scan.as_ref().map(|spec| bank::Scan {
             spec,
-            templates,
+            templates: &templates,
             bank: &banks[si],
         })
     };
@@ -535,7 +535,7 @@ impl Engine<'_> {
         let per_bank = study
             .scan
             .as_ref()
-            .map_or(0, |b| bank::templates(study, b).len());
+            .map_or(Vec::new(), |b| bank::templates(study, b));
         for si in (0..speeds).filter(|&s| nulls[s] || cells[s]) {
             let setup = self
                 .clock
@@ -545,7 +545,7 @@ impl Engine<'_> {
             let lazy = bank::LazyBank::default();
             let scan = study.scan.as_ref().map(|spec| bank::Scan {
                 spec,
-                templates: per_bank,
+                templates: &per_bank,
                 bank: &lazy,
             });
             if let Some(scan) = scan

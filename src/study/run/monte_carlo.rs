@@ -245,7 +245,7 @@ impl Engine<'_> {
             let summary = scan
                 .filter(|_| rs.start == 0 && point.is_none())
                 .map_or(0, |s| {
-                    BankSummary::stored_len(s.templates, setup.cases.len())
+                    BankSummary::stored_len(s.templates.len(), setup.cases.len())
                 });
             let expected = cwt + if scan.is_some() { cwt } else { 0 } + summary;
             let peaks = self.stored_or(&key, expected, |e| {
@@ -263,9 +263,8 @@ impl Engine<'_> {
             if summary > 0
                 && let Some(s) = scan
             {
-                let templates = super::bank::templates(study, s.spec);
                 bank_summary = Some(BankSummary::from_peaks(
-                    templates,
+                    s.templates,
                     setup.cases.len(),
                     stored,
                 ));
