@@ -221,6 +221,25 @@ impl BandedSym {
     /// # Panics
     /// If the matrix is not factored or a DOF is out of range.
     pub fn inverse_columns(&self, dofs: &[usize]) -> Vec<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked above).
+            return unsafe { self.inverse_columns_avx2(dofs) };
+        }
+        self.inverse_columns_impl(dofs)
+    }
+
+    /// [`Self::inverse_columns`] compiled for AVX2 (the same arithmetic: [`crate::linalg`],
+    /// "Instruction sets"). Only called where the CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn inverse_columns_avx2(&self, dofs: &[usize]) -> Vec<f64> {
+        self.inverse_columns_impl(dofs)
+    }
+
+    /// [`Self::inverse_columns`] for the instruction set of its caller.
+    #[inline(always)]
+    pub(crate) fn inverse_columns_impl(&self, dofs: &[usize]) -> Vec<f64> {
         assert!(self.factored, "inverse_columns before factor_in_place");
         const W: usize = 4;
         let n = self.n;
@@ -296,6 +315,7 @@ impl BandedSym {
     /// - the backward sweep `y_j −= L[i][j]·x_i` (rows `i` from the last down) keeps the `K`
     ///   rows still being updated in registers and writes each `x_i` straight into its
     ///   column, which saves the copy out.
+    #[inline(always)]
     fn inverse_group<const K: usize>(&self, group: &[usize], y: &mut [[f64; 4]], out: &mut [f64]) {
         let (n, w) = (self.n, K + 1);
         debug_assert!(self.kd == K && n > K && y.len() == n + K);
@@ -479,6 +499,7 @@ impl BandPair {
     ///
     /// # Panics
     /// If the lengths are wrong.
+    #[inline(always)]
     pub fn mul_add<T: Lanes>(&self, x: &[[T; 2]], y: &mut [T]) {
         assert_eq!(x.len(), self.padded_len());
         assert_eq!(y.len(), self.n);
@@ -511,6 +532,7 @@ impl BandPair {
     }
 
     /// The compressed rows from `first` on (`x`, `y` checked by [`Self::mul_add`]).
+    #[inline(always)]
     fn mul_add_rows<T: Lanes>(&self, x: &[[T; 2]], y: &mut [T], first: usize) {
         let rows = self.row_start[first..].windows(2);
         for (yi, r) in y[first..].iter_mut().zip(rows) {

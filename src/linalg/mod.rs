@@ -8,6 +8,18 @@
 //!   ([`TwoChain`], the Newmark hot path).
 //! - [`lanes`]: `f64` or four independent lanes ([`F64x4`]) for the solves and products, so
 //!   that passes sharing every matrix step together.
+//!
+//! # Instruction sets
+//!
+//! The pass loop (`solver::pass`, with the solve, the product, the wheel system and the
+//! Newmark update inlined into it) and [`BandedSym::inverse_columns`] are compiled twice: for
+//! the baseline x86-64 (SSE2) and, behind a run-time check of the CPU
+//! (`is_x86_feature_detected!("avx2")`), for AVX2. The two builds do the same IEEE-754
+//! operations in the same order — Rust never contracts `a·b + c` into a fused multiply–add
+//! and never reassociates floating-point sums — so every result is the same bit for bit on
+//! any x86-64 CPU (tested: `solver::pass`, `avx2_and_baseline_builds_agree_bit_for_bit`);
+//! AVX2 only holds four lanes in one register instead of two. Measured (BENCHMARKS.md):
+//! four passes stepped together 0.60×, one pass 0.93×.
 pub mod banded;
 pub mod lanes;
 pub mod twochain;

@@ -208,6 +208,7 @@ impl TwoChain {
     ///
     /// # Panics
     /// If `b.len() != n`.
+    #[inline(always)]
     pub fn solve_in_place_with<T: Lanes>(&self, b: &mut [T], scratch: &mut Vec<[T; 2]>) {
         match self.kd {
             6 => self.solve_impl::<6, T>(b, scratch),

@@ -256,6 +256,7 @@ impl<T: Lanes> Bordered<T> {
     /// # Panics
     /// If a wheel's DOF has no precomputed inverse column, the slices disagree in length, or
     /// the wheel system is singular (not for a validated model).
+    #[inline(always)]
     pub fn solve(
         &mut self,
         contacts: &[LinePoint],

@@ -127,7 +127,7 @@ impl NewmarkConstants {
     ///
     /// # Panics
     /// If the lengths differ.
-    #[inline]
+    #[inline(always)]
     pub fn update_and_predict<T: Lanes>(
         &self,
         u_new: &[T],

@@ -422,6 +422,7 @@ impl<T: Lanes> Coupled<T> {
     }
 
     /// Advances one step (to `t + dt`).
+    #[inline(always)]
     pub(crate) fn step(&mut self) -> Result<(), SolverError> {
         let nk = self.nk;
         let t_next = self.t + nk.dt;
@@ -620,23 +621,60 @@ pub fn simulate_passes_over(
 ) -> Result<Vec<PassRecord>, SolverError> {
     let mut out = Vec::with_capacity(profiles.len());
     for group in profiles.chunks(4) {
-        if group.len() == 1 {
-            out.extend(run_passes::<f64>(model, damage, group)?);
-            continue;
+        match group.len() {
+            1 => out.extend(run_passes::<f64>(model, damage, group)?),
+            _ => out.extend(run_lanes::<F64x4>(model, damage, group)?),
         }
-        // Fill the unused lanes with the group's first profile; their records are dropped.
-        let lanes: Vec<RailProfile> = (0..4)
-            .map(|l| group.get(l).unwrap_or(&group[0]).clone())
-            .collect();
-        let mut recs = run_passes::<F64x4>(model, damage, &lanes)?;
-        recs.truncate(group.len());
-        out.extend(recs);
     }
     Ok(out)
 }
 
-/// The pass loop for `T::WIDTH` lanes, one record per lane.
+/// `group` (at most `T::WIDTH` profiles) stepped together, the unused lanes filled with the
+/// group's first profile and their records dropped.
+fn run_lanes<T: Lanes>(
+    model: &ModelParams,
+    damage: &Damage,
+    group: &[RailProfile],
+) -> Result<Vec<PassRecord>, SolverError> {
+    let lanes: Vec<RailProfile> = (0..T::WIDTH)
+        .map(|l| group.get(l).unwrap_or(&group[0]).clone())
+        .collect();
+    let mut recs = run_passes::<T>(model, damage, &lanes)?;
+    recs.truncate(group.len());
+    Ok(recs)
+}
+
+/// The pass loop for `T::WIDTH` lanes, one record per lane: [`run_passes_impl`] compiled
+/// for AVX2 where the CPU has it, else for the baseline x86-64 (SSE2); the same bits either
+/// way ([`crate::linalg`], "Instruction sets").
 fn run_passes<T: Lanes>(
+    model: &ModelParams,
+    damage: &Damage,
+    profiles: &[RailProfile],
+) -> Result<Vec<PassRecord>, SolverError> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked above).
+        return unsafe { run_passes_avx2::<T>(model, damage, profiles) };
+    }
+    run_passes_impl::<T>(model, damage, profiles)
+}
+
+/// [`run_passes_impl`] compiled for AVX2. Only called where the CPU has it.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_passes_avx2<T: Lanes>(
+    model: &ModelParams,
+    damage: &Damage,
+    profiles: &[RailProfile],
+) -> Result<Vec<PassRecord>, SolverError> {
+    run_passes_impl::<T>(model, damage, profiles)
+}
+
+/// The pass loop itself, inlined into each instruction set's build together with the time
+/// step's kernels (`#[inline(always)]` on [`Coupled::step`] and the functions it calls).
+#[inline(always)]
+fn run_passes_impl<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
     profiles: &[RailProfile],
@@ -1154,6 +1192,80 @@ mod tests {
             "peak front bogie |acc| {peak} m/s², before the bridge {early} m/s²"
         );
         assert!(rec.warnings.is_empty());
+    }
+}
+
+#[cfg(test)]
+mod instruction_set_tests {
+    use super::*;
+    use crate::noise::irregularity::{TrackSpectrum, WavelengthBand, realise};
+    use crate::noise::stream::{Purpose, stream};
+
+    fn bits(r: &PassRecord) -> Vec<u64> {
+        let mut out: Vec<u64> = Vec::new();
+        for series in [
+            &r.front_bogie_acc_mps2,
+            &r.rear_bogie_acc_mps2,
+            &r.body_acc_mps2,
+            &r.midspan_disp_m,
+            &r.midspan_acc_mps2,
+            &r.contact_force_n[3],
+            &r.wheel_acc_mps2[0],
+        ] {
+            out.extend(series.iter().map(|v| v.to_bits()));
+        }
+        for series in &r.trailing_bogie_acc_mps2 {
+            out.extend(series.iter().map(|v| v.to_bits()));
+        }
+        out
+    }
+
+    /// The AVX2 build of the pass loop and of the inverse columns (what `run_passes` and
+    /// `inverse_columns` dispatch to on a CPU with AVX2, as on every CI machine so far) gives
+    /// the baseline (SSE2) build's records bit for bit: one pass and four lanes, a damaged 2-car train over rail
+    /// profiles (every kernel of the step: the wheel system of 8 wheels, the profile terms).
+    #[test]
+    fn avx2_and_baseline_builds_agree_bit_for_bit() {
+        let mut model = ModelParams::default();
+        model.train.cars = 2;
+        let (before, after) = model.required_margins_m(model.simulation.speed_mps);
+        model.track.margin_before_m = model.track.margin_before_m.max(before.ceil());
+        model.track.margin_after_m = model.track.margin_after_m.max(after.ceil());
+        model.simulation.free_vibration_s = 0.2;
+        let damage = Damage::single(0.15, &[30, 31]);
+        let profiles: Vec<RailProfile> = (0..4)
+            .map(|r| {
+                realise(
+                    &TrackSpectrum::Fra(4),
+                    &WavelengthBand::default(),
+                    -model.track.margin_before_m - 1.0,
+                    model.span_m() + model.track.margin_after_m + 1.0,
+                    1.0,
+                    &mut stream(5, Purpose::TrackProfile, r),
+                )
+            })
+            .collect();
+        let dispatched = run_passes::<f64>(&model, &damage, &profiles[..1]).unwrap();
+        let baseline = run_passes_impl::<f64>(&model, &damage, &profiles[..1]).unwrap();
+        assert_eq!(bits(&dispatched[0]), bits(&baseline[0]), "one pass");
+        let dispatched = run_passes::<F64x4>(&model, &damage, &profiles).unwrap();
+        let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles).unwrap();
+        for (l, (a, b)) in dispatched.iter().zip(&baseline).enumerate() {
+            assert_eq!(bits(a), bits(b), "lane {l}");
+        }
+        let mut kfac = crate::model::track::TrackBridge::assemble(
+            &model,
+            &damage,
+            model.track.margin_before_m,
+            model.track.margin_after_m,
+            (0.5, 1e-4),
+        )
+        .k;
+        kfac.factor_in_place().unwrap();
+        let dofs: Vec<usize> = (0..kfac.n()).step_by(37).collect();
+        let a = kfac.inverse_columns(&dofs);
+        let b = kfac.inverse_columns_impl(&dofs);
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 }
 
