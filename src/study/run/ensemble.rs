@@ -90,14 +90,11 @@ use super::chunks::{ChunkKey, chunk_ranges};
 use super::handbook;
 use super::monte_carlo::ScanNull;
 use super::stopwatch::Phase;
-use super::tabulate::{
-    Cell, NoiseFree, matched_filter_roc, quantile_of, roc_rows, scan_stats, scenario_row,
-};
+use super::tabulate::{Cell, NoiseFree, quantile_of, scan_stats, scenario_rocs, scenario_row};
 use super::{Engine, RunError};
 use crate::detect::bound::pod_known_draws;
 use crate::detect::indicator::damage_centre_m;
 use crate::detect::indicator::{is_hit, locate};
-use crate::detect::roc::roc;
 use crate::detect::scan::TemplateBank;
 use crate::detect::stats::{is_detected, threshold};
 use crate::model::profile::RailProfile;
@@ -1334,22 +1331,22 @@ fn ensemble_rows(
                 tol,
             )
         });
-        let cwt_roc = roc(&null.di[e], &cell.di);
+        let auc = scenario_rocs(
+            &mut out.roc,
+            sc.index,
+            cell,
+            &null.di[e],
+            null.scan.map(|sn| sn.null[e].as_slice()),
+            d_r.as_deref().unwrap_or_default(),
+            alpha,
+        );
         row.bounds = Some(ScenarioBounds {
             deflection,
             pod_matched_filter: pod_mf,
             pod_neyman_pearson: pod_np,
-            auc: cwt_roc.auc,
+            auc,
             scan: scan.clone(),
         });
-        roc_rows(&mut out.roc, sc.index, "cwt", &cwt_roc, alpha);
-        if let Some(sn) = null.scan {
-            let r = roc(&sn.null[e], &cell.scan);
-            roc_rows(&mut out.roc, sc.index, "scan", &r, alpha);
-        }
-        if let Some(d) = &d_r {
-            matched_filter_roc(&mut out.roc, sc.index, d, alpha);
-        }
         samples.push(handbook::Sample {
             row: out.rows.len(),
             di: &cell.di,

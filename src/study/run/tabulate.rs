@@ -239,37 +239,22 @@ pub(super) fn scenario_rows(
                 tol,
             )
         });
-        let cwt_roc = roc(null, &cell.di);
+        let auc = scenario_rocs(
+            &mut curves.roc,
+            sc.index,
+            cell,
+            null,
+            scan_null.map(|sn| sn.null[sc.noise_index].as_slice()),
+            &[deflection],
+            study.false_alarm_rate,
+        );
         row.bounds = Some(ScenarioBounds {
             deflection,
             pod_matched_filter: pod_mf,
             pod_neyman_pearson: pod_np,
-            auc: cwt_roc.auc,
+            auc,
             scan: scan.clone(),
         });
-        roc_rows(
-            &mut curves.roc,
-            sc.index,
-            "cwt",
-            &cwt_roc,
-            study.false_alarm_rate,
-        );
-        if let Some(sn) = scan_null {
-            let r = roc(&sn.null[sc.noise_index], &cell.scan);
-            roc_rows(
-                &mut curves.roc,
-                sc.index,
-                "scan",
-                &r,
-                study.false_alarm_rate,
-            );
-        }
-        matched_filter_roc(
-            &mut curves.roc,
-            sc.index,
-            &[deflection],
-            study.false_alarm_rate,
-        );
         samples.push(handbook::Sample {
             row: rows.len(),
             di: &cell.di,
@@ -331,6 +316,30 @@ fn roc_grid(alpha: f64) -> Vec<f64> {
         g.sort_by(f64::total_cmp);
     }
     g
+}
+
+/// The ROC curves of one scenario into `out`: the CWT rule's (its null `null_di` against the
+/// cell's DI), the scan's where there is a bank (`scan_null` against the cell's scan
+/// statistics) and the matched filter's from the deflection(s) `d` ([`matched_filter_roc`]).
+/// Returns the CWT rule's area under the curve.
+pub(super) fn scenario_rocs(
+    out: &mut Vec<RocRow>,
+    scenario: usize,
+    cell: &Cell,
+    null_di: &[f64],
+    scan_null: Option<&[f64]>,
+    d: &[f64],
+    alpha: f64,
+) -> f64 {
+    let cwt = roc(null_di, &cell.di);
+    roc_rows(out, scenario, "cwt", &cwt, alpha);
+    if let Some(sn) = scan_null {
+        roc_rows(out, scenario, "scan", &roc(sn, &cell.scan), alpha);
+    }
+    if !d.is_empty() {
+        matched_filter_roc(out, scenario, d, alpha);
+    }
+    cwt.auc
 }
 
 /// The rows of an empirical ROC at [`roc_grid`]: at each rate f the best threshold rule
