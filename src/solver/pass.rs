@@ -1222,8 +1222,10 @@ mod instruction_set_tests {
 
     /// The AVX2 build of the pass loop and of the inverse columns (what `run_passes` and
     /// `inverse_columns` dispatch to on a CPU with AVX2, as on every CI machine so far) gives
-    /// the baseline (SSE2) build's records bit for bit: one pass and four lanes, a damaged 2-car train over rail
-    /// profiles (every kernel of the step: the wheel system of 8 wheels, the profile terms).
+    /// the baseline (SSE2) build's results bit for bit: one pass and four lanes of a damaged
+    /// 2-car train over rail profiles (every kernel of the step: the wheel system of 8
+    /// wheels, the profile terms), and the inverse columns on their own (both pass loops
+    /// call the dispatched ones).
     #[test]
     fn avx2_and_baseline_builds_agree_bit_for_bit() {
         let mut model = ModelParams::default();
