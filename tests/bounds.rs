@@ -13,9 +13,9 @@
 //!
 //! Each comparison allows the binomial interval at 99.9 % (Clopper–Pearson), so a true
 //! violation is reported and chance is not. The oracles are computed here from the clean
-//! signals the run returns (d from s = y_h − y_d and σ directly, the coefficient variance
-//! from the wavelet filters), not from the engine's bound columns, which are checked
-//! against them.
+//! signals the run returns (d from s = y_h − y_d over the samples the window's coefficients
+//! read, `common::reach_of`, and σ directly; the coefficient variance from the wavelet
+//! filters), not from the engine's bound columns, which are checked against them.
 
 use std::path::Path;
 
@@ -134,11 +134,17 @@ fn check_study(study: &Study, reference: NoiseReference, failures: &mut Vec<Stri
             .find(|r| r.damage_level == 0.0 && r.noise_level == eps)
             .unwrap()
     };
+    // The bounds are over the samples the window's coefficients read.
+    let reach = crate::common::reach_of(&plan, results.signals[0].window.clone());
     let mut checked = 0;
     for r in results.scenarios.iter().filter(|r| r.damage_level > 0.0) {
         let eps = r.noise_level;
         let y_d = signals(&results, r.damage_level);
-        let s: Vec<f64> = y_h.iter().zip(y_d).map(|(a, b)| a - b).collect();
+        let s: Vec<f64> = y_h[reach.clone()]
+            .iter()
+            .zip(&y_d[reach.clone()])
+            .map(|(a, b)| a - b)
+            .collect();
         let amp = |y: &[f64]| match NoiseAmplitude::of(reference, y, 0..n) {
             NoiseAmplitude::PerSignal(a) => a,
             NoiseAmplitude::Pointwise(_) => unreachable!("per-signal references only"),

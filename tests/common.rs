@@ -109,3 +109,32 @@ pub fn flip_a_stored_peak(path: &std::path::Path) {
     bytes[at + 3] ^= 0x10;
     std::fs::write(path, &bytes).unwrap();
 }
+
+/// The samples that the CWT coefficients of `window` read (`plan`'s filters in correlation
+/// form, W[n] = Σ_j taps[j]·x[n + j − centre], x = 0 outside the signal), found by marking
+/// every sample any tap of any coefficient in the window touches: the reach over which the
+/// engine takes its bounds and scan, written out plainly.
+pub fn reach_of(
+    plan: &driveby::wavelet::CwtPlan,
+    window: std::ops::Range<usize>,
+) -> std::ops::Range<usize> {
+    let n = plan.len();
+    let mut read = vec![false; n];
+    for f in plan.filters() {
+        for t in window.clone() {
+            for j in 0..f.taps.len() {
+                let i = t as i64 + j as i64 - f.centre as i64;
+                if (0..n as i64).contains(&i) {
+                    read[i as usize] = true;
+                }
+            }
+        }
+    }
+    let lo = read
+        .iter()
+        .position(|&r| r)
+        .expect("the window reads a sample");
+    let hi = read.iter().rposition(|&r| r).unwrap() + 1;
+    assert!(read[lo..hi].iter().all(|&r| r), "the reach is one interval");
+    lo..hi
+}

@@ -14,7 +14,8 @@
 //!   (independent is the worst case: nested points share slots and correlate positively)
 //!   σ_rel = √2·√(α(1 − α)/N)·(τ₀.₀₄ − τ₀.₀₆)/(0.02·τ), and the test allows 6 σ_rel;
 //! - POD(K_b, K_t) never exceeds the matched filter Q(Q⁻¹(α_r) − d) with
-//!   d² = Σ s²/(ε²(1/K_b + 1/K_t)), s = y_h − y_d computed here from the clean signals, at
+//!   d² = Σ s²/(ε²(1/K_b + 1/K_t)), s = y_h − y_d computed here from the clean signals over
+//!   the samples the window's CWT coefficients read (`common::reach_of`), at
 //!   the realised false-alarm rate α_r of the point (its healthy control's POD, at the
 //!   Clopper–Pearson upper limit), the POD at its lower limit (99.9 %); the engine's
 //!   `deflection` column is checked against this d;
@@ -29,6 +30,7 @@ use driveby::detect::stats::clopper_pearson;
 use driveby::study::results::{PassSweepRow, StudyResults};
 use driveby::study::run::{RunOptions, run_study};
 use driveby::study::{Study, Sweep, from_toml_str};
+use driveby::wavelet::{CwtPlan, Precision};
 
 const CONFIDENCE: f64 = 0.999;
 
@@ -173,13 +175,18 @@ fn the_sweep_follows_the_algebra_of_averaged_passes() {
         }
     }
 
-    // POD ≤ the matched filter at the realised false-alarm rate.
-    let healthy = &r
-        .signals
-        .iter()
-        .find(|c| c.damage_level == 0.0)
-        .unwrap()
-        .acc_mps2;
+    // POD ≤ the matched filter at the realised false-alarm rate, d over the samples the
+    // window's coefficients read.
+    let healthy_signal = r.signals.iter().find(|c| c.damage_level == 0.0).unwrap();
+    let plan = CwtPlan::try_new(
+        &s.scales,
+        healthy_signal.acc_mps2.len(),
+        s.discretisation,
+        Precision::F64,
+    )
+    .unwrap();
+    let reach = crate::common::reach_of(&plan, healthy_signal.window.clone());
+    let healthy = &healthy_signal.acc_mps2[reach.clone()];
     let mut checked = 0;
     for p in &r.pass_sweep {
         let sc = &r.scenarios[p.scenario];
@@ -192,7 +199,7 @@ fn the_sweep_follows_the_algebra_of_averaged_passes() {
             .iter()
             .find(|c| c.damage_level == sc.damage_level)
             .unwrap()
-            .acc_mps2;
+            .acc_mps2[reach.clone()];
         let (kb, kt) = (p.point.baseline as f64, p.point.tested as f64);
         let s2: f64 = healthy.iter().zip(y_d).map(|(a, b)| (a - b).powi(2)).sum();
         let d = (s2 / (eps * eps * (1.0 / kb + 1.0 / kt))).sqrt();

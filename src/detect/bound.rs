@@ -90,7 +90,10 @@
 //!
 //! **Which samples.** Pass every sample the rule can see: a CWT coefficient over the
 //! analysis window depends on the signal up to the wavelet's support beyond the window, so
-//! the window alone does not give a valid bound for the CWT rule; the whole record does.
+//! the window alone does not give a valid bound for the CWT rule; the window widened by the
+//! largest wavelet's support (the *reach* the engine uses, `study::run::passes::reach`)
+//! does, and is the tightest bound on the rule's own data (the whole record bounds a
+//! detector that reads more).
 //!
 //! # A detector that knows every pass's draws (variability studies)
 //!

@@ -15,7 +15,10 @@ pub mod pass;
 pub mod record;
 
 pub use dead_load::dead_load_sag;
-pub use pass::{simulate_moving_force, simulate_pass, simulate_pass_over, simulate_passes_over};
+pub use pass::{
+    simulate_moving_force, simulate_pass, simulate_pass_head, simulate_pass_over,
+    simulate_passes_over,
+};
 pub use record::{PassRecord, SolverWarning};
 
 /// A failure of a solve.

@@ -603,7 +603,25 @@ pub fn simulate_pass_over(
     damage: &Damage,
     profile: &RailProfile,
 ) -> Result<PassRecord, SolverError> {
-    let mut out = run_passes::<f64>(model, damage, std::slice::from_ref(profile))?;
+    let mut out = run_passes::<f64>(model, damage, std::slice::from_ref(profile), None)?;
+    Ok(out.pop().expect("one lane"))
+}
+
+/// The first `samples` samples of [`simulate_pass`]'s record (all of it if the pass is
+/// shorter): the same pass stopped early, each sample bit for bit the whole pass's (the
+/// time stepping is causal, and the setup's inverse columns are computed column by column,
+/// so visiting fewer rail DOFs changes none of them). For records read only up to a point,
+/// as the scan reads its templates (`study::run::bank`).
+///
+/// # Errors
+/// As [`simulate_pass`].
+pub fn simulate_pass_head(
+    model: &ModelParams,
+    damage: &Damage,
+    samples: usize,
+) -> Result<PassRecord, SolverError> {
+    let level = [RailProfile::level()];
+    let mut out = run_passes::<f64>(model, damage, &level, Some(samples))?;
     Ok(out.pop().expect("one lane"))
 }
 
@@ -622,7 +640,7 @@ pub fn simulate_passes_over(
     let mut out = Vec::with_capacity(profiles.len());
     for group in profiles.chunks(4) {
         match group.len() {
-            1 => out.extend(run_passes::<f64>(model, damage, group)?),
+            1 => out.extend(run_passes::<f64>(model, damage, group, None)?),
             _ => out.extend(run_lanes::<F64x4>(model, damage, group)?),
         }
     }
@@ -639,7 +657,7 @@ fn run_lanes<T: Lanes>(
     let lanes: Vec<RailProfile> = (0..T::WIDTH)
         .map(|l| group.get(l).unwrap_or(&group[0]).clone())
         .collect();
-    let mut recs = run_passes::<T>(model, damage, &lanes)?;
+    let mut recs = run_passes::<T>(model, damage, &lanes, None)?;
     recs.truncate(group.len());
     Ok(recs)
 }
@@ -651,13 +669,14 @@ fn run_passes<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
     profiles: &[RailProfile],
+    head: Option<usize>,
 ) -> Result<Vec<PassRecord>, SolverError> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked above).
-        return unsafe { run_passes_avx2::<T>(model, damage, profiles) };
+        return unsafe { run_passes_avx2::<T>(model, damage, profiles, head) };
     }
-    run_passes_impl::<T>(model, damage, profiles)
+    run_passes_impl::<T>(model, damage, profiles, head)
 }
 
 /// [`run_passes_impl`] compiled for AVX2. Only called where the CPU has it.
@@ -667,17 +686,20 @@ fn run_passes_avx2<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
     profiles: &[RailProfile],
+    head: Option<usize>,
 ) -> Result<Vec<PassRecord>, SolverError> {
-    run_passes_impl::<T>(model, damage, profiles)
+    run_passes_impl::<T>(model, damage, profiles, head)
 }
 
 /// The pass loop itself, inlined into each instruction set's build together with the time
 /// step's kernels (`#[inline(always)]` on [`Coupled::step`] and the functions it calls).
+/// `head`: stop after that many samples (at most the whole pass; [`simulate_pass_head`]).
 #[inline(always)]
 fn run_passes_impl<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
     profiles: &[RailProfile],
+    head: Option<usize>,
 ) -> Result<Vec<PassRecord>, SolverError> {
     let s = &model.simulation;
     check_params(model)?;
@@ -695,6 +717,7 @@ fn run_passes_impl<T: Lanes>(
     let x1_start = -s.approach_m;
     let t_leave = (s.approach_m + span + train_length) / s.speed_mps;
     let steps = step_count(t_leave + s.free_vibration_s, s.dt_s);
+    let steps = head.map_or(steps, |h| steps.min(h.saturating_sub(1)));
     let x1_end = x1_start + s.speed_mps * steps as f64 * s.dt_s;
     let mut sys = Coupled::<T>::new(model, damage, &profiles, x1_start, x1_end, s.speed_mps)?;
     let mid = sys
@@ -1247,11 +1270,11 @@ mod instruction_set_tests {
                 )
             })
             .collect();
-        let dispatched = run_passes::<f64>(&model, &damage, &profiles[..1]).unwrap();
-        let baseline = run_passes_impl::<f64>(&model, &damage, &profiles[..1]).unwrap();
+        let dispatched = run_passes::<f64>(&model, &damage, &profiles[..1], None).unwrap();
+        let baseline = run_passes_impl::<f64>(&model, &damage, &profiles[..1], None).unwrap();
         assert_eq!(bits(&dispatched[0]), bits(&baseline[0]), "one pass");
-        let dispatched = run_passes::<F64x4>(&model, &damage, &profiles).unwrap();
-        let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles).unwrap();
+        let dispatched = run_passes::<F64x4>(&model, &damage, &profiles, None).unwrap();
+        let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles, None).unwrap();
         for (l, (a, b)) in dispatched.iter().zip(&baseline).enumerate() {
             assert_eq!(bits(a), bits(b), "lane {l}");
         }
@@ -1386,5 +1409,56 @@ mod sprung_mass_tests {
         );
         let rec = simulate_pass(&model, &Damage::none()).unwrap();
         assert!(rec.body_acc_mps2.iter().all(|a| a.is_finite()));
+    }
+}
+
+#[cfg(test)]
+mod head_tests {
+    use super::*;
+
+    /// A pass stopped after `k` samples is the whole pass's first `k` samples bit for bit
+    /// (a damaged pass over its dead-load sag: every kernel, the profile terms included),
+    /// and a head longer than the pass is the whole pass.
+    #[test]
+    fn a_pass_stopped_early_is_the_head_of_the_whole_pass() {
+        let model = ModelParams::default();
+        let damage = Damage {
+            dead_load_sag: true,
+            ..Damage::single(0.2, &[22, 23])
+        };
+        let whole = simulate_pass(&model, &damage).unwrap();
+        let k = 1000;
+        assert!(
+            whole.len() > k + 500,
+            "the whole pass has {} samples",
+            whole.len()
+        );
+        let head = simulate_pass_head(&model, &damage, k).unwrap();
+        assert_eq!(head.len(), k);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for (name, a, b) in [
+            (
+                "front bogie",
+                &head.front_bogie_acc_mps2,
+                &whole.front_bogie_acc_mps2,
+            ),
+            (
+                "rear bogie",
+                &head.rear_bogie_acc_mps2,
+                &whole.rear_bogie_acc_mps2,
+            ),
+            ("midspan", &head.midspan_disp_m, &whole.midspan_disp_m),
+            (
+                "contact 4",
+                &head.contact_force_n[3],
+                &whole.contact_force_n[3],
+            ),
+            ("profile", &head.wheel1_profile_m, &whole.wheel1_profile_m),
+            ("time", &head.time_s, &whole.time_s),
+        ] {
+            assert_eq!(bits(a), bits(&b[..k]), "{name}");
+        }
+        let longer = simulate_pass_head(&model, &damage, whole.len() + 10).unwrap();
+        assert_eq!(longer, whole);
     }
 }

@@ -63,7 +63,8 @@ pub struct ScenarioRow {
 /// `detect::bound`, `detect::scan`, `study::run::bounds`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioBounds {
-    /// d = √(Σ sᵢ²/σ0ᵢ²) of the clean difference s = y_h − y_d over the whole record,
+    /// d = √(Σ sᵢ²/σ0ᵢ²) of the clean difference s = y_h − y_d over the samples the
+    /// window's CWT coefficients read (the reach, `study::run::passes::reach`),
     /// σ0 the null σ of the difference (K baseline passes and one tested pass); +∞ at noise
     /// level 0 when the damage changes the signal.
     pub deflection: f64,

@@ -6,8 +6,12 @@
 //! damage zones of as many elements as the grid's first location, their first elements
 //! spread evenly from element 1 to the last that fits ([`bank_zones`]), × the levels
 //! `max_level·k/levels`, k = 1 … `levels` ([`bank_levels`]); the template is the clean
-//! difference u = y_h − y_t over the whole record (every sample a CWT coefficient of the
-//! window can see), in a [`TemplateBank`] with unit σ. For the `std`, `rms`, `peak` and
+//! difference u = y_h − y_t over the reach (`passes::reach`: every sample a CWT coefficient
+//! of the window reads, so the scan sees the data the CWT rule sees), in a [`TemplateBank`]
+//! with unit σ. A template pass is simulated only up to the reach's end
+//! ([`simulate_pass_head`]: bit for bit the whole pass's samples; on bowe2015 1 160 of
+//! 1 872, the bank in 0.65× the time), and every noise signal of the statistic is read over
+//! the reach too. For the `std`, `rms`, `peak` and
 //! `absolute` references the null noise of the difference is white with one σ per signal,
 //! and whitening by a constant changes neither the argmax nor any decision (the threshold
 //! scales with it), so the statistic is the GLR of `detect::scan`, in m/s² (S = max_k
@@ -54,7 +58,7 @@ use crate::detect::scan::{Alternative, TemplateBank};
 use crate::detect::stats::is_detected;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::NoiseAmplitude;
-use crate::solver::{PassRecord, simulate_pass};
+use crate::solver::{PassRecord, simulate_pass, simulate_pass_head};
 use crate::study::results::RealisationScan;
 use crate::study::{ScanBank, Study};
 use crate::wavelet::Peak;
@@ -297,14 +301,17 @@ impl Engine<'_> {
         let templates = templates(study, spec);
         let mut model = study.model.clone();
         model.simulation.speed_mps = setup.speed_mps;
-        let sims = self.template_passes(spec, std::slice::from_ref(&model), &templates)?;
+        // Only the reach is read: each template pass stops at its end.
+        let head = Some(setup.reach.end);
+        let sims = self.template_passes(spec, std::slice::from_ref(&model), &templates, head)?;
         self.clock.time(Phase::Statistics, || {
             speed_bank(setup, passes, &sims, &templates)
         })
     }
 
     /// The template passes of `templates` on each model of `models` (model-major), in
-    /// parallel over passes (the simulation phase).
+    /// parallel over passes (the simulation phase); with `head`, each stopped after that
+    /// many samples ([`simulate_pass_head`], bit for bit the whole pass's first samples).
     ///
     /// # Errors
     /// A failed pass.
@@ -313,6 +320,7 @@ impl Engine<'_> {
         bank: &ScanBank,
         models: &[ModelParams],
         templates: &[Template],
+        head: Option<usize>,
     ) -> Result<Vec<PassRecord>, RunError> {
         let study = self.study;
         let jobs: Vec<(usize, usize)> = (0..models.len())
@@ -328,7 +336,11 @@ impl Engine<'_> {
                         dead_load_sag: study.dead_load_sag,
                         ..Damage::single(tpl.level, &tpl.elements)
                     };
-                    let r = simulate_pass(model, &damage).map_err(|source| RunError::Simulation {
+                    let r = match head {
+                        Some(h) => simulate_pass_head(model, &damage, h),
+                        None => simulate_pass(model, &damage),
+                    };
+                    let r = r.map_err(|source| RunError::Simulation {
                         speed_kmh: mps_to_kmh(model.simulation.speed_mps),
                         level: tpl.level,
                         elements: tpl.elements.clone(),
@@ -364,9 +376,9 @@ impl Engine<'_> {
             pairs
                 .par_iter()
                 .map_init(
-                    || (vec![0.0; setup.n], vec![0.0; sb.bank.templates()]),
+                    || (vec![0.0; setup.reach.len()], vec![0.0; sb.bank.templates()]),
                     |(v, c), (nb, nh)| {
-                        for (i, vi) in v.iter_mut().enumerate() {
+                        for (vi, i) in v.iter_mut().zip(setup.reach.clone()) {
                             *vi = setup.amp_h.at(i) * (nb[i] - nh[i]);
                         }
                         sb.bank.correlate(v, c);
@@ -397,22 +409,23 @@ impl Engine<'_> {
             let per_r: Vec<Vec<Peak>> = noises
                 .par_iter()
                 .map(|(nb, nd)| {
-                    let mut v = vec![0.0; setup.n];
-                    for (i, vi) in v.iter_mut().enumerate() {
+                    let reach = setup.reach.clone();
+                    let mut v = vec![0.0; reach.len()];
+                    for (vi, i) in v.iter_mut().zip(reach.clone()) {
                         *vi = setup.amp_h.at(i) * nb[i];
                     }
                     let mut ch = vec![0.0; t];
                     sb.bank.correlate(&v, &mut ch);
                     let mut cd = vec![0.0; t];
                     if per_signal.is_some() {
-                        sb.bank.correlate(nd, &mut cd);
+                        sb.bank.correlate(&nd[reach.clone()], &mut cd);
                     }
                     let mut out = Vec::with_capacity(setup.cases.len() * levels.len());
                     for (ci, case) in setup.cases.iter().enumerate() {
                         let weight = match &per_signal {
                             Some(r) => r[ci],
                             None => {
-                                amplified(&case.amplitude, nd, &mut v);
+                                amplified(&case.amplitude, nd, reach.clone(), &mut v);
                                 sb.bank.correlate(&v, &mut cd);
                                 1.0
                             }
@@ -438,9 +451,9 @@ impl Engine<'_> {
     }
 }
 
-/// a ⊙ n into `out`.
-fn amplified(a: &NoiseAmplitude, n: &[f64], out: &mut [f64]) {
-    for (i, o) in out.iter_mut().enumerate() {
+/// a ⊙ n over the samples `over` into `out`.
+fn amplified(a: &NoiseAmplitude, n: &[f64], over: std::ops::Range<usize>, out: &mut [f64]) {
+    for (o, i) in out.iter_mut().zip(over) {
         *o = a.at(i) * n[i];
     }
 }
@@ -461,27 +474,30 @@ fn speed_bank(
     sims: &[PassRecord],
     templates: &[Template],
 ) -> Result<SpeedBank, RunError> {
-    let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
-    let mut data = Vec::with_capacity(sims.len() * setup.n);
+    let reach = setup.reach.clone();
+    let y_h = &passes[setup.healthy].front_bogie_acc_mps2[reach.clone()];
+    let mut data = Vec::with_capacity(sims.len() * reach.len());
     for (p, tpl) in sims.iter().zip(templates) {
-        if p.len() != setup.n {
+        // A template pass runs to the reach's end (`Engine::speed_template_bank`).
+        if p.len() != reach.end {
             return Err(RunError::LengthMismatch {
                 speed_kmh: mps_to_kmh(setup.speed_mps),
                 level: tpl.level,
-                expected: setup.n,
+                expected: reach.end,
                 got: p.len(),
             });
         }
-        data.extend(y_h.iter().zip(&p.front_bogie_acc_mps2).map(|(a, b)| a - b));
+        let y_t = &p.front_bogie_acc_mps2[reach.clone()];
+        data.extend(y_h.iter().zip(y_t).map(|(a, b)| a - b));
     }
-    let bank = TemplateBank::try_new(&data, setup.n, &[1.0]).map_err(|e| RunError::Scan {
+    let bank = TemplateBank::try_new(&data, reach.len(), &[1.0]).map_err(|e| RunError::Scan {
         speed_kmh: mps_to_kmh(setup.speed_mps),
         message: e.to_string(),
     })?;
     let mut clean = Vec::with_capacity(setup.cases.len());
-    let mut s = vec![0.0; setup.n];
+    let mut s = vec![0.0; reach.len()];
     for case in &setup.cases {
-        let y_d = &passes[case.pass].front_bogie_acc_mps2;
+        let y_d = &passes[case.pass].front_bogie_acc_mps2[reach.clone()];
         for (i, si) in s.iter_mut().enumerate() {
             *si = y_h[i] - y_d[i];
         }

@@ -9,8 +9,11 @@
 //! H0:  σ0ᵢ = ε·√(a_hᵢ²/K + a_hᵢ²)        H1:  σ1ᵢ = ε·√(a_hᵢ²/K + a_dᵢ²),    mean s = y_h − y_d
 //! ```
 //!
-//! over the **whole record** (a CWT coefficient of the analysis window sees the signal up to
-//! the wavelet's support beyond it, so only the whole record bounds the CWT rule). The
+//! over the **reach** (`passes::reach`): the samples the CWT coefficients of the analysis
+//! window read, the window widened by the largest wavelet's support (±⌈8a_max⌉ samples) and
+//! clipped to the record. The CWT rule's decision is a function of those samples alone, so
+//! this is the bound on the rule's own data (the window alone would not bound it; the whole
+//! record bounds a detector that reads more: on bowe2015 its d is 1.0003× the reach's). The
 //! columns: `deflection` d = √(Σ s²/σ0²) and `pod_matched_filter` = Q(Q⁻¹(α) − d)
 //! ([`crate::detect::bound`]), the Neyman–Pearson bound exactly when σ0 = σ1 (absolute
 //! noise); `pod_neyman_pearson`, the exact bound with σ1 ≠ σ0 ([`neyman_pearson`]), which
@@ -65,10 +68,10 @@ pub(super) fn matched_filter_at(
     }
 }
 
-/// s = y_h − y_d over the whole record.
+/// s = y_h − y_d over the reach (`SpeedSetup::reach`).
 fn difference_signal(setup: &SpeedSetup, passes: &[PassRecord], case: &Case) -> Vec<f64> {
-    let y_h = &passes[setup.healthy].front_bogie_acc_mps2;
-    let y_d = &passes[case.pass].front_bogie_acc_mps2;
+    let y_h = &passes[setup.healthy].front_bogie_acc_mps2[setup.reach.clone()];
+    let y_d = &passes[case.pass].front_bogie_acc_mps2[setup.reach.clone()];
     y_h.iter().zip(y_d).map(|(a, b)| a - b).collect()
 }
 
@@ -104,7 +107,9 @@ fn sigmas(
             vec![difference_sigma(h, t(h), k_b)],
             vec![difference_sigma(h, t(d), k_b)],
         ),
-        _ => (0..setup.n)
+        _ => setup
+            .reach
+            .clone()
             .map(|i| {
                 let (h, d) = (eps * setup.amp_h.at(i), eps * case.amplitude.at(i));
                 (

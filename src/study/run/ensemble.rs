@@ -42,7 +42,9 @@
 //!    sample j of a nominal pass is at x_j, so no resampling), with the zones × levels of
 //!    `[scan]` ([`super::bank::templates`]); u_k = y_nominal,healthy − y_k. Each realisation's
 //!    statistic is the one-sided GLR S = max_k ⟨Δ, u_k⟩/‖u_k‖ of its noisy difference Δ (the
-//!    signal the CWT rule transforms, over the whole axis), by linearity
+//!    signal the CWT rule transforms, over the whole axis: in the position domain the axis
+//!    ends where the window's largest wavelet stops reading, like the plain engine's reach,
+//!    `passes::reach`; in the time domain it is the whole record), by linearity
 //!    c(Δ(ε)) = c(b̄ − t) + ε·c(m̄ − n_t), two correlations per tested pass; its threshold is
 //!    the (1 − α) conformal quantile over the configuration's own null pairs (fresh fleets
 //!    against healthy tested passes: it pays for the variability as the CWT rule does);
@@ -450,7 +452,8 @@ impl Engine<'_> {
     fn nominal_bank(&self, scan: &ScanBank, setup: &Setup<'_>) -> Result<SpeedBank, RunError> {
         // Its passes are the nominal configuration's, whichever configuration asks first.
         let templates = super::bank::templates(self.study, scan);
-        let sims = self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates)?;
+        let sims =
+            self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates, None)?;
         let n = setup.len;
         let speed_kmh = mps_to_kmh(setup.nominal_speed);
         let mut data = Vec::with_capacity(sims.len() * n);

@@ -124,6 +124,19 @@ pub(super) fn clean_signals(
         .collect()
 }
 
+/// The samples that the CWT coefficients of `window` read, `W[s][n] = Σ_j taps_s[j] ·
+/// x[n + j − centre_s]` for n in the window and every scale: from `window.start − max_s
+/// centre_s` to `window.end − 1 + max_s (len_s − 1 − centre_s)`, clipped to the signal. No
+/// statistic of the CWT rule depends on a sample outside it, so it is the data the bounds
+/// and the scan are taken over (`bounds.rs`, `bank.rs`): the exact bound on the rule's own
+/// data, and template passes that stop at its end.
+pub(super) fn reach(plan: &CwtPlan, window: &Range<usize>) -> Range<usize> {
+    let (before, after) = plan.filters().iter().fold((0, 0), |(b, a), f| {
+        (b.max(f.centre), a.max(f.taps.len() - 1 - f.centre))
+    });
+    window.start.saturating_sub(before)..(window.end + after).min(plan.len())
+}
+
 /// A damage case of one speed: the healthy control (case 0) or one (location, level > 0).
 pub(super) struct Case {
     /// `None` for the healthy control.
@@ -149,6 +162,9 @@ pub(super) struct SpeedSetup {
     /// Samples per pass.
     pub n: usize,
     pub window: Range<usize>,
+    /// The samples the window's CWT coefficients see ([`reach`]): what the bounds and the
+    /// scan read of every signal.
+    pub reach: Range<usize>,
     pub plan: CwtPlan,
     /// Index of the healthy pass.
     pub healthy: usize,
@@ -301,6 +317,7 @@ impl Engine<'_> {
             speed_index: si,
             speed_mps,
             n,
+            reach: reach(&plan, &window),
             window,
             plan,
             healthy,
