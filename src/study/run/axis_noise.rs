@@ -64,21 +64,49 @@ impl ResampledSensor {
 /// The deflection at noise level 1 of each tested pass of `tested` against the healthy
 /// tested pass `healthy` with the same draws, with the K baseline passes `base` (module
 /// docs): d_c = ‖s_c‖ in the metric of Σ_Δ⁻¹, s_c = y_healthy − y_c (`clean` of each, on
-/// the axis `x_axis`). NaN for every case where Σ_Δ cannot be factored.
+/// the axis `x_axis`), over the grid points `over` (the reach, `ensemble.rs`: Σ_Δ's
+/// sub-block there is the covariance of those points). NaN for every case where Σ_Δ cannot
+/// be factored.
 pub(super) fn unit_deflections(
     x_axis: &[f64],
+    over: std::ops::Range<usize>,
     base: &[(&[f64], &AxisNoise)],
     healthy: (&[f64], &AxisNoise),
     tested: &[&[f64]],
 ) -> Vec<f64> {
     let k2 = (base.len() * base.len()) as f64;
-    let difference =
-        |t: &[f64]| -> Vec<f64> { healthy.0.iter().zip(t).map(|(h, t)| h - t).collect() };
-    // Each pass's noise and the divisor of its covariance in Σ_Δ.
-    let noises: Vec<(&AxisNoise, f64)> = base
+    let x_axis = &x_axis[over.clone()];
+    let difference = |t: &[f64]| -> Vec<f64> {
+        healthy.0[over.clone()]
+            .iter()
+            .zip(&t[over.clone()])
+            .map(|(h, t)| h - t)
+            .collect()
+    };
+    // A white noise's variances over `over`; a resampled one is read at the grid points.
+    let restrict = |n: &AxisNoise| match n {
+        AxisNoise::White(var) => Some(AxisNoise::White(var[over.clone()].to_vec())),
+        AxisNoise::Resampled(_) => None,
+    };
+    let restricted: Vec<Option<AxisNoise>> = base
         .iter()
-        .map(|(_, n)| (*n, k2))
-        .chain(std::iter::once((healthy.1, 1.0)))
+        .map(|(_, n)| restrict(n))
+        .chain(std::iter::once(restrict(healthy.1)))
+        .collect();
+    let passes = base
+        .iter()
+        .map(|(_, n)| *n)
+        .chain(std::iter::once(healthy.1));
+    // Each pass's noise and the divisor of its covariance in Σ_Δ.
+    let noises: Vec<(&AxisNoise, f64)> = passes
+        .zip(&restricted)
+        .enumerate()
+        .map(|(p, (n, r))| {
+            (
+                r.as_ref().unwrap_or(n),
+                if p < base.len() { k2 } else { 1.0 },
+            )
+        })
         .collect();
     if let Some(var) = white_variance(&noises) {
         let sigma: Vec<f64> = var.iter().map(|v| v.sqrt()).collect();
@@ -231,7 +259,8 @@ mod tests {
     /// d_c² = s_cᵀ Σ_Δ⁻¹ s_c against Σ_Δ formed densely from each sensor's interpolation
     /// matrix (Σ_p = (1/S²) Σ_sensors (W D^½)(W D^½)ᵀ, Σ_Δ = Σ_k Σ_k/K² + Σ_t) and solved by
     /// nalgebra's dense Cholesky: passes read slower and faster than the grid, one or two
-    /// sensors, per-signal and pointwise amplitudes, and a white baseline pass among them.
+    /// sensors, per-signal and pointwise amplitudes, and a white baseline pass among them;
+    /// over the whole grid and over a stretch of it (the dense Σ_Δ's sub-block).
     #[test]
     fn resampled_deflections_match_a_dense_covariance() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -269,7 +298,6 @@ mod tests {
             let base: Vec<(&[f64], &AxisNoise)> =
                 passes[..3].iter().map(|p| (blank.as_slice(), p)).collect();
             let cases: Vec<&[f64]> = tested.iter().map(|t| t.as_slice()).collect();
-            let got = unit_deflections(&x_axis, &base, (&healthy, &passes[3]), &cases);
             let mut sigma = DMatrix::<f64>::zeros(n, n);
             for (p, noise) in passes.iter().enumerate() {
                 let c = if p < 3 { 9.0 } else { 1.0 };
@@ -287,19 +315,27 @@ mod tests {
                     }
                 }
             }
-            let chol = sigma.clone().cholesky().expect("positive definite");
-            for (t, g) in tested.iter().zip(&got) {
-                let s = DVector::from_iterator(n, healthy.iter().zip(t).map(|(h, t)| h - t));
-                let want = s.dot(&chol.solve(&s)).sqrt();
-                assert!(
-                    (g - want).abs() <= 1e-7 * want,
-                    "trial {trial}: d {g} vs dense {want}"
-                );
+            // The whole axis, and a stretch of it (the dense matrix's sub-block there).
+            for over in [0..n, 7..52] {
+                let got =
+                    unit_deflections(&x_axis, over.clone(), &base, (&healthy, &passes[3]), &cases);
+                let m = over.len();
+                let sub = sigma.view((over.start, over.start), (m, m)).into_owned();
+                let chol = sub.cholesky().expect("positive definite");
+                for (t, g) in tested.iter().zip(&got) {
+                    let s = DVector::from_iterator(m, over.clone().map(|j| healthy[j] - t[j]));
+                    let want = s.dot(&chol.solve(&s)).sqrt();
+                    assert!(
+                        (g - want).abs() <= 1e-7 * want,
+                        "trial {trial}, grid points {over:?}: d {g} vs dense {want}"
+                    );
+                }
             }
         }
     }
 
-    /// White noise everywhere: the closed form ‖s/σ_Δ‖, σ_Δ² = var_t + Σ_k var_k/K².
+    /// White noise everywhere: the closed form ‖s/σ_Δ‖, σ_Δ² = var_t + Σ_k var_k/K², over
+    /// the whole axis and over a stretch of it.
     #[test]
     fn white_deflections_are_the_closed_form() {
         let n = 5;
@@ -309,14 +345,16 @@ mod tests {
         let tested = vec![0.0, 2.5, 3.0, 1.0, 5.0];
         let blank = vec![0.0; n];
         let base = [(blank.as_slice(), &b1), (blank.as_slice(), &b2)];
-        let d = unit_deflections(&[0.0; 5], &base, (&healthy, &t), &[&tested])[0];
-        let want: f64 = (0..n)
-            .map(|j| {
-                let v = 0.5 + j as f64 + (1.0 + j as f64) / 4.0 + (2.0 + j as f64) / 4.0;
-                (healthy[j] - tested[j]).powi(2) / v
-            })
-            .sum::<f64>()
-            .sqrt();
-        assert!((d - want).abs() <= 1e-14 * want, "{d} vs {want}");
+        for over in [0..n, 1..4] {
+            let d = unit_deflections(&[0.0; 5], over.clone(), &base, (&healthy, &t), &[&tested])[0];
+            let want: f64 = over
+                .map(|j| {
+                    let v = 0.5 + j as f64 + (1.0 + j as f64) / 4.0 + (2.0 + j as f64) / 4.0;
+                    (healthy[j] - tested[j]).powi(2) / v
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert!((d - want).abs() <= 1e-14 * want, "{d} vs {want}");
+        }
     }
 }

@@ -42,9 +42,9 @@
 //!    sample j of a nominal pass is at x_j, so no resampling), with the zones × levels of
 //!    `[scan]` ([`super::bank::templates`]); u_k = y_nominal,healthy − y_k. Each realisation's
 //!    statistic is the one-sided GLR S = max_k ⟨Δ, u_k⟩/‖u_k‖ of its noisy difference Δ (the
-//!    signal the CWT rule transforms, over the whole axis: in the position domain the axis
-//!    ends where the window's largest wavelet stops reading, like the plain engine's reach,
-//!    `passes::reach`; in the time domain it is the whole record), by linearity
+//!    signal the CWT rule transforms, over the reach: the grid points the window's CWT
+//!    coefficients read, `passes::reach`, as in the plain engine; each template pass stops
+//!    at the reach's end), by linearity
 //!    c(Δ(ε)) = c(b̄ − t) + ε·c(m̄ − n_t), two correlations per tested pass; its threshold is
 //!    the (1 − α) conformal quantile over the configuration's own null pairs (fresh fleets
 //!    against healthy tested passes: it pays for the variability as the CWT rule does);
@@ -55,8 +55,9 @@
 //!    control case, always simulated, shares the tested draws), s_r = t_healthy − t_damaged
 //!    on the axis, in the noise of Δ: σ_Δᵢ² = ε²(Σ_k var_kᵢ/K² + var_tᵢ), var the per-sample
 //!    variance of each pass's sensor-averaged noise with its own amplitudes (the healthy
-//!    tested pass's under H0). d_r = ‖s_r/σ_Δ‖; one common likelihood-ratio threshold over
-//!    the realisations gives `pod_matched_filter` = mean_r Q(Q⁻¹(α_r) − d_r)
+//!    tested pass's under H0), over the reach (as the scan). d_r = ‖s_r/σ_Δ‖; one common
+//!    likelihood-ratio threshold over the realisations gives `pod_matched_filter` =
+//!    mean_r Q(Q⁻¹(α_r) − d_r)
 //!    ([`pod_known_draws`]); `deflection` = √(mean_r d_r²). With absolute noise the variances
 //!    are the same under both hypotheses and that is the Neyman–Pearson bound
 //!    (`pod_neyman_pearson`); with a signal-dependent σ it is the clairvoyant matched filter's
@@ -142,6 +143,9 @@ struct Setup<'a> {
     /// The analysis axis: front bogie position (position domain) or time samples.
     len: usize,
     window: Range<usize>,
+    /// The grid points the window's CWT coefficients read (`passes::reach`): what the
+    /// bound and the scan read of every signal.
+    reach: Range<usize>,
     x_axis: Vec<f64>,
     time_axis: Vec<f64>,
     plan: CwtPlan,
@@ -452,32 +456,31 @@ impl Engine<'_> {
     fn nominal_bank(&self, scan: &ScanBank, setup: &Setup<'_>) -> Result<SpeedBank, RunError> {
         // Its passes are the nominal configuration's, whichever configuration asks first.
         let templates = super::bank::templates(self.study, scan);
+        // Only the reach is read: each template pass stops at its end.
+        let reach = setup.reach.clone();
+        let head = Some(reach.end);
         let sims =
-            self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates, None)?;
-        let n = setup.len;
+            self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates, head)?;
         let speed_kmh = mps_to_kmh(setup.nominal_speed);
-        let mut data = Vec::with_capacity(sims.len() * n);
+        let mut data = Vec::with_capacity(sims.len() * reach.len());
         for (p, tpl) in sims.iter().zip(&templates) {
             let y = &p.front_bogie_acc_mps2;
-            let fits = match setup.v.domain {
-                Domain::Time => y.len() == n,
-                Domain::Position => y.len() >= n,
-            };
-            if !fits || setup.nominal_healthy.len() < n {
+            if y.len() < reach.end || setup.nominal_healthy.len() < reach.end {
                 return Err(RunError::LengthMismatch {
                     speed_kmh,
                     level: tpl.level,
-                    expected: n,
+                    expected: reach.end,
                     got: y.len().min(setup.nominal_healthy.len()),
                 });
             }
             // Position domain: sample j of a nominal pass is at x₀ + j·v₀·dt, the grid's x_j.
-            data.extend((0..n).map(|i| setup.nominal_healthy[i] - y[i]));
+            data.extend(reach.clone().map(|i| setup.nominal_healthy[i] - y[i]));
         }
-        let bank = TemplateBank::try_new(&data, n, &[1.0]).map_err(|e| RunError::Scan {
-            speed_kmh,
-            message: e.to_string(),
-        })?;
+        let bank =
+            TemplateBank::try_new(&data, reach.len(), &[1.0]).map_err(|e| RunError::Scan {
+                speed_kmh,
+                message: e.to_string(),
+            })?;
         Ok(SpeedBank {
             bank,
             templates,
@@ -581,6 +584,7 @@ impl Engine<'_> {
             nominal,
             nominal_speed: factors.speed_mps,
             len: x_axis.len(),
+            reach: super::passes::reach(&plan, &window),
             window,
             x_axis,
             time_axis,
@@ -674,6 +678,7 @@ impl Engine<'_> {
                 let d = self.clock.time(Phase::Statistics, || {
                     unit_deflections(
                         &setup.x_axis,
+                        setup.reach.clone(),
                         &base,
                         (&tested[0].clean, &tested[0].noise_cov),
                         &cases,
@@ -687,7 +692,8 @@ impl Engine<'_> {
             }
             if let Some(b) = bank {
                 scans.extend(self.clock.time(Phase::Statistics, || {
-                    scan_peaks(b, &bbar, &mbar, tested, &study.noise_levels, !null)
+                    let over = setup.reach.clone();
+                    scan_peaks(b, over, &bbar, &mbar, tested, &study.noise_levels, !null)
                 }));
             }
         }
@@ -1169,9 +1175,10 @@ fn baseline_mean(base: &[PassSignal], len: usize) -> (Vec<f64>, Vec<f64>) {
 /// The scan peaks of one realisation (`damaged`: every case, each noise level and then its
 /// noise-free difference) or null pair (the healthy tested pass, each noise level): the
 /// one-sided S of Δ(ε) = (b̄ − t) + ε·(m̄ − n_t) by linearity, two correlations per tested
-/// pass ([`TemplateBank::peak_of_combination`]).
+/// pass ([`TemplateBank::peak_of_combination`]), over the grid points `over` (the reach).
 fn scan_peaks(
     b: &SpeedBank,
+    over: Range<usize>,
     bbar: &[f64],
     mbar: &[f64],
     tested: &[PassSignal],
@@ -1180,14 +1187,14 @@ fn scan_peaks(
 ) -> Vec<Peak> {
     let t = b.bank.templates();
     let (mut cs, mut cn) = (vec![0.0; t], vec![0.0; t]);
-    let mut v = vec![0.0; bbar.len()];
+    let mut v = vec![0.0; over.len()];
     let mut out = Vec::new();
     for p in tested {
-        for (i, vi) in v.iter_mut().enumerate() {
+        for (vi, i) in v.iter_mut().zip(over.clone()) {
             *vi = bbar[i] - p.clean[i];
         }
         b.bank.correlate(&v, &mut cs);
-        for (i, vi) in v.iter_mut().enumerate() {
+        for (vi, i) in v.iter_mut().zip(over.clone()) {
             *vi = mbar[i] - p.noise[i];
         }
         b.bank.correlate(&v, &mut cn);
@@ -1446,14 +1453,31 @@ mod tests {
         let sig = simulate_jobs(&study, &NoProgress, &setup, &jobs)
             .unwrap()
             .remove(0);
-        let (k, len) = (2, setup.len);
+        let k = 2;
+        // The bound and the scan read the grid points the window's coefficients read: every
+        // sample any tap of any scale touches from a window point.
+        let mut read = vec![false; setup.len];
+        for f in setup.plan.filters() {
+            for w in setup.window.clone() {
+                for j in 0..f.taps.len() {
+                    let i = w as i64 + j as i64 - f.centre as i64;
+                    if (0..setup.len as i64).contains(&i) {
+                        read[i as usize] = true;
+                    }
+                }
+            }
+        }
+        let reach =
+            read.iter().position(|&r| r).unwrap()..read.iter().rposition(|&r| r).unwrap() + 1;
+        assert_eq!(reach, setup.reach);
         let healthy = simulate_pass(&setup.nominal, &Damage::none()).unwrap();
         let u: Vec<Vec<f64>> = super::super::bank::templates(&study, scan)
             .iter()
             .map(|t| {
                 let p =
                     simulate_pass(&setup.nominal, &Damage::single(t.level, &t.elements)).unwrap();
-                (0..len)
+                reach
+                    .clone()
                     .map(|i| healthy.front_bogie_acc_mps2[i] - p.front_bogie_acc_mps2[i])
                     .collect()
             })
@@ -1461,7 +1485,8 @@ mod tests {
         for c in 0..cases {
             let t = &sig[k + c];
             for (ei, &eps) in levels.iter().enumerate() {
-                let delta: Vec<f64> = (0..len)
+                let delta: Vec<f64> = reach
+                    .clone()
                     .map(|i| {
                         let b: f64 = (0..k)
                             .map(|j| sig[j].clean[i] + eps * sig[j].noise[i])
@@ -1483,7 +1508,8 @@ mod tests {
                     "case {c} ε {eps}: S {got} vs {want}"
                 );
             }
-            let s2: f64 = (0..len)
+            let s2: f64 = reach
+                .clone()
                 .map(|i| (sig[k].clean[i] - t.clean[i]).powi(2))
                 .sum();
             let want = s2.sqrt() / (1.0 / k as f64 + 1.0).sqrt();
