@@ -58,7 +58,7 @@ use crate::detect::scan::{Alternative, TemplateBank};
 use crate::detect::stats::is_detected;
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::NoiseAmplitude;
-use crate::solver::{PassRecord, simulate_pass, simulate_pass_head};
+use crate::solver::{PassRecord, simulate_pass_head};
 use crate::study::results::RealisationScan;
 use crate::study::{ScanBank, Study};
 use crate::wavelet::Peak;
@@ -302,7 +302,7 @@ impl Engine<'_> {
         let mut model = study.model.clone();
         model.simulation.speed_mps = setup.speed_mps;
         // Only the reach is read: each template pass stops at its end.
-        let head = Some(setup.reach.end);
+        let head = setup.reach.end;
         let sims = self.template_passes(spec, std::slice::from_ref(&model), &templates, head)?;
         self.clock.time(Phase::Statistics, || {
             speed_bank(setup, passes, &sims, &templates)
@@ -310,8 +310,8 @@ impl Engine<'_> {
     }
 
     /// The template passes of `templates` on each model of `models` (model-major), in
-    /// parallel over passes (the simulation phase); with `head`, each stopped after that
-    /// many samples ([`simulate_pass_head`], bit for bit the whole pass's first samples).
+    /// parallel over passes (the simulation phase), each stopped after `head` samples (the
+    /// reach's end; [`simulate_pass_head`], bit for bit the whole pass's first samples).
     ///
     /// # Errors
     /// A failed pass.
@@ -320,7 +320,7 @@ impl Engine<'_> {
         bank: &ScanBank,
         models: &[ModelParams],
         templates: &[Template],
-        head: Option<usize>,
+        head: usize,
     ) -> Result<Vec<PassRecord>, RunError> {
         let study = self.study;
         let jobs: Vec<(usize, usize)> = (0..models.len())
@@ -336,15 +336,13 @@ impl Engine<'_> {
                         dead_load_sag: study.dead_load_sag,
                         ..Damage::single(tpl.level, &tpl.elements)
                     };
-                    let r = match head {
-                        Some(h) => simulate_pass_head(model, &damage, h),
-                        None => simulate_pass(model, &damage),
-                    };
-                    let r = r.map_err(|source| RunError::Simulation {
-                        speed_kmh: mps_to_kmh(model.simulation.speed_mps),
-                        level: tpl.level,
-                        elements: tpl.elements.clone(),
-                        source,
+                    let r = simulate_pass_head(model, &damage, head).map_err(|source| {
+                        RunError::Simulation {
+                            speed_kmh: mps_to_kmh(model.simulation.speed_mps),
+                            level: tpl.level,
+                            elements: tpl.elements.clone(),
+                            source,
+                        }
                     });
                     self.progress.advance(1);
                     r

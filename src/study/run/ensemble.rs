@@ -458,7 +458,7 @@ impl Engine<'_> {
         let templates = super::bank::templates(self.study, scan);
         // Only the reach is read: each template pass stops at its end.
         let reach = setup.reach.clone();
-        let head = Some(reach.end);
+        let head = reach.end;
         let sims =
             self.template_passes(scan, std::slice::from_ref(&setup.nominal), &templates, head)?;
         let speed_kmh = mps_to_kmh(setup.nominal_speed);
