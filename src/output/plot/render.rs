@@ -11,6 +11,8 @@
 //!
 //! Rendering is deterministic: the same figure gives the same bytes in every format.
 
+use std::collections::HashMap;
+use std::fmt::Write as _;
 use std::sync::{Arc, OnceLock};
 
 use plotters::coord::Shift;
@@ -88,12 +90,22 @@ fn svg_options() -> &'static usvg::Options<'static> {
     })
 }
 
-/// Draws a `size` (CSS pixels) figure with `draw` and returns its SVG text as plotters
-/// wrote it.
+/// Draws a `size` (CSS pixels) figure with `draw` and returns its SVG text: plotters'
+/// output with its runs of disjoint filled rectangles as one path per colour
+/// ([`coalesce_cells`]) and every rectangle drawn without anti-aliasing.
 ///
 /// # Errors
 /// What `draw` returns, or a drawing failure.
 pub fn draw_svg<F>(size: (u32, u32), draw: F) -> Result<String, String>
+where
+    F: FnOnce(&Canvas) -> Result<(), String>,
+{
+    let svg = plotters_svg(size, draw)?;
+    Ok(crisp_rects(&coalesce_cells(&svg)))
+}
+
+/// The figure as plotters writes it.
+fn plotters_svg<F>(size: (u32, u32), draw: F) -> Result<String, String>
 where
     F: FnOnce(&Canvas) -> Result<(), String>,
 {
@@ -105,9 +117,13 @@ where
         draw(&root)?;
         root.present().map_err(|e| e.to_string())?;
     }
-    // Axis-aligned rectangles (map cells, frames, colour bars) edge to edge, without the
-    // hairline seams anti-aliasing leaves between neighbours.
-    Ok(svg.replace("<rect ", "<rect shape-rendering=\"crispEdges\" "))
+    Ok(svg)
+}
+
+/// Axis-aligned rectangles (map cells, frames, colour bars) edge to edge, without the
+/// hairline seams anti-aliasing leaves between neighbours.
+fn crisp_rects(svg: &str) -> String {
+    svg.replace("<rect ", "<rect shape-rendering=\"crispEdges\" ")
 }
 
 /// The file bytes of a figure drawn as `svg`, in `format` (`dpi` for PNG).
@@ -168,6 +184,112 @@ fn png_bytes(tree: &usvg::Tree, dpi: u32) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// One filled, stroke-less `<rect>` line as plotters writes it:
+/// `<rect x="X" y="Y" width="W" height="H" opacity="O" fill="#RRGGBB" stroke="none"/>`.
+#[derive(Debug, Clone, Copy)]
+struct Cell<'a> {
+    x: i64,
+    y: i64,
+    w: i64,
+    h: i64,
+    /// `opacity="…" fill="…"`, verbatim: cells with the same paint share one path.
+    paint: &'a str,
+}
+
+fn parse_cell(line: &str) -> Option<Cell<'_>> {
+    let rest = line.strip_prefix("<rect x=\"")?;
+    let (x, rest) = rest.split_once("\" y=\"")?;
+    let (y, rest) = rest.split_once("\" width=\"")?;
+    let (w, rest) = rest.split_once("\" height=\"")?;
+    let (h, rest) = rest.split_once("\" ")?;
+    let paint = rest.strip_suffix(" stroke=\"none\"/>")?;
+    if !paint.starts_with("opacity=\"") || paint.contains("fill=\"none\"") {
+        return None;
+    }
+    let (x, y, w, h) = (
+        x.parse().ok()?,
+        y.parse().ok()?,
+        w.parse().ok()?,
+        h.parse().ok()?,
+    );
+    (w >= 0 && h >= 0).then_some(Cell { x, y, w, h, paint })
+}
+
+/// Bounding boxes above this many pixels are not checked for overlap (left as they are).
+const MAX_CHECKED_PIXELS: i64 = 1 << 24;
+
+/// How many of the first `cells` share no pixel with one another (zero-area cells share
+/// none): the length of the run that can be painted in any order.
+fn disjoint_prefix(cells: &[Cell]) -> usize {
+    let x0 = cells.iter().map(|c| c.x).min().unwrap_or(0);
+    let y0 = cells.iter().map(|c| c.y).min().unwrap_or(0);
+    let x1 = cells.iter().map(|c| c.x + c.w).max().unwrap_or(0);
+    let y1 = cells.iter().map(|c| c.y + c.h).max().unwrap_or(0);
+    let (bw, bh) = (x1 - x0, y1 - y0);
+    if bw.saturating_mul(bh) > MAX_CHECKED_PIXELS {
+        return cells.len().min(1);
+    }
+    let mut seen = vec![false; (bw * bh) as usize];
+    for (k, c) in cells.iter().enumerate() {
+        let rows = (c.y - y0..c.y - y0 + c.h).map(|y| (y * bw + c.x - x0) as usize);
+        if rows
+            .clone()
+            .any(|r| seen[r..r + c.w as usize].contains(&true))
+        {
+            return k;
+        }
+        for r in rows {
+            seen[r..r + c.w as usize].fill(true);
+        }
+    }
+    cells.len()
+}
+
+/// `svg` with every run of consecutive filled rectangles (plotters' lines, [`Cell`]) that
+/// share no pixel redrawn as one `<path>` per paint, in the order the paints first appear.
+///
+/// A difference map is ≈ 18 000 cells: as 18 000 elements, building, parsing and
+/// converting them was most of the figure's cost. Cells that share no pixel can be painted
+/// in any order, and a path of rectangle sub-paths (non-zero rule, no anti-aliasing:
+/// `crispEdges`) covers exactly the pixels the rectangles cover, so the picture is the same
+/// pixel for pixel (tested; a study's PNGs are the same bytes). Where a cell overlaps an
+/// earlier one of its run, the run is cut there (painting order then matters).
+fn coalesce_cells(svg: &str) -> String {
+    let lines: Vec<&str> = svg.split_inclusive('\n').collect();
+    let mut out = String::with_capacity(svg.len());
+    let mut i = 0;
+    while i < lines.len() {
+        let cells: Vec<Cell> = lines[i..]
+            .iter()
+            .map_while(|l| parse_cell(l.trim_end_matches('\n')))
+            .collect();
+        let run = disjoint_prefix(&cells);
+        if run < 2 {
+            out.push_str(lines[i]);
+            i += 1;
+            continue;
+        }
+        let mut paths: Vec<(&str, String)> = Vec::new();
+        let mut index: HashMap<&str, usize> = HashMap::new();
+        for c in &cells[..run] {
+            let k = *index.entry(c.paint).or_insert_with(|| {
+                paths.push((c.paint, String::new()));
+                paths.len() - 1
+            });
+            let d = &mut paths[k].1;
+            let _ = write!(d, "M{} {}h{}v{}h{}z", c.x, c.y, c.w, c.h, -c.w);
+        }
+        for (paint, d) in paths {
+            let _ = writeln!(
+                out,
+                "<path d=\"{d}\" {paint} stroke=\"none\" shape-rendering=\"crispEdges\"/>"
+            );
+        }
+        i += run;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,6 +302,89 @@ mod tests {
         .map_err(|e| e.to_string())?;
         root.draw(&Text::new("d90 ≤ 5 %", (10, 40), (FAMILY, 12).into_font()))
             .map_err(|e| e.to_string())
+    }
+
+    /// RGB pixels of a PNG.
+    fn pixels(png: &[u8]) -> Vec<u8> {
+        let mut r = png::Decoder::new(std::io::Cursor::new(png))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; r.output_buffer_size()];
+        let info = r.next_frame(&mut buf).unwrap();
+        buf.truncate(info.buffer_size());
+        buf
+    }
+
+    /// A map of `nx × ny` cells in four colours on uneven pixel edges, then an overlapping
+    /// pair (order matters there) and a line over the map.
+    fn cells(root: &Canvas, nx: usize, ny: usize) -> Result<(), String> {
+        let colours = [RED, BLUE, GREEN, RGBColor(200, 120, 10)];
+        let edge = |k: usize| (k * 37 / 10) as i32 + 3;
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = colours[(i * i + 3 * j) % 4];
+                root.draw(&Rectangle::new(
+                    [(edge(i), edge(j)), (edge(i + 1), edge(j + 1))],
+                    c.filled(),
+                ))
+                .map_err(|e| e.to_string())?;
+            }
+        }
+        root.draw(&Rectangle::new([(5, 5), (30, 30)], BLACK.filled()))
+            .map_err(|e| e.to_string())?;
+        root.draw(&Rectangle::new([(20, 20), (40, 40)], CYAN.filled()))
+            .map_err(|e| e.to_string())?;
+        root.draw(&PathElement::new([(0, 0), (90, 70)], BLACK.stroke_width(2)))
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn coalesced_cells_paint_the_same_pixels_as_the_rectangles() {
+        let raw = plotters_svg((96, 80), |r| cells(r, 20, 15)).unwrap();
+        let fast = draw_svg((96, 80), |r| cells(r, 20, 15)).unwrap();
+        // One path per colour for the 300 map cells; the background (before them) and the
+        // overlapping pair (after them) stay rectangles.
+        assert_eq!(raw.matches("<rect ").count(), 1 + 300 + 2);
+        assert_eq!(fast.matches("<path ").count(), 4, "{fast:.2000}");
+        assert_eq!(fast.matches("<rect ").count(), 1 + 2);
+        for dpi in [96, 150, 300] {
+            let plain = encode(&crisp_rects(&raw), FigureFormat::Png, dpi).unwrap();
+            let png = encode(&fast, FigureFormat::Png, dpi).unwrap();
+            assert_eq!(pixels(&png), pixels(&plain), "dpi {dpi}");
+        }
+        // The cyan square is painted over the black one, as drawn.
+        let p = pixels(&encode(&fast, FigureFormat::Png, 96).unwrap());
+        let at = |x: usize, y: usize| &p[3 * (y * 96 + x)..3 * (y * 96 + x) + 3];
+        assert_eq!(at(25, 25), &[0, 255, 255]);
+        assert_eq!(at(10, 10), &[0, 0, 0]);
+    }
+
+    #[test]
+    fn a_run_is_cut_where_a_cell_overlaps_an_earlier_one() {
+        let c = |x, y, w, h| Cell {
+            x,
+            y,
+            w,
+            h,
+            paint: "opacity=\"1\" fill=\"#000000\"",
+        };
+        let run = [
+            c(0, 0, 2, 2),
+            c(2, 0, 2, 2),
+            c(0, 2, 0, 9),
+            c(3, 1, 2, 2),
+            c(9, 9, 1, 1),
+        ];
+        assert_eq!(disjoint_prefix(&run), 3);
+        assert_eq!(disjoint_prefix(&run[3..]), 2);
+        assert_eq!(disjoint_prefix(&[]), 0);
+        let line = r##"<rect x="3" y="-4" width="5" height="6" opacity="0.5" fill="#0A0B0C" stroke="none"/>"##;
+        let cell = parse_cell(line).unwrap();
+        assert_eq!((cell.x, cell.y, cell.w, cell.h), (3, -4, 5, 6));
+        assert_eq!(cell.paint, r##"opacity="0.5" fill="#0A0B0C""##);
+        // Outlines are not cells.
+        let frame = r##"<rect x="3" y="4" width="5" height="6" opacity="1" fill="none" stroke="#000000"/>"##;
+        assert!(parse_cell(frame).is_none());
     }
 
     #[test]
