@@ -7,7 +7,7 @@
 //!
 //! Batches of 1, 3 and 65 realisations (65 does not divide any workgroup size, 64 does),
 //! M = 1, 2 and 3 signals per realisation, windows that start at sample 0, end at the last
-//! sample or hold a handful of samples, rows with and without a reference, zero weights
+//! sample, hold a handful of samples or sit deep inside a long signal, rows with and without a reference, zero weights
 //! (all-zero maps: the first element wins) and exact ties in the reference.
 
 use std::ops::Range;
@@ -103,6 +103,9 @@ fn cases() -> Vec<Case> {
         c(65, 2, 300, 290..300, 2), // 65 realisations, a 10-sample window at the end
         c(1, 1, 257, 0..7, 3),      // one realisation, 7 samples at the start
         c(4, 3, 500, 123..456, 4),  // M = 3 (a fleet baseline)
+        // A short window deep inside a long signal: its reach (CwtPlan::reach) is cut at
+        // both ends, so the CPU transforms 556 of 2000 samples; the oracle, all 2000.
+        c(5, 2, 2000, 900..960, 5),
     ]
 }
 

@@ -370,6 +370,66 @@ fn cpu_window_is_the_slice_of_the_whole_transform() {
     }
 }
 
+#[test]
+fn cpu_reads_only_the_reach_of_the_window() {
+    // A window deep inside the signal: scale 20's filter spans ±160 samples (⌈8a⌉), so the
+    // coefficients of 1000..1100 read samples 840..1260 and no other.
+    let n = 3000;
+    let scales = [2.0, 9.0, 20.0];
+    let window = 1000..1100;
+    let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+    assert_eq!(plan.reach(&window), 840..1260);
+    let x = random_signal(n, 5);
+    let mut y = x.clone();
+    for (i, v) in y.iter_mut().enumerate() {
+        if !(840..1260).contains(&i) {
+            *v = 1e6 * (i as f64).sin();
+        }
+    }
+    let cpu = CpuCwt::new();
+    let w = window.len();
+    let transform = |sig: &[f64]| {
+        let mut out = vec![f64::NAN; scales.len() * w];
+        cpu.transform(&plan, sig, window.clone(), &mut out).unwrap();
+        out
+    };
+    let peaks = |sig: &[f64]| {
+        let mut out = vec![
+            Peak {
+                value: f64::NAN,
+                scale_index: 0,
+                sample: 0
+            };
+            2
+        ];
+        cpu.peaks(&plan, sig, window.clone(), None, &[1.0, -2.0], &mut out)
+            .unwrap();
+        out
+    };
+    // Samples outside the reach change nothing, bit for bit ...
+    assert_eq!(transform(&x), transform(&y));
+    assert_eq!(peaks(&x), peaks(&y));
+    // ... and the window is the whole signal's transform by the direct sum, whose argmax
+    // (in samples of the whole signal) the fused peak reports.
+    let plan_direct =
+        CwtPlan::try_new(&scales, n, Discretisation::Sampled, Precision::F64).unwrap();
+    let mut want = vec![0.0; scales.len() * w];
+    DirectCwt
+        .transform(&plan_direct, &x, window.clone(), &mut want)
+        .unwrap();
+    assert_close("window over the reach", &transform(&x), &want, 1e-12);
+    let (p, q) = (
+        peaks(&x)[0],
+        reduce_plainly(&want, None, 1.0, scales.len(), w, window.start),
+    );
+    assert_eq!((p.scale_index, p.sample), (q.scale_index, q.sample));
+    assert!(
+        (p.value - q.value).abs() <= 1e-12 * q.value,
+        "{p:?} vs {q:?}"
+    );
+    assert!(window.contains(&p.sample));
+}
+
 /// The peak of |reference + w·W| over a whole map, reduced plainly: first maximum in
 /// (scale, sample) order.
 fn reduce_plainly(

@@ -23,6 +23,14 @@
 //! complex inverse transform: `IFFT(X · (H_s + i H_t)) = (x ⊛ h_s) + i (x ⊛ h_t)`, the
 //! real part one scale, the imaginary part the other (no real-FFT post-processing).
 //!
+//! **Reach.** The coefficients of a window read only the samples of its reach
+//! ([`CwtPlan::reach`]: the window widened by the largest filter's extent either side,
+//! clipped to the signal), so every call transforms only that stretch of each signal,
+//! zero-padded as the whole signal would be, with an engine prepared for its length: the
+//! same sums, exact up to the rounding of a shorter FFT (tested against the whole-signal
+//! transform to 1e-12). Measured on bowe2015 (a window of 484 samples of 1 872, reach 1 160):
+//! FFT lengths ≈ 0.69× and the study's Monte Carlo phase 0.75× (BENCHMARKS.md).
+//!
 //! **Cost model** (per scale, in units of one multiply-add of the direct sum): direct
 //! `T · N`; FFT, half a pair, `½ (FFT_COST · P log₂ P + MUL_COST · P)`. The constants are
 //! fitted to the crossover measured on the development machine (`benches/results/cwt.md`);
@@ -156,6 +164,22 @@ impl CpuCwt {
         p
     }
 
+    /// The prepared engine for the reach of `window` ([`CwtPlan::reach`]) and where it
+    /// reads each signal of a batch of `plan`'s (module docs, "Reach").
+    fn over_reach(&self, plan: &CwtPlan, window: &Range<usize>) -> (Arc<Prepared>, Layout) {
+        let reach = plan.reach(window);
+        let layout = Layout {
+            stride: plan.len(),
+            offset: reach.start,
+        };
+        let prepared = if reach.len() == plan.len() {
+            self.prepared(plan)
+        } else {
+            self.prepared(&plan.with_len(reach.len()))
+        };
+        (prepared, layout)
+    }
+
     /// The transform kernel into f64 or f32 output (arguments checked by the caller).
     fn transform_into<O: Out>(
         &self,
@@ -164,9 +188,10 @@ impl CpuCwt {
         window: Range<usize>,
         out: &mut [O],
     ) -> Result<(), CwtError> {
-        match &self.prepared(plan).engine {
-            EngineKind::F32(e) => e.transform(plan, signals, window, out),
-            EngineKind::F64(e) => e.transform(plan, signals, window, out),
+        let (prepared, layout) = self.over_reach(plan, &window);
+        match &prepared.engine {
+            EngineKind::F32(e) => e.transform(signals, layout, window, out),
+            EngineKind::F64(e) => e.transform(signals, layout, window, out),
         }
         Ok(())
     }
@@ -185,12 +210,13 @@ impl CpuCwt {
         out: &mut [f64],
     ) -> Result<(), CwtError> {
         plan.check_transform(signals, &window, out.len())?;
+        let whole = Layout::whole(plan);
         match plan.precision() {
             Precision::F32 => {
-                Engine::<f32>::new(plan, Some(force)).transform(plan, signals, window, out)
+                Engine::<f32>::new(plan, Some(force)).transform(signals, whole, window, out)
             }
             Precision::F64 => {
-                Engine::<f64>::new(plan, Some(force)).transform(plan, signals, window, out)
+                Engine::<f64>::new(plan, Some(force)).transform(signals, whole, window, out)
             }
         }
         Ok(())
@@ -249,9 +275,10 @@ impl CwtBackend for CpuCwt {
         weights: &[f64],
         out: &mut [Peak],
     ) -> Result<(), CwtError> {
-        match &self.prepared(plan).engine {
-            EngineKind::F32(e) => e.peaks(plan, signals, window, reference, weights, out),
-            EngineKind::F64(e) => e.peaks(plan, signals, window, reference, weights, out),
+        let (prepared, layout) = self.over_reach(plan, &window);
+        match &prepared.engine {
+            EngineKind::F32(e) => e.peaks(signals, layout, window, reference, weights, out),
+            EngineKind::F64(e) => e.peaks(signals, layout, window, reference, weights, out),
         }
         Ok(())
     }
@@ -268,9 +295,10 @@ impl CwtBackend for CpuCwt {
         table: &Combinations,
         out: &mut [Peak],
     ) -> Result<(), CwtError> {
-        match &self.prepared(plan).engine {
-            EngineKind::F32(e) => e.combination_peaks(signals, window, table, out),
-            EngineKind::F64(e) => e.combination_peaks(signals, window, table, out),
+        let (prepared, layout) = self.over_reach(plan, &window);
+        match &prepared.engine {
+            EngineKind::F32(e) => e.combination_peaks(signals, layout, window, table, out),
+            EngineKind::F64(e) => e.combination_peaks(signals, layout, window, table, out),
         }
         Ok(())
     }
@@ -603,6 +631,35 @@ struct FftGroup<T> {
 }
 
 /// A plan prepared in one precision.
+/// Where an engine reads each signal of a batch: the signals are `stride` samples apart,
+/// and the engine (prepared for the reach of the window, module docs) reads its `len`
+/// samples from `offset` on.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    stride: usize,
+    offset: usize,
+}
+
+impl Layout {
+    /// Every sample of `plan`'s signals.
+    fn whole(plan: &CwtPlan) -> Self {
+        Self {
+            stride: plan.len(),
+            offset: 0,
+        }
+    }
+
+    /// The samples of one signal `x` that an engine of `len` reads.
+    fn read(self, x: &[f64], len: usize) -> &[f64] {
+        &x[self.offset..self.offset + len]
+    }
+
+    /// `window` in the engine's samples.
+    fn local(self, window: &Range<usize>) -> Range<usize> {
+        window.start - self.offset..window.end - self.offset
+    }
+}
+
 struct Engine<T> {
     len: usize,
     kernels: Vec<Kernel<T>>,
@@ -938,22 +995,23 @@ impl<T: Real> Engine<T> {
 
     fn transform<O: Out>(
         &self,
-        plan: &CwtPlan,
         signals: &[f64],
+        layout: Layout,
         window: Range<usize>,
         out: &mut [O],
     ) {
         let w = window.len();
-        let per_signal = plan.scales().len() * w;
+        let per_signal = self.kernels.len() * w;
         // Outputs beyond the last-level cache go to memory with non-temporal stores.
         let streaming = std::mem::size_of_val(out) > STREAMING_BYTES;
+        let local = layout.local(&window);
         signals
-            .par_chunks_exact(self.len)
+            .par_chunks_exact(layout.stride)
             .zip(out.par_chunks_exact_mut(per_signal))
             .for_each_init(
                 || self.take_scratch(w),
                 |sc, (x, o)| {
-                    self.signal(x, &window, sc, false, |s, row| {
+                    self.signal(layout.read(x, self.len), &local, sc, false, |s, row| {
                         O::write(&mut o[s * w..(s + 1) * w], row, streaming)
                     })
                 },
@@ -962,23 +1020,23 @@ impl<T: Real> Engine<T> {
 
     fn peaks(
         &self,
-        plan: &CwtPlan,
         signals: &[f64],
+        layout: Layout,
         window: Range<usize>,
         reference: Option<&[f64]>,
         weights: &[f64],
         out: &mut [Peak],
     ) {
         let w = window.len();
-        let _ = plan;
+        let local = layout.local(&window);
         signals
-            .par_chunks_exact(self.len)
+            .par_chunks_exact(layout.stride)
             .zip(out.par_chunks_exact_mut(weights.len()))
             .for_each_init(
                 || (self.take_scratch(w), vec![0.0; w]),
                 |(sc, buf), (x, peaks)| {
                     peaks.fill(empty_peak());
-                    self.signal(x, &window, sc, true, |s, row| {
+                    self.signal(layout.read(x, self.len), &local, sc, true, |s, row| {
                         let r = reference.map(|r| &r[s * w..(s + 1) * w]);
                         match row {
                             Row::Plain(v) => fold_row(peaks, weights, r, v, s, window.start),
@@ -998,14 +1056,16 @@ impl<T: Real> Engine<T> {
     fn combination_peaks(
         &self,
         signals: &[f64],
+        layout: Layout,
         window: Range<usize>,
         table: &Combinations,
         out: &mut [Peak],
     ) {
         let w = window.len();
         let (m, l) = (table.signals(), table.map_len());
+        let local = layout.local(&window);
         signals
-            .par_chunks_exact(m * self.len)
+            .par_chunks_exact(m * layout.stride)
             .zip(out.par_chunks_exact_mut(table.rows()))
             .for_each_init(
                 || {
@@ -1016,9 +1076,9 @@ impl<T: Real> Engine<T> {
                     )
                 },
                 |(sc, maps, reduce), (x, peaks)| {
-                    for (j, xj) in x.chunks_exact(self.len).enumerate() {
+                    for (j, xj) in x.chunks_exact(layout.stride).enumerate() {
                         let map = &mut maps[j * l..(j + 1) * l];
-                        self.signal(xj, &window, sc, false, |s, row| {
+                        self.signal(layout.read(xj, self.len), &local, sc, false, |s, row| {
                             T::write_row_simd(&mut map[s * w..(s + 1) * w], row, false)
                         });
                     }

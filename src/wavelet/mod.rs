@@ -241,6 +241,28 @@ impl CwtPlan {
         &self.filters
     }
 
+    /// The samples that the coefficients of `window` read, `W[s][n] = Σ_j taps_s[j] ·
+    /// x[n + j − centre_s]` for n in the window and every scale: from `window.start − max_s
+    /// centre_s` to `window.end − 1 + max_s (len_s − 1 − centre_s)`, clipped to the signal.
+    /// No coefficient of the window depends on a sample outside it: transforming only the
+    /// reach (zero-padded as the whole signal is) gives the window's coefficients exactly
+    /// (up to the rounding of a different FFT length).
+    pub fn reach(&self, window: &Range<usize>) -> Range<usize> {
+        let (before, after) = self.filters.iter().fold((0, 0), |(b, a), f| {
+            (b.max(f.centre), a.max(f.taps.len() - 1 - f.centre))
+        });
+        window.start.saturating_sub(before)..(window.end + after).min(self.len)
+    }
+
+    /// The same scales and filters for signals of `len` samples (`len > 0`).
+    pub(crate) fn with_len(&self, len: usize) -> Self {
+        assert!(len > 0, "a plan needs signals of at least one sample");
+        Self {
+            len,
+            ..self.clone()
+        }
+    }
+
     /// Checks a batch of signals (B × N, row-major) and a window; returns B.
     ///
     /// # Errors

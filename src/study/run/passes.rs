@@ -124,17 +124,12 @@ pub(super) fn clean_signals(
         .collect()
 }
 
-/// The samples that the CWT coefficients of `window` read, `W[s][n] = Σ_j taps_s[j] ·
-/// x[n + j − centre_s]` for n in the window and every scale: from `window.start − max_s
-/// centre_s` to `window.end − 1 + max_s (len_s − 1 − centre_s)`, clipped to the signal. No
-/// statistic of the CWT rule depends on a sample outside it, so it is the data the bounds
-/// and the scan are taken over (`bounds.rs`, `bank.rs`): the exact bound on the rule's own
-/// data, and template passes that stop at its end.
+/// The samples that the CWT coefficients of `window` read ([`CwtPlan::reach`]). No statistic
+/// of the CWT rule depends on a sample outside it, so it is the data the bounds and the scan
+/// are taken over (`bounds.rs`, `bank.rs`): the exact bound on the rule's own data, and
+/// template passes that stop at its end.
 pub(super) fn reach(plan: &CwtPlan, window: &Range<usize>) -> Range<usize> {
-    let (before, after) = plan.filters().iter().fold((0, 0), |(b, a), f| {
-        (b.max(f.centre), a.max(f.taps.len() - 1 - f.centre))
-    });
-    window.start.saturating_sub(before)..(window.end + after).min(plan.len())
+    plan.reach(window)
 }
 
 /// A damage case of one speed: the healthy control (case 0) or one (location, level > 0).
