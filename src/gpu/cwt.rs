@@ -19,7 +19,10 @@
 //! registers, every row of the table reduced against them: max |R + Σ w·W| and argmax) and
 //! `peaks_final` (per realisation and row); only B × K candidates are read back, the
 //! reference stack is uploaded once per table. `peaks` is the same kernel with one signal
-//! per realisation. Every read-back waits for its own submission with a timeout
+//! per realisation. Only the reach of the window ([`CwtPlan::reach`]: the samples its
+//! coefficients read) of each signal is converted and uploaded, as a plan of that length
+//! whose window starts where the window does in the reach; peaks are reported in the whole
+//! signal's samples. Every read-back waits for its own submission with a timeout
 //! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
 //! dispatch.
 
@@ -162,6 +165,40 @@ impl PlanKey {
             discretisation: plan.discretisation(),
             scales: plan.scales().iter().map(|s| s.to_bits()).collect(),
         }
+    }
+}
+
+/// A batch cut to the reach of its window: what is uploaded (module docs).
+struct Reach<'a> {
+    /// Each signal's reach (the batch itself when the reach is the whole signal).
+    signals: std::borrow::Cow<'a, [f64]>,
+    /// The plan's key at the reach's length.
+    key: PlanKey,
+    /// The reach's first sample in the whole signal.
+    offset: usize,
+    /// The window in the reach's samples.
+    window: Range<usize>,
+}
+
+/// `signals` (a batch of `plan`'s) cut to the reach of `window` ([`CwtPlan::reach`]).
+fn cut_to_reach<'a>(plan: &CwtPlan, signals: &'a [f64], window: &Range<usize>) -> Reach<'a> {
+    let reach = plan.reach(window);
+    let mut key = PlanKey::of(plan);
+    key.len = reach.len();
+    let cut = if reach.len() == plan.len() {
+        signals.into()
+    } else {
+        signals
+            .chunks_exact(plan.len())
+            .flat_map(|x| &x[reach.clone()])
+            .copied()
+            .collect()
+    };
+    Reach {
+        signals: cut,
+        key,
+        offset: reach.start,
+        window: window.start - reach.start..window.end - reach.start,
     }
 }
 
@@ -584,7 +621,9 @@ impl GpuCwt {
         window: Range<usize>,
         out: &mut [O],
     ) -> Result<(), CwtError> {
-        Ok(self.transform_filters(PlanKey::of(plan), plan.filters(), signals, window, out)?)
+        // Coefficients are written per window sample: the reach's offset is not needed.
+        let r = cut_to_reach(plan, signals, &window);
+        Ok(self.transform_filters(r.key, plan.filters(), &r.signals, r.window, out)?)
     }
 
     /// The transform of a batch with an explicit filter bank (the trait method supplies the
@@ -707,7 +746,9 @@ impl GpuCwt {
 
     /// The fused peaks of a batch with an explicit filter bank, `out` B × K: the combination
     /// reduction with one signal per realisation, `reference` (or none) as its only map and
-    /// one row per weight — the same arithmetic, |reference + w·W| in f32.
+    /// one row per weight — the same arithmetic, |reference + w·W| in f32. Peaks are
+    /// reported at `offset +` their sample in `signals` (the signals' first sample, when
+    /// they are cut to a reach).
     #[allow(clippy::too_many_arguments)]
     fn peaks_filters(
         &self,
@@ -715,6 +756,7 @@ impl GpuCwt {
         filters: &[Fir],
         signals: &[f64],
         window: Range<usize>,
+        offset: usize,
         reference: Option<&[f64]>,
         weights: &[f64],
         out: &mut [Peak],
@@ -731,7 +773,7 @@ impl GpuCwt {
                 kind: "argument",
                 message: e.to_string(),
             })?;
-        self.combination_filters(key, filters, signals, window, &table, out)
+        self.combination_filters(key, filters, signals, window, offset, &table, out)
     }
 
     /// The fused combination reduction on the device ([`crate::wavelet::combine`]): per
@@ -746,6 +788,7 @@ impl GpuCwt {
         filters: &[Fir],
         signals: &[f64],
         window: Range<usize>,
+        offset: usize,
         table: &Combinations,
         out: &mut [Peak],
     ) -> Result<(), GpuError> {
@@ -904,7 +947,7 @@ impl GpuCwt {
                             out[b0 * k_total + i] = Peak {
                                 value: f64::from(c.value),
                                 scale_index: flat / w,
-                                sample: window.start + flat % w,
+                                sample: offset + window.start + flat % w,
                             };
                         }
                     },
@@ -997,11 +1040,18 @@ impl CwtBackend for GpuCwt {
         weights: &[f64],
         out: &mut [Peak],
     ) -> Result<(), CwtError> {
+        let Reach {
+            signals: cut,
+            key,
+            offset,
+            window: local,
+        } = cut_to_reach(plan, signals, &window);
         Ok(self.peaks_filters(
-            PlanKey::of(plan),
+            key,
             plan.filters(),
-            signals,
-            window,
+            &cut,
+            local,
+            offset,
             reference,
             weights,
             out,
@@ -1023,14 +1073,13 @@ impl CwtBackend for GpuCwt {
                 self, plan, signals, window, table, out,
             );
         }
-        Ok(self.combination_filters(
-            PlanKey::of(plan),
-            plan.filters(),
-            signals,
-            window,
-            table,
-            out,
-        )?)
+        let Reach {
+            signals: cut,
+            key,
+            offset,
+            window: local,
+        } = cut_to_reach(plan, signals, &window);
+        Ok(self.combination_filters(key, plan.filters(), &cut, local, offset, table, out)?)
     }
 }
 
@@ -1161,6 +1210,7 @@ mod tests {
             &filters,
             &x,
             window.clone(),
+            0,
             Some(&reference),
             &weights,
             &mut out,
