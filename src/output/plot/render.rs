@@ -92,7 +92,7 @@ fn svg_options() -> &'static usvg::Options<'static> {
 
 /// Draws a `size` (CSS pixels) figure with `draw` and returns its SVG text: plotters'
 /// output with its runs of disjoint filled rectangles as one path per colour
-/// ([`coalesce_cells`]) and every rectangle drawn without anti-aliasing.
+/// (`coalesce_cells`) and every rectangle drawn without anti-aliasing.
 ///
 /// # Errors
 /// What `draw` returns, or a drawing failure.
