@@ -663,14 +663,22 @@ fn run_lanes<T: Lanes>(
 }
 
 /// The pass loop for `T::WIDTH` lanes, one record per lane: [`run_passes_impl`] compiled
-/// for AVX2 where the CPU has it, else for the baseline x86-64 (SSE2); the same bits either
-/// way ([`crate::linalg`], "Instruction sets").
+/// for AVX-512 (one lane) or AVX2 where the CPU has them, else for the baseline x86-64
+/// (SSE2); the same bits every way ([`crate::linalg`], "Instruction sets").
 fn run_passes<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
     profiles: &[RailProfile],
     head: Option<usize>,
 ) -> Result<Vec<PassRecord>, SolverError> {
+    #[cfg(target_arch = "x86_64")]
+    if T::WIDTH == 1
+        && std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+    {
+        // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above), hence AVX2.
+        return unsafe { run_passes_avx512::<T>(model, damage, profiles, head) };
+    }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked above).
@@ -679,17 +687,34 @@ fn run_passes<T: Lanes>(
     run_passes_impl::<T>(model, damage, profiles, head)
 }
 
-/// [`run_passes_impl`] compiled for AVX2. Only called where the CPU has it.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_passes_avx2<T: Lanes>(
-    model: &ModelParams,
-    damage: &Damage,
-    profiles: &[RailProfile],
-    head: Option<usize>,
-) -> Result<Vec<PassRecord>, SolverError> {
-    run_passes_impl::<T>(model, damage, profiles, head)
+/// `$name`: [`run_passes_impl`] compiled with the target features `$features`; only called
+/// where the CPU has them.
+macro_rules! pass_loop_build {
+    ($(#[$doc:meta])* $name:ident, $features:literal) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name<T: Lanes>(
+            model: &ModelParams,
+            damage: &Damage,
+            profiles: &[RailProfile],
+            head: Option<usize>,
+        ) -> Result<Vec<PassRecord>, SolverError> {
+            run_passes_impl::<T>(model, damage, profiles, head)
+        }
+    };
 }
+
+pass_loop_build!(
+    /// [`run_passes_impl`] compiled for AVX-512 (F and VL). Only called where the CPU has them.
+    run_passes_avx512,
+    "avx2,avx512f,avx512vl"
+);
+pass_loop_build!(
+    /// [`run_passes_impl`] compiled for AVX2. Only called where the CPU has it.
+    run_passes_avx2,
+    "avx2"
+);
 
 /// The pass loop itself, inlined into each instruction set's build together with the time
 /// step's kernels (`#[inline(always)]` on [`Coupled::step`] and the functions it calls).
@@ -1243,14 +1268,15 @@ mod instruction_set_tests {
         out
     }
 
-    /// The AVX2 build of the pass loop and of the inverse columns (what `run_passes` and
-    /// `inverse_columns` dispatch to on a CPU with AVX2, as on every CI machine so far) gives
-    /// the baseline (SSE2) build's results bit for bit: one pass and four lanes of a damaged
-    /// 2-car train over rail profiles (every kernel of the step: the wheel system of 8
-    /// wheels, the profile terms), and the inverse columns on their own (both pass loops
-    /// call the dispatched ones).
+    /// The AVX2 and AVX-512 builds of the pass loop and the AVX2 build of the inverse
+    /// columns (what `run_passes` and `inverse_columns` dispatch to on a CPU that has them)
+    /// give the baseline (SSE2) build's results bit for bit: one pass and four lanes of a
+    /// damaged 2-car train over rail profiles (every kernel of the step: the wheel system of
+    /// 8 wheels, the profile terms), and the inverse columns on their own (both pass loops
+    /// call the dispatched ones). Each build is run by name where the CPU has its
+    /// instructions (this machine's are printed), and the dispatched one as well.
     #[test]
-    fn avx2_and_baseline_builds_agree_bit_for_bit() {
+    fn simd_and_baseline_builds_agree_bit_for_bit() {
         let mut model = ModelParams::default();
         model.train.cars = 2;
         let (before, after) = model.required_margins_m(model.simulation.speed_mps);
@@ -1273,6 +1299,27 @@ mod instruction_set_tests {
         let dispatched = run_passes::<f64>(&model, &damage, &profiles[..1], None).unwrap();
         let baseline = run_passes_impl::<f64>(&model, &damage, &profiles[..1], None).unwrap();
         assert_eq!(bits(&dispatched[0]), bits(&baseline[0]), "one pass");
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl");
+            eprintln!("this CPU: avx2 {avx2}, avx512f + avx512vl {avx512}");
+            if avx2 {
+                // SAFETY: the CPU has AVX2 (checked above).
+                let a = unsafe { run_passes_avx2::<f64>(&model, &damage, &profiles[..1], None) };
+                assert_eq!(bits(&a.unwrap()[0]), bits(&baseline[0]), "one pass, AVX2");
+            }
+            if avx512 {
+                // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above).
+                let a = unsafe { run_passes_avx512::<f64>(&model, &damage, &profiles[..1], None) };
+                assert_eq!(
+                    bits(&a.unwrap()[0]),
+                    bits(&baseline[0]),
+                    "one pass, AVX-512"
+                );
+            }
+        }
         let dispatched = run_passes::<F64x4>(&model, &damage, &profiles, None).unwrap();
         let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles, None).unwrap();
         for (l, (a, b)) in dispatched.iter().zip(&baseline).enumerate() {
