@@ -9,7 +9,8 @@
 #      `cwt_combination_gpu`: the fused combination reduction) and, as the same-run baselines,
 #      `cwt_peaks_cpu` and `cwt_combination_cpu` on the device machine's cores, briefly;
 #   4. the whole bowe2015 study, `--backend gpu` then `--backend cpu` on the same machine,
-#      with each run's phase timings (manifest.json) and a comparison of their detections.
+#      with each run's phase timings (manifest.json; the GPU run's `gpu_kernels`, its seconds inside
+#      the compute passes by timestamp queries, among them) and a comparison of their detections.
 #      The GPU suite of step 2 includes the fused reduction against the CPU oracle
 #      (tests/combine.rs) and a quick study on both backends (study_run::cpu_and_gpu_…).
 #

@@ -376,6 +376,22 @@ fn cpu_and_gpu_backends_give_the_same_detections() {
     };
     let cpu = run_in_pool(&cpu_study, 2, 64);
     assert_eq!(gpu.backend.name, "gpu");
+    // The in-kernel time (timestamp queries; lavapipe has them): measured on the GPU, inside
+    // the phases that dispatch kernels; the CPU backend measures none.
+    assert_eq!(cpu.timings.device_kernels_s, None);
+    if let Some(k) = gpu.timings.device_kernels_s {
+        let t = &gpu.timings;
+        eprintln!(
+            "gpu kernels {k:.4} s of cwt + statistics {:.4} s",
+            t.cwt_s + t.statistics_s
+        );
+        assert!(
+            k > 0.0 && k <= t.cwt_s + t.statistics_s,
+            "in-kernel {k} s against cwt {} + statistics {} s",
+            t.cwt_s,
+            t.statistics_s
+        );
+    }
     let tol = 1e-5;
     // f32 maps on the GPU (the fused combination kernel): the DIs agree to f32 rounding.
     let di_tol = 1e-5;

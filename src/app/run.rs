@@ -262,6 +262,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 eprintln!("warning: {w}");
             }
         }
+        if let Some(k) = results.timings.device_kernels_s
+            && mode != Mode::Quiet
+        {
+            eprintln!("gpu kernels: {k:.3} s inside the compute passes (timestamp queries)");
+        }
         let t = Instant::now();
         let files = driveby::output::results::write_dataset(&out, &study, &mut results, threads)?;
         journal.remove()?;

@@ -199,7 +199,8 @@ impl GpuContext {
     ) -> Result<Self, GpuError> {
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("driveby cwt device"),
-            required_features: wgpu::Features::empty(),
+            // Timestamp queries where the adapter has them: the in-kernel time (`cwt`).
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             // The adapter's own limits: the batch sizing in `cwt` reads them back.
             required_limits: adapter.limits(),
             memory_hints: wgpu::MemoryHints::Performance,

@@ -25,10 +25,19 @@
 //! signal's samples. Every read-back waits for its own submission with a timeout
 //! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
 //! dispatch.
+//!
+//! **In-kernel time.** Where the adapter has `TIMESTAMP_QUERY` (the context requests it
+//! whenever offered; Mesa's lavapipe has it), every compute pass writes a timestamp at its
+//! start and end; they are resolved into the read-back's staging buffer after the results
+//! (one submission, no extra wait) and their difference, times the queue's timestamp
+//! period, is added to [`GpuCwt::kernel_time`] ([`CwtBackend::device_time`]). A study
+//! reports the sum over its run (`timings_s.gpu_kernels` in `manifest.json`, a `gpu kernels`
+//! line of `driveby run`): the device's share of the CWT and statistics phases, against
+//! which a benchmark's coefficient count gives the achieved throughput.
 
 use std::ops::Range;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
@@ -270,7 +279,22 @@ pub struct GpuCwt {
     options: GpuCwtOptions,
     plans: Mutex<Vec<Prepared>>,
     submissions: AtomicUsize,
+    /// Timestamp queries around every compute pass, where the device has them.
+    timing: Option<Timing>,
 }
+
+/// The query set and resolve buffer of the in-kernel timing (module docs, "In-kernel
+/// time"), and the total so far. Used only under the plans' lock, like every dispatch.
+struct Timing {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    /// Nanoseconds per timestamp tick (`Queue::get_timestamp_period`).
+    period_ns: f64,
+    total_ns: AtomicU64,
+}
+
+/// Bytes of the two resolved timestamps appended to a read-back.
+const STAMP_BYTES: u64 = 16;
 
 impl std::fmt::Debug for GpuCwt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -341,6 +365,25 @@ impl GpuCwt {
         let pipelines = ctx.scoped("creating the CWT pipelines", || {
             Self::pipelines(&ctx.device, workgroup_size)
         })?;
+        let timing = ctx
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+            .then(|| Timing {
+                set: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("cwt kernel timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2,
+                }),
+                resolve: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("cwt kernel timestamps (resolved)"),
+                    size: STAMP_BYTES,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                period_ns: f64::from(ctx.queue.get_timestamp_period()),
+                total_ns: AtomicU64::new(0),
+            });
         Ok(Self {
             ctx,
             pipelines,
@@ -348,7 +391,41 @@ impl GpuCwt {
             options,
             plans: Mutex::new(Vec::new()),
             submissions: AtomicUsize::new(0),
+            timing,
         })
+    }
+
+    /// The device's time inside this backend's compute passes so far (timestamp queries at
+    /// the start and end of every pass), or `None` where the adapter has no
+    /// `TIMESTAMP_QUERY` (module docs, "In-kernel time").
+    pub fn kernel_time(&self) -> Option<std::time::Duration> {
+        self.timing
+            .as_ref()
+            .map(|t| std::time::Duration::from_nanos(t.total_ns.load(Ordering::Relaxed)))
+    }
+
+    /// A pass's timestamp writes: index 0 at its start, 1 at its end.
+    fn timestamp_writes(&self) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        self.timing
+            .as_ref()
+            .map(|t| wgpu::ComputePassTimestampWrites {
+                query_set: &t.set,
+                beginning_of_pass_write_index: Some(0),
+                end_of_pass_write_index: Some(1),
+            })
+    }
+
+    /// Where a read-back of `bytes` puts the two timestamps: the next multiple of 8.
+    fn stamp_offset(bytes: u64) -> u64 {
+        bytes.next_multiple_of(8)
+    }
+
+    /// The staging bytes a read-back of `bytes` needs (with the timestamps, if any).
+    fn staging_len(&self, bytes: u64) -> u64 {
+        match self.timing {
+            Some(_) => Self::stamp_offset(bytes) + STAMP_BYTES,
+            None => bytes,
+        }
     }
 
     fn pipelines(device: &wgpu::Device, workgroup_size: u32) -> Pipelines {
@@ -558,19 +635,28 @@ impl GpuCwt {
     }
 
     /// Submits `encoder`, then maps `bytes` of the staging buffer and hands them to `read`.
+    /// With timing, the pass's two timestamps are resolved and read back after the `bytes`
+    /// (the staging buffer is [`Self::staging_len`] long) and their difference is added to
+    /// [`Self::kernel_time`].
     fn submit_and_read(
         &self,
         stage: &'static str,
-        encoder: wgpu::CommandEncoder,
+        mut encoder: wgpu::CommandEncoder,
         staging: &wgpu::Buffer,
         bytes: u64,
         read: impl FnOnce(&[u8]),
     ) -> Result<(), GpuError> {
+        let at = Self::stamp_offset(bytes);
+        if let Some(t) = &self.timing {
+            encoder.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
+            encoder.copy_buffer_to_buffer(&t.resolve, 0, staging, at, STAMP_BYTES);
+        }
+        let mapped = self.staging_len(bytes);
         let index = self
             .ctx
             .scoped(stage, || self.ctx.queue.submit([encoder.finish()]))?;
         self.submissions.fetch_add(1, Ordering::Relaxed);
-        let slice = staging.slice(..bytes);
+        let slice = staging.slice(..mapped);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             // The receiver outlives the poll below; a send can only fail if it is gone.
@@ -607,7 +693,19 @@ impl GpuCwt {
                 what: stage,
                 reason: e.to_string(),
             })?;
-            read(&view);
+            read(&view[..bytes as usize]);
+            if let Some(t) = &self.timing {
+                let at = at as usize;
+                let stamp = |i: usize| {
+                    let b: [u8; 8] = view[at + 8 * i..at + 8 * i + 8]
+                        .try_into()
+                        .expect("8 bytes");
+                    u64::from_le_bytes(b)
+                };
+                let ticks = stamp(1).saturating_sub(stamp(0));
+                let ns = (ticks as f64 * t.period_ns).round() as u64;
+                t.total_ns.fetch_add(ns, Ordering::Relaxed);
+            }
         }
         staging.unmap();
         Ok(())
@@ -697,7 +795,10 @@ impl GpuCwt {
                             .queue
                             .write_buffer(&coefficients, 0, bytemuck::cast_slice(&nan));
                     }
-                    let staging = p.staging.ensure(&self.ctx.device, bytes).clone();
+                    let staging = p
+                        .staging
+                        .ensure(&self.ctx.device, self.staging_len(bytes))
+                        .clone();
                     let signals_buf = p.signals.buffer.clone().expect("uploaded above");
                     let encoder = self.ctx.scoped("encoding the CWT transform", || {
                         let bind = self.bind(
@@ -716,7 +817,7 @@ impl GpuCwt {
                             let mut pass =
                                 encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                                     label: Some("cwt transform pass"),
-                                    timestamp_writes: None,
+                                    timestamp_writes: self.timestamp_writes(),
                                 });
                             pass.set_pipeline(&self.pipelines.transform.0);
                             pass.set_bind_group(GROUP, &bind, &[]);
@@ -888,7 +989,7 @@ impl GpuCwt {
                     nb * k_total
                 ];
                 queue.write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
-                let staging = p.staging.ensure(device, bytes).clone();
+                let staging = p.staging.ensure(device, self.staging_len(bytes)).clone();
                 let signals_buf = p.signals.buffer.clone().expect("uploaded above");
                 let encoder = self.ctx.scoped("encoding the combination reduction", || {
                     let combine_bind = self.bind(
@@ -918,7 +1019,7 @@ impl GpuCwt {
                     {
                         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                             label: Some("cwt combination pass"),
-                            timestamp_writes: None,
+                            timestamp_writes: self.timestamp_writes(),
                         });
                         pass.set_pipeline(&self.pipelines.combine.0);
                         pass.set_bind_group(GROUP, &combine_bind, &[]);
@@ -1003,6 +1104,10 @@ impl CwtBackend for GpuCwt {
 
     fn precision(&self) -> Precision {
         Precision::F32
+    }
+
+    fn device_time(&self) -> Option<std::time::Duration> {
+        self.kernel_time()
     }
 
     /// WGSL computes in f32 only.
@@ -1181,6 +1286,48 @@ mod tests {
         }
         let rel = (num / den).sqrt();
         assert!(rel < 1e-5, "relative Frobenius error {rel:e} > 1e-5");
+    }
+
+    /// The in-kernel time against the wall clock: where the adapter has timestamp queries,
+    /// each transform adds a positive time to [`GpuCwt::kernel_time`] that is no longer than
+    /// the call took (a wrong tick period, e.g. ns read as µs, breaks one side or the other);
+    /// where it has none, `kernel_time` is `None` and stays so.
+    #[test]
+    fn kernel_time_is_positive_and_within_the_calls_wall_time() {
+        let Some(gpu) = gpu_or_skip() else { return };
+        let has = gpu
+            .ctx
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY);
+        eprintln!(
+            "{}: timestamp queries {has}",
+            gpu.context().adapter().describe()
+        );
+        assert_eq!(gpu.kernel_time().is_some(), has);
+        let scales = [2.0, 9.0, 30.0];
+        let filters: Vec<Fir> = scales.iter().map(|&a| hat(a)).collect();
+        let (len, b) = (4000, 16);
+        let x: Vec<f64> = (0..b).flat_map(|i| signal(len, i as u64 + 7)).collect();
+        let window = 300..3700;
+        let mut out = vec![f64::NAN; b * scales.len() * window.len()];
+        for call in 0..2 {
+            let before = gpu.kernel_time();
+            let t0 = std::time::Instant::now();
+            gpu.transform_filters(key(len, &scales), &filters, &x, window.clone(), &mut out)
+                .expect("transform");
+            let wall = t0.elapsed();
+            match (before, gpu.kernel_time()) {
+                (Some(a), Some(b)) => {
+                    let k = b - a;
+                    eprintln!("call {call}: in-kernel {k:?}, wall {wall:?}");
+                    assert!(k > std::time::Duration::ZERO, "call {call}: no kernel time");
+                    assert!(k <= wall, "call {call}: in-kernel {k:?} > wall {wall:?}");
+                }
+                (None, None) => {}
+                other => panic!("kernel time appeared or vanished: {other:?}"),
+            }
+        }
     }
 
     #[test]

@@ -61,6 +61,8 @@ pub fn manifest_json(
             "statistics": t.statistics_s,
             "output": t.output_s,
             "total": t.simulation_s + t.noise_s + t.cwt_s + t.statistics_s + t.output_s,
+            // Inside cwt and statistics, not added to the total; null without a measure.
+            "gpu_kernels": t.device_kernels_s,
         },
         "files": names,
         "warnings": results.warnings,

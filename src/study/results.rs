@@ -369,6 +369,10 @@ pub struct Timings {
     pub statistics_s: f64,
     /// Writing files (filled in by the caller that writes them).
     pub output_s: f64,
+    /// The device's time inside the backend's kernels during the run (part of `cwt_s` and
+    /// `statistics_s`, not a phase of its own), where the backend measures it: the GPU
+    /// backend with timestamp queries ([`crate::wavelet::CwtBackend::device_time`]).
+    pub device_kernels_s: Option<f64>,
 }
 
 /// Which backend ran and why.

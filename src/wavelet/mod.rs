@@ -438,6 +438,13 @@ pub trait CwtBackend: Send + Sync {
     /// builds its [`CwtPlan`] with (the GPU f32, the CPU backends f64).
     fn precision(&self) -> Precision;
 
+    /// The device time this backend has spent inside its kernels so far, where it measures
+    /// it (the GPU backend, with timestamp queries around every compute pass); `None`
+    /// otherwise (the default). A study reports the difference over its run.
+    fn device_time(&self) -> Option<std::time::Duration> {
+        None
+    }
+
     /// Whether plans of `precision` run here (the default: every precision).
     fn supports(&self, precision: Precision) -> bool {
         let _ = precision;

@@ -67,6 +67,7 @@ impl Stopwatch {
             cwt_s: self.seconds(Phase::Cwt),
             statistics_s: self.seconds(Phase::Statistics),
             output_s: 0.0,
+            device_kernels_s: None,
         }
     }
 }
