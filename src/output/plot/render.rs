@@ -172,6 +172,10 @@ fn png_bytes(tree: &usvg::Tree, dpi: u32) -> Result<Vec<u8>, String> {
         e.set_color(png::ColorType::Rgb);
         e.set_depth(png::BitDepth::Eight);
         e.set_compression(png::Compression::Default);
+        // Each row predicted by the one above: a plot's flat areas and vertical edges repeat
+        // row to row. On bowe2015's 9 figures 0.89× the bytes of the Sub filter, the same
+        // time (BENCHMARKS.md, "PNG encoding").
+        e.set_filter(png::FilterType::Up);
         let per_metre = (f64::from(dpi) / 0.0254).round() as u32;
         e.set_pixel_dims(Some(png::PixelDimensions {
             xppu: per_metre,
