@@ -20,7 +20,7 @@
 //! `roc.parquet`.
 
 use super::results::{
-    GroupKey, fraction, group_key_columns, nano, opt, scenario_keys, study_column,
+    GroupKey, fraction, group_key_columns, group_key_of, nano, opt, scenario_keys, study_column,
 };
 use super::table::{Column, Table};
 use crate::detect::GridCrossing;
@@ -205,14 +205,7 @@ pub fn roc_table(study: &Study, results: &StudyResults) -> Table {
 
 /// The group keys of a POD model's row.
 fn model_key(r: &crate::study::results::PodModelRow) -> GroupKey<'_> {
-    GroupKey {
-        noise_index: r.noise_index,
-        noise_level: r.noise_level,
-        speed_index: r.speed_index,
-        speed_mps: r.speed_mps,
-        location_index: r.location_index,
-        damage_elements: &r.damage_elements,
-    }
+    group_key_of!(r)
 }
 
 /// `pod_model.parquet`: one row per fitted model (`study::run::handbook`).

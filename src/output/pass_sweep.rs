@@ -13,7 +13,7 @@
 //! Neither is written without `[passes]`.
 
 use super::bounds::crossing_columns;
-use super::results::{GroupKey, group_key_columns, nano, scenario_keys, study_column};
+use super::results::{group_key_columns, group_key_of, nano, scenario_keys, study_column};
 use super::table::{Column, Table};
 use crate::study::Study;
 use crate::study::results::{PassSweepRow, StudyResults};
@@ -80,15 +80,7 @@ pub fn pass_sweep_summary_table(study: &Study, results: &StudyResults) -> Table 
     let n = rows.len();
     let points: Vec<_> = rows.iter().map(|r| (r.sweep, r.passes, r.point)).collect();
     let t = Table::new().with("study", study_column(study, n));
-    let t = group_key_columns(t, rows, |r| GroupKey {
-        noise_index: r.noise_index,
-        noise_level: r.noise_level,
-        speed_index: r.speed_index,
-        speed_mps: r.speed_mps,
-        location_index: r.location_index,
-        damage_elements: &r.damage_elements,
-    })
-    .with(
+    let t = group_key_columns(t, rows, |r| group_key_of!(r)).with(
         "damage_x_m",
         Column::F64(rows.iter().map(|r| nano(r.damage_x_m)).collect()),
     );

@@ -413,6 +413,22 @@ pub(super) struct GroupKey<'a> {
     pub damage_elements: &'a [usize],
 }
 
+/// The [`GroupKey`] of a row type with the six fields of the same names (a POD-model row, a
+/// pass-count-sweep summary row).
+macro_rules! group_key_of {
+    ($r:expr) => {
+        $crate::output::results::GroupKey {
+            noise_index: $r.noise_index,
+            noise_level: $r.noise_level,
+            speed_index: $r.speed_index,
+            speed_mps: $r.speed_mps,
+            location_index: $r.location_index,
+            damage_elements: &$r.damage_elements,
+        }
+    };
+}
+pub(super) use group_key_of;
+
 /// `noise_index`, `noise_level`, `speed_index`, `speed_kmh`, `location_index` and
 /// `damage_label` of each row's [`GroupKey`], in that order, after `t`'s columns.
 pub(super) fn group_key_columns<R>(
