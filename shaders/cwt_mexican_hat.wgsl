@@ -207,28 +207,18 @@ fn transform(
     }
 }
 
-// Reduces best_value/best_index over the workgroup into element 0 (WORKGROUP_SIZE is a
-// power of two, checked by the host).
-fn reduce_workgroup(lid: u32) {
-    for (var stride = WORKGROUP_SIZE / 2u; stride > 0u; stride /= 2u) {
-        workgroupBarrier();
-        if (lid < stride) {
-            let ov = best_value[lid + stride];
-            let oi = best_index[lid + stride];
-            if (beats(ov, oi, best_value[lid], best_index[lid])) {
-                best_value[lid] = ov;
-                best_index[lid] = oi;
-            }
-        }
-    }
-    workgroupBarrier();
-}
+// `reduce_workgroup(ids: Ids)`, which reduces best_value/best_index over the workgroup into
+// element 0 (ties to the smaller index; every thread calls it, in uniform control flow,
+// after writing its own slot), and the entry points' `Ids` come from one of two files the
+// host appends (src/gpu/shaders.rs): reduce_shared.wgsl (a tree in workgroup memory) or,
+// where the adapter has subgroup operations, reduce_subgroups.wgsl.
 
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn peaks_final(
     @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
+    ids: Ids,
 ) {
+    let lid = ids.lid;
     let k = wg.x;
     let signal = wg.y;
     let partial_count = params.scale_count * params.tiles;
@@ -244,7 +234,7 @@ fn peaks_final(
     }
     best_value[lid] = value;
     best_index[lid] = index;
-    reduce_workgroup(lid);
+    reduce_workgroup(ids);
     if (lid == 0u) {
         peaks[signal * params.weight_count + k] = Candidate(best_value[0], best_index[0]);
     }
@@ -253,8 +243,9 @@ fn peaks_final(
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn combine_partial(
     @builtin(workgroup_id) wg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
+    ids: Ids,
 ) {
+    let lid = ids.lid;
     let tile = wg.x;
     let scale = wg.y;
     let realisation = wg.z;
@@ -291,7 +282,7 @@ fn combine_partial(
         }
         best_value[lid] = value;
         best_index[lid] = index;
-        reduce_workgroup(lid);
+        reduce_workgroup(ids);
         if (lid == 0u) {
             let slot = (realisation * params.weight_count + k) * partial_count
                 + scale * params.tiles + tile;

@@ -199,8 +199,10 @@ impl GpuContext {
     ) -> Result<Self, GpuError> {
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("driveby cwt device"),
-            // Timestamp queries where the adapter has them: the in-kernel time (`cwt`).
-            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
+            // Where the adapter has them: timestamp queries (the in-kernel time) and
+            // subgroup operations (the reductions), both in `cwt`.
+            required_features: adapter.features()
+                & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SUBGROUP),
             // The adapter's own limits: the batch sizing in `cwt` reads them back.
             required_limits: adapter.limits(),
             memory_hints: wgpu::MemoryHints::Performance,

@@ -26,6 +26,14 @@
 //! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
 //! dispatch.
 //!
+//! **Subgroups.** Where the adapter has `Features::SUBGROUP` (requested whenever offered;
+//! lavapipe has it), the workgroup reductions of `combine_partial` and `peaks_final` take
+//! each subgroup's maximum and its first index with `subgroupMax` / `subgroupMin` and fold
+//! one candidate per subgroup (`shaders/reduce_subgroups.wgsl`: three barriers per row
+//! instead of the tree's seven at 64 threads); otherwise, or with
+//! [`GpuCwtOptions::subgroups`] off, the tree in workgroup memory
+//! (`shaders/reduce_shared.wgsl`). The same peaks bit for bit, ties included (tested).
+//!
 //! **In-kernel time.** Where the adapter has `TIMESTAMP_QUERY` (the context requests it
 //! whenever offered; Mesa's lavapipe has it), every compute pass writes a timestamp at its
 //! start and end; they are resolved into the read-back's staging buffer after the results
@@ -140,6 +148,10 @@ pub struct GpuCwtOptions {
     /// The longest a read-back waits for its submission before it fails with
     /// [`GpuError::Map`] (a hung or lost device is an error, never a wait forever).
     pub poll_timeout: std::time::Duration,
+    /// Reduce a workgroup's candidates with subgroup operations where the device has them
+    /// (`shaders/reduce_subgroups.wgsl`); `false` always uses the tree in workgroup memory
+    /// (`shaders/reduce_shared.wgsl`). The same peaks either way (tested).
+    pub subgroups: bool,
 }
 
 impl Default for GpuCwtOptions {
@@ -155,6 +167,7 @@ impl Default for GpuCwtOptions {
             // Far above any one submission here (lavapipe's largest test batch takes
             // seconds), short enough that a hung device ends a run.
             poll_timeout: std::time::Duration::from_secs(120),
+            subgroups: true,
         }
     }
 }
@@ -281,6 +294,8 @@ pub struct GpuCwt {
     submissions: AtomicUsize,
     /// Timestamp queries around every compute pass, where the device has them.
     timing: Option<Timing>,
+    /// The reductions use subgroup operations ([`GpuCwtOptions::subgroups`]).
+    subgroups: bool,
 }
 
 /// The query set and resolve buffer of the in-kernel timing (module docs, "In-kernel
@@ -362,8 +377,10 @@ impl GpuCwt {
                 limit: u64::from(limits.max_compute_workgroup_storage_size),
             });
         }
+        let subgroups =
+            options.subgroups && ctx.device.features().contains(wgpu::Features::SUBGROUP);
         let pipelines = ctx.scoped("creating the CWT pipelines", || {
-            Self::pipelines(&ctx.device, workgroup_size)
+            Self::pipelines(&ctx.device, workgroup_size, subgroups)
         })?;
         let timing = ctx
             .device
@@ -392,7 +409,14 @@ impl GpuCwt {
             plans: Mutex::new(Vec::new()),
             submissions: AtomicUsize::new(0),
             timing,
+            subgroups,
         })
+    }
+
+    /// Whether the reductions use subgroup operations (the option, where the device has
+    /// them).
+    pub fn uses_subgroups(&self) -> bool {
+        self.subgroups
     }
 
     /// The device's time inside this backend's compute passes so far (timestamp queries at
@@ -428,11 +452,12 @@ impl GpuCwt {
         }
     }
 
-    fn pipelines(device: &wgpu::Device, workgroup_size: u32) -> Pipelines {
+    fn pipelines(device: &wgpu::Device, workgroup_size: u32, subgroups: bool) -> Pipelines {
         use binding::*;
+        let cwt = shaders::cwt_module(subgroups);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(shaders::CWT_MEXICAN_HAT.name),
-            source: wgpu::ShaderSource::Wgsl(shaders::CWT_MEXICAN_HAT.source.into()),
+            label: Some(&cwt.name),
+            source: wgpu::ShaderSource::Wgsl(cwt.source.into()),
         });
         let constants = [("WORKGROUP_SIZE", f64::from(workgroup_size))];
         let make = |label: &'static str,
@@ -1330,6 +1355,42 @@ mod tests {
         }
     }
 
+    /// `peaks_filters` of the `b` signals `x` (`len` samples each) with the `hat` bank of
+    /// `scales` against `reference`, one peak per signal and weight.
+    #[allow(clippy::too_many_arguments)]
+    fn peaks_of(
+        gpu: &GpuCwt,
+        scales: &[f64],
+        len: usize,
+        b: usize,
+        x: &[f64],
+        window: Range<usize>,
+        reference: &[f64],
+        weights: &[f64],
+    ) -> Vec<Peak> {
+        let filters: Vec<Fir> = scales.iter().map(|&a| hat(a)).collect();
+        let mut out = vec![
+            Peak {
+                value: f64::NAN,
+                scale_index: usize::MAX,
+                sample: usize::MAX
+            };
+            b * weights.len()
+        ];
+        gpu.peaks_filters(
+            key(len, scales),
+            &filters,
+            x,
+            window,
+            0,
+            Some(reference),
+            weights,
+            &mut out,
+        )
+        .expect("peaks");
+        out
+    }
+
     #[test]
     fn hand_made_bank_peaks_match_direct_reduction() {
         let Some(gpu) = gpu_or_skip() else { return };
@@ -1344,25 +1405,16 @@ mod tests {
             .map(|v| 0.3 * v)
             .collect();
         let weights = [0.0, 1.0, -2.5];
-        let mut out = vec![
-            Peak {
-                value: f64::NAN,
-                scale_index: usize::MAX,
-                sample: usize::MAX
-            };
-            b * weights.len()
-        ];
-        gpu.peaks_filters(
-            key(len, &scales),
-            &filters,
+        let out = peaks_of(
+            &gpu,
+            &scales,
+            len,
+            b,
             &x,
             window.clone(),
-            0,
-            Some(&reference),
+            &reference,
             &weights,
-            &mut out,
-        )
-        .expect("peaks");
+        );
         for bi in 0..b {
             let xb = &x[bi * len..(bi + 1) * len];
             for (k, &wk) in weights.iter().enumerate() {
@@ -1397,6 +1449,71 @@ mod tests {
                     best.2
                 );
             }
+        }
+    }
+
+    /// The subgroup reduction against the tree in workgroup memory, on the same device kind:
+    /// the same peaks bit for bit (values and argmax) for random signals with a reference,
+    /// and ties — equal maxima in one tile, in different tiles and at different scales —
+    /// resolved to the first in (scale, sample) order by both. Where the adapter has no
+    /// subgroup operations both instances run the tree (the test says so).
+    #[test]
+    fn subgroup_and_shared_reductions_give_the_same_peaks() {
+        let Some(sub) = gpu_or_skip() else { return };
+        let ctx = GpuContext::new(AdapterPolicy::Any).expect("a second context");
+        let options = GpuCwtOptions {
+            poison_outputs: true,
+            subgroups: false,
+            ..GpuCwtOptions::default()
+        };
+        let tree = GpuCwt::with_options(ctx, options).expect("pipelines");
+        assert!(!tree.uses_subgroups());
+        eprintln!(
+            "{}: subgroups {}",
+            sub.context().adapter().describe(),
+            sub.uses_subgroups()
+        );
+        let scales = [2.0, 7.0, 25.0];
+        let (len, b) = (1500, 5);
+        let window = 40..1400;
+        let w = window.len();
+        let run = |gpu: &GpuCwt, x: &[f64], reference: &[f64], weights: &[f64]| {
+            peaks_of(gpu, &scales, len, b, x, window.clone(), reference, weights)
+        };
+        let same = |a: &[Peak], c: &[Peak], what: &str| {
+            for (i, (p, q)) in a.iter().zip(c).enumerate() {
+                assert!(
+                    p.value.to_bits() == q.value.to_bits()
+                        && (p.scale_index, p.sample) == (q.scale_index, q.sample),
+                    "{what} {i}: subgroups {p:?} vs tree {q:?}"
+                );
+            }
+        };
+        let x: Vec<f64> = (0..b).flat_map(|i| signal(len, i as u64 + 31)).collect();
+        let reference: Vec<f64> = signal(scales.len() * w, 5)
+            .iter()
+            .map(|v| 0.2 * v)
+            .collect();
+        let weights = [1.0, -0.7, 3.0];
+        same(
+            &run(&sub, &x, &reference, &weights),
+            &run(&tree, &x, &reference, &weights),
+            "random",
+        );
+        // Ties: |R| alone (weight 0) equal to 1 at five places, 0.5 elsewhere. The first in
+        // (scale, sample) order is scale 0, window sample 700 (tile 2 of 320 samples).
+        let mut tied = vec![0.5; scales.len() * w];
+        for (s, n) in [(0, 700), (0, 701), (0, 1100), (1, 10), (2, 699)] {
+            tied[s * w + n] = 1.0;
+        }
+        let (a, c) = (run(&sub, &x, &tied, &[0.0]), run(&tree, &x, &tied, &[0.0]));
+        same(&a, &c, "tied");
+        for p in &a {
+            assert_eq!(
+                (p.value, p.scale_index, p.sample),
+                (1.0, 0, window.start + 700),
+                "tie"
+            );
         }
     }
 

@@ -12,14 +12,57 @@ pub struct Shader {
     pub source: &'static str,
 }
 
-/// The Mexican-hat CWT: `transform`, `combine_partial`, `peaks_final`.
+/// The Mexican-hat CWT: `transform`, `combine_partial`, `peaks_final`; their workgroup
+/// reduction (`reduce_workgroup`, `Ids`) comes from [`REDUCE_SHARED`] or
+/// [`REDUCE_SUBGROUPS`] ([`cwt_module`]).
 pub const CWT_MEXICAN_HAT: Shader = Shader {
     name: "cwt_mexican_hat.wgsl",
     source: include_str!("../../shaders/cwt_mexican_hat.wgsl"),
 };
 
-/// Every shader, for the validation tests.
-pub const ALL: &[Shader] = &[CWT_MEXICAN_HAT];
+/// The workgroup reduction in workgroup memory (every adapter).
+pub const REDUCE_SHARED: Shader = Shader {
+    name: "reduce_shared.wgsl",
+    source: include_str!("../../shaders/reduce_shared.wgsl"),
+};
+
+/// The workgroup reduction with subgroup operations (adapters with `Features::SUBGROUP`).
+pub const REDUCE_SUBGROUPS: Shader = Shader {
+    name: "reduce_subgroups.wgsl",
+    source: include_str!("../../shaders/reduce_subgroups.wgsl"),
+};
+
+/// A shader module as compiled: its files joined.
+#[derive(Debug, Clone)]
+pub struct Module {
+    /// The files it is made of, `+`-joined (for labels and messages).
+    pub name: String,
+    pub source: String,
+    /// Whether it uses subgroup operations (needs `Features::SUBGROUP`).
+    pub subgroups: bool,
+}
+
+/// The CWT module: [`CWT_MEXICAN_HAT`] with [`REDUCE_SUBGROUPS`] or [`REDUCE_SHARED`]
+/// appended. (No `enable subgroups;` directive: naga 30 refuses it as "not yet supported"
+/// and takes the subgroup built-ins under its `SUBGROUP` capability instead, which wgpu
+/// grants with `Features::SUBGROUP`.)
+pub fn cwt_module(subgroups: bool) -> Module {
+    let reduce = if subgroups {
+        REDUCE_SUBGROUPS
+    } else {
+        REDUCE_SHARED
+    };
+    Module {
+        name: format!("{}+{}", CWT_MEXICAN_HAT.name, reduce.name),
+        source: format!("{}\n{}", CWT_MEXICAN_HAT.source, reduce.source),
+        subgroups,
+    }
+}
+
+/// Every module the crate compiles, for the validation tests.
+pub fn all_modules() -> Vec<Module> {
+    vec![cwt_module(false), cwt_module(true)]
+}
 
 #[cfg(test)]
 mod tests {
@@ -29,27 +72,47 @@ mod tests {
     };
     use wgpu::naga;
 
-    fn parse(shader: &Shader) -> naga::Module {
-        naga::front::wgsl::parse_str(shader.source)
-            .unwrap_or_else(|e| panic!("{}: {}", shader.name, e.emit_to_string(shader.source)))
+    fn parse(m: &Module) -> naga::Module {
+        naga::front::wgsl::parse_str(&m.source)
+            .unwrap_or_else(|e| panic!("{}: {}", m.name, e.emit_to_string(&m.source)))
     }
 
+    /// Both CWT modules validate: the shared-memory one with no capabilities, the subgroup
+    /// one with exactly the subgroup capability and operations `Features::SUBGROUP` gives
+    /// (and not without them).
     #[test]
     fn every_shader_validates_with_naga() {
-        for shader in ALL {
-            let module = parse(shader);
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::empty(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{}: {}", shader.name, e.emit_to_string(shader.source)));
+        for m in all_modules() {
+            let module = parse(&m);
+            let caps = if m.subgroups {
+                naga::valid::Capabilities::SUBGROUP
+            } else {
+                naga::valid::Capabilities::empty()
+            };
+            let validate = |caps| {
+                let mut v = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps);
+                if m.subgroups {
+                    v.subgroup_stages(naga::valid::ShaderStages::COMPUTE)
+                        .subgroup_operations(naga::valid::SubgroupOperationSet::all());
+                }
+                v.validate(&module)
+                    .map(|_| ())
+                    .map_err(|e| e.emit_to_string(&m.source))
+            };
+            validate(caps).unwrap_or_else(|e| panic!("{}: {e}", m.name));
+            if m.subgroups {
+                assert!(
+                    validate(naga::valid::Capabilities::empty()).is_err(),
+                    "{}: validates without the subgroup capability",
+                    m.name
+                );
+            }
         }
     }
 
     #[test]
     fn cwt_bindings_match_the_rust_constants() {
-        let module = parse(&CWT_MEXICAN_HAT);
+        let module = parse(&cwt_module(false));
         let mut seen = Vec::new();
         for (_, var) in module.global_variables.iter() {
             let (Some(name), Some(rb)) = (&var.name, &var.binding) else {
@@ -73,7 +136,7 @@ mod tests {
 
     #[test]
     fn cwt_params_size_matches_the_rust_struct() {
-        let module = parse(&CWT_MEXICAN_HAT);
+        let module = parse(&cwt_module(false));
         let params = module
             .global_variables
             .iter()
@@ -93,7 +156,7 @@ mod tests {
 
     #[test]
     fn cwt_constants_match_the_rust_constants() {
-        let module = parse(&CWT_MEXICAN_HAT);
+        let module = parse(&cwt_module(false));
         for (name, expected) in [
             ("OUTPUTS_PER_THREAD", OUTPUTS_PER_THREAD),
             ("TAP_CHUNK", TAP_CHUNK),
