@@ -46,6 +46,11 @@ fn devices_lists_adapters_with_limits_and_the_auto_choice() {
     for limit in LIMITS {
         assert!(text.contains(limit), "limit {limit} not listed:\n{text}");
     }
+    assert!(
+        text.lines().any(|l| l.trim_start().starts_with("timestamp queries ")
+            && l.contains(", subgroups ")),
+        "the optional features are not listed:\n{text}"
+    );
     // Software adapters only (lavapipe in CI): auto runs the CPU and says why; a hardware
     // adapter: auto runs the GPU on it.
     let hardware = text

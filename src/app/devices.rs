@@ -65,6 +65,13 @@ fn adapters_section() -> String {
         for (name, v) in rows {
             let _ = writeln!(s, "     {name:<38} {v}{}", mib(name, v));
         }
+        let yes = |b: bool| if b { "yes" } else { "no" };
+        let _ = writeln!(
+            s,
+            "     timestamp queries {} (in-kernel time), subgroups {} (reductions)",
+            yes(a.timestamp_query),
+            yes(a.subgroups)
+        );
     }
     s
 }

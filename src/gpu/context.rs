@@ -48,6 +48,10 @@ pub struct AdapterSummary {
     /// A software rasteriser (see the module docs).
     pub software: bool,
     pub limits: AdapterLimits,
+    /// The optional features the CWT backend uses when offered: timestamp queries (its
+    /// in-kernel time) and subgroup operations (its reductions).
+    pub timestamp_query: bool,
+    pub subgroups: bool,
 }
 
 impl AdapterSummary {
@@ -88,6 +92,8 @@ impl AdapterSummary {
                 max_compute_workgroup_storage_size: l.max_compute_workgroup_storage_size,
                 max_storage_buffers_per_shader_stage: l.max_storage_buffers_per_shader_stage,
             },
+            timestamp_query: adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            subgroups: adapter.features().contains(wgpu::Features::SUBGROUP),
         }
     }
 
