@@ -1274,7 +1274,7 @@ mod instruction_set_tests {
     /// damaged 2-car train over rail profiles (every kernel of the step: the wheel system of
     /// 8 wheels, the profile terms), and the inverse columns on their own (both pass loops
     /// call the dispatched ones). Each build is run by name where the CPU has its
-    /// instructions (this machine's are printed), and the dispatched one as well.
+    /// instructions, and the dispatched one as well.
     #[test]
     fn simd_and_baseline_builds_agree_bit_for_bit() {
         let mut model = ModelParams::default();
@@ -1304,7 +1304,6 @@ mod instruction_set_tests {
             let avx2 = std::arch::is_x86_feature_detected!("avx2");
             let avx512 = std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512vl");
-            eprintln!("this CPU: avx2 {avx2}, avx512f + avx512vl {avx512}");
             if avx2 {
                 // SAFETY: the CPU has AVX2 (checked above).
                 let a = unsafe { run_passes_avx2::<f64>(&model, &damage, &profiles[..1], None) };
