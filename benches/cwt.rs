@@ -19,7 +19,10 @@
 //! unit-noise signals of N = 2272 samples, window W = 484, 41 scales, a resident stack of
 //! 30 reference maps and K = 155 rows (31 cases × 5 noise levels); throughput counts the
 //! B × M × S × W noise coefficients formed (each then reduced against every row), none read
-//! back.
+//! back. Where the backend measures its device time (the GPU with timestamp queries), the
+//! group then prints one line with the time inside the kernels per call, the coefficients
+//! per second there and the FIR's FP32 rate (2 operations per tap): divide by the card's
+//! FP32 peak for the achieved fraction (issue 11; `benches/gpu_device_check.sh` runs it).
 //! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
 
 use std::hint::black_box;
@@ -227,6 +230,33 @@ fn bench_combination(c: &mut Criterion, group_name: &str, backend: &dyn CwtBacke
         })
     });
     group.finish();
+    // The device's own time (timestamp queries), where the backend measures it: the rate
+    // inside the kernels, and the FIR's multiply–adds as FP32 operations (2 per tap), for
+    // the achieved fraction of the card's peak.
+    if let Some(before) = backend.device_time() {
+        let calls = 10;
+        for _ in 0..calls {
+            backend
+                .combination_peaks(&plan, &x, window.clone(), &table, &mut peaks)
+                .expect("benchmark combination");
+        }
+        let kernel = (backend.device_time().expect("still measured") - before).as_secs_f64()
+            / f64::from(calls);
+        let taps: usize = plan.filters().iter().map(|f| f.taps.len()).sum();
+        let coefficients = (b * m * l) as f64;
+        let fir_flops = 2.0 * (b * m * window.len() * taps) as f64;
+        println!(
+            "{group_name}/{label}: in-kernel {:.3} ms per call ({b} realisations × {m} maps × \
+             {} scales × {} samples, {} rows): {:.1} M coefficients/s, FIR {:.1} GFLOP/s \
+             (FP32, 2 per tap) inside the kernels",
+            kernel * 1e3,
+            scales.len(),
+            window.len(),
+            table.rows(),
+            coefficients / kernel / 1e6,
+            fir_flops / kernel / 1e9
+        );
+    }
 }
 
 fn combination_cpu(c: &mut Criterion) {
