@@ -1170,18 +1170,13 @@ impl CwtBackend for GpuCwt {
         weights: &[f64],
         out: &mut [Peak],
     ) -> Result<(), CwtError> {
-        let Reach {
-            signals: cut,
-            key,
-            offset,
-            window: local,
-        } = cut_to_reach(plan, signals, &window);
+        let r = cut_to_reach(plan, signals, &window);
         Ok(self.peaks_filters(
-            key,
+            r.key,
             plan.filters(),
-            &cut,
-            local,
-            offset,
+            &r.signals,
+            r.window,
+            r.offset,
             reference,
             weights,
             out,
@@ -1203,13 +1198,16 @@ impl CwtBackend for GpuCwt {
                 self, plan, signals, window, table, out,
             );
         }
-        let Reach {
-            signals: cut,
-            key,
-            offset,
-            window: local,
-        } = cut_to_reach(plan, signals, &window);
-        Ok(self.combination_filters(key, plan.filters(), &cut, local, offset, table, out)?)
+        let r = cut_to_reach(plan, signals, &window);
+        Ok(self.combination_filters(
+            r.key,
+            plan.filters(),
+            &r.signals,
+            r.window,
+            r.offset,
+            table,
+            out,
+        )?)
     }
 }
 
