@@ -187,15 +187,31 @@ pub fn run_resumable(
     progress: &dyn Progress,
     store: &dyn ChunkStore,
 ) -> Result<StudyResults, RunError> {
-    run_with(
-        study,
-        backend,
-        backend_info,
-        options,
-        progress,
-        store,
-        false,
-    )
+    with_device_time(backend, || {
+        run_with(
+            study,
+            backend,
+            backend_info,
+            options,
+            progress,
+            store,
+            false,
+        )
+    })
+}
+
+/// `run()`'s results with [`Timings::device_kernels_s`] set: the backend's device time
+/// during the run ([`CwtBackend::device_time`]; `None` where the backend measures none).
+fn with_device_time(
+    backend: &dyn CwtBackend,
+    run: impl FnOnce() -> Result<StudyResults, RunError>,
+) -> Result<StudyResults, RunError> {
+    let before = backend.device_time();
+    let mut results = run()?;
+    results.timings.device_kernels_s = before
+        .zip(backend.device_time())
+        .map(|(a, b)| b.saturating_sub(a).as_secs_f64());
+    Ok(results)
 }
 
 /// What [`run_chunks`] did.
@@ -226,7 +242,9 @@ pub fn run_chunks(
     store: &dyn ChunkStore,
 ) -> Result<ChunkRun, RunError> {
     let info = backend_info(backend, "");
-    let r = run_with(study, backend, info, options, progress, store, true)?;
+    let r = with_device_time(backend, || {
+        run_with(study, backend, info, options, progress, store, true)
+    })?;
     Ok(ChunkRun {
         passes_simulated: r.passes_simulated,
         resumed_chunks: r.resumed_chunks,
@@ -244,92 +262,83 @@ fn run_with(
     store: &dyn ChunkStore,
     chunks_only: bool,
 ) -> Result<StudyResults, RunError> {
-    let before = backend.device_time();
-    // The engine, in a closure so that its early return for the plain engine comes back here.
-    let engine = || -> Result<StudyResults, RunError> {
-        let Some(v) = &study.variability else {
-            return run_plain(
-                study,
-                backend,
-                backend_info,
-                options,
-                progress,
-                store,
-                chunks_only,
-            );
-        };
-        let mut e = Engine {
+    let Some(v) = &study.variability else {
+        return run_plain(
             study,
             backend,
+            backend_info,
+            options,
             progress,
             store,
-            resumed: 0,
-            simulated: 0,
-            chunk: options.chunk.max(1),
-            direct: true,
             chunks_only,
-            clock: Stopwatch::default(),
-        };
-        let configs = v.configurations().len() as u64;
-        progress.begin(
-            "ensemble",
-            configs * (study.realisations + study.null_pairs) as u64,
         );
-        let before = e.clock.total();
-        let out = e.run_ensemble(v)?;
-        progress.end(
-            "ensemble",
-            e.clock.total() - before,
-            &format!(
-                "{} configurations × ({} realisations + {} null pairs)",
-                configs, study.realisations, study.null_pairs
-            ),
-        );
-        let summary = e.clock.time(Phase::Statistics, || {
-            let mut summary = Vec::new();
-            if chunks_only {
-                return summary;
-            }
-            for ci in 0..out.configurations.len() {
-                let rows: Vec<_> = out
-                    .rows
-                    .iter()
-                    .filter(|r| r.configuration == ci)
-                    .cloned()
-                    .collect();
-                let mut s = tabulate::summarise(study, &rows);
-                for r in &mut s {
-                    r.configuration = ci;
-                }
-                summary.extend(s);
-            }
-            summary
-        });
-        Ok(StudyResults {
-            configurations: out.configurations,
-            passes: out.passes,
-            backend: backend_info,
-            method: "direct".to_string(),
-            scenarios: out.rows,
-            summary,
-            realisations: out.realisations,
-            signals: Vec::new(),
-            maps: Vec::new(),
-            passes_simulated: e.simulated,
-            resumed_chunks: e.resumed,
-            timings: e.clock.timings(),
-            warnings: Vec::new(),
-            roc: out.roc,
-            pod_models: out.pod_models,
-            pass_sweep: Vec::new(),
-            pass_sweep_summary: Vec::new(),
-        })
     };
-    let mut results = engine()?;
-    results.timings.device_kernels_s = before
-        .zip(backend.device_time())
-        .map(|(x, y)| y.saturating_sub(x).as_secs_f64());
-    Ok(results)
+    let mut e = Engine {
+        study,
+        backend,
+        progress,
+        store,
+        resumed: 0,
+        simulated: 0,
+        chunk: options.chunk.max(1),
+        direct: true,
+        chunks_only,
+        clock: Stopwatch::default(),
+    };
+    let configs = v.configurations().len() as u64;
+    progress.begin(
+        "ensemble",
+        configs * (study.realisations + study.null_pairs) as u64,
+    );
+    let before = e.clock.total();
+    let out = e.run_ensemble(v)?;
+    progress.end(
+        "ensemble",
+        e.clock.total() - before,
+        &format!(
+            "{} configurations × ({} realisations + {} null pairs)",
+            configs, study.realisations, study.null_pairs
+        ),
+    );
+    let summary = e.clock.time(Phase::Statistics, || {
+        let mut summary = Vec::new();
+        if chunks_only {
+            return summary;
+        }
+        for ci in 0..out.configurations.len() {
+            let rows: Vec<_> = out
+                .rows
+                .iter()
+                .filter(|r| r.configuration == ci)
+                .cloned()
+                .collect();
+            let mut s = tabulate::summarise(study, &rows);
+            for r in &mut s {
+                r.configuration = ci;
+            }
+            summary.extend(s);
+        }
+        summary
+    });
+    Ok(StudyResults {
+        configurations: out.configurations,
+        passes: out.passes,
+        backend: backend_info,
+        method: "direct".to_string(),
+        scenarios: out.rows,
+        summary,
+        realisations: out.realisations,
+        signals: Vec::new(),
+        maps: Vec::new(),
+        passes_simulated: e.simulated,
+        resumed_chunks: e.resumed,
+        timings: e.clock.timings(),
+        warnings: Vec::new(),
+        roc: out.roc,
+        pod_models: out.pod_models,
+        pass_sweep: Vec::new(),
+        pass_sweep_summary: Vec::new(),
+    })
 }
 
 /// The plain engine (no variability): the phases of the module docs; with `chunks_only`,
