@@ -8,7 +8,9 @@
 #   3. the GPU groups of the CWT benchmarks (`cwt_gpu`, `cwt_peaks_gpu`,
 #      `cwt_combination_gpu`: the fused combination reduction) and, as the same-run baselines,
 #      `cwt_peaks_cpu` and `cwt_combination_cpu` on the device machine's cores, briefly;
-#   4. the whole bowe2015 study, `--backend gpu` then `--backend cpu` on the same machine,
+#   4. the whole bowe2015 study, `--backend gpu` then `--backend cpu` on the same machine
+#      (and on the GPU once more without the scan, for the scan's cost against the CWT
+#      rule's Monte Carlo, issue 12),
 #      with each run's phase timings (manifest.json; the GPU run's `gpu_kernels`, its seconds inside
 #      the compute passes by timestamp queries, among them) and a comparison of their detections.
 #      The GPU suite of step 2 includes the fused reduction against the CPU oracle
@@ -126,15 +128,28 @@ else
   driveby=("$dev/driveby")
 fi
 # The whole paper study on each backend of this machine: wall time and phase timings.
-bowe() { # bowe BACKEND
-  rm -rf "/tmp/devcheck-bowe-$1"
-  /usr/bin/time -f "bowe2015 --backend $1: wall %e s, user %U s, peak RSS %M kB" \
-    "${driveby[@]}" run studies/bowe2015.toml --out "/tmp/devcheck-bowe-$1" --backend "$1" --quiet &&
+bowe() { # bowe BACKEND [STUDY [TAG]]
+  local study=${2:-studies/bowe2015.toml} out=/tmp/devcheck-bowe-$1${3:-}
+  rm -rf "$out"
+  /usr/bin/time -f "bowe2015${3:-} --backend $1: wall %e s, user %U s, peak RSS %M kB" \
+    "${driveby[@]}" run "$study" --out "$out" --backend "$1" --quiet &&
     python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["timings_s"])' \
-      "/tmp/devcheck-bowe-$1/manifest.json"
+      "$out/manifest.json"
 }
 step "bowe2015 --backend gpu" timeout 120 bowe gpu
 step "bowe2015 --backend cpu" timeout 120 bowe cpu
+# Issue 12's target on this backend: what the scan adds (the run with it less the run
+# without) against the CWT rule's Monte Carlo (noise + cwt + statistics without the scan).
+sed 's/^enabled = true/enabled = false/' studies/bowe2015.toml >/tmp/devcheck-noscan.toml
+step "bowe2015 --backend gpu, no scan" timeout 120 bowe gpu /tmp/devcheck-noscan.toml -noscan
+step "scan cost / CWT Monte Carlo cost (gpu backend)" python3 - <<'PY'
+import json
+on = json.load(open("/tmp/devcheck-bowe-gpu/manifest.json"))["timings_s"]
+off = json.load(open("/tmp/devcheck-bowe-gpu-noscan/manifest.json"))["timings_s"]
+mc = off["noise"] + off["cwt"] + off["statistics"]
+scan = on["total"] - off["total"]
+print(f"scan adds {scan:.3f} s; CWT Monte Carlo {mc:.3f} s; ratio {scan / mc:.2f} (target <= 2)")
+PY
 step "bowe2015 gpu vs cpu detections" python3 - <<'PY'
 import pyarrow.parquet as pq
 a = pq.read_table("/tmp/devcheck-bowe-cpu/detectability.parquet").to_pydict()

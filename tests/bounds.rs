@@ -60,7 +60,8 @@ fn draw(rng: &mut ChaCha8Rng, reference: &'static str) -> Draw {
     }
 }
 
-fn study_of(d: &Draw, seed: u64) -> Study {
+/// `bank`: the `[scan]` lines after `locations` (a grid, or the linear bank).
+fn study_of(d: &Draw, seed: u64, bank: &str) -> Study {
     let src = format!(
         r#"
 name = "bounds"
@@ -84,7 +85,7 @@ backend = "cpu"
 
 [scan]
 locations = 6
-levels = 2
+{bank}
 
 [outputs]
 signals = true
@@ -242,7 +243,9 @@ fn pod_lies_between_the_single_coefficient_bound_and_the_optimal_detector() {
         .enumerate()
     {
         let d = draw(&mut rng, reference);
-        let study = study_of(&d, 100 + i as u64);
+        // The grid bank and the linear bank, in turn.
+        let bank = ["levels = 2", "templates = \"linear\""][i % 2];
+        let study = study_of(&d, 100 + i as u64, bank);
         checked += check_study(&study, study.noise_reference, &mut failures);
     }
     assert_eq!(checked, 16);

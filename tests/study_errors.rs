@@ -391,8 +391,9 @@ fn r13_runaway_studies_are_refused_before_any_work_by_validate_and_run() {
         ),
         (
             "speeds_kmh = [1e-6]".into(),
-            // 31 clean passes and the scan's 300 template passes (issue 12).
-            "speeds_kmh: the study needs about 5.63e13 time steps",
+            // 31 clean passes and the scan's 30 template passes (issue 12), 1.70e11 steps
+            // each.
+            "speeds_kmh: the study needs about 1.04e13 time steps",
         ),
         (
             "[simulation]\ndt_s = 1e-9".into(),

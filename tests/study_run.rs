@@ -359,6 +359,38 @@ fn noise_free_10_and_20_percent_damage_is_located_within_1m_of_elements_22_23() 
     assert!(r.scenarios[1].di_noise_free > r.scenarios[0].di_noise_free);
 }
 
+/// The linear bank (one 1 % template per zone, its amplitude fitted; `BankLevels`) sizes
+/// and locates noise-free damage of 2 to 30 % depth loss: every zone of the span is in the
+/// bank (73 of two elements), the winner is the damaged zone 22–23, and the size estimate
+/// is within 2 % of the true level (the curvature of the difference in the flexibility
+/// φ(α) = (1 − α)⁻³ − 1 at this zone, ≤ 0.4 % in norm and a cosine of 0.98 at 30 %, costs
+/// about 1 % at the largest level), where reading the template's amplitude linearly in the
+/// level (level · θ̂, the grid's old estimate) would be 20 % high at 10 % and twice the level
+/// at 30 %.
+#[test]
+fn the_linear_bank_locates_and_sizes_noise_free_damage() {
+    let levels = [0.02, 0.1, 0.3];
+    let src = toml("[0.0, 0.02, 0.1, 0.3]", "[0.0]", 4, 20, "")
+        .replace(SCAN, "\n[scan]\nlocations = 73\ntemplates = \"linear\"\n");
+    let r = run_in_pool(&study(&src), 2, 64);
+    for &level in &levels {
+        let row = r
+            .scenarios
+            .iter()
+            .find(|row| row.damage_level == level)
+            .unwrap();
+        let s = row.bounds.as_ref().unwrap().scan.as_ref().unwrap();
+        assert_eq!(s.detections, row.realisations, "{level}");
+        assert_eq!(s.loc_hit_rate, 1.0, "{level}");
+        assert!(s.loc_error_mean_m < 1e-9, "{level}: {}", s.loc_error_mean_m);
+        assert!(
+            (s.size_p50 - level).abs() <= 0.02 * level,
+            "{level}: size {}",
+            s.size_p50
+        );
+    }
+}
+
 #[test]
 fn cpu_and_gpu_backends_give_the_same_detections() {
     let src = toml("[0.0, 0.05, 0.1]", "[0.0, 0.01, 0.02]", 60, 100, "");

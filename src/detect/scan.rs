@@ -24,8 +24,9 @@
 //! ```
 //!
 //! and the argmax k̂ estimates the damage (its location and level in the bank), θ̂_k̂ its
-//! amplitude relative to template k̂ (a size estimate of level_k̂ · θ̂ where the difference
-//! signal is proportional to the level). Damage lowers the stiffness, so the physical sign is
+//! amplitude relative to template k̂ (a size estimate wherever the difference signal is
+//! proportional to a known function of the level: the study engine reads it through the
+//! zone's flexibility increase, `study::BankLevels::size`). Damage lowers the stiffness, so the physical sign is
 //! θ > 0 and [`Alternative::Positive`] is the more powerful choice; the two-sided form is
 //! there for comparison. With one template, the one-sided scan *is* the matched filter
 //! (POD = Q(Q⁻¹(α) − d), [`super::bound::pod_matched_filter`]); with many, the maximum costs

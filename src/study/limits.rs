@@ -90,7 +90,9 @@ pub fn estimate(study: &Study) -> Estimate {
     let per_speed = 1.0 + study.damage_locations.len() as f64 * damaged;
     // The scan's template bank: one more pass per template and speed (kept only as the
     // bank's rows, one record each).
-    let templates = study.scan.map_or(0.0, |b| (b.locations * b.levels) as f64);
+    let templates = study
+        .scan
+        .map_or(0.0, |b| (b.locations * b.levels.count()) as f64);
     let mut time_steps = 0.0;
     let mut record_steps = 0.0;
     for &v in &study.speeds_mps {

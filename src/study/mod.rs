@@ -33,5 +33,7 @@ pub mod variability;
 
 pub use diag::{Diagnostics, Problem, StudyErrors};
 pub use grid::Scenario;
-pub use types::{DamageLocation, Method, Outputs, PassPoint, PassSweep, ScanBank, Study, Sweep};
+pub use types::{
+    BankLevels, DamageLocation, Method, Outputs, PassPoint, PassSweep, ScanBank, Study, Sweep,
+};
 pub use validate::{from_toml_str, load};

@@ -102,7 +102,8 @@ pub struct ScanStats {
     pub loc_hit_rate: f64,
     /// Mean |x̂ − damage_x_m| of the winning template's zone centre, m (NaN for level 0).
     pub loc_error_mean_m: f64,
-    /// Mean and median of the size estimate level_k̂ · θ̂ over the realisations.
+    /// Mean and median of the size estimate over the realisations: the depth loss whose
+    /// flexibility increase is θ̂ times the winning template's (`BankLevels::size`).
     pub size_mean: f64,
     pub size_p50: f64,
 }
@@ -211,7 +212,8 @@ pub struct RealisationScan {
     pub detected: bool,
     /// The winning template's zone centre, m.
     pub x_hat_m: f64,
-    /// Its level × the fitted amplitude θ̂.
+    /// The depth loss whose flexibility increase is θ̂ times the winning template's
+    /// (`BankLevels::size`).
     pub size: f64,
 }
 

@@ -175,10 +175,21 @@ pub struct RawScan {
     pub enabled: Option<Spanned<bool>>,
     /// Damage locations of the bank, spread evenly along the span.
     pub locations: Option<Spanned<i64>>,
-    /// Damage levels of the bank, evenly spaced up to `max_level`.
+    /// `"linear"` (one template per zone, its amplitude fitted: every level) or `"grid"`
+    /// (`levels` templates per zone).
+    pub templates: Option<Spanned<RawBankTemplates>>,
+    /// Damage levels of the grid bank, evenly spaced up to `max_level`.
     pub levels: Option<Spanned<i64>>,
     /// The bank's largest damage level (default: the grid's largest).
     pub max_level: Option<Spanned<f64>>,
+}
+
+/// `[scan] templates`: the bank's levels (`super::BankLevels`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawBankTemplates {
+    Linear,
+    Grid,
 }
 
 /// `[passes]`: the numbers of passes swept (`super::PassSweep`).

@@ -49,14 +49,79 @@ impl Default for Outputs {
 
 /// The scan detector's template bank (`[scan]`; `detect::scan`, `study::run::bank`): the
 /// clean difference signals y_h − y_d of `locations` damage zones spread evenly along the
-/// span (each as many elements as the grid's first location) × `levels` damage levels
-/// `max_level·k/levels`, k = 1 … `levels`, one simulated pass each per speed.
+/// span (each as many elements as the grid's first location), at the depth losses of
+/// [`BankLevels`], one simulated pass each per zone, level and speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScanBank {
     pub locations: usize,
-    pub levels: usize,
-    /// Depth loss of the bank's largest level.
-    pub max_level: f64,
+    pub levels: BankLevels,
+}
+
+/// The damage levels of a [`ScanBank`]'s templates (`[scan] templates`).
+///
+/// The scan fits each template's amplitude θ (`detect::scan`), and a zone's clean
+/// difference is very nearly linear in the zone's *flexibility* increase
+/// φ(α) = (1 − α)⁻³ − 1 (EI·(1 − α)³ is the damaged stiffness; by the unit-load theorem the
+/// quasi-static deflection of a simply supported span is exactly linear in each element's
+/// flexibility 1/EI). On the paper's bridge ‖u(α)‖/φ(α) stays within 0.4 % (zone 22–23) and
+/// 5 % (the midspan zone) of its value at α → 0 over α ∈ [0, 0.3]; what does change is the
+/// shape of the free vibration (the cosine of the midspan zone's 0.1 % and 30 % templates is
+/// 0.94, of zone 22–23's 0.98). So one template per zone, at a small reference level, stands
+/// for every level of that zone, θ̂·φ(α_ref) estimating φ(α) ([`BankLevels::size`]). On
+/// bowe2015 the 30 × 1 linear bank and the 30 × 10 grid give the same d90, detections and
+/// localisation within the Monte Carlo error (REPRODUCTION.md §6) from a tenth of the
+/// template passes; the grid stays for studies where the shape matters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BankLevels {
+    /// `templates = "linear"` (the default): one template per zone at
+    /// [`BankLevels::LINEAR_REFERENCE`], its fitted amplitude covering every level.
+    Linear,
+    /// `templates = "grid"`: `count` levels `max_level·k/count`, k = 1 … `count`.
+    Grid {
+        count: usize,
+        /// Depth loss of the grid's largest level.
+        max_level: f64,
+    },
+}
+
+impl BankLevels {
+    /// The linear bank's reference depth loss, 1 %: small enough that the template is the
+    /// tangent in φ (its cosine with the 0.1 % template ≥ 0.99998 on the paper's bridge),
+    /// large enough that y_h − y_d (0.2–0.3 % of y) keeps 12 significant digits.
+    pub const LINEAR_REFERENCE: f64 = 0.01;
+
+    /// The depth losses simulated per zone, ascending.
+    pub fn simulated(&self) -> Vec<f64> {
+        match *self {
+            Self::Linear => vec![Self::LINEAR_REFERENCE],
+            Self::Grid { count, max_level } => (1..=count)
+                .map(|k| max_level * (k as f64 / count as f64))
+                .collect(),
+        }
+    }
+
+    /// The number of levels simulated per zone.
+    pub fn count(&self) -> usize {
+        match *self {
+            Self::Linear => 1,
+            Self::Grid { count, .. } => count,
+        }
+    }
+
+    /// The size estimate of a template of depth loss `level` fitted with amplitude `theta`
+    /// (θ̂ = S/‖u‖): the depth loss whose flexibility increase is θ̂·φ(level),
+    /// α̂ = 1 − (1 + θ̂·φ(level))^(−1/3) — `level` itself at θ̂ = 1. Below zero (a statistic
+    /// with no evidence of damage) it continues linearly, α̂ = θ̂·φ(level)/3 (the same value
+    /// and slope at 0), so that every realisation has a finite estimate.
+    /// (Written with `ln_1p` and `exp_m1`, exact to round-off for small levels and θ̂.)
+    pub fn size(level: f64, theta: f64) -> f64 {
+        let phi = (-3.0 * (-level).ln_1p()).exp_m1() * theta;
+        if phi >= 0.0 {
+            -(-phi.ln_1p() / 3.0).exp_m1()
+        } else {
+            phi / 3.0
+        }
+    }
 }
 
 /// How many passes (`[passes]`, issue 12; `study::run::pass_sweep`): the numbers of tested

@@ -40,10 +40,10 @@ use super::diag::{Diagnostics, Problem, StudyErrors};
 use super::fields::Written;
 use super::model_spec::read_study_sections;
 use super::spec::{
-    ListOr, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawPasses, RawRange,
-    RawScaleTable, RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
+    ListOr, RawBankTemplates, RawDamageGrid, RawDiscretisation, RawNoise, RawOutputs, RawPasses,
+    RawRange, RawScaleTable, RawScan, RawStudy, RawWavelet, SpannedElements, SpannedList,
 };
-use super::types::{DamageLocation, Method, Outputs, PassSweep, ScanBank, Study};
+use super::types::{BankLevels, DamageLocation, Method, Outputs, PassSweep, ScanBank, Study};
 use crate::backend::BackendChoice;
 use crate::detect::stats::min_null_samples;
 use crate::model::{ModelParams, kmh_to_mps};
@@ -60,7 +60,8 @@ pub const DEFAULT_REALISATIONS: usize = 1000;
 pub const DEFAULT_FALSE_ALARM_RATE: f64 = 0.05;
 /// Localisation hit tolerance, m (DESIGN.md §4): 1.
 pub const DEFAULT_LOCALISATION_TOLERANCE_M: f64 = 1.0;
-/// The scan's template bank by default (issue 12): 30 locations × 10 levels.
+/// The scan's template bank by default (issue 12): 30 locations, the linear bank
+/// ([`BankLevels::Linear`]); a grid has 10 levels unless told.
 pub const DEFAULT_SCAN_LOCATIONS: usize = 30;
 pub const DEFAULT_SCAN_LEVELS: usize = 10;
 /// The largest bank: 200 locations × 50 levels (each template is a simulated pass).
@@ -1512,6 +1513,22 @@ fn scan(
             }
             _ => c.count(v, field, 1, d),
         };
+    // The grid when asked for, or implied by its own fields; else the linear bank.
+    let grid = match &r.templates {
+        Some(t) => *t.get_ref() == RawBankTemplates::Grid,
+        None => r.levels.is_some() || r.max_level.is_some(),
+    };
+    const LINEAR_ONLY: &str = "only with templates = \"grid\": the linear bank simulates \
+                               each zone once, at 1 % depth loss, and its fitted amplitude \
+                               covers every level";
+    if !grid {
+        if let Some(v) = &r.levels {
+            c.at(v, "scan.levels", LINEAR_ONLY, v.get_ref());
+        }
+        if let Some(v) = &r.max_level {
+            c.at(v, "scan.max_level", LINEAR_ONLY, v.get_ref());
+        }
+    }
     let levels = count(
         c,
         &r.levels,
@@ -1565,8 +1582,14 @@ fn scan(
     }
     Some(Some(ScanBank {
         locations: locations?.min(fits),
-        levels: levels?,
-        max_level: max_level?,
+        levels: if grid {
+            BankLevels::Grid {
+                count: levels?,
+                max_level: max_level?,
+            }
+        } else {
+            BankLevels::Linear
+        },
     }))
 }
 
@@ -1915,14 +1938,25 @@ mod tests {
             s.scan,
             Some(ScanBank {
                 locations: DEFAULT_SCAN_LOCATIONS,
-                levels: DEFAULT_SCAN_LEVELS,
-                max_level: 0.25
+                levels: BankLevels::Linear,
             })
+        );
+        // The grid, asked for or implied by its fields; its levels up to the grid's largest.
+        let grid = |count, max_level| BankLevels::Grid { count, max_level };
+        let s = study("[damage]\nlevels = [0.0, 0.1, 0.25]\n[scan]\ntemplates = \"grid\"\n");
+        assert_eq!(
+            s.scan.map(|b| b.levels),
+            Some(grid(DEFAULT_SCAN_LEVELS, 0.25))
         );
         let s = study("[scan]\nlocations = 5\nlevels = 2\nmax_level = 0.4\n");
         assert_eq!(
-            s.scan.map(|b| (b.locations, b.levels, b.max_level)),
-            Some((5, 2, 0.4))
+            s.scan.map(|b| (b.locations, b.levels)),
+            Some((5, grid(2, 0.4)))
+        );
+        let s = study("[scan]\nmax_level = 0.2\n");
+        assert_eq!(
+            s.scan.map(|b| b.levels),
+            Some(grid(DEFAULT_SCAN_LEVELS, 0.2))
         );
         assert_eq!(study("[scan]\nenabled = false\n").scan, None);
         for (src, needle) in [
@@ -1944,6 +1978,18 @@ mod tests {
                 "t.toml:2:13: scan.locations: must be at most 73",
             ),
             ("[scan]\nsize = 3\n", "t.toml:2:1: scan"),
+            (
+                "[scan]\ntemplates = \"linear\"\nlevels = 3\n",
+                "t.toml:3:10: scan.levels: only with templates = \"grid\"",
+            ),
+            (
+                "[scan]\ntemplates = \"linear\"\nmax_level = 0.2\n",
+                "t.toml:3:13: scan.max_level: only with templates = \"grid\"",
+            ),
+            (
+                "[scan]\ntemplates = \"exact\"\n",
+                "t.toml:2:13: scan.templates: unknown variant `exact`, expected `linear` or `grid`",
+            ),
         ] {
             let p = problems(src);
             assert_eq!(p.len(), 1, "{src}: {p:?}");
@@ -1952,11 +1998,11 @@ mod tests {
         // A variability study scans too, with the same defaults and rules.
         let s = study("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 2\n");
         assert_eq!(
-            s.scan.map(|b| (b.locations, b.levels)),
+            s.scan.map(|b| (b.locations, b.levels.count())),
             Some((DEFAULT_SCAN_LOCATIONS, 2))
         );
         let s = study("[variability]\nbaseline_passes = 2\n");
-        assert_eq!(s.scan.map(|b| b.levels), Some(DEFAULT_SCAN_LEVELS));
+        assert_eq!(s.scan.map(|b| b.levels), Some(BankLevels::Linear));
         let p = problems("[variability]\nbaseline_passes = 2\n[scan]\nlevels = 0\n");
         assert!(
             p.iter()

@@ -4,8 +4,9 @@
 //!
 //! **The bank** ([`Engine::template_banks`]). For each speed, one clean pass per template:
 //! damage zones of as many elements as the grid's first location, their first elements
-//! spread evenly from element 1 to the last that fits ([`bank_zones`]), × the levels
-//! `max_level·k/levels`, k = 1 … `levels` ([`bank_levels`]); the template is the clean
+//! spread evenly from element 1 to the last that fits ([`bank_zones`]), × the bank's levels
+//! ([`BankLevels`]: one reference level per zone in the default linear bank, whose fitted
+//! amplitude covers every level; `levels` of them in a grid); the template is the clean
 //! difference u = y_h − y_t over the reach (`passes::reach`: every sample a CWT coefficient
 //! of the window reads, so the scan sees the data the CWT rule sees), in a [`TemplateBank`]
 //! with unit σ. A template pass is simulated only up to the reach's end
@@ -26,7 +27,8 @@
 //! S = max_k [c_k(s) + ε c_k(a_h ⊙ n̄_b) − ε r_d c_k(n_d)] of
 //! [`TemplateBank::peak_of_combination`]. A null pair's S(ε) = ε·max_k c_k(a_h ⊙ (n̄ − n))
 //! (one maximum serves every ε > 0). The location estimate is the winning template's zone
-//! centre, the size estimate its level × θ̂ (θ̂ = S/‖u_k̂‖, the fitted amplitude).
+//! centre, the size estimate the depth loss whose flexibility increase is θ̂ times the
+//! template's (θ̂ = S/‖u_k̂‖, the fitted amplitude; [`BankLevels::size`]).
 //!
 //! A variability study's bank is simulated once at the nominal configuration by the
 //! ensemble engine ([`Engine::template_passes`]; `ensemble.rs`, "The scan").
@@ -60,7 +62,7 @@ use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::NoiseAmplitude;
 use crate::solver::{PassRecord, simulate_pass_head};
 use crate::study::results::RealisationScan;
-use crate::study::{ScanBank, Study};
+use crate::study::{BankLevels, ScanBank, Study};
 use crate::wavelet::Peak;
 
 /// The scan's alternative: damage lowers the stiffness, θ ≥ 0 (`detect::scan`).
@@ -174,10 +176,11 @@ impl BankSummary {
         }
     }
 
-    /// The size estimate of a realisation won by template `k` with statistic `s`:
-    /// level_k · θ̂, θ̂ = s/‖u_k‖.
+    /// The size estimate of a realisation won by template `k` with statistic `s`: the
+    /// depth loss whose flexibility increase is θ̂ times template k's, θ̂ = s/‖u_k‖
+    /// ([`BankLevels::size`]).
     pub fn size_estimate(&self, k: usize, s: f64) -> f64 {
-        self.templates[k].level * s / self.norms[k]
+        BankLevels::size(self.templates[k].level, s / self.norms[k])
     }
 }
 
@@ -260,17 +263,10 @@ pub(super) fn bank_zones(study: &Study, bank: &ScanBank) -> Vec<Vec<usize>> {
     zones
 }
 
-/// The bank's levels `max_level·k/levels`, k = 1 … `levels`.
-pub(super) fn bank_levels(bank: &ScanBank) -> Vec<f64> {
-    (1..=bank.levels)
-        .map(|k| bank.max_level * (k as f64 / bank.levels as f64))
-        .collect()
-}
-
 /// The templates of a bank, location-major.
 pub(super) fn templates(study: &Study, bank: &ScanBank) -> Vec<Template> {
     let element_m = study.model.element_length_m();
-    let levels = bank_levels(bank);
+    let levels = bank.levels.simulated();
     bank_zones(study, bank)
         .into_iter()
         .flat_map(|zone| {
@@ -353,10 +349,13 @@ impl Engine<'_> {
             "template bank",
             self.clock.seconds(Phase::Simulation),
             &format!(
-                "{} templates per speed ({} locations × {} levels)",
+                "{} templates per speed ({} locations × {})",
                 templates.len(),
                 bank_zones(study, bank).len(),
-                bank.levels
+                match bank.levels {
+                    BankLevels::Linear => "1 level, linear".to_string(),
+                    BankLevels::Grid { count, .. } => format!("{count} levels"),
+                }
             ),
         );
         Ok(sims)
@@ -530,7 +529,7 @@ mod tests {
             bank_zones(&s, &b),
             vec![vec![1, 2], vec![25, 26], vec![49, 50], vec![73, 74]]
         );
-        let l = bank_levels(&b);
+        let l = b.levels.simulated();
         assert_eq!(l.len(), 3);
         assert!((l[0] - 0.2 / 3.0).abs() < 1e-15 && l[2] == 0.2, "{l:?}");
         let t = templates(&s, &b);
@@ -538,5 +537,38 @@ mod tests {
         // Zone 25-26 is centred 24 elements + one element length from the left support.
         let e = s.model.element_length_m();
         assert!((t[3].x_m - 25.0 * e).abs() < 1e-12 && t[3].level == l[0]);
+    }
+
+    #[test]
+    fn the_default_bank_is_one_reference_template_per_zone() {
+        let s = from_toml_str("", Path::new("t.toml")).unwrap();
+        let b = s.scan.unwrap();
+        let t = templates(&s, &b);
+        assert_eq!(t.len(), 30);
+        assert!(t.iter().all(|t| t.level == BankLevels::LINEAR_REFERENCE));
+        assert_eq!(t[0].elements, vec![1, 2]);
+        assert_eq!(t[29].elements, vec![73, 74]);
+    }
+
+    #[test]
+    fn the_size_estimate_is_the_level_of_the_fitted_flexibility_increase() {
+        // φ(α) = (1 − α)⁻³ − 1, written out: the level whose φ is θ·φ(level).
+        let phi = |a: f64| 1.0 / ((1.0 - a) * (1.0 - a) * (1.0 - a)) - 1.0;
+        for level in [0.01, 0.1, 0.3] {
+            assert!((BankLevels::size(level, 1.0) - level).abs() < 1e-15);
+            for target in [0.005, 0.05, 0.2, 0.3, 0.6] {
+                let theta = phi(target) / phi(level);
+                let a = BankLevels::size(level, theta);
+                assert!((a - target).abs() < 1e-13, "{level} {target}: {a}");
+            }
+        }
+        // Below zero: linear, with the slope at zero (dα/dφ = 1/3), continuous.
+        let p = phi(0.01);
+        assert_eq!(BankLevels::size(0.01, 0.0), 0.0);
+        assert!((BankLevels::size(0.01, -2.0) + 2.0 * p / 3.0).abs() < 1e-16);
+        let h = 1e-7;
+        let right = BankLevels::size(0.01, h) / h;
+        assert!((right - p / 3.0).abs() < 1e-9 * p, "{right}");
+        assert!(BankLevels::size(0.01, -1e6).is_finite());
     }
 }

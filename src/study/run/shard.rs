@@ -162,10 +162,9 @@ pub fn chunk_plan(study: &Study, chunk: usize) -> ChunkPlan {
         study.damage_locations.len() * study.damage_levels.iter().filter(|&&l| l > 0.0).count();
     // The scan's template passes (issue 12), which every chunk of a speed reads, null and
     // indicator alike.
-    let bank = study
-        .scan
-        .as_ref()
-        .map_or(0, |b| super::bank::bank_zones(study, b).len() * b.levels);
+    let bank = study.scan.as_ref().map_or(0, |b| {
+        super::bank::bank_zones(study, b).len() * b.levels.count()
+    });
     let set = |name, passes: usize| PassSet {
         name,
         passes,
@@ -895,7 +894,7 @@ payload_kg = { uniform = [0, 3000] }
 
     /// The oracle of the scan tests below, written out from the study's numbers and not from
     /// the plan's pass sets: for a study on the paper's grid (1 healthy and 30 damaged passes
-    /// a speed, a one-car train) with the default bank (30 × 10 templates), what shard
+    /// a speed, a one-car train) with the grid bank (30 × 10 templates, [`GRID`]), what shard
     /// `shard` simulates — per speed it has any chunk of, the healthy pass and the bank, and
     /// the 30 damaged passes when it has an indicator chunk of it — and its load: 64·(1 + 6)
     /// a null chunk of 64 pairs (six noise levels), 64·(1 + 31·6) an indicator chunk of 64
@@ -914,14 +913,18 @@ payload_kg = { uniform = [0, 3000] }
         (passes, load + 4000 * passes as u64)
     }
 
-    /// The paper's study as shipped (the scan's bank of 300 templates on): 1000 realisations
+    /// The paper's scan bank as a grid of 30 zones × 10 levels (300 template passes, the cost
+    /// these tests were set against; the linear bank has 30).
+    const GRID: &str = "[scan]\ntemplates = \"grid\"\n";
+
+    /// The paper's study with the grid bank of 300 templates: 1000 realisations
     /// and 1000 null pairs, 194 000 of Monte Carlo against 331 passes (1 324 000), cap 75 900.
     /// Putting the null chunks on a shard of their own would simulate the healthy pass and
     /// the bank twice (301 × 4000 = 1 204 000), far over: every chunk stays on one shard, at
     /// any shard count, and nothing is simulated twice.
     #[test]
     fn a_speeds_chunks_stay_together_when_splitting_them_would_pass_the_cap() {
-        let study = crate::study::from_toml_str("", std::path::Path::new("s.toml")).unwrap();
+        let study = crate::study::from_toml_str(GRID, std::path::Path::new("s.toml")).unwrap();
         let plan = chunk_plan(&study, 64);
         assert_eq!(unsharded_passes(&plan), 331);
         let total = paper_oracle(&plan, &vec![0; plan.chunks.len()], 0).1;
@@ -935,7 +938,7 @@ payload_kg = { uniform = [0, 3000] }
         }
         // Three speeds: a speed a shard, every shard busy, still nothing twice.
         let study = crate::study::from_toml_str(
-            "speeds_kmh = [100, 110, 120]",
+            &format!("speeds_kmh = [100, 110, 120]\n{GRID}"),
             std::path::Path::new("s.toml"),
         )
         .unwrap();
@@ -964,7 +967,7 @@ payload_kg = { uniform = [0, 3000] }
     #[test]
     fn a_large_study_is_split_as_far_as_the_cap_allows_and_balanced() {
         let study = crate::study::from_toml_str(
-            "realisations = 1000000\nnull_pairs = 1000000\n",
+            &format!("realisations = 1000000\nnull_pairs = 1000000\n{GRID}"),
             std::path::Path::new("s.toml"),
         )
         .unwrap();
