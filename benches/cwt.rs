@@ -23,6 +23,8 @@
 //! group then prints one line with the time inside the kernels per call, the coefficients
 //! per second there and the FIR's FP32 rate (2 operations per tap): divide by the card's
 //! FP32 peak for the achieved fraction (issue 11; `benches/gpu_device_check.sh` runs it).
+//! `cwt_combination_gpu_direct` and `cwt_combination_gpu_fft` are the same with the device's
+//! transform forced (the direct kernel, the FFT of `shaders/cwt_fft.wgsl`).
 //! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
 
 use std::hint::black_box;
@@ -270,6 +272,31 @@ fn combination_gpu(c: &mut Criterion) {
     }
 }
 
+/// The fused combination reduction with each device transform forced
+/// (`cwt_combination_gpu_direct`, `cwt_combination_gpu_fft`; `gpu::DeviceTransform`): the
+/// two measurements behind the cost model of `src/gpu/fft.rs`.
+#[cfg(feature = "gpu")]
+fn combination_gpu_transforms(c: &mut Criterion) {
+    use driveby::gpu::{AdapterPolicy, DeviceTransform, GpuContext, GpuCwt, GpuCwtOptions};
+    for (name, transform) in [
+        ("cwt_combination_gpu_direct", DeviceTransform::Direct),
+        ("cwt_combination_gpu_fft", DeviceTransform::Fft),
+    ] {
+        let options = GpuCwtOptions {
+            transform,
+            ..GpuCwtOptions::default()
+        };
+        match GpuContext::new(AdapterPolicy::Any).and_then(|ctx| GpuCwt::with_options(ctx, options))
+        {
+            Ok(backend) => bench_combination(c, name, &backend),
+            Err(e) => eprintln!("{name}: skipped ({e})"),
+        }
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn combination_gpu_transforms(_: &mut Criterion) {}
+
 fn peaks_cpu(c: &mut Criterion) {
     bench_peaks(c, "cwt_peaks_cpu", &CpuCwt::new());
 }
@@ -290,6 +317,7 @@ criterion_group!(
     peaks_cpu,
     peaks_gpu,
     combination_cpu,
-    combination_gpu
+    combination_gpu,
+    combination_gpu_transforms
 );
 criterion_main!(benches);

@@ -6,7 +6,9 @@
 #   2. the GPU test suite with DRIVEBY_REQUIRE_GPU=1 (a missing adapter fails, never skips):
 #      the naga/shader unit tests, the kernel unit tests and tests/gpu.rs;
 #   3. the GPU groups of the CWT benchmarks (`cwt_gpu`, `cwt_peaks_gpu`,
-#      `cwt_combination_gpu`: the fused combination reduction) and, as the same-run baselines,
+#      `cwt_combination_gpu`: the fused combination reduction; `cwt_combination_gpu_direct`
+#      and `cwt_combination_gpu_fft`: the same with each device transform forced, for the
+#      cost model of src/gpu/fft.rs) and, as the same-run baselines,
 #      `cwt_peaks_cpu` and `cwt_combination_cpu` on the device machine's cores, briefly;
 #   4. the whole bowe2015 study, `--backend gpu` then `--backend cpu` on the same machine
 #      (and on the GPU once more without the scan, for the scan's cost against the CWT

@@ -16,6 +16,8 @@
 //   per row k of the table the max of |R_ref(k)[s][n - w0] + sum_m w_km * W_m[s][n]| (summed
 //   in that order; ref(k) = NO_INDEX: no reference) and its argmax over the tile, one partial
 //   per (realisation, k, scale, tile); `peaks_final` (weight_count = K) then reduces them.
+// - `combine_stored`: the same reduction of maps already in `coefficients` (the FFT
+//   transform of cwt_fft.wgsl wrote them there), read instead of correlated.
 // Ties go to the smaller flat index s * W + (n - w0): the first in (scale, sample) order.
 //
 // Tiling: each thread owns OUTPUTS_PER_THREAD = 5 consecutive samples (register blocking:
@@ -240,21 +242,25 @@ fn peaks_final(
     }
 }
 
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn combine_partial(
-    @builtin(workgroup_id) wg: vec3<u32>,
+// One tile's M maps of this invocation (combine_partial correlates them, combine_stored
+// reads them), for combine_rows. A private variable, not a function argument: an array
+// passed by value is copied through memory on lavapipe (2.2x the direct kernel's time,
+// BENCHMARKS.md).
+var<private> tile_maps: array<Five, MAX_COMBINE_SIGNALS>;
+
+// The rows of the table against one tile's M maps (tile_maps; combine_partial and
+// combine_stored): per row k the max of |R_ref(k)[s][n - w0] + sum_m w_km * W_m[s][n]| and
+// its argmax over the tile, one partial per (realisation, k, scale, tile). Every thread
+// calls it.
+fn combine_rows(
+    m_count: u32,
+    tile: u32,
+    scale: u32,
+    realisation: u32,
     ids: Ids,
 ) {
     let lid = ids.lid;
-    let tile = wg.x;
-    let scale = wg.y;
-    let realisation = wg.z;
     let tile_start = params.window_start + tile * TILE;
-    let m_count = min(params.combine_signals, MAX_COMBINE_SIGNALS);
-    var maps: array<Five, MAX_COMBINE_SIGNALS>;
-    for (var m = 0u; m < m_count; m++) {
-        maps[m] = correlate(realisation * m_count + m, scale, tile_start, lid);
-    }
     let window_end = params.window_start + params.window_len;
     let map_len = params.scale_count * params.window_len;
     let partial_count = params.scale_count * params.tiles;
@@ -271,7 +277,7 @@ fn combine_partial(
                     v = reference[ref_index * map_len + flat];
                 }
                 for (var m = 0u; m < m_count; m++) {
-                    v = v + weights[k * m_count + m] * five_at(maps[m], r);
+                    v = v + weights[k * m_count + m] * five_at(tile_maps[m], r);
                 }
                 let a = abs(v);
                 if (beats(a, flat, value, index)) {
@@ -289,4 +295,48 @@ fn combine_partial(
             partials[slot] = Candidate(best_value[0], best_index[0]);
         }
     }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn combine_partial(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    ids: Ids,
+) {
+    let tile = wg.x;
+    let scale = wg.y;
+    let realisation = wg.z;
+    let tile_start = params.window_start + tile * TILE;
+    let m_count = min(params.combine_signals, MAX_COMBINE_SIGNALS);
+    for (var m = 0u; m < m_count; m++) {
+        tile_maps[m] = correlate(realisation * m_count + m, scale, tile_start, ids.lid);
+    }
+    combine_rows(m_count, tile, scale, realisation, ids);
+}
+
+// combine_partial with the M maps read from `coefficients` (the FFT kernel's output of
+// cwt_fft.wgsl, in the transform's layout: row (realisation * M + m) * S + scale) instead
+// of correlated here: the same reduction of the same rows.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn combine_stored(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    ids: Ids,
+) {
+    let tile = wg.x;
+    let scale = wg.y;
+    let realisation = wg.z;
+    let first = params.window_start + tile * TILE + ids.lid * OUTPUTS_PER_THREAD;
+    let window_end = params.window_start + params.window_len;
+    let m_count = min(params.combine_signals, MAX_COMBINE_SIGNALS);
+    for (var m = 0u; m < m_count; m++) {
+        let row = ((realisation * m_count + m) * params.scale_count + scale) * params.window_len;
+        var c = array<f32, OUTPUTS_PER_THREAD>(0.0, 0.0, 0.0, 0.0, 0.0);
+        for (var r = 0u; r < OUTPUTS_PER_THREAD; r++) {
+            let n = first + r;
+            if (n < window_end) {
+                c[r] = coefficients[row + n - params.window_start];
+            }
+        }
+        tile_maps[m] = Five(c[0], c[1], c[2], c[3], c[4]);
+    }
+    combine_rows(m_count, tile, scale, realisation, ids);
 }

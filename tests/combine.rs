@@ -34,11 +34,36 @@ fn cpu32() -> Option<(&'static dyn CwtBackend, Precision)> {
 
 #[cfg(feature = "gpu")]
 fn gpu() -> Option<(&'static dyn CwtBackend, Precision)> {
+    static GPU: std::sync::OnceLock<Option<driveby::gpu::GpuCwt>> = std::sync::OnceLock::new();
+    gpu_with(&GPU, driveby::gpu::DeviceTransform::Auto)
+}
+
+#[cfg(feature = "gpu")]
+static GPU_FFT: std::sync::OnceLock<Option<driveby::gpu::GpuCwt>> = std::sync::OnceLock::new();
+
+/// The GPU with its maps always formed by the FFT transform (`shaders/cwt_fft.wgsl`).
+#[cfg(feature = "gpu")]
+fn gpu_fft() -> Option<(&'static dyn CwtBackend, Precision)> {
+    gpu_with(&GPU_FFT, driveby::gpu::DeviceTransform::Fft)
+}
+
+/// The GPU with its maps always formed by the direct kernel.
+#[cfg(feature = "gpu")]
+fn gpu_direct() -> Option<(&'static dyn CwtBackend, Precision)> {
+    static GPU: std::sync::OnceLock<Option<driveby::gpu::GpuCwt>> = std::sync::OnceLock::new();
+    gpu_with(&GPU, driveby::gpu::DeviceTransform::Direct)
+}
+
+#[cfg(feature = "gpu")]
+fn gpu_with(
+    cell: &'static std::sync::OnceLock<Option<driveby::gpu::GpuCwt>>,
+    transform: driveby::gpu::DeviceTransform,
+) -> Option<(&'static dyn CwtBackend, Precision)> {
     use driveby::gpu::{AdapterPolicy, GpuContext, GpuCwt, GpuCwtOptions};
-    static GPU: std::sync::OnceLock<Option<GpuCwt>> = std::sync::OnceLock::new();
-    GPU.get_or_init(|| {
+    cell.get_or_init(|| {
         let options = GpuCwtOptions {
             poison_outputs: true,
+            transform,
             ..GpuCwtOptions::default()
         };
         match GpuContext::new(AdapterPolicy::Any) {
@@ -235,6 +260,19 @@ fn cpu_f32_fused_combinations_equal_the_oracle() {
 #[test]
 fn gpu_fused_combinations_equal_the_oracle() {
     check(gpu, 1e-5);
+}
+
+/// Both device transforms, each forced: the direct kernel (`combine_partial`) and the FFT
+/// (`fft_maps` + `combine_stored`), against the same f64 oracle.
+#[cfg(feature = "gpu")]
+#[test]
+fn gpu_fused_combinations_equal_the_oracle_with_either_transform() {
+    check(gpu_direct, 1e-5);
+    check(gpu_fft, 1e-5);
+    if let Some(Some(g)) = GPU_FFT.get() {
+        // Every case's batch went through the FFT (one dispatch chunk each).
+        assert_eq!(g.fft_batches(), cases().len());
+    }
 }
 
 #[test]

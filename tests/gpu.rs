@@ -17,7 +17,7 @@ use std::ops::Range;
 use std::sync::OnceLock;
 
 use driveby::backend::{BackendChoice, select_backend};
-use driveby::gpu::{AdapterPolicy, GpuContext, GpuCwt, GpuCwtOptions};
+use driveby::gpu::{AdapterPolicy, DeviceTransform, GpuContext, GpuCwt, GpuCwtOptions};
 use driveby::wavelet::{CwtBackend, CwtError, CwtPlan, DirectCwt, Discretisation, Peak, Precision};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -378,11 +378,16 @@ cwt_suite!(cpu_f32, cpu);
 
 #[test]
 fn split_dispatches_give_the_same_numbers_as_one() {
+    // The direct kernel's splits (the FFT transform's: below).
+    let direct = GpuCwtOptions {
+        transform: DeviceTransform::Direct,
+        ..GpuCwtOptions::default()
+    };
     let (Some(one), Some(split)) = (
-        make_gpu(GpuCwtOptions::default()),
+        make_gpu(direct),
         make_gpu(GpuCwtOptions {
             max_dispatch_bytes: SPLIT_CAP_BYTES,
-            ..GpuCwtOptions::default()
+            ..direct
         }),
     ) else {
         return;
@@ -425,6 +430,39 @@ fn split_dispatches_give_the_same_numbers_as_one() {
         .expect("split");
     assert_eq!(split.submissions() - before, 3, "7 signals, 3 per dispatch");
     assert_eq!(pa, pc, "split peaks equal one-dispatch peaks");
+    // The FFT transform: one realisation's maps (5 scales × 2400 samples × 4 bytes) exceed
+    // the cap, so each goes alone, and the peaks are still those of one dispatch.
+    let fft = GpuCwtOptions {
+        transform: DeviceTransform::Fft,
+        ..GpuCwtOptions::default()
+    };
+    let (Some(one), Some(split)) = (
+        make_gpu(fft),
+        make_gpu(GpuCwtOptions {
+            max_dispatch_bytes: SPLIT_CAP_BYTES,
+            ..fft
+        }),
+    ) else {
+        return;
+    };
+    let mut fa = vec![empty; 7 * weights.len()];
+    let mut fc = fa.clone();
+    one.peaks(&p, &x, 100..2500, None, &weights, &mut fa)
+        .expect("one dispatch");
+    split
+        .peaks(&p, &x, 100..2500, None, &weights, &mut fc)
+        .expect("split");
+    assert_eq!((one.fft_batches(), one.submissions()), (1, 1));
+    assert_eq!((split.fft_batches(), split.submissions()), (7, 7));
+    assert_eq!(fa, fc, "split FFT peaks equal one-dispatch FFT peaks");
+    // And the FFT's peaks are the direct kernel's to f32 rounding, at the same argmax.
+    for (f, d) in fa.iter().zip(&pa) {
+        assert!(
+            (f.value - d.value).abs() <= 1e-5 * d.value,
+            "{f:?} vs {d:?}"
+        );
+        assert_eq!((f.scale_index, f.sample), (d.scale_index, d.sample));
+    }
 }
 
 #[test]

@@ -26,6 +26,22 @@
 //! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
 //! dispatch.
 //!
+//! **Two transforms.** The fused reduction's maps come from one of two kernels
+//! ([`GpuCwtOptions::transform`], [`DeviceTransform`]): the direct FIR inside
+//! `combine_partial` (above), or the FFT (`shaders/cwt_fft.wgsl`, host side in
+//! [`super::fft`]): per realisation the host forms the spectrum of z = a + i·b of two
+//! unit-noise signals in f64 (one forward FFT per pair), and per (scale, pair, realisation)
+//! one workgroup multiplies it by the scale's filter spectrum and inverts it in workgroup
+//! memory, writing the window's two map rows to a device buffer that `combine_stored`
+//! then reduces exactly as `combine_partial` does; the maps are never read back. `Auto`
+//! takes the FFT where its size fits the adapter's workgroup memory and the cost model of
+//! [`super::fft`] says it needs a third of the direct kernel's operations or fewer (on
+//! bowe2015: 1/6, so the FFT); the choice depends on the plan, the table's signals per
+//! realisation and the adapter only — not on the batch or the dispatch cap — so the same
+//! study gives the same peaks however it is batched. The two agree to f32 rounding (the
+//! FFT's error is relative to the signal's norm, the FIR's to the coefficient's; tested
+//! against the f64 oracle at 1e-5, ties included).
+//!
 //! **Subgroups.** Where the adapter has `Features::SUBGROUP` (requested whenever offered;
 //! lavapipe has it), the workgroup reductions of `combine_partial` and `peaks_final` take
 //! each subgroup's maximum and its first index with `subgroupMax` / `subgroupMin` and fold
@@ -52,6 +68,7 @@ use wgpu::util::DeviceExt;
 
 use super::GpuError;
 use super::context::{AdapterPolicy, GpuContext};
+use super::fft::{self, DeviceTransform, FftParams, FftTables};
 use super::shaders;
 use crate::wavelet::{
     Combinations, CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision,
@@ -152,6 +169,8 @@ pub struct GpuCwtOptions {
     /// (`shaders/reduce_subgroups.wgsl`); `false` always uses the tree in workgroup memory
     /// (`shaders/reduce_shared.wgsl`). The same peaks either way (tested).
     pub subgroups: bool,
+    /// Which transform forms the fused reduction's maps (module docs, "Two transforms").
+    pub transform: DeviceTransform,
 }
 
 impl Default for GpuCwtOptions {
@@ -168,6 +187,7 @@ impl Default for GpuCwtOptions {
             // seconds), short enough that a hung device ends a run.
             poll_timeout: std::time::Duration::from_secs(120),
             subgroups: true,
+            transform: DeviceTransform::Auto,
         }
     }
 }
@@ -273,6 +293,18 @@ struct Prepared {
     /// The stack now in `stack`: the table's shared allocation (kept, so the pointer
     /// cannot be reused by another), uploaded once for every batch of its group.
     resident: Option<std::sync::Arc<[f64]>>,
+    /// The FFT transform's tables on the device, made on its first use.
+    fft: Option<PreparedFft>,
+    /// The realisations' spectra (the FFT transform's input).
+    spectra: Slot,
+}
+
+/// A plan's FFT tables, on the host and on the device.
+struct PreparedFft {
+    tables: FftTables,
+    wavelets: wgpu::Buffer,
+    twiddles: wgpu::Buffer,
+    params: wgpu::Buffer,
 }
 
 /// Plans kept on the device at once (a study uses one or two).
@@ -282,6 +314,7 @@ struct Pipelines {
     transform: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     last: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     combine: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    stored: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
 }
 
 /// The GPU CWT backend (f32).
@@ -296,6 +329,16 @@ pub struct GpuCwt {
     timing: Option<Timing>,
     /// The reductions use subgroup operations ([`GpuCwtOptions::subgroups`]).
     subgroups: bool,
+    /// The FFT pipelines made so far, by log₂ of their size.
+    fft_pipelines: Mutex<Vec<(u32, std::sync::Arc<FftPipeline>)>>,
+    /// Dispatch chunks whose maps the FFT transform formed.
+    fft_batches: AtomicUsize,
+}
+
+/// `fft_maps` of `shaders/cwt_fft.wgsl` at one size.
+struct FftPipeline {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
 }
 
 /// The query set and resolve buffer of the in-kernel timing (module docs, "In-kernel
@@ -410,6 +453,8 @@ impl GpuCwt {
             submissions: AtomicUsize::new(0),
             timing,
             subgroups,
+            fft_pipelines: Mutex::new(Vec::new()),
+            fft_batches: AtomicUsize::new(0),
         })
     }
 
@@ -520,11 +565,95 @@ impl GpuCwt {
                 layout_entry(ROW_REFERENCE, READ),
             ],
         );
+        let stored = make(
+            "cwt combine_stored",
+            "combine_stored",
+            &[
+                layout_entry(PARAMS, UNIFORM),
+                layout_entry(COEFFICIENTS, WRITE),
+                layout_entry(REFERENCE, READ),
+                layout_entry(WEIGHTS, READ),
+                layout_entry(PARTIALS, WRITE),
+                layout_entry(ROW_REFERENCE, READ),
+            ],
+        );
         Pipelines {
             transform,
             last,
             combine,
+            stored,
         }
+    }
+
+    /// Threads per FFT workgroup: [`fft::FFT_THREADS`] within the adapter's limits.
+    fn fft_threads(&self) -> u32 {
+        let l = self.ctx.limits();
+        fft::FFT_THREADS
+            .min(l.max_compute_invocations_per_workgroup)
+            .min(l.max_compute_workgroup_size_x)
+            .max(1)
+    }
+
+    /// The `fft_maps` pipeline of size 2^`log2`, made on first use.
+    fn fft_pipeline(&self, log2: u32) -> Result<std::sync::Arc<FftPipeline>, GpuError> {
+        let mut made = self.fft_pipelines.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, p)) = made.iter().find(|(l, _)| *l == log2) {
+            return Ok(p.clone());
+        }
+        let device = &self.ctx.device;
+        let threads = f64::from(self.fft_threads());
+        let p = self.ctx.scoped("creating the FFT pipeline", || {
+            use fft::binding::*;
+            let m = shaders::fft_module(log2);
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(&m.name),
+                source: wgpu::ShaderSource::Wgsl(m.source.into()),
+            });
+            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("cwt fft_maps"),
+                entries: &[
+                    layout_entry(PARAMS, UNIFORM),
+                    layout_entry(SPECTRA, READ),
+                    layout_entry(WAVELETS, READ),
+                    layout_entry(TWIDDLES, READ),
+                    layout_entry(MAPS, WRITE),
+                ],
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("cwt fft_maps"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("cwt fft_maps"),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some("fft_maps"),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &[("FFT_THREADS", threads)],
+                    // The buffer is written in full (the bit-reversed load) before any read.
+                    zero_initialize_workgroup_memory: false,
+                },
+                cache: None,
+            });
+            FftPipeline { pipeline, layout }
+        })?;
+        let p = std::sync::Arc::new(p);
+        made.push((log2, p.clone()));
+        Ok(p)
+    }
+
+    /// The FFT transform's size for the fused reduction of `key` with `m` signals per
+    /// realisation over `w` window samples, or `None` for the direct kernel (the option,
+    /// the adapter's workgroup memory and the cost model: [`fft`] docs).
+    fn fft_size(&self, key: &PlanKey, filters: &[Fir], m: usize, w: usize) -> Option<u32> {
+        if self.options.transform == DeviceTransform::Direct {
+            return None;
+        }
+        let storage = self.ctx.limits().max_compute_workgroup_storage_size;
+        let log2 = fft::size_for(key.len, filters, storage)?;
+        (self.options.transform == DeviceTransform::Fft || fft::prefers_fft(log2, filters, m, w))
+            .then_some(log2)
     }
 
     /// The context (adapter description and limits).
@@ -535,6 +664,12 @@ impl GpuCwt {
     /// Command submissions so far (one per dispatch chunk): how a test sees a batch split.
     pub fn submissions(&self) -> usize {
         self.submissions.load(Ordering::Relaxed)
+    }
+
+    /// Dispatch chunks of the fused reduction whose maps the FFT transform formed so far
+    /// (module docs, "Two transforms"): how a test sees which transform ran.
+    pub fn fft_batches(&self) -> usize {
+        self.fft_batches.load(Ordering::Relaxed)
     }
 
     /// Output samples per workgroup.
@@ -615,6 +750,43 @@ impl GpuCwt {
             stack: Slot::new("cwt combination references", storage),
             row_reference: Slot::new("cwt combination rows", storage),
             resident: None,
+            fft: None,
+            spectra: Slot::new("cwt fft spectra", storage),
+        })
+    }
+
+    /// The FFT tables of `filters` at size 2^`log2`, computed on the host in f64 and
+    /// uploaded in f32.
+    fn prepare_fft(&self, log2: u32, filters: &[Fir]) -> Result<PreparedFft, GpuError> {
+        let tables = FftTables::new(log2, filters);
+        let device = &self.ctx.device;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let bytes = 4 * tables.wavelets.len() as u64;
+        if bytes > self.adapter_binding() {
+            return Err(GpuError::TooLarge {
+                what: "the FFT filter spectra, bytes",
+                needed: bytes,
+                limit: self.adapter_binding(),
+            });
+        }
+        self.ctx.scoped("uploading the FFT tables", || PreparedFft {
+            wavelets: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("cwt fft filter spectra"),
+                contents: bytemuck::cast_slice(&tables.wavelets),
+                usage: storage,
+            }),
+            twiddles: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("cwt fft twiddles"),
+                contents: bytemuck::cast_slice(&tables.twiddles),
+                usage: storage,
+            }),
+            params: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("cwt fft params"),
+                size: size_of::<FftParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            tables,
         })
     }
 
@@ -955,12 +1127,30 @@ impl GpuCwt {
                 });
             }
         }
+        let pairs = m.div_ceil(2);
+        // The FFT transform where it is chosen and one realisation's maps and spectra fit
+        // the adapter's binding (else the direct kernel). Neither the batch nor
+        // `max_dispatch_bytes` enters the choice, so the peaks do not depend on them.
+        let (map_bytes, spectra_bytes) = (4 * (m * s_total * w) as u64, |log2: u32| {
+            8 * (pairs << log2) as u64
+        });
+        let fft_log2 = self.fft_size(&key, filters, m, w).filter(|&log2| {
+            map_bytes <= self.adapter_binding() && spectra_bytes(log2) <= self.adapter_binding()
+        });
         let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
-        let b_chunk = b_total
+        let mut b_chunk = b_total
             .min((max_binding / partial_bytes) as usize)
             .min((max_binding / signal_bytes) as usize)
             .min(max_dim)
             .max(1);
+        if let Some(log2) = fft_log2 {
+            // At least one realisation per dispatch, within the adapter's binding.
+            b_chunk = b_chunk
+                .min((max_binding / map_bytes) as usize)
+                .min((max_binding / spectra_bytes(log2)) as usize)
+                .max(1);
+        }
+        let fft_pipeline = fft_log2.map(|log2| self.fft_pipeline(log2)).transpose()?;
         let flat_total = s_total * w;
         self.with_plan(key, filters, |p| {
             let device = &self.ctx.device;
@@ -985,10 +1175,57 @@ impl GpuCwt {
             queue.write_buffer(&rows_buf, 0, bytemuck::cast_slice(&rows));
             let weights_buf = p.weights.ensure(device, 4 * weights32.len() as u64).clone();
             queue.write_buffer(&weights_buf, 0, bytemuck::cast_slice(&weights32));
+            if let Some(log2) = fft_log2
+                && p.fft.as_ref().is_none_or(|f| f.tables.log2 != log2)
+            {
+                p.fft = Some(self.prepare_fft(log2, filters)?);
+            }
             for b0 in (0..b_total).step_by(b_chunk) {
                 let b1 = (b0 + b_chunk).min(b_total);
                 let nb = b1 - b0;
-                self.upload_signals(p, &signals[b0 * m * len..b1 * m * len]);
+                let batch = &signals[b0 * m * len..b1 * m * len];
+                // The direct kernel reads the signals, the FFT their spectra (and writes the
+                // maps that combine_stored reads).
+                let fft_io = match (&fft_pipeline, &p.fft) {
+                    (Some(pipeline), Some(f)) => {
+                        let z = f.tables.spectra(batch, m, len);
+                        let spectra = p.spectra.ensure(device, 4 * z.len() as u64).clone();
+                        queue.write_buffer(&spectra, 0, bytemuck::cast_slice(&z));
+                        let fft_params = FftParams {
+                            size: f.tables.size() as u32,
+                            window_start: window.start as u32,
+                            window_len: w as u32,
+                            scale_count: scales,
+                            signals: m as u32,
+                            realisations: nb as u32,
+                            ..FftParams::zeroed()
+                        };
+                        queue.write_buffer(&f.params, 0, bytemuck::bytes_of(&fft_params));
+                        let map_bytes = 4 * (nb * m * s_total * w) as u64;
+                        let maps = p.coefficients.ensure(device, map_bytes).clone();
+                        if self.options.poison_outputs {
+                            let nan = vec![f32::NAN; nb * m * s_total * w];
+                            queue.write_buffer(&maps, 0, bytemuck::cast_slice(&nan));
+                        }
+                        let bind = self.bind(
+                            "cwt fft_maps bind group",
+                            &pipeline.layout,
+                            &[
+                                (fft::binding::PARAMS, &f.params),
+                                (fft::binding::SPECTRA, &spectra),
+                                (fft::binding::WAVELETS, &f.wavelets),
+                                (fft::binding::TWIDDLES, &f.twiddles),
+                                (fft::binding::MAPS, &maps),
+                            ],
+                        );
+                        self.fft_batches.fetch_add(1, Ordering::Relaxed);
+                        Some((pipeline.clone(), bind, maps))
+                    }
+                    _ => {
+                        self.upload_signals(p, batch);
+                        None
+                    }
+                };
                 let params = Params {
                     len: len as u32,
                     window_start: window.start as u32,
@@ -1015,22 +1252,38 @@ impl GpuCwt {
                 ];
                 queue.write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
                 let staging = p.staging.ensure(device, self.staging_len(bytes)).clone();
-                let signals_buf = p.signals.buffer.clone().expect("uploaded above");
                 let encoder = self.ctx.scoped("encoding the combination reduction", || {
-                    let combine_bind = self.bind(
-                        "cwt combine_partial bind group",
-                        &self.pipelines.combine.1,
-                        &[
-                            (binding::PARAMS, &p.params),
-                            (binding::SIGNALS, &signals_buf),
-                            (binding::TAPS, &p.taps),
-                            (binding::SCALE_INFO, &p.scale_info),
-                            (binding::REFERENCE, &stack),
-                            (binding::WEIGHTS, &weights_buf),
-                            (binding::PARTIALS, &partials),
-                            (binding::ROW_REFERENCE, &rows_buf),
-                        ],
-                    );
+                    let combine_bind = match &fft_io {
+                        None => self.bind(
+                            "cwt combine_partial bind group",
+                            &self.pipelines.combine.1,
+                            &[
+                                (binding::PARAMS, &p.params),
+                                (
+                                    binding::SIGNALS,
+                                    p.signals.buffer.as_ref().expect("uploaded above"),
+                                ),
+                                (binding::TAPS, &p.taps),
+                                (binding::SCALE_INFO, &p.scale_info),
+                                (binding::REFERENCE, &stack),
+                                (binding::WEIGHTS, &weights_buf),
+                                (binding::PARTIALS, &partials),
+                                (binding::ROW_REFERENCE, &rows_buf),
+                            ],
+                        ),
+                        Some((_, _, maps)) => self.bind(
+                            "cwt combine_stored bind group",
+                            &self.pipelines.stored.1,
+                            &[
+                                (binding::PARAMS, &p.params),
+                                (binding::COEFFICIENTS, maps),
+                                (binding::REFERENCE, &stack),
+                                (binding::WEIGHTS, &weights_buf),
+                                (binding::PARTIALS, &partials),
+                                (binding::ROW_REFERENCE, &rows_buf),
+                            ],
+                        ),
+                    };
                     let final_bind = self.bind(
                         "cwt peaks_final bind group",
                         &self.pipelines.last.1,
@@ -1046,7 +1299,15 @@ impl GpuCwt {
                             label: Some("cwt combination pass"),
                             timestamp_writes: self.timestamp_writes(),
                         });
-                        pass.set_pipeline(&self.pipelines.combine.0);
+                        match &fft_io {
+                            None => pass.set_pipeline(&self.pipelines.combine.0),
+                            Some((fft, fft_bind, _)) => {
+                                pass.set_pipeline(&fft.pipeline);
+                                pass.set_bind_group(GROUP, fft_bind, &[]);
+                                pass.dispatch_workgroups(scales, pairs as u32, nb as u32);
+                                pass.set_pipeline(&self.pipelines.stored.0);
+                            }
+                        }
                         pass.set_bind_group(GROUP, &combine_bind, &[]);
                         pass.dispatch_workgroups(tiles, scales, nb as u32);
                         pass.set_pipeline(&self.pipelines.last.0);

@@ -5,6 +5,8 @@
 //!   `gpu`) and GL ruled out (PLATFORM.md: with the Vulkan driver hidden, wgpu would
 //!   otherwise pick Mesa's GL llvmpipe silently). [`list_adapters`] for `driveby devices`.
 //! - [`cwt`]: [`GpuCwt`], the `wavelet::CwtBackend` on WGSL compute shaders (f32 only).
+//! - [`fft`]: the host's half of the FFT transform of the fused reduction (sizes, cost
+//!   model, f64 spectra).
 //! - [`shaders`]: every WGSL source, validated by naga in a plain `cargo test`.
 //!
 //! No wgpu type leaves this module: callers see [`AdapterSummary`], [`GpuError`] and the
@@ -12,10 +14,12 @@
 
 pub mod context;
 pub mod cwt;
+pub mod fft;
 pub mod shaders;
 
 pub use context::{AdapterLimits, AdapterPolicy, AdapterSummary, GpuContext, list_adapters};
 pub use cwt::{GpuCwt, GpuCwtOptions};
+pub use fft::DeviceTransform;
 
 use crate::wavelet::CwtError;
 

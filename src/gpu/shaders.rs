@@ -32,6 +32,17 @@ pub const REDUCE_SUBGROUPS: Shader = Shader {
     source: include_str!("../../shaders/reduce_subgroups.wgsl"),
 };
 
+/// The CWT by FFT: `fft_maps` (the maps of the fused reduction for long filters); the
+/// host sets its size with [`fft_module`].
+pub const CWT_FFT: Shader = Shader {
+    name: "cwt_fft.wgsl",
+    source: include_str!("../../shaders/cwt_fft.wgsl"),
+};
+
+/// The FFT sizes [`fft_module`] builds: 2^6 … 2^14 (the largest that a workgroup memory of
+/// 128 KiB would hold; an adapter's limit decides which it can run).
+pub const FFT_LOG2_SIZES: std::ops::RangeInclusive<u32> = 6..=14;
+
 /// A shader module as compiled: its files joined.
 #[derive(Debug, Clone)]
 pub struct Module {
@@ -59,9 +70,33 @@ pub fn cwt_module(subgroups: bool) -> Module {
     }
 }
 
+/// The FFT module for P = 2^`log2_size` ([`FFT_LOG2_SIZES`]): [`CWT_FFT`] with its
+/// `LOG2_SIZE` constant set (a workgroup array's size must be known when the module is
+/// compiled).
+///
+/// # Panics
+/// If `log2_size` is outside [`FFT_LOG2_SIZES`].
+pub fn fft_module(log2_size: u32) -> Module {
+    assert!(
+        FFT_LOG2_SIZES.contains(&log2_size),
+        "FFT size 2^{log2_size}"
+    );
+    const LINE: &str = "const LOG2_SIZE: u32 = 11u;";
+    debug_assert_eq!(CWT_FFT.source.matches(LINE).count(), 1);
+    Module {
+        name: format!("{} (P = 2^{log2_size})", CWT_FFT.name),
+        source: CWT_FFT
+            .source
+            .replace(LINE, &format!("const LOG2_SIZE: u32 = {log2_size}u;")),
+        subgroups: false,
+    }
+}
+
 /// Every module the crate compiles, for the validation tests.
 pub fn all_modules() -> Vec<Module> {
-    vec![cwt_module(false), cwt_module(true)]
+    let mut all = vec![cwt_module(false), cwt_module(true)];
+    all.extend(FFT_LOG2_SIZES.map(fft_module));
+    all
 }
 
 #[cfg(test)]
@@ -110,22 +145,29 @@ mod tests {
         }
     }
 
-    #[test]
-    fn cwt_bindings_match_the_rust_constants() {
-        let module = parse(&cwt_module(false));
+    /// Checks every bound resource of `module` against `bindings` (group [`GROUP`]);
+    /// returns their names.
+    fn check_bindings(module: &naga::Module, bindings: &[(&str, u32)]) -> Vec<String> {
         let mut seen = Vec::new();
         for (_, var) in module.global_variables.iter() {
             let (Some(name), Some(rb)) = (&var.name, &var.binding) else {
                 continue;
             };
-            let expected = BINDINGS.iter().find(|(n, _)| n == name);
+            let expected = bindings.iter().find(|(n, _)| n == name);
             assert_eq!(
                 expected.map(|&(_, b)| (GROUP, b)),
                 Some((rb.group, rb.binding)),
-                "{name}: (group, binding) in the WGSL vs src/gpu/cwt.rs BINDINGS"
+                "{name}: (group, binding) in the WGSL vs the Rust side"
             );
             seen.push(name.clone());
         }
+        seen
+    }
+
+    #[test]
+    fn cwt_bindings_match_the_rust_constants() {
+        let module = parse(&cwt_module(false));
+        let seen = check_bindings(&module, BINDINGS);
         for (name, _) in BINDINGS {
             assert!(
                 seen.iter().any(|s| s == name),
@@ -182,5 +224,37 @@ mod tests {
                 .any(|(_, o)| o.name.as_deref() == Some("WORKGROUP_SIZE")),
             "the workgroup size is an override constant"
         );
+    }
+
+    /// The FFT module at every size: its bindings and `FftParams` match the host's
+    /// (`src/gpu/fft.rs`), and its size constant is the one asked for.
+    #[test]
+    fn fft_interface_matches_the_rust_side_at_every_size() {
+        use crate::gpu::fft::{FFT_BINDINGS, FftParams};
+        for log2 in FFT_LOG2_SIZES {
+            let module = parse(&fft_module(log2));
+            let seen = check_bindings(&module, FFT_BINDINGS);
+            assert_eq!(seen.len(), FFT_BINDINGS.len(), "2^{log2}: {seen:?}");
+            let (_, params) = module
+                .global_variables
+                .iter()
+                .find(|(_, v)| v.name.as_deref() == Some("fft"))
+                .expect("the `fft` uniform");
+            let naga::TypeInner::Struct { span, .. } = module.types[params.ty].inner else {
+                panic!("fft is not a struct");
+            };
+            assert_eq!(span as usize, size_of::<FftParams>());
+            let (_, c) = module
+                .constants
+                .iter()
+                .find(|(_, c)| c.name.as_deref() == Some("LOG2_SIZE"))
+                .expect("LOG2_SIZE");
+            let naga::Expression::Literal(naga::Literal::U32(v)) =
+                module.global_expressions[c.init]
+            else {
+                panic!("LOG2_SIZE is not a u32 literal");
+            };
+            assert_eq!(v, log2);
+        }
     }
 }
