@@ -138,3 +138,77 @@ pub fn reach_of(
     assert!(read[lo..hi].iter().all(|&r| r), "the reach is one interval");
     lo..hi
 }
+
+/// The CPU backend asking for `batch` realisations per call, as the GPU does
+/// (`CwtBackend::preferred_batch`), and counting the calls of its fused reductions: the
+/// engine then hands it several chunks at once (`study::run::monte_carlo`, "Batches").
+pub struct Batching {
+    pub inner: CpuCwt,
+    pub batch: usize,
+    pub calls: std::sync::atomic::AtomicUsize,
+}
+
+impl Batching {
+    pub fn new(batch: usize) -> Self {
+        Self {
+            inner: CpuCwt::new(),
+            batch,
+            calls: std::sync::atomic::AtomicUsize::new(0),
+        }
+    }
+
+    pub fn calls(&self) -> usize {
+        self.calls.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl driveby::wavelet::CwtBackend for Batching {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn description(&self) -> String {
+        self.inner.description()
+    }
+    fn precision(&self) -> driveby::wavelet::Precision {
+        self.inner.precision()
+    }
+    fn preferred_batch(&self) -> usize {
+        self.batch
+    }
+    fn transform_unchecked(
+        &self,
+        plan: &driveby::wavelet::CwtPlan,
+        signals: &[f64],
+        window: std::ops::Range<usize>,
+        out: &mut [f64],
+    ) -> Result<(), driveby::wavelet::CwtError> {
+        self.inner.transform(plan, signals, window, out)
+    }
+    fn peaks_unchecked(
+        &self,
+        plan: &driveby::wavelet::CwtPlan,
+        signals: &[f64],
+        window: std::ops::Range<usize>,
+        reference: Option<&[f64]>,
+        weights: &[f64],
+        out: &mut [driveby::wavelet::Peak],
+    ) -> Result<(), driveby::wavelet::CwtError> {
+        self.calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner
+            .peaks(plan, signals, window, reference, weights, out)
+    }
+    fn combination_peaks_unchecked(
+        &self,
+        plan: &driveby::wavelet::CwtPlan,
+        signals: &[f64],
+        window: std::ops::Range<usize>,
+        table: &driveby::wavelet::Combinations,
+        out: &mut [driveby::wavelet::Peak],
+    ) -> Result<(), driveby::wavelet::CwtError> {
+        self.calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner
+            .combination_peaks(plan, signals, window, table, out)
+    }
+}

@@ -16,7 +16,7 @@ use driveby::study::run::{NoStore, RunError, RunOptions, backend_info, run_study
 use driveby::study::{Study, from_toml_str};
 use driveby::wavelet::CpuCwt;
 
-use crate::common::{Interrupted, cpu_run, driveby};
+use crate::common::{Batching, Interrupted, cpu_run, driveby};
 
 /// The tiny studies' scan bank (4 locations × 2 levels: 8 template passes, not 300), in
 /// plain and variability studies alike.
@@ -660,16 +660,21 @@ fn bad_study_files_give_their_message_and_write_nothing() {
     }
 }
 
+/// The resume and batch tests' study: 40 realisations, 24 null pairs, `method`.
+fn resume_study(method: &str) -> Study {
+    study(&toml(
+        "[0.0, 0.1]",
+        "[0.0, 0.02]",
+        40,
+        24,
+        &format!("method = \"{method}\""),
+    ))
+}
+
 #[test]
 fn an_interrupted_run_resumes_from_its_journal_with_identical_results() {
     for method in ["crn", "direct"] {
-        let s = study(&toml(
-            "[0.0, 0.1]",
-            "[0.0, 0.02]",
-            40,
-            24,
-            &format!("method = \"{method}\""),
-        ));
+        let s = resume_study(method);
         let chunk = 8; // 3 null chunks + 5 Monte Carlo chunks
         let whole = cpu_run(&s, chunk, &NoStore).unwrap();
         let dir = tempfile::tempdir().unwrap();
@@ -696,6 +701,62 @@ fn an_interrupted_run_resumes_from_its_journal_with_identical_results() {
         // Another chunk size is another fingerprint: the journal is not reused.
         let (_, found) = Journal::open(dir.path(), &journal::fingerprint(&s, &info, 16)).unwrap();
         assert_eq!(found, 0, "{method}");
+    }
+}
+
+/// Batches (`study::run::monte_carlo`): a backend that asks for 32 realisations per call
+/// (as the GPU asks for 1024) is handed up to four chunks of 8 at once — with common random
+/// numbers 3 calls instead of 8 (the 3 null chunks in one, the 5 indicator chunks in a
+/// group of four and one alone) — and gives the same rows, bounds and scan bit for bit;
+/// a run resumed from a journal holding some chunks computes the rest in batches, the same.
+#[test]
+fn batched_chunks_give_the_same_results_as_one_chunk_per_call() {
+    for method in ["crn", "direct"] {
+        let s = resume_study(method);
+        let options = RunOptions { chunk: 8 };
+        let run = |b: &Batching, store: &dyn driveby::study::run::ChunkStore| {
+            driveby::study::run::run_resumable(
+                &s,
+                b,
+                backend_info(b, "test"),
+                &options,
+                &driveby::study::run::NoProgress,
+                store,
+            )
+        };
+        let (one, four) = (Batching::new(1), Batching::new(32));
+        let r1 = run(&one, &NoStore).unwrap();
+        let r4 = run(&four, &NoStore).unwrap();
+        if method == "crn" {
+            assert_eq!((one.calls(), four.calls()), (8, 3));
+        } else {
+            // Per realisation and noise level on the direct path; the null chunks batched.
+            assert!(
+                four.calls() < one.calls(),
+                "{} {}",
+                four.calls(),
+                one.calls()
+            );
+        }
+        assert_eq!(rows_bits(&r1), rows_bits(&r4), "{method}");
+        for (x, y) in r1.scenarios.iter().zip(&r4.scenarios) {
+            assert_eq!(bound_bits(x), bound_bits(y), "{method}");
+        }
+        assert_eq!(r1.realisations, r4.realisations, "{method}");
+        // Interrupted after 3 chunks, resumed with batches.
+        let dir = tempfile::tempdir().unwrap();
+        let fp = journal::fingerprint(&s, &backend_info(&four, "test"), 8);
+        let (j, _) = Journal::open(dir.path(), &fp).unwrap();
+        let stopped = Interrupted {
+            inner: j,
+            left: 3.into(),
+        };
+        assert!(run(&Batching::new(1), &stopped).is_err());
+        let (j, found) = Journal::open(dir.path(), &fp).unwrap();
+        assert_eq!(found, 3, "{method}");
+        let resumed = run(&Batching::new(32), &j).unwrap();
+        assert_eq!(resumed.resumed_chunks, 3, "{method}");
+        assert_eq!(rows_bits(&r1), rows_bits(&resumed), "{method}");
     }
 }
 

@@ -112,6 +112,10 @@ pub const TAP_CHUNK: u32 = 260;
 /// The WGSL's `MAX_COMBINE_SIGNALS` (checked by the naga test): signals per realisation the
 /// fused combination kernel holds in registers; more go through the default path.
 pub const MAX_COMBINE_SIGNALS: u32 = 4;
+/// Realisations per call of the fused reductions the GPU asks the study engine for
+/// ([`CwtBackend::preferred_batch`]): 1024, so that one submission of bowe2015's shape
+/// (41 scales × 360 samples × 2 signals, 155 rows) carries ≈ 30 M coefficients.
+pub const PREFERRED_BATCH: usize = 1024;
 /// The WGSL's `NO_INDEX`: the index of a candidate no kernel wrote.
 const NO_INDEX: u32 = u32::MAX;
 
@@ -1394,6 +1398,11 @@ impl CwtBackend for GpuCwt {
 
     fn device_time(&self) -> Option<std::time::Duration> {
         self.kernel_time()
+    }
+
+    /// [`PREFERRED_BATCH`] realisations per call.
+    fn preferred_batch(&self) -> usize {
+        PREFERRED_BATCH
     }
 
     /// WGSL computes in f32 only.

@@ -445,6 +445,15 @@ pub trait CwtBackend: Send + Sync {
         None
     }
 
+    /// Realisations this backend would like per call of its fused reductions: a GPU keeps
+    /// its device busy only with large batches, so the study engine hands it several of its
+    /// chunks' realisations at once where they are all to be computed
+    /// (`study::run::monte_carlo`, "Batches"). Results never depend on it (every backend's
+    /// peaks are batch-independent). The default: 1, no preference.
+    fn preferred_batch(&self) -> usize {
+        1
+    }
+
     /// Whether plans of `precision` run here (the default: every precision).
     fn supports(&self, precision: Precision) -> bool {
         let _ = precision;

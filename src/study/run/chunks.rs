@@ -10,6 +10,10 @@ use super::{Engine, RunError};
 use crate::study::PassPoint;
 use crate::wavelet::Peak;
 
+/// A chunk of a batch ([`Engine::batched`]): its key, and its peaks where the batch
+/// computed them.
+pub(super) type Batched = (ChunkKey, Option<Vec<Peak>>);
+
 /// The peak a chunk this run does not compute stands for ([`ChunkStore::wanted`]).
 const PLACEHOLDER: Peak = Peak {
     value: 0.0,
@@ -145,6 +149,37 @@ impl Engine<'_> {
     pub(super) fn any_pending(&self, keys: &[ChunkKey]) -> bool {
         keys.iter()
             .any(|k| self.store.wanted(k) && !self.store.contains(k))
+    }
+
+    /// How many chunks the engine hands the backend in one call: enough for the
+    /// backend's [`preferred_batch`](crate::wavelet::CwtBackend::preferred_batch)
+    /// realisations (`monte_carlo`, "Batches"); 1 on the CPU.
+    pub(super) fn chunks_per_call(&self) -> usize {
+        self.backend.preferred_batch().div_ceil(self.chunk).max(1)
+    }
+
+    /// The key of each chunk of `group` (`key_of`) and the peaks of those that this run
+    /// computes and the store lacks, computed by one call of `compute` when there are two
+    /// or more of them; `None` for the others (which [`Self::stored_or`] then loads, or
+    /// computes alone).
+    pub(super) fn batched(
+        &self,
+        group: &[Range<usize>],
+        key_of: impl Fn(&Range<usize>) -> ChunkKey,
+        compute: impl FnOnce(&Self, &[Range<usize>]) -> Result<Vec<Vec<Peak>>, RunError>,
+    ) -> Result<Vec<Batched>, RunError> {
+        let mut out: Vec<Batched> = group.iter().map(|rs| (key_of(rs), None)).collect();
+        let todo: Vec<usize> = (0..out.len())
+            .filter(|&i| self.store.wanted(&out[i].0) && !self.store.contains(&out[i].0))
+            .collect();
+        if todo.len() < 2 {
+            return Ok(out);
+        }
+        let ranges: Vec<Range<usize>> = todo.iter().map(|&i| group[i].clone()).collect();
+        for (i, p) in todo.into_iter().zip(compute(self, &ranges)?) {
+            out[i].1 = Some(p);
+        }
+        Ok(out)
     }
 
     /// The peaks of chunk `key` from the store when it holds `expected` of them, else

@@ -28,6 +28,16 @@
 //!
 //! Within a chunk rayon maps realisations in parallel and results are collected in index
 //! order, so nothing depends on the thread count, the chunk size or the backend's batching.
+//!
+//! **Batches.** A chunk (64 realisations) is the unit of the journal and of sharding, but a
+//! GPU wants far more realisations per call ([`CwtBackend::preferred_batch`](crate::wavelet::CwtBackend::preferred_batch):
+//! 1024). So the chunks of a speed are taken in groups of
+//! ⌈preferred / chunk⌉ ([`Engine::chunks_per_call`]); of each group, the chunks this run
+//! computes and the store lacks are computed together — their noise drawn, one call of the
+//! backend's fused reduction for all of them, the scan's statistics — and then each is
+//! saved and tallied as a chunk of its own ([`Engine::batched`]). Every backend's peaks
+//! are batch-independent, so a chunk's peaks are the same bits computed alone or in a
+//! batch, resumed or not (tested). The CPU asks for 1: one chunk per call, as before.
 
 use std::ops::Range;
 
@@ -105,33 +115,47 @@ impl Engine<'_> {
         let mut null_di: Vec<Vec<f64>> = vec![Vec::with_capacity(study.null_pairs); levels.len()];
         let mut null_scan: Vec<Vec<f64>> =
             vec![Vec::new(); if scan.is_some() { levels.len() } else { 0 }];
-        for rs in chunk_ranges(study.null_pairs, self.chunk) {
-            // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
-            // with a bank one unit scan maximum per pair.
-            let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
-            let expected = cwt + if scan.is_some() { rs.len() } else { 0 };
-            let key = ChunkKey::new(setup.speed_index, true, &rs).at_passes(point);
-            let peaks = self.stored_or(&key, expected, |e| {
+        let ranges: Vec<Range<usize>> = chunk_ranges(study.null_pairs, self.chunk).collect();
+        for group in ranges.chunks(self.chunks_per_call()) {
+            let key_of =
+                |rs: &Range<usize>| ChunkKey::new(setup.speed_index, true, rs).at_passes(point);
+            let batch = self.batched(group, key_of, |e, todo| {
                 let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
-                e.null_chunk(setup, passes, bank, rs.clone(), point)
+                e.null_chunks(setup, passes, bank, todo, point)
             })?;
-            let (peaks, scan) = peaks.split_at(cwt);
-            if self.direct {
-                for (e, per_level) in peaks.chunks(rs.len()).enumerate() {
-                    null_di[e].extend(per_level.iter().map(|p| p.value));
+            for (rs, (key, pre)) in group.iter().zip(batch) {
+                // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
+                // with a bank one unit scan maximum per pair.
+                let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
+                let expected = cwt + if scan.is_some() { rs.len() } else { 0 };
+                let peaks = self.stored_or(&key, expected, |e| match pre {
+                    Some(p) => Ok(p),
+                    None => {
+                        let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
+                        Ok(
+                            e.null_chunks(setup, passes, bank, std::slice::from_ref(rs), point)?
+                                .remove(0),
+                        )
+                    }
+                })?;
+                let (peaks, scan) = peaks.split_at(cwt);
+                if self.direct {
+                    for (e, per_level) in peaks.chunks(rs.len()).enumerate() {
+                        null_di[e].extend(per_level.iter().map(|p| p.value));
+                    }
+                } else {
+                    // DI_null(ε) = ε·r_h·max|W(m)|.
+                    for (e, &eps) in levels.iter().enumerate() {
+                        let w = setup.amp_h.linear_weight(eps).expect(CRN_NEEDS_PER_SIGNAL);
+                        null_di[e].extend(peaks.iter().map(|p| w * p.value));
+                    }
                 }
-            } else {
-                // DI_null(ε) = ε·r_h·max|W(m)|.
-                for (e, &eps) in levels.iter().enumerate() {
-                    let w = setup.amp_h.linear_weight(eps).expect(CRN_NEEDS_PER_SIGNAL);
-                    null_di[e].extend(peaks.iter().map(|p| w * p.value));
+                // S_null(ε) = ε·max_k c_k(a_h ⊙ m).
+                for (e, &eps) in null_scan.iter_mut().zip(levels) {
+                    e.extend(scan.iter().map(|p| eps * p.value));
                 }
+                self.progress.advance(rs.len() as u64);
             }
-            // S_null(ε) = ε·max_k c_k(a_h ⊙ m).
-            for (e, &eps) in null_scan.iter_mut().zip(levels) {
-                e.extend(scan.iter().map(|p| eps * p.value));
-            }
-            self.progress.advance(rs.len() as u64);
         }
         Ok(self.clock.time(Phase::Statistics, || {
             let tau_of = |d: &Vec<Vec<f64>>| -> Vec<f64> {
@@ -150,27 +174,51 @@ impl Engine<'_> {
         }))
     }
 
-    /// The null peaks of pairs `rs`: direct, every noise level's (level-major); CRN, those of
-    /// m = n̄_null − n_null, one per pair.
-    fn null_chunk(
+    /// The null peaks of each chunk of pairs `ranges`, formed in one backend call
+    /// ("Batches"): per chunk, direct, every noise level's (level-major); CRN, those of
+    /// m = n̄_null − n_null, one per pair; then the scan's, one per pair.
+    fn null_chunks(
         &self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
         bank: Option<&SpeedBank>,
-        rs: Range<usize>,
+        ranges: &[Range<usize>],
         point: Option<PassPoint>,
-    ) -> Result<Vec<Peak>, RunError> {
+    ) -> Result<Vec<Vec<Peak>>, RunError> {
         // (n̄_null, n_null) unit noises, one pair per null realisation.
-        let pairs = self.noise_pairs(
-            setup,
-            rs,
-            (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
-            point,
-        );
+        let pairs: Vec<(Vec<f64>, Vec<f64>)> = ranges
+            .iter()
+            .flat_map(|rs| {
+                self.noise_pairs(
+                    setup,
+                    rs.clone(),
+                    (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
+                    point,
+                )
+            })
+            .collect();
         let scan = bank.map(|b| self.scan_null(b, setup, &pairs));
-        let mut peaks = self.null_cwt_peaks(setup, passes, &pairs)?;
-        peaks.extend(scan.into_iter().flatten());
-        Ok(peaks)
+        let cwt = self.null_cwt_peaks(setup, passes, &pairs)?;
+        // Direct: cwt is level-major over all pairs; each chunk takes its pairs per level.
+        let (total, levels) = (pairs.len(), cwt.len() / pairs.len().max(1));
+        let mut at = 0;
+        Ok(ranges
+            .iter()
+            .map(|rs| {
+                let mut p: Vec<Peak> = (0..levels)
+                    .flat_map(|e| {
+                        cwt[e * total + at..e * total + at + rs.len()]
+                            .iter()
+                            .copied()
+                    })
+                    .collect();
+                if let Some(s) = &scan {
+                    p.extend_from_slice(&s[at..at + rs.len()]);
+                }
+                at += rs.len();
+                p
+            })
+            .collect())
     }
 
     /// The CWT part of [`Self::null_chunk`].
@@ -236,84 +284,119 @@ impl Engine<'_> {
             Some(self.crn_table(setup)?)
         };
         let mut bank_summary = None;
-        for rs in chunk_ranges(study.realisations, self.chunk) {
-            let key = ChunkKey::new(setup.speed_index, false, &rs).at_passes(point);
-            // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
-            // the same order.
-            let cwt = rs.len() * per_realisation;
-            // The study's own first chunk carries the bank's summary.
-            let summary = scan
-                .filter(|_| rs.start == 0 && point.is_none())
-                .map_or(0, |s| {
-                    BankSummary::stored_len(s.templates.len(), setup.cases.len())
-                });
-            let expected = cwt + if scan.is_some() { cwt } else { 0 } + summary;
-            let peaks = self.stored_or(&key, expected, |e| {
+        let ranges: Vec<Range<usize>> = chunk_ranges(study.realisations, self.chunk).collect();
+        for group in ranges.chunks(self.chunks_per_call()) {
+            let key_of =
+                |rs: &Range<usize>| ChunkKey::new(setup.speed_index, false, rs).at_passes(point);
+            let batch = self.batched(group, key_of, |e, todo| {
                 let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
-                let mut p =
-                    e.indicator_chunk(setup, passes, (crn.as_ref(), bank), rs.clone(), point)?;
-                if summary > 0
-                    && let Some(b) = bank
-                {
-                    p.extend(b.summary().peaks());
-                }
-                Ok(p)
+                e.indicator_chunks(setup, passes, (crn.as_ref(), bank), todo, point)
             })?;
-            let (peaks, stored) = peaks.split_at(expected - summary);
-            if summary > 0
-                && let Some(s) = scan
-            {
-                bank_summary = Some(BankSummary::from_peaks(
-                    s.templates,
-                    setup.cases.len(),
-                    stored,
-                ));
+            for (rs, (key, pre)) in group.iter().zip(batch) {
+                // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
+                // the same order.
+                let cwt = rs.len() * per_realisation;
+                // The study's own first chunk carries the bank's summary.
+                let summary = scan
+                    .filter(|_| rs.start == 0 && point.is_none())
+                    .map_or(0, |s| {
+                        BankSummary::stored_len(s.templates.len(), setup.cases.len())
+                    });
+                let expected = cwt + if scan.is_some() { cwt } else { 0 } + summary;
+                let peaks = self.stored_or(&key, expected, |e| {
+                    let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
+                    let mut p = match pre {
+                        Some(p) => p,
+                        None => e
+                            .indicator_chunks(
+                                setup,
+                                passes,
+                                (crn.as_ref(), bank),
+                                std::slice::from_ref(rs),
+                                point,
+                            )?
+                            .remove(0),
+                    };
+                    if summary > 0
+                        && let Some(b) = bank
+                    {
+                        p.extend(b.summary().peaks());
+                    }
+                    Ok(p)
+                })?;
+                let (peaks, stored) = peaks.split_at(expected - summary);
+                if summary > 0
+                    && let Some(s) = scan
+                {
+                    bank_summary = Some(BankSummary::from_peaks(
+                        s.templates,
+                        setup.cases.len(),
+                        stored,
+                    ));
+                }
+                let (peaks, scan) = peaks.split_at(cwt);
+                self.clock.time(Phase::Statistics, || {
+                    for per_r in peaks.chunks(per_realisation) {
+                        for (cell, &p) in cells.iter_mut().zip(per_r) {
+                            cell.add(p, x, study.outputs.realisations);
+                        }
+                    }
+                    for per_r in scan.chunks(per_realisation) {
+                        for (cell, &p) in cells.iter_mut().zip(per_r) {
+                            cell.add_scan(p);
+                        }
+                    }
+                });
+                self.progress.advance(rs.len() as u64);
             }
-            let (peaks, scan) = peaks.split_at(cwt);
-            self.clock.time(Phase::Statistics, || {
-                for per_r in peaks.chunks(per_realisation) {
-                    for (cell, &p) in cells.iter_mut().zip(per_r) {
-                        cell.add(p, x, study.outputs.realisations);
-                    }
-                }
-                for per_r in scan.chunks(per_realisation) {
-                    for (cell, &p) in cells.iter_mut().zip(per_r) {
-                        cell.add_scan(p);
-                    }
-                }
-            });
-            self.progress.advance(rs.len() as u64);
         }
         Ok((cells, bank_summary))
     }
 
-    /// The indicator peaks of realisations `rs`, `[i · C·E + c · E + e]` for realisation
-    /// `rs.start + i`, case c, noise level e.
-    fn indicator_chunk(
+    /// The indicator peaks of each chunk of realisations `ranges`, formed in one backend
+    /// call ("Batches"): per chunk `[i · C·E + c · E + e]` for its realisation i, case c,
+    /// noise level e; then the scan's in the same order.
+    fn indicator_chunks(
         &self,
         setup: &SpeedSetup,
         passes: &[PassRecord],
         (crn, bank): (Option<&Combinations>, Option<&SpeedBank>),
-        rs: Range<usize>,
+        ranges: &[Range<usize>],
         point: Option<PassPoint>,
-    ) -> Result<Vec<Peak>, RunError> {
+    ) -> Result<Vec<Vec<Peak>>, RunError> {
         // Unit noises: n̄_b (baseline mean) and n_d (tested pass, or the mean of the tested
         // passes) per realisation.
-        let noises = self.noise_pairs(
-            setup,
-            rs,
-            (Purpose::BaselineNoise, Purpose::DamagedNoise),
-            point,
-        );
-        let mut peaks = match crn {
+        let noises: Vec<(Vec<f64>, Vec<f64>)> = ranges
+            .iter()
+            .flat_map(|rs| {
+                self.noise_pairs(
+                    setup,
+                    rs.clone(),
+                    (Purpose::BaselineNoise, Purpose::DamagedNoise),
+                    point,
+                )
+            })
+            .collect();
+        let per_r = match crn {
             None => self.direct_peaks(setup, passes, &noises)?,
             Some(table) => self.crn_peaks(setup, table, &noises)?,
-        }
-        .concat();
-        if let Some(b) = bank {
-            peaks.extend(self.scan_indicators(b, setup, &noises));
-        }
-        Ok(peaks)
+        };
+        let scan = bank.map(|b| self.scan_indicators(b, setup, &noises));
+        let per_realisation = setup.cases.len() * self.study.noise_levels.len();
+        let mut at = 0;
+        Ok(ranges
+            .iter()
+            .map(|rs| {
+                let mut p = per_r[at..at + rs.len()].concat();
+                if let Some(s) = &scan {
+                    p.extend_from_slice(
+                        &s[at * per_realisation..(at + rs.len()) * per_realisation],
+                    );
+                }
+                at += rs.len();
+                p
+            })
+            .collect())
     }
 
     /// The table of the common-random-numbers reduction of one speed ([`crate::wavelet::
