@@ -212,7 +212,8 @@ impl Study {
              passes to simulate at dt = {dt} s; {real} per scenario and {nulls} \
              (false-alarm rate {alpha}, baseline of {baseline}, localisation tolerance {tol} m): \
              {indicators} damage indicators; {scales} ({sv} samples, {freqs}), {disc} \
-             discretisation; backend {backend}, method {method}; seed {seed}.{variability}{sweep}",
+             discretisation; backend {backend}, method {method}; seed {seed}.{scan}{variability}\
+             {sweep}",
             name = self.name,
             path = self.source_path.display(),
             n = self.scenario_count(),
@@ -248,6 +249,22 @@ impl Study {
             sv = span(&self.scales, &|v| format!("{}", tidy3(v)), ""),
             disc = self.discretisation.name(),
             seed = self.seed,
+            scan = match self.scan {
+                None => " No scan.".to_string(),
+                Some(b) => match b.levels {
+                    super::BankLevels::Linear => format!(
+                        " Scan: a linear bank of {} damage zones ({} template passes per speed).",
+                        b.locations, b.locations
+                    ),
+                    super::BankLevels::Grid { count, max_level } => format!(
+                        " Scan: a grid bank of {} damage zones × {count} levels up to {} % ({} \
+                         template passes per speed).",
+                        b.locations,
+                        tidy_pct(max_level),
+                        b.locations * count
+                    ),
+                },
+            },
             variability = self.describe_variability(),
             sweep = self.describe_pass_sweep(indicators),
         )
@@ -375,8 +392,20 @@ mod tests {
             "100 realisations per scenario and 100 null pairs",
             "41 scales (10–50 samples, 20–4 Hz)",
             "backend auto",
+            "Scan: a linear bank of 30 damage zones (30 template passes per speed).",
         ] {
             assert!(text.contains(part), "missing {part:?} in {text}");
         }
+        let grid = study("[damage]\nlevels = [0, 0.1]\n[scan]\nlocations = 4\nlevels = 3\n");
+        let text = grid.summary();
+        assert!(
+            text.contains(
+                "Scan: a grid bank of 4 damage zones × 3 levels up to 10 % (12 template passes \
+                 per speed)."
+            ),
+            "{text}"
+        );
+        let off = study("[scan]\nenabled = false\n");
+        assert!(off.summary().contains(" No scan."));
     }
 }
