@@ -10,6 +10,22 @@ use super::{Engine, RunError};
 use crate::study::PassPoint;
 use crate::wavelet::Peak;
 
+/// The most unit noise a batch of chunks holds at once ([`Engine::chunks_per_call`]),
+/// bytes: 256 MiB (bowe2015's 1024 realisations take 31 MB; a record of 100 000 samples
+/// is batched 2 chunks at a time).
+pub(super) const BATCH_NOISE_BYTES: usize = 256 << 20;
+
+/// [`Engine::chunks_per_call`] for a backend asking for `preferred` realisations, chunks
+/// of `chunk` and records of `samples`.
+fn batch_chunks(preferred: usize, chunk: usize, samples: usize) -> usize {
+    let chunk = chunk.max(1);
+    let per_chunk = (chunk * 2 * samples * 8).max(1);
+    preferred
+        .div_ceil(chunk)
+        .min(BATCH_NOISE_BYTES / per_chunk)
+        .max(1)
+}
+
 /// A chunk of a batch ([`Engine::batched`]): its key, and its peaks where the batch
 /// computed them.
 pub(super) type Batched = (ChunkKey, Option<Vec<Peak>>);
@@ -153,9 +169,11 @@ impl Engine<'_> {
 
     /// How many chunks the engine hands the backend in one call: enough for the
     /// backend's [`preferred_batch`](crate::wavelet::CwtBackend::preferred_batch)
-    /// realisations (`monte_carlo`, "Batches"); 1 on the CPU.
-    pub(super) fn chunks_per_call(&self) -> usize {
-        self.backend.preferred_batch().div_ceil(self.chunk).max(1)
+    /// realisations (`monte_carlo`, "Batches"), but no more than keep the batch's unit
+    /// noise (two f64 signals of `samples` per realisation) within [`BATCH_NOISE_BYTES`];
+    /// 1 on the CPU.
+    pub(super) fn chunks_per_call(&self, samples: usize) -> usize {
+        batch_chunks(self.backend.preferred_batch(), self.chunk, samples)
     }
 
     /// The key of each chunk of `group` (`key_of`) and the peaks of those that this run
@@ -206,6 +224,18 @@ impl Engine<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_batch_is_the_preferred_realisations_within_its_noise_cap() {
+        // The GPU on bowe2015 (1 872 samples): 16 chunks of 64; the CPU: one.
+        assert_eq!(batch_chunks(1024, 64, 1872), 16);
+        assert_eq!(batch_chunks(1, 64, 1872), 1);
+        // 100 000 samples: 102.4 MB of noise per chunk, two fit in 256 MiB.
+        assert_eq!(batch_chunks(1024, 64, 100_000), 2);
+        // A chunk over the cap alone still goes, alone.
+        assert_eq!(batch_chunks(1024, 64, 10_000_000), 1);
+        assert_eq!(batch_chunks(1000, 64, 1872), 16);
+    }
 
     #[test]
     fn chunks_cover_the_range_in_order() {

@@ -31,8 +31,8 @@
 //!
 //! **Batches.** A chunk (64 realisations) is the unit of the journal and of sharding, but a
 //! GPU wants far more realisations per call ([`CwtBackend::preferred_batch`](crate::wavelet::CwtBackend::preferred_batch):
-//! 1024). So the chunks of a speed are taken in groups of
-//! ⌈preferred / chunk⌉ ([`Engine::chunks_per_call`]); of each group, the chunks this run
+//! 1024). So the chunks of a speed are taken in groups of ⌈preferred / chunk⌉, fewer where
+//! the group's unit noise would pass 256 MiB ([`Engine::chunks_per_call`]); of each group, the chunks this run
 //! computes and the store lacks are computed together — their noise drawn, one call of the
 //! backend's fused reduction for all of them, the scan's statistics — and then each is
 //! saved and tallied as a chunk of its own ([`Engine::batched`]). Every backend's peaks
@@ -116,7 +116,7 @@ impl Engine<'_> {
         let mut null_scan: Vec<Vec<f64>> =
             vec![Vec::new(); if scan.is_some() { levels.len() } else { 0 }];
         let ranges: Vec<Range<usize>> = chunk_ranges(study.null_pairs, self.chunk).collect();
-        for group in ranges.chunks(self.chunks_per_call()) {
+        for group in ranges.chunks(self.chunks_per_call(setup.n)) {
             let key_of =
                 |rs: &Range<usize>| ChunkKey::new(setup.speed_index, true, rs).at_passes(point);
             let batch = self.batched(group, key_of, |e, todo| {
@@ -285,7 +285,7 @@ impl Engine<'_> {
         };
         let mut bank_summary = None;
         let ranges: Vec<Range<usize>> = chunk_ranges(study.realisations, self.chunk).collect();
-        for group in ranges.chunks(self.chunks_per_call()) {
+        for group in ranges.chunks(self.chunks_per_call(setup.n)) {
             let key_of =
                 |rs: &Range<usize>| ChunkKey::new(setup.speed_index, false, rs).at_passes(point);
             let batch = self.batched(group, key_of, |e, todo| {
