@@ -174,6 +174,8 @@ struct Curve {
     speed_index: usize,
     location_index: usize,
     noise_index: usize,
+    /// `cwt` (the paper's rule) or `scan`.
+    detector: String,
     noise_level: f64,
     label: String,
     points: Vec<(f64, f64, f64)>,
@@ -184,11 +186,12 @@ fn curves(t: &Table) -> Result<Vec<Curve>, String> {
         name: "pod_model_curves",
         t,
     };
-    let (var, si, li, ni) = (
+    let (var, si, li, ni, det) = (
         v.strs("variability")?,
         v.usizes("speed_index")?,
         v.usizes("location_index")?,
         v.usizes("noise_index")?,
+        v.strs("detector")?,
     );
     let (noise, link, scale) = (
         v.f64s("noise_level")?,
@@ -203,13 +206,17 @@ fn curves(t: &Table) -> Result<Vec<Curve>, String> {
     );
     let mut out: Vec<Curve> = Vec::new();
     for i in 0..t.rows() {
-        let key = (var[i].as_str(), si[i], li[i], ni[i]);
+        // Every key, the detector's included: the paper's rule's and the scan's curves of
+        // one noise level are two curves (one polyline would join the end of the first to
+        // the start of the second).
+        let key = (var[i].as_str(), si[i], li[i], ni[i], det[i].as_str());
         let same = out.last().is_some_and(|c| {
             (
                 c.variability.as_str(),
                 c.speed_index,
                 c.location_index,
                 c.noise_index,
+                c.detector.as_str(),
             ) == key
         });
         if !same {
@@ -223,6 +230,7 @@ fn curves(t: &Table) -> Result<Vec<Curve>, String> {
                 speed_index: key.1,
                 location_index: key.2,
                 noise_index: key.3,
+                detector: det[i].clone(),
                 noise_level: noise[i],
                 label: format!("{} on {} level, {a}", link[i], scale[i]),
                 points: Vec::new(),
@@ -258,12 +266,15 @@ fn draw_pod_model(
         .configurations
         .get(g.configuration)
         .map_or("", String::as_str);
+    // The paper's rule's fits over its Monte Carlo points (the scan's are in
+    // pod_model.parquet and pod_model_curves.parquet).
     let fits: Vec<Curve> = curves(table)?
         .into_iter()
         .filter(|c| {
             c.variability == name
                 && c.speed_index == g.speed_index
                 && c.location_index == g.location_index
+                && c.detector == "cwt"
         })
         .collect();
     let top = g
@@ -272,7 +283,10 @@ fn draw_pod_model(
         .copied()
         .filter(|v| v.is_finite() && *v > 0.0)
         .unwrap_or(1.0);
-    let title = format!("POD, MIL-HDBK-1823A hit/miss fits ({})", g.label);
+    let title = format!(
+        "POD of the paper's rule, MIL-HDBK-1823A hit/miss fits ({})",
+        g.label
+    );
     let mut chart = line_chart(
         root,
         &title,
@@ -355,8 +369,9 @@ mod tests {
         assert!(!(POD_MODEL.is_stem)("pod_vs_damage_120kmh_el22-23"));
     }
 
-    /// Consecutive rows of one (configuration, speed, location, noise) make one curve, with
-    /// its legend from the first row.
+    /// Consecutive rows of one (configuration, speed, location, noise, detector) make one
+    /// curve, with its legend from the first row: the paper's rule's and the scan's curves
+    /// of one noise level are two.
     #[test]
     fn curves_are_cut_where_their_keys_change() {
         let n = 5;
@@ -364,11 +379,16 @@ mod tests {
             .with("variability", Column::Str(vec!["none".into(); n]))
             .with("speed_index", Column::I64(vec![0; n]))
             .with("location_index", Column::I64(vec![0; n]))
-            .with("noise_index", Column::I64(vec![1, 1, 1, 2, 2]))
+            .with("noise_index", Column::I64(vec![1, 1, 1, 1, 1]))
             .with(
-                "noise_level",
-                Column::F64(vec![0.01, 0.01, 0.01, 0.02, 0.02]),
+                "detector",
+                Column::Str(
+                    ["cwt", "cwt", "cwt", "scan", "scan"]
+                        .map(String::from)
+                        .to_vec(),
+                ),
             )
+            .with("noise_level", Column::F64(vec![0.01; n]))
             .with("link", Column::Str(vec!["logit".into(); n]))
             .with("size_scale", Column::Str(vec!["log".into(); n]))
             .with(
