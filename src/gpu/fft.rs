@@ -159,37 +159,61 @@ impl FftTables {
 
     /// The spectra Z = FFT_P(a + i·b) of every pair of `signals` (B × M × `len`, each
     /// realisation's M signals in order, paired (0, 1), (2, 3), …; an odd last one alone),
-    /// as f32 pairs, (realisation, pair)-major: B × ⌈M/2⌉ × P × 2.
+    /// as f32 pairs, (realisation, pair)-major: B × ⌈M/2⌉ × P × 2. In parallel over
+    /// realisations (rayon), each computed alone: the same bits at any thread count.
     pub fn spectra(&self, signals: &[f64], m: usize, len: usize) -> Vec<f32> {
+        use rayon::prelude::*;
         let p = self.size();
         let pairs = m.div_ceil(2);
         let b = signals.len() / (m * len);
         let mut out = vec![0.0f32; 2 * p * pairs * b];
-        let mut z = vec![Complex::new(0.0, 0.0); p];
-        let mut scratch = vec![Complex::new(0.0, 0.0); self.forward.get_inplace_scratch_len()];
-        for r in 0..b {
-            let realisation = &signals[r * m * len..(r + 1) * m * len];
-            for q in 0..pairs {
-                z.fill(Complex::new(0.0, 0.0));
-                let a = &realisation[2 * q * len..(2 * q + 1) * len];
-                for (zi, &ai) in z.iter_mut().zip(a) {
-                    zi.re = ai;
-                }
-                if 2 * q + 1 < m {
-                    let bq = &realisation[(2 * q + 1) * len..(2 * q + 2) * len];
-                    for (zi, &bi) in z.iter_mut().zip(bq) {
-                        zi.im = bi;
-                    }
-                }
-                self.forward.process_with_scratch(&mut z, &mut scratch);
-                let at = 2 * p * (r * pairs + q);
-                for (o, c) in out[at..at + 2 * p].chunks_exact_mut(2).zip(&z) {
-                    o[0] = c.re as f32;
-                    o[1] = c.im as f32;
+        let scratch_len = self.forward.get_inplace_scratch_len();
+        out.par_chunks_mut(2 * p * pairs)
+            .zip(signals.par_chunks(m * len))
+            .for_each_init(
+                || {
+                    (
+                        vec![Complex::new(0.0, 0.0); p],
+                        vec![Complex::new(0.0, 0.0); scratch_len],
+                    )
+                },
+                |(z, scratch), (out, realisation)| {
+                    self.spectra_of(realisation, m, len, z, scratch, out)
+                },
+            );
+        out
+    }
+
+    /// [`Self::spectra`] of one realisation into `out` (⌈M/2⌉ × P × 2).
+    fn spectra_of(
+        &self,
+        realisation: &[f64],
+        m: usize,
+        len: usize,
+        z: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        out: &mut [f32],
+    ) {
+        let p = self.size();
+        for q in 0..m.div_ceil(2) {
+            z.fill(Complex::new(0.0, 0.0));
+            let a = &realisation[2 * q * len..(2 * q + 1) * len];
+            for (zi, &ai) in z.iter_mut().zip(a) {
+                zi.re = ai;
+            }
+            if 2 * q + 1 < m {
+                let bq = &realisation[(2 * q + 1) * len..(2 * q + 2) * len];
+                for (zi, &bi) in z.iter_mut().zip(bq) {
+                    zi.im = bi;
                 }
             }
+            self.forward.process_with_scratch(z, scratch);
+            let at = 2 * p * q;
+            for (o, c) in out[at..at + 2 * p].chunks_exact_mut(2).zip(z.iter()) {
+                o[0] = c.re as f32;
+                o[1] = c.im as f32;
+            }
         }
-        out
     }
 }
 
