@@ -63,10 +63,10 @@ pub struct ScanBank {
 /// difference is very nearly linear in the zone's *flexibility* increase
 /// φ(α) = (1 − α)⁻³ − 1 (EI·(1 − α)³ is the damaged stiffness; by the unit-load theorem the
 /// quasi-static deflection of a simply supported span is exactly linear in each element's
-/// flexibility 1/EI). On the paper's bridge ‖u(α)‖/φ(α) stays within 0.4 % (zone 22–23) and
-/// 5 % (the midspan zone) of its value at α → 0 over α ∈ [0, 0.3]; what does change is the
-/// shape of the free vibration (the cosine of the midspan zone's 0.1 % and 30 % templates is
-/// 0.94, of zone 22–23's 0.98). So one template per zone, at a small reference level, stands
+/// flexibility 1/EI). On the paper's bridge ‖u(α)‖/φ(α) stays within 0.4 % (zone 22–23)
+/// and 5 % (elements 40–41, near midspan) of its value at α → 0 over α ∈ [0, 0.3]; what
+/// does change is the shape of the free vibration (the cosine of elements 40–41's 0.1 % and
+/// 30 % templates is 0.94, of zone 22–23's 0.98). So one template per zone, at a small reference level, stands
 /// for every level of that zone, θ̂·φ(α_ref) estimating φ(α) ([`BankLevels::size`]). On
 /// bowe2015 the 30 × 1 linear bank and the 30 × 10 grid give the same d90, detections and
 /// localisation within the Monte Carlo error (REPRODUCTION.md §6) from a tenth of the
