@@ -186,17 +186,12 @@ impl Engine<'_> {
         point: Option<PassPoint>,
     ) -> Result<Vec<Vec<Peak>>, RunError> {
         // (n̄_null, n_null) unit noises, one pair per null realisation.
-        let pairs: Vec<(Vec<f64>, Vec<f64>)> = ranges
-            .iter()
-            .flat_map(|rs| {
-                self.noise_pairs(
-                    setup,
-                    rs.clone(),
-                    (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
-                    point,
-                )
-            })
-            .collect();
+        let pairs = self.noise_pairs(
+            setup,
+            ranges,
+            (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
+            point,
+        );
         let scan = bank.map(|b| self.scan_null(b, setup, &pairs));
         let cwt = self.null_cwt_peaks(setup, passes, &pairs)?;
         // Direct: cwt is level-major over all pairs; each chunk takes its pairs per level.
@@ -366,17 +361,12 @@ impl Engine<'_> {
     ) -> Result<Vec<Vec<Peak>>, RunError> {
         // Unit noises: n̄_b (baseline mean) and n_d (tested pass, or the mean of the tested
         // passes) per realisation.
-        let noises: Vec<(Vec<f64>, Vec<f64>)> = ranges
-            .iter()
-            .flat_map(|rs| {
-                self.noise_pairs(
-                    setup,
-                    rs.clone(),
-                    (Purpose::BaselineNoise, Purpose::DamagedNoise),
-                    point,
-                )
-            })
-            .collect();
+        let noises = self.noise_pairs(
+            setup,
+            ranges,
+            (Purpose::BaselineNoise, Purpose::DamagedNoise),
+            point,
+        );
         let per_r = match crn {
             None => self.direct_peaks(setup, passes, &noises)?,
             Some(table) => self.crn_peaks(setup, table, &noises)?,
@@ -503,20 +493,23 @@ impl Engine<'_> {
     }
 
     /// (mean of K_b unit noises of `baseline`, mean of K_t unit noises of `other`) for each
-    /// realisation of `rs`, slots 0..K of each purpose: K_b = the study's baseline passes and
-    /// K_t = 1 (slot 0 itself), or those of `point` of the pass-count sweep (nested: its
-    /// first slots are the study's own). In parallel over realisations, in index order.
+    /// realisation of the chunks `ranges` (one batch, "Batches"), slots 0..K of each purpose:
+    /// K_b = the study's baseline passes and K_t = 1 (slot 0 itself), or those of `point` of
+    /// the pass-count sweep (nested: its first slots are the study's own). In parallel over
+    /// all the batch's realisations, in index order.
     fn noise_pairs(
         &self,
         setup: &SpeedSetup,
-        rs: Range<usize>,
+        ranges: &[Range<usize>],
         (baseline, other): (Purpose, Purpose),
         point: Option<PassPoint>,
     ) -> Vec<(Vec<f64>, Vec<f64>)> {
         let (kb, kt) = point.map_or((self.study.baseline_passes, 1), |p| (p.baseline, p.tested));
         let (seed, n) = (self.study.seed, setup.n);
+        let realisations: Vec<usize> = ranges.iter().flat_map(Range::clone).collect();
         self.clock.time(Phase::Noise, || {
-            rs.into_par_iter()
+            realisations
+                .into_par_iter()
                 .map(|r| {
                     let r = r as u64;
                     (
