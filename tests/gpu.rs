@@ -376,20 +376,24 @@ cwt_suite!(gpu_wg32, gpu32);
 cwt_suite!(gpu_split_dispatches, gpu_split);
 cwt_suite!(cpu_f32, cpu);
 
+/// Two GPUs with the device transform `transform`: dispatches as large as the adapter
+/// allows, and split at [`SPLIT_CAP_BYTES`].
+fn one_and_split(transform: DeviceTransform) -> Option<(GpuCwt, GpuCwt)> {
+    let options = GpuCwtOptions {
+        transform,
+        ..GpuCwtOptions::default()
+    };
+    let split = GpuCwtOptions {
+        max_dispatch_bytes: SPLIT_CAP_BYTES,
+        ..options
+    };
+    Some((make_gpu(options)?, make_gpu(split)?))
+}
+
 #[test]
 fn split_dispatches_give_the_same_numbers_as_one() {
     // The direct kernel's splits (the FFT transform's: below).
-    let direct = GpuCwtOptions {
-        transform: DeviceTransform::Direct,
-        ..GpuCwtOptions::default()
-    };
-    let (Some(one), Some(split)) = (
-        make_gpu(direct),
-        make_gpu(GpuCwtOptions {
-            max_dispatch_bytes: SPLIT_CAP_BYTES,
-            ..direct
-        }),
-    ) else {
+    let Some((one, split)) = one_and_split(DeviceTransform::Direct) else {
         return;
     };
     // 5 rows of 2600 samples per signal > the cap of 3 rows: 2 scale chunks × 3 signals.
@@ -432,17 +436,7 @@ fn split_dispatches_give_the_same_numbers_as_one() {
     assert_eq!(pa, pc, "split peaks equal one-dispatch peaks");
     // The FFT transform: one realisation's maps (5 scales × 2400 samples × 4 bytes) exceed
     // the cap, so each goes alone, and the peaks are still those of one dispatch.
-    let fft = GpuCwtOptions {
-        transform: DeviceTransform::Fft,
-        ..GpuCwtOptions::default()
-    };
-    let (Some(one), Some(split)) = (
-        make_gpu(fft),
-        make_gpu(GpuCwtOptions {
-            max_dispatch_bytes: SPLIT_CAP_BYTES,
-            ..fft
-        }),
-    ) else {
+    let Some((one, split)) = one_and_split(DeviceTransform::Fft) else {
         return;
     };
     let mut fa = vec![empty; 7 * weights.len()];
