@@ -187,6 +187,11 @@ impl Engine<'_> {
         compute: impl FnOnce(&Self, &[Range<usize>]) -> Result<Vec<Vec<Peak>>, RunError>,
     ) -> Result<Vec<Batched>, RunError> {
         let mut out: Vec<Batched> = group.iter().map(|rs| (key_of(rs), None)).collect();
+        if out.len() < 2 {
+            // A group of one (the CPU's): nothing to batch, and no store lookup here beside
+            // the one stored_or makes.
+            return Ok(out);
+        }
         let todo: Vec<usize> = (0..out.len())
             .filter(|&i| self.store.wanted(&out[i].0) && !self.store.contains(&out[i].0))
             .collect();
