@@ -25,6 +25,9 @@
 //! FP32 peak for the achieved fraction (issue 11; `benches/gpu_device_check.sh` runs it).
 //! `cwt_combination_gpu_direct` and `cwt_combination_gpu_fft` are the same with the device's
 //! transform forced (the direct kernel, the FFT of `shaders/cwt_fft.wgsl`).
+//! `cwt_combination_gpu_one_in_flight` and `cwt_combination_gpu_in_flight` time one call of
+//! 3 072 realisations (three submissions) waited for one by one and three in flight, on
+//! hardware adapters only.
 //! `benches/compare_cwt.py` times fCWT and PyWavelets beside these numbers.
 
 use std::hint::black_box;
@@ -191,12 +194,22 @@ fn bench_peaks(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend) {
 }
 
 fn bench_combination(c: &mut Criterion, group_name: &str, backend: &dyn CwtBackend) {
+    bench_combination_batch(c, group_name, backend, 256);
+}
+
+/// [`bench_combination`] with `b` realisations per call.
+fn bench_combination_batch(
+    c: &mut Criterion,
+    group_name: &str,
+    backend: &dyn CwtBackend,
+    b: usize,
+) {
     use driveby::wavelet::Combinations;
     let mut group = c.benchmark_group(group_name);
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(5));
     let (label, scales) = scale_sets().remove(0);
-    let (n, b, m) = (2272, 256, 2);
+    let (n, m) = (2272, 2);
     let window = 900..1384;
     let l = scales.len() * window.len();
     let plan = CwtPlan::try_new(&scales, n, Discretisation::Sampled, backend.precision())
@@ -297,6 +310,37 @@ fn combination_gpu_transforms(c: &mut Criterion) {
 #[cfg(not(feature = "gpu"))]
 fn combination_gpu_transforms(_: &mut Criterion) {}
 
+/// A call of [`driveby::gpu::PREFERRED_BATCH`] realisations (three submissions) with one
+/// submission in flight at a time and with [`driveby::gpu::IN_FLIGHT`]
+/// (`cwt_combination_gpu_one_in_flight`, `cwt_combination_gpu_in_flight`;
+/// `gpu::GpuCwtOptions::in_flight`): what overlapping the
+/// host's work on one submission with the device's on the others gains. Hardware adapters
+/// only (on lavapipe one call takes minutes, and its kernels share the host's cores).
+#[cfg(feature = "gpu")]
+fn combination_gpu_in_flight(c: &mut Criterion) {
+    use driveby::gpu::{AdapterPolicy, GpuContext, GpuCwt, GpuCwtOptions, IN_FLIGHT};
+    for (name, in_flight) in [
+        ("cwt_combination_gpu_one_in_flight", 1),
+        ("cwt_combination_gpu_in_flight", IN_FLIGHT),
+    ] {
+        let options = GpuCwtOptions {
+            in_flight,
+            ..GpuCwtOptions::default()
+        };
+        match GpuContext::new(AdapterPolicy::HardwareOnly)
+            .and_then(|ctx| GpuCwt::with_options(ctx, options))
+        {
+            Ok(backend) => {
+                bench_combination_batch(c, name, &backend, driveby::gpu::PREFERRED_BATCH)
+            }
+            Err(e) => eprintln!("{name}: skipped ({e})"),
+        }
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn combination_gpu_in_flight(_: &mut Criterion) {}
+
 fn peaks_cpu(c: &mut Criterion) {
     bench_peaks(c, "cwt_peaks_cpu", &CpuCwt::new());
 }
@@ -318,6 +362,7 @@ criterion_group!(
     peaks_gpu,
     combination_cpu,
     combination_gpu,
-    combination_gpu_transforms
+    combination_gpu_transforms,
+    combination_gpu_in_flight
 );
 criterion_main!(benches);

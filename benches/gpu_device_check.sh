@@ -16,7 +16,10 @@
 #      with each run's phase timings (manifest.json; the GPU run's `gpu_kernels`, its seconds inside
 #      the compute passes by timestamp queries, among them) and a comparison of their detections.
 #      The GPU suite of step 2 includes the fused reduction against the CPU oracle
-#      (tests/combine.rs) and a quick study on both backends (study_run::cpu_and_gpu_…).
+#      (tests/combine.rs) and a quick study on both backends (study_run::cpu_and_gpu_…);
+#   5. bowe2015 with 100x the realisations and null pairs, no scan, on both backends (issue
+#      11's >= 10x target). Step 3 includes `cwt_combination_gpu_in_flight` against
+#      `cwt_combination_gpu_one_in_flight`: three submissions in flight against one.
 #
 # The device machine has no network and, as last described, no Rust toolchain. So:
 #   * here (network, cargo):   bash benches/gpu_device_check.sh --prepare
@@ -158,6 +161,20 @@ a = pq.read_table("/tmp/devcheck-bowe-cpu/detectability.parquet").to_pydict()
 b = pq.read_table("/tmp/devcheck-bowe-gpu/detectability.parquet").to_pydict()
 diff = sum(x != y for x, y in zip(a["detections"], b["detections"]))
 print(f"{len(a['detections'])} scenarios, {diff} with different detection counts")
+PY
+# Issue 11's large-study target: bowe2015 with 100x the realisations and null pairs (the
+# study issue 11 measured: no scan), GPU against all CPU cores of this machine (>= 10x).
+sed -e 's/^enabled = true/enabled = false/' -e 's/^realisations = 1000$/realisations = 100000/' \
+  -e 's/^null_pairs = 1000$/null_pairs = 100000/' studies/bowe2015.toml >/tmp/devcheck-x100.toml
+step "bowe2015 x100 --backend gpu, no scan" timeout 240 bowe gpu /tmp/devcheck-x100.toml -x100
+step "bowe2015 x100 --backend cpu, no scan" timeout 240 bowe cpu /tmp/devcheck-x100.toml -x100
+step "x100: cpu wall / gpu wall" python3 - <<'PY'
+import json
+g = json.load(open("/tmp/devcheck-bowe-gpu-x100/manifest.json"))["timings_s"]
+c = json.load(open("/tmp/devcheck-bowe-cpu-x100/manifest.json"))["timings_s"]
+mc = lambda t: t["noise"] + t["cwt"] + t["statistics"]
+print(f"total: cpu {c['total']:.2f} s, gpu {g['total']:.2f} s, gpu {c['total'] / g['total']:.1f}x faster (target >= 10)")
+print(f"monte carlo: cpu {mc(c):.2f} s, gpu {mc(g):.2f} s ({mc(c) / mc(g):.1f}x)")
 PY
 echo; echo "gpu_device_check: exit $status"
 exit $status

@@ -434,6 +434,24 @@ fn split_dispatches_give_the_same_numbers_as_one() {
         .expect("split");
     assert_eq!(split.submissions() - before, 3, "7 signals, 3 per dispatch");
     assert_eq!(pa, pc, "split peaks equal one-dispatch peaks");
+    // The three submissions were on the queue together: none was waited for before the
+    // next was written (the plain transform above waits for each, one at a time).
+    assert_eq!((one.max_in_flight(), split.max_in_flight()), (1, 3));
+    // One at a time (the benchmark's baseline): the same peaks, never two on the queue.
+    let Some(serial) = make_gpu(GpuCwtOptions {
+        max_dispatch_bytes: SPLIT_CAP_BYTES,
+        transform: DeviceTransform::Direct,
+        in_flight: 1,
+        ..GpuCwtOptions::default()
+    }) else {
+        return;
+    };
+    let mut ps = pa.clone();
+    serial
+        .peaks(&p, &x, 100..2500, None, &weights, &mut ps)
+        .expect("serial");
+    assert_eq!((serial.submissions(), serial.max_in_flight()), (3, 1));
+    assert_eq!(ps, pc, "one at a time equals three in flight");
     // The FFT transform: one realisation's maps (5 scales × 2400 samples × 4 bytes) exceed
     // the cap, so each goes alone, and the peaks are still those of one dispatch.
     let Some((one, split)) = one_and_split(DeviceTransform::Fft) else {
@@ -448,6 +466,7 @@ fn split_dispatches_give_the_same_numbers_as_one() {
         .expect("split");
     assert_eq!((one.fft_batches(), one.submissions()), (1, 1));
     assert_eq!((split.fft_batches(), split.submissions()), (7, 7));
+    assert_eq!(split.max_in_flight(), driveby::gpu::IN_FLIGHT);
     assert_eq!(fa, fc, "split FFT peaks equal one-dispatch FFT peaks");
     // And the FFT's peaks are the direct kernel's to f32 rounding, at the same argmax.
     for (f, d) in fa.iter().zip(&pa) {

@@ -26,6 +26,19 @@
 //! ([`GpuCwtOptions::poll_timeout`]) and the result slots are poisoned (NaN) before each
 //! dispatch.
 //!
+//! **In flight.** A call of the fused reduction is cut into submissions of at most
+//! [`SUBMIT_BATCH`] realisations (fewer where the adapter's binding or the dispatch cap
+//! says so), and up to [`IN_FLIGHT`] of them are on the queue at once: submission i is
+//! written into frame i mod [`IN_FLIGHT`] (its own signals or spectra, maps, partials,
+//! peaks, staging and uniforms: [`Frame`]) while the earlier ones run, and before a frame is
+//! written again its previous submission is waited for by its submission index and read
+//! back. So the host's work on one submission (the f64 spectra, the f32 conversion, the
+//! upload) overlaps the device's on the ones before it, and nothing waits on the whole
+//! queue. The engine asks for [`PREFERRED_BATCH`] = [`IN_FLIGHT`] × [`SUBMIT_BATCH`]
+//! realisations per call. Each realisation's peaks depend on its own signals only, so they
+//! are the same bits however a call is cut (tested); after a failed submission the ones
+//! still in flight are abandoned (their maps cancelled) and the error returned.
+//!
 //! **Two transforms.** The fused reduction's maps come from one of two kernels
 //! ([`GpuCwtOptions::transform`], [`DeviceTransform`]): the direct FIR inside
 //! `combine_partial` (above), or the FFT (`shaders/cwt_fft.wgsl`, host side in
@@ -112,10 +125,16 @@ pub const TAP_CHUNK: u32 = 260;
 /// The WGSL's `MAX_COMBINE_SIGNALS` (checked by the naga test): signals per realisation the
 /// fused combination kernel holds in registers; more go through the default path.
 pub const MAX_COMBINE_SIGNALS: u32 = 4;
+/// The most realisations one submission of the fused reduction carries: 1024, so that one
+/// submission of bowe2015's shape (41 scales × 360 samples × 2 signals, 155 rows) carries
+/// ≈ 30 M coefficients.
+pub const SUBMIT_BATCH: usize = 1024;
+/// Submissions of the fused reduction one call keeps in flight (module docs, "In
+/// flight"): each has its own working buffers ([`Frame`]).
+pub const IN_FLIGHT: usize = 3;
 /// Realisations per call of the fused reductions the GPU asks the study engine for
-/// ([`CwtBackend::preferred_batch`]): 1024, so that one submission of bowe2015's shape
-/// (41 scales × 360 samples × 2 signals, 155 rows) carries ≈ 30 M coefficients.
-pub const PREFERRED_BATCH: usize = 1024;
+/// ([`CwtBackend::preferred_batch`]): [`IN_FLIGHT`] submissions of [`SUBMIT_BATCH`].
+pub const PREFERRED_BATCH: usize = IN_FLIGHT * SUBMIT_BATCH;
 /// The WGSL's `NO_INDEX`: the index of a candidate no kernel wrote.
 const NO_INDEX: u32 = u32::MAX;
 
@@ -175,6 +194,10 @@ pub struct GpuCwtOptions {
     pub subgroups: bool,
     /// Which transform forms the fused reduction's maps (module docs, "Two transforms").
     pub transform: DeviceTransform,
+    /// Submissions of the fused reduction on the queue at once, 1 to [`IN_FLIGHT`] (module
+    /// docs, "In flight"; 1: each waited for before the next is written, the benchmark's
+    /// baseline). The same peaks either way.
+    pub in_flight: usize,
 }
 
 impl Default for GpuCwtOptions {
@@ -192,6 +215,7 @@ impl Default for GpuCwtOptions {
             poll_timeout: std::time::Duration::from_secs(120),
             subgroups: true,
             transform: DeviceTransform::Auto,
+            in_flight: IN_FLIGHT,
         }
     }
 }
@@ -279,18 +303,13 @@ impl Slot {
     }
 }
 
-/// A plan's filter bank on the device and its working buffers.
+/// A plan's filter bank on the device, the buffers every submission of a call reads, and
+/// the working buffers of each submission in flight.
 struct Prepared {
     key: PlanKey,
     taps: wgpu::Buffer,
     scale_info: wgpu::Buffer,
-    params: wgpu::Buffer,
-    signals: Slot,
-    coefficients: Slot,
     weights: Slot,
-    partials: Slot,
-    peaks: Slot,
-    staging: Slot,
     /// The fused combination reduction's reference stack (f32) and row table.
     stack: Slot,
     row_reference: Slot,
@@ -299,8 +318,61 @@ struct Prepared {
     resident: Option<std::sync::Arc<[f64]>>,
     /// The FFT transform's tables on the device, made on its first use.
     fft: Option<PreparedFft>,
+    /// One set of working buffers per submission in flight ([`IN_FLIGHT`]; the plain
+    /// transform uses the first): a frame is written again only after its last submission
+    /// was read back.
+    frames: Vec<Frame>,
+}
+
+/// The working buffers of one submission (module docs, "In flight"); they grow on demand,
+/// so a call of one submission makes only the first frame's.
+struct Frame {
+    params: wgpu::Buffer,
+    fft_params: wgpu::Buffer,
+    signals: Slot,
+    /// The plain transform's coefficients, or the FFT transform's window maps.
+    coefficients: Slot,
+    partials: Slot,
+    peaks: Slot,
+    staging: Slot,
     /// The realisations' spectra (the FFT transform's input).
     spectra: Slot,
+}
+
+impl Frame {
+    fn new(device: &wgpu::Device) -> Self {
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let uniform = |label, size| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        Self {
+            params: uniform("cwt params", size_of::<Params>() as u64),
+            fft_params: uniform("cwt fft params", size_of::<FftParams>() as u64),
+            signals: Slot::new("cwt signals", storage),
+            coefficients: Slot::new("cwt coefficients", storage | wgpu::BufferUsages::COPY_SRC),
+            partials: Slot::new("cwt partial peaks", storage),
+            peaks: Slot::new("cwt peaks", storage | wgpu::BufferUsages::COPY_SRC),
+            staging: Slot::new(
+                "cwt readback",
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+            spectra: Slot::new("cwt fft spectra", storage),
+        }
+    }
+}
+
+/// A submission whose results are not read back yet ([`GpuCwt::submit`]).
+struct Pending {
+    stage: &'static str,
+    index: wgpu::SubmissionIndex,
+    staging: wgpu::Buffer,
+    bytes: u64,
+    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
 }
 
 /// A plan's FFT tables, on the host and on the device.
@@ -308,7 +380,29 @@ struct PreparedFft {
     tables: FftTables,
     wavelets: wgpu::Buffer,
     twiddles: wgpu::Buffer,
-    params: wgpu::Buffer,
+}
+
+/// What every submission of one fused-reduction call reads ([`GpuCwt::submit_combination`]).
+struct Shared<'a> {
+    taps: &'a wgpu::Buffer,
+    scale_info: &'a wgpu::Buffer,
+    stack: &'a wgpu::Buffer,
+    weights: &'a wgpu::Buffer,
+    rows: &'a wgpu::Buffer,
+    /// The FFT transform's pipeline and tables, where it forms the maps.
+    fft: Option<(&'a FftPipeline, &'a PreparedFft)>,
+}
+
+/// The shape of one fused-reduction call: signal length (of the reach), signals per
+/// realisation, window, and the workgroup counts and partial bytes per realisation.
+struct Call {
+    len: usize,
+    m: usize,
+    window: Range<usize>,
+    scales: u32,
+    tiles: u32,
+    weight_count: u32,
+    partial_bytes: u64,
 }
 
 /// Plans kept on the device at once (a study uses one or two).
@@ -337,6 +431,8 @@ pub struct GpuCwt {
     fft_pipelines: Mutex<Vec<(u32, std::sync::Arc<FftPipeline>)>>,
     /// Dispatch chunks whose maps the FFT transform formed.
     fft_batches: AtomicUsize,
+    /// The most submissions that were in flight at once.
+    max_in_flight: AtomicUsize,
 }
 
 /// `fft_maps` of `shaders/cwt_fft.wgsl` at one size.
@@ -346,7 +442,8 @@ struct FftPipeline {
 }
 
 /// The query set and resolve buffer of the in-kernel timing (module docs, "In-kernel
-/// time"), and the total so far. Used only under the plans' lock, like every dispatch.
+/// time"), two timestamps per frame, and the total so far. Used only under the plans'
+/// lock, like every dispatch.
 struct Timing {
     set: wgpu::QuerySet,
     resolve: wgpu::Buffer,
@@ -357,6 +454,8 @@ struct Timing {
 
 /// Bytes of the two resolved timestamps appended to a read-back.
 const STAMP_BYTES: u64 = 16;
+/// Where frame i's timestamps are resolved: at i × this (wgpu's alignment for a resolve).
+const RESOLVE_STRIDE: u64 = wgpu::QUERY_RESOLVE_BUFFER_ALIGNMENT;
 
 impl std::fmt::Debug for GpuCwt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -437,11 +536,11 @@ impl GpuCwt {
                 set: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
                     label: Some("cwt kernel timestamps"),
                     ty: wgpu::QueryType::Timestamp,
-                    count: 2,
+                    count: 2 * IN_FLIGHT as u32,
                 }),
                 resolve: ctx.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("cwt kernel timestamps (resolved)"),
-                    size: STAMP_BYTES,
+                    size: RESOLVE_STRIDE * IN_FLIGHT as u64,
                     usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                     mapped_at_creation: false,
                 }),
@@ -459,6 +558,7 @@ impl GpuCwt {
             subgroups,
             fft_pipelines: Mutex::new(Vec::new()),
             fft_batches: AtomicUsize::new(0),
+            max_in_flight: AtomicUsize::new(0),
         })
     }
 
@@ -477,14 +577,16 @@ impl GpuCwt {
             .map(|t| std::time::Duration::from_nanos(t.total_ns.load(Ordering::Relaxed)))
     }
 
-    /// A pass's timestamp writes: index 0 at its start, 1 at its end.
-    fn timestamp_writes(&self) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+    /// The timestamp writes of a pass in frame `frame`: index 2·frame at its start, the
+    /// next at its end.
+    fn timestamp_writes(&self, frame: usize) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        let first = 2 * frame as u32;
         self.timing
             .as_ref()
             .map(|t| wgpu::ComputePassTimestampWrites {
                 query_set: &t.set,
-                beginning_of_pass_write_index: Some(0),
-                end_of_pass_write_index: Some(1),
+                beginning_of_pass_write_index: Some(first),
+                end_of_pass_write_index: Some(first + 1),
             })
     }
 
@@ -670,6 +772,12 @@ impl GpuCwt {
         self.submissions.load(Ordering::Relaxed)
     }
 
+    /// The most submissions that were in flight at once so far (module docs, "In
+    /// flight"): how a test sees that a call did not wait for each chunk before the next.
+    pub fn max_in_flight(&self) -> usize {
+        self.max_in_flight.load(Ordering::Relaxed)
+    }
+
     /// Dispatch chunks of the fused reduction whose maps the FFT transform formed so far
     /// (module docs, "Two transforms"): how a test sees which transform ran.
     pub fn fft_batches(&self) -> usize {
@@ -736,26 +844,12 @@ impl GpuCwt {
                 contents: bytemuck::cast_slice(&info),
                 usage: storage,
             }),
-            params: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("cwt params"),
-                size: size_of::<Params>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            signals: Slot::new("cwt signals", storage),
-            coefficients: Slot::new("cwt coefficients", storage | wgpu::BufferUsages::COPY_SRC),
             weights: Slot::new("cwt weights", storage),
-            partials: Slot::new("cwt partial peaks", storage),
-            peaks: Slot::new("cwt peaks", storage | wgpu::BufferUsages::COPY_SRC),
-            staging: Slot::new(
-                "cwt readback",
-                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            ),
             stack: Slot::new("cwt combination references", storage),
             row_reference: Slot::new("cwt combination rows", storage),
             resident: None,
             fft: None,
-            spectra: Slot::new("cwt fft spectra", storage),
+            frames: (0..IN_FLIGHT).map(|_| Frame::new(device)).collect(),
         })
     }
 
@@ -783,12 +877,6 @@ impl GpuCwt {
                 label: Some("cwt fft twiddles"),
                 contents: bytemuck::cast_slice(&tables.twiddles),
                 usage: storage,
-            }),
-            params: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("cwt fft params"),
-                size: size_of::<FftParams>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
             }),
             tables,
         })
@@ -827,76 +915,103 @@ impl GpuCwt {
             })
     }
 
-    fn upload_signals(&self, p: &mut Prepared, signals: &[f64]) {
+    /// `signals` rounded to f32 into `frame`'s signal buffer, which is returned.
+    fn upload_signals(&self, frame: &mut Frame, signals: &[f64]) -> wgpu::Buffer {
         let data: Vec<f32> = signals.iter().map(|&v| v as f32).collect();
-        let buffer = p.signals.ensure(&self.ctx.device, 4 * data.len() as u64);
+        let buffer = frame
+            .signals
+            .ensure(&self.ctx.device, 4 * data.len() as u64);
         self.ctx
             .queue
             .write_buffer(buffer, 0, bytemuck::cast_slice(&data));
+        buffer.clone()
     }
 
-    /// Submits `encoder`, then maps `bytes` of the staging buffer and hands them to `read`.
-    /// With timing, the pass's two timestamps are resolved and read back after the `bytes`
-    /// (the staging buffer is [`Self::staging_len`] long) and their difference is added to
-    /// [`Self::kernel_time`].
-    fn submit_and_read(
+    /// Submits `encoder` (the work of frame `frame`) and asks for `bytes` of `staging` to
+    /// be mapped once it ran, without waiting: [`Self::finish`] reads it back. With timing,
+    /// the frame's two timestamps are resolved and copied after the `bytes` (the staging
+    /// buffer is [`Self::staging_len`] long).
+    fn submit(
         &self,
         stage: &'static str,
         mut encoder: wgpu::CommandEncoder,
+        frame: usize,
         staging: &wgpu::Buffer,
         bytes: u64,
-        read: impl FnOnce(&[u8]),
-    ) -> Result<(), GpuError> {
-        let at = Self::stamp_offset(bytes);
+    ) -> Result<Pending, GpuError> {
         if let Some(t) = &self.timing {
-            encoder.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
-            encoder.copy_buffer_to_buffer(&t.resolve, 0, staging, at, STAMP_BYTES);
+            let first = 2 * frame as u32;
+            let at = RESOLVE_STRIDE * frame as u64;
+            encoder.resolve_query_set(&t.set, first..first + 2, &t.resolve, at);
+            encoder.copy_buffer_to_buffer(
+                &t.resolve,
+                at,
+                staging,
+                Self::stamp_offset(bytes),
+                STAMP_BYTES,
+            );
         }
-        let mapped = self.staging_len(bytes);
         let index = self
             .ctx
             .scoped(stage, || self.ctx.queue.submit([encoder.finish()]))?;
         self.submissions.fetch_add(1, Ordering::Relaxed);
-        let slice = staging.slice(..mapped);
         let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            // The receiver outlives the poll below; a send can only fail if it is gone.
-            let _ = tx.send(r);
-        });
-        self.ctx
+        staging
+            .slice(..self.staging_len(bytes))
+            .map_async(wgpu::MapMode::Read, move |r| {
+                // The receiver lives until `finish` or `abandon`; after those no one asks.
+                let _ = tx.send(r);
+            });
+        Ok(Pending {
+            stage,
+            index,
+            staging: staging.clone(),
+            bytes,
+            mapped: rx,
+        })
+    }
+
+    /// Waits for `pending`'s submission (with the timeout, never indefinitely), hands its
+    /// `bytes` to `read` and adds its in-kernel time to [`Self::kernel_time`].
+    fn finish(&self, pending: Pending, read: impl FnOnce(&[u8])) -> Result<(), GpuError> {
+        let Pending {
+            stage,
+            index,
+            staging,
+            bytes,
+            mapped,
+        } = pending;
+        let fail = |reason: String| GpuError::Map {
+            what: stage,
+            reason,
+        };
+        let waited = self
+            .ctx
             .device
             .poll(wgpu::PollType::Wait {
                 submission_index: Some(index),
                 timeout: Some(self.options.poll_timeout),
             })
-            .map_err(|e| GpuError::Map {
-                what: stage,
-                reason: e.to_string(),
-            })?;
-        self.ctx.check_healthy()?;
-        match rx.try_recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => {
-                return Err(GpuError::Map {
-                    what: stage,
-                    reason: e.to_string(),
-                });
-            }
-            Err(_) => {
-                return Err(GpuError::Map {
-                    what: stage,
-                    reason: "the map callback did not run after the device was polled".into(),
-                });
-            }
+            .map_err(|e| fail(e.to_string()))
+            .and_then(|_| self.ctx.check_healthy());
+        let result = waited.and_then(|()| match mapped.try_recv() {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(fail(e.to_string())),
+            Err(_) => Err(fail(
+                "the map callback did not run after the device was polled".into(),
+            )),
+        });
+        if let Err(e) = result {
+            // Unmapping cancels a map still pending, so the frame can be used again.
+            staging.unmap();
+            return Err(e);
         }
         {
-            let view = slice.get_mapped_range().map_err(|e| GpuError::Map {
-                what: stage,
-                reason: e.to_string(),
-            })?;
+            let slice = staging.slice(..self.staging_len(bytes));
+            let view = slice.get_mapped_range().map_err(|e| fail(e.to_string()))?;
             read(&view[..bytes as usize]);
             if let Some(t) = &self.timing {
-                let at = at as usize;
+                let at = Self::stamp_offset(bytes) as usize;
                 let stamp = |i: usize| {
                     let b: [u8; 8] = view[at + 8 * i..at + 8 * i + 8]
                         .try_into()
@@ -910,6 +1025,27 @@ impl GpuCwt {
         }
         staging.unmap();
         Ok(())
+    }
+
+    /// Gives up on submissions whose results are no longer wanted (an earlier one failed):
+    /// their maps are cancelled, so their frames can be used again.
+    fn abandon(pending: impl IntoIterator<Item = Pending>) {
+        for p in pending {
+            p.staging.unmap();
+        }
+    }
+
+    /// [`Self::submit`] and [`Self::finish`]: one submission, waited for at once.
+    fn submit_and_read(
+        &self,
+        stage: &'static str,
+        encoder: wgpu::CommandEncoder,
+        staging: &wgpu::Buffer,
+        bytes: u64,
+        read: impl FnOnce(&[u8]),
+    ) -> Result<(), GpuError> {
+        let pending = self.submit(stage, encoder, 0, staging, bytes)?;
+        self.finish(pending, read)
     }
 
     /// The transform kernel into f64 or f32 output (arguments checked by the trait).
@@ -968,9 +1104,12 @@ impl GpuCwt {
             w.div_ceil(self.tile() as usize),
         )?;
         self.with_plan(key, filters, |p| {
+            // One submission at a time (its maps are read back): the first frame.
+            let (taps, scale_info) = (&p.taps, &p.scale_info);
+            let frame = &mut p.frames[0];
             for b0 in (0..b_total).step_by(b_chunk) {
                 let b1 = (b0 + b_chunk).min(b_total);
-                self.upload_signals(p, &signals[b0 * len..b1 * len]);
+                let signals_buf = self.upload_signals(frame, &signals[b0 * len..b1 * len]);
                 for s0 in (0..s_total).step_by(s_chunk) {
                     let s1 = (s0 + s_chunk).min(s_total);
                     let (nb, ns) = (b1 - b0, s1 - s0);
@@ -988,28 +1127,27 @@ impl GpuCwt {
                     let bytes = 4 * (nb * ns * w) as u64;
                     self.ctx
                         .queue
-                        .write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
-                    let coefficients = p.coefficients.ensure(&self.ctx.device, bytes).clone();
+                        .write_buffer(&frame.params, 0, bytemuck::bytes_of(&params));
+                    let coefficients = frame.coefficients.ensure(&self.ctx.device, bytes).clone();
                     if self.options.poison_outputs {
                         let nan = vec![f32::NAN; nb * ns * w];
                         self.ctx
                             .queue
                             .write_buffer(&coefficients, 0, bytemuck::cast_slice(&nan));
                     }
-                    let staging = p
+                    let staging = frame
                         .staging
                         .ensure(&self.ctx.device, self.staging_len(bytes))
                         .clone();
-                    let signals_buf = p.signals.buffer.clone().expect("uploaded above");
                     let encoder = self.ctx.scoped("encoding the CWT transform", || {
                         let bind = self.bind(
                             "cwt transform bind group",
                             &self.pipelines.transform.1,
                             &[
-                                (binding::PARAMS, &p.params),
+                                (binding::PARAMS, &frame.params),
                                 (binding::SIGNALS, &signals_buf),
-                                (binding::TAPS, &p.taps),
-                                (binding::SCALE_INFO, &p.scale_info),
+                                (binding::TAPS, taps),
+                                (binding::SCALE_INFO, scale_info),
                                 (binding::COEFFICIENTS, &coefficients),
                             ],
                         );
@@ -1018,7 +1156,7 @@ impl GpuCwt {
                             let mut pass =
                                 encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                                     label: Some("cwt transform pass"),
-                                    timestamp_writes: self.timestamp_writes(),
+                                    timestamp_writes: self.timestamp_writes(0),
                                 });
                             pass.set_pipeline(&self.pipelines.transform.0);
                             pass.set_bind_group(GROUP, &bind, &[]);
@@ -1143,6 +1281,7 @@ impl GpuCwt {
         });
         let max_dim = self.ctx.limits().max_compute_workgroups_per_dimension as usize;
         let mut b_chunk = b_total
+            .min(SUBMIT_BATCH)
             .min((max_binding / partial_bytes) as usize)
             .min((max_binding / signal_bytes) as usize)
             .min(max_dim)
@@ -1184,174 +1323,244 @@ impl GpuCwt {
             {
                 p.fft = Some(self.prepare_fft(log2, filters)?);
             }
-            for b0 in (0..b_total).step_by(b_chunk) {
-                let b1 = (b0 + b_chunk).min(b_total);
-                let nb = b1 - b0;
-                let batch = &signals[b0 * m * len..b1 * m * len];
-                // The direct kernel reads the signals, the FFT their spectra (and writes the
-                // maps that combine_stored reads).
-                let fft_io = match (&fft_pipeline, &p.fft) {
-                    (Some(pipeline), Some(f)) => {
-                        let z = f.tables.spectra(batch, m, len);
-                        let spectra = p.spectra.ensure(device, 4 * z.len() as u64).clone();
-                        queue.write_buffer(&spectra, 0, bytemuck::cast_slice(&z));
-                        let fft_params = FftParams {
-                            size: f.tables.size() as u32,
-                            window_start: window.start as u32,
-                            window_len: w as u32,
-                            scale_count: scales,
-                            signals: m as u32,
-                            realisations: nb as u32,
-                            ..FftParams::zeroed()
-                        };
-                        queue.write_buffer(&f.params, 0, bytemuck::bytes_of(&fft_params));
-                        let map_bytes = 4 * (nb * m * s_total * w) as u64;
-                        let maps = p.coefficients.ensure(device, map_bytes).clone();
-                        if self.options.poison_outputs {
-                            let nan = vec![f32::NAN; nb * m * s_total * w];
-                            queue.write_buffer(&maps, 0, bytemuck::cast_slice(&nan));
-                        }
-                        let bind = self.bind(
-                            "cwt fft_maps bind group",
-                            &pipeline.layout,
-                            &[
-                                (fft::binding::PARAMS, &f.params),
-                                (fft::binding::SPECTRA, &spectra),
-                                (fft::binding::WAVELETS, &f.wavelets),
-                                (fft::binding::TWIDDLES, &f.twiddles),
-                                (fft::binding::MAPS, &maps),
-                            ],
-                        );
-                        self.fft_batches.fetch_add(1, Ordering::Relaxed);
-                        Some((pipeline.clone(), bind, maps))
-                    }
-                    _ => {
-                        self.upload_signals(p, batch);
-                        None
-                    }
-                };
-                let params = Params {
-                    len: len as u32,
-                    window_start: window.start as u32,
-                    window_len: w as u32,
-                    scale_count: scales,
-                    scale_begin: 0,
-                    signal_count: (nb * m) as u32,
-                    weight_count,
-                    tiles,
-                    combine_signals: m as u32,
-                    ..Params::zeroed()
-                };
-                queue.write_buffer(&p.params, 0, bytemuck::bytes_of(&params));
-                let partials = p.partials.ensure(device, partial_bytes * nb as u64).clone();
-                let bytes = 8 * (nb * k_total) as u64;
-                let peaks = p.peaks.ensure(device, bytes).clone();
-                // Always poisoned (it is small): a kernel that did not run is an error.
-                let unwritten = vec![
-                    Candidate {
-                        value: f32::NAN,
-                        index: NO_INDEX,
-                    };
-                    nb * k_total
-                ];
-                queue.write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
-                let staging = p.staging.ensure(device, self.staging_len(bytes)).clone();
-                let encoder = self.ctx.scoped("encoding the combination reduction", || {
-                    let combine_bind = match &fft_io {
-                        None => self.bind(
-                            "cwt combine_partial bind group",
-                            &self.pipelines.combine.1,
-                            &[
-                                (binding::PARAMS, &p.params),
-                                (
-                                    binding::SIGNALS,
-                                    p.signals.buffer.as_ref().expect("uploaded above"),
-                                ),
-                                (binding::TAPS, &p.taps),
-                                (binding::SCALE_INFO, &p.scale_info),
-                                (binding::REFERENCE, &stack),
-                                (binding::WEIGHTS, &weights_buf),
-                                (binding::PARTIALS, &partials),
-                                (binding::ROW_REFERENCE, &rows_buf),
-                            ],
-                        ),
-                        Some((_, _, maps)) => self.bind(
-                            "cwt combine_stored bind group",
-                            &self.pipelines.stored.1,
-                            &[
-                                (binding::PARAMS, &p.params),
-                                (binding::COEFFICIENTS, maps),
-                                (binding::REFERENCE, &stack),
-                                (binding::WEIGHTS, &weights_buf),
-                                (binding::PARTIALS, &partials),
-                                (binding::ROW_REFERENCE, &rows_buf),
-                            ],
-                        ),
-                    };
-                    let final_bind = self.bind(
-                        "cwt peaks_final bind group",
-                        &self.pipelines.last.1,
-                        &[
-                            (binding::PARAMS, &p.params),
-                            (binding::PARTIALS, &partials),
-                            (binding::PEAKS, &peaks),
-                        ],
-                    );
-                    let mut encoder = self.encoder("cwt combination reduction");
-                    {
-                        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                            label: Some("cwt combination pass"),
-                            timestamp_writes: self.timestamp_writes(),
-                        });
-                        match &fft_io {
-                            None => pass.set_pipeline(&self.pipelines.combine.0),
-                            Some((fft, fft_bind, _)) => {
-                                pass.set_pipeline(&fft.pipeline);
-                                pass.set_bind_group(GROUP, fft_bind, &[]);
-                                pass.dispatch_workgroups(scales, pairs as u32, nb as u32);
-                                pass.set_pipeline(&self.pipelines.stored.0);
-                            }
-                        }
-                        pass.set_bind_group(GROUP, &combine_bind, &[]);
-                        pass.dispatch_workgroups(tiles, scales, nb as u32);
-                        pass.set_pipeline(&self.pipelines.last.0);
-                        pass.set_bind_group(GROUP, &final_bind, &[]);
-                        pass.dispatch_workgroups(weight_count, nb as u32, 1);
-                    }
-                    encoder.copy_buffer_to_buffer(&peaks, 0, &staging, 0, bytes);
-                    encoder
-                })?;
+            let shared = Shared {
+                taps: &p.taps,
+                scale_info: &p.scale_info,
+                stack: &stack,
+                weights: &weights_buf,
+                rows: &rows_buf,
+                fft: fft_pipeline.as_deref().zip(p.fft.as_ref()),
+            };
+            let call = Call {
+                len,
+                m,
+                window: window.clone(),
+                scales,
+                tiles,
+                weight_count,
+                partial_bytes,
+            };
+            // Up to `in_flight` submissions in flight (module docs, "In flight"): chunk i
+            // runs in frame i mod in_flight, whose previous submission (chunk i − in_flight,
+            // the oldest in flight) is read back first.
+            let mut pending: std::collections::VecDeque<(Pending, usize, usize)> =
+                std::collections::VecDeque::with_capacity(IN_FLIGHT);
+            let mut read_back = |(done, b0, nb): (Pending, usize, usize)| {
                 let mut bad = None;
-                self.submit_and_read(
-                    "the combination reduction",
-                    encoder,
-                    &staging,
-                    bytes,
-                    |raw| {
-                        let got: &[Candidate] = bytemuck::cast_slice(raw);
-                        for (i, c) in got.iter().enumerate() {
-                            let flat = c.index as usize;
-                            if !c.value.is_finite() || flat >= flat_total {
-                                bad.get_or_insert(b0 * k_total + i);
-                                continue;
-                            }
-                            out[b0 * k_total + i] = Peak {
-                                value: f64::from(c.value),
-                                scale_index: flat / w,
-                                sample: offset + window.start + flat % w,
-                            };
+                self.finish(done, |raw| {
+                    let got: &[Candidate] = bytemuck::cast_slice(raw);
+                    for (i, c) in got[..nb * k_total].iter().enumerate() {
+                        let flat = c.index as usize;
+                        if !c.value.is_finite() || flat >= flat_total {
+                            bad.get_or_insert(b0 * k_total + i);
+                            continue;
                         }
-                    },
-                )?;
-                if let Some(index) = bad {
-                    return Err(GpuError::Unwritten {
+                        out[b0 * k_total + i] = Peak {
+                            value: f64::from(c.value),
+                            scale_index: flat / w,
+                            sample: offset + window.start + flat % w,
+                        };
+                    }
+                })?;
+                match bad {
+                    Some(index) => Err(GpuError::Unwritten {
                         kernel: "combine",
                         index,
-                    });
+                    }),
+                    None => Ok(()),
                 }
+            };
+            let in_flight = self.options.in_flight.clamp(1, IN_FLIGHT);
+            let mut run = || -> Result<(), GpuError> {
+                for (i, b0) in (0..b_total).step_by(b_chunk).enumerate() {
+                    let b1 = (b0 + b_chunk).min(b_total);
+                    if pending.len() == in_flight {
+                        let oldest = pending.pop_front().expect("in_flight ≥ 1");
+                        read_back(oldest)?;
+                    }
+                    let f = i % in_flight;
+                    let batch = &signals[b0 * m * len..b1 * m * len];
+                    let submitted =
+                        self.submit_combination(&shared, &call, &mut p.frames[f], f, batch)?;
+                    pending.push_back((submitted, b0, b1 - b0));
+                    self.max_in_flight
+                        .fetch_max(pending.len(), Ordering::Relaxed);
+                }
+                while let Some(oldest) = pending.pop_front() {
+                    read_back(oldest)?;
+                }
+                Ok(())
+            };
+            let result = run();
+            if result.is_err() {
+                Self::abandon(pending.drain(..).map(|(p, _, _)| p));
             }
-            Ok(())
+            result
         })
+    }
+
+    /// Encodes and submits the fused reduction of `batch` (a dispatch chunk of B
+    /// realisations × M signals) in frame `f` ([`Self::submit`]; not waited for): with the
+    /// FFT transform its spectra, `fft_maps`, `combine_stored`; else its f32 signals and
+    /// `combine_partial`; then `peaks_final`, whose B × K candidates are copied to the
+    /// frame's staging buffer.
+    fn submit_combination(
+        &self,
+        shared: &Shared<'_>,
+        call: &Call,
+        frame: &mut Frame,
+        f: usize,
+        batch: &[f64],
+    ) -> Result<Pending, GpuError> {
+        let device = &self.ctx.device;
+        let queue = &self.ctx.queue;
+        let Call {
+            len,
+            m,
+            scales,
+            tiles,
+            weight_count,
+            partial_bytes,
+            ..
+        } = *call;
+        let (w, k_total) = (call.window.len(), weight_count as usize);
+        let nb = batch.len() / (m * len);
+        let s_total = scales as usize;
+        // The direct kernel reads the signals, the FFT their spectra (and writes the maps
+        // that combine_stored reads).
+        let fft_io = match shared.fft {
+            Some((pipeline, ff)) => {
+                let z = ff.tables.spectra(batch, m, len);
+                let spectra = frame.spectra.ensure(device, 4 * z.len() as u64).clone();
+                queue.write_buffer(&spectra, 0, bytemuck::cast_slice(&z));
+                let fft_params = FftParams {
+                    size: ff.tables.size() as u32,
+                    window_start: call.window.start as u32,
+                    window_len: w as u32,
+                    scale_count: scales,
+                    signals: m as u32,
+                    realisations: nb as u32,
+                    ..FftParams::zeroed()
+                };
+                queue.write_buffer(&frame.fft_params, 0, bytemuck::bytes_of(&fft_params));
+                let map_bytes = 4 * (nb * m * s_total * w) as u64;
+                let maps = frame.coefficients.ensure(device, map_bytes).clone();
+                if self.options.poison_outputs {
+                    let nan = vec![f32::NAN; nb * m * s_total * w];
+                    queue.write_buffer(&maps, 0, bytemuck::cast_slice(&nan));
+                }
+                let bind = self.bind(
+                    "cwt fft_maps bind group",
+                    &pipeline.layout,
+                    &[
+                        (fft::binding::PARAMS, &frame.fft_params),
+                        (fft::binding::SPECTRA, &spectra),
+                        (fft::binding::WAVELETS, &ff.wavelets),
+                        (fft::binding::TWIDDLES, &ff.twiddles),
+                        (fft::binding::MAPS, &maps),
+                    ],
+                );
+                self.fft_batches.fetch_add(1, Ordering::Relaxed);
+                Some((pipeline, bind, maps))
+            }
+            None => None,
+        };
+        let signals = fft_io.is_none().then(|| self.upload_signals(frame, batch));
+        let params = Params {
+            len: len as u32,
+            window_start: call.window.start as u32,
+            window_len: w as u32,
+            scale_count: scales,
+            scale_begin: 0,
+            signal_count: (nb * m) as u32,
+            weight_count,
+            tiles,
+            combine_signals: m as u32,
+            ..Params::zeroed()
+        };
+        queue.write_buffer(&frame.params, 0, bytemuck::bytes_of(&params));
+        let partials = frame
+            .partials
+            .ensure(device, partial_bytes * nb as u64)
+            .clone();
+        let bytes = 8 * (nb * k_total) as u64;
+        let peaks = frame.peaks.ensure(device, bytes).clone();
+        // Always poisoned (it is small): a kernel that did not run is an error.
+        let unwritten = vec![
+            Candidate {
+                value: f32::NAN,
+                index: NO_INDEX,
+            };
+            nb * k_total
+        ];
+        queue.write_buffer(&peaks, 0, bytemuck::cast_slice(&unwritten));
+        let staging = frame
+            .staging
+            .ensure(device, self.staging_len(bytes))
+            .clone();
+        let encoder = self.ctx.scoped("encoding the combination reduction", || {
+            let combine_bind = match (&fft_io, &signals) {
+                (Some((_, _, maps)), _) => self.bind(
+                    "cwt combine_stored bind group",
+                    &self.pipelines.stored.1,
+                    &[
+                        (binding::PARAMS, &frame.params),
+                        (binding::COEFFICIENTS, maps),
+                        (binding::REFERENCE, shared.stack),
+                        (binding::WEIGHTS, shared.weights),
+                        (binding::PARTIALS, &partials),
+                        (binding::ROW_REFERENCE, shared.rows),
+                    ],
+                ),
+                (None, signals) => self.bind(
+                    "cwt combine_partial bind group",
+                    &self.pipelines.combine.1,
+                    &[
+                        (binding::PARAMS, &frame.params),
+                        (binding::SIGNALS, signals.as_ref().expect("uploaded above")),
+                        (binding::TAPS, shared.taps),
+                        (binding::SCALE_INFO, shared.scale_info),
+                        (binding::REFERENCE, shared.stack),
+                        (binding::WEIGHTS, shared.weights),
+                        (binding::PARTIALS, &partials),
+                        (binding::ROW_REFERENCE, shared.rows),
+                    ],
+                ),
+            };
+            let final_bind = self.bind(
+                "cwt peaks_final bind group",
+                &self.pipelines.last.1,
+                &[
+                    (binding::PARAMS, &frame.params),
+                    (binding::PARTIALS, &partials),
+                    (binding::PEAKS, &peaks),
+                ],
+            );
+            let mut encoder = self.encoder("cwt combination reduction");
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("cwt combination pass"),
+                    timestamp_writes: self.timestamp_writes(f),
+                });
+                match &fft_io {
+                    None => pass.set_pipeline(&self.pipelines.combine.0),
+                    Some((fft, fft_bind, _)) => {
+                        pass.set_pipeline(&fft.pipeline);
+                        pass.set_bind_group(GROUP, fft_bind, &[]);
+                        pass.dispatch_workgroups(scales, m.div_ceil(2) as u32, nb as u32);
+                        pass.set_pipeline(&self.pipelines.stored.0);
+                    }
+                }
+                pass.set_bind_group(GROUP, &combine_bind, &[]);
+                pass.dispatch_workgroups(tiles, scales, nb as u32);
+                pass.set_pipeline(&self.pipelines.last.0);
+                pass.set_bind_group(GROUP, &final_bind, &[]);
+                pass.dispatch_workgroups(weight_count, nb as u32, 1);
+            }
+            encoder.copy_buffer_to_buffer(&peaks, 0, &staging, 0, bytes);
+            encoder
+        })?;
+        self.submit("the combination reduction", encoder, f, &staging, bytes)
     }
 
     fn bind(
@@ -1403,6 +1612,11 @@ impl CwtBackend for GpuCwt {
     /// [`PREFERRED_BATCH`] realisations per call.
     fn preferred_batch(&self) -> usize {
         PREFERRED_BATCH
+    }
+
+    /// The kernels run on the device while the host waits in `poll`.
+    fn offloads(&self) -> bool {
+        true
     }
 
     /// WGSL computes in f32 only.

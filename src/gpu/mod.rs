@@ -18,7 +18,7 @@ pub mod fft;
 pub mod shaders;
 
 pub use context::{AdapterLimits, AdapterPolicy, AdapterSummary, GpuContext, list_adapters};
-pub use cwt::{GpuCwt, GpuCwtOptions};
+pub use cwt::{GpuCwt, GpuCwtOptions, IN_FLIGHT, PREFERRED_BATCH, SUBMIT_BATCH};
 pub use fft::DeviceTransform;
 
 use crate::wavelet::CwtError;

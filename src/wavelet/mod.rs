@@ -454,6 +454,14 @@ pub trait CwtBackend: Send + Sync {
         1
     }
 
+    /// Whether this backend's calls run on another device while the calling thread waits
+    /// for it (a GPU): the study engine then does the host's own work of a batch (the
+    /// scan's statistics) at the same time (`study::run::monte_carlo`, "Beside the
+    /// device"). The default: false (the CPU backend's calls take the host's cores).
+    fn offloads(&self) -> bool {
+        false
+    }
+
     /// Whether plans of `precision` run here (the default: every precision).
     fn supports(&self, precision: Precision) -> bool {
         let _ = precision;

@@ -11,8 +11,8 @@ use crate::study::PassPoint;
 use crate::wavelet::Peak;
 
 /// The most unit noise a batch of chunks holds at once ([`Engine::chunks_per_call`]),
-/// bytes: 256 MiB (bowe2015's 1024 realisations take 31 MB; a record of 100 000 samples
-/// is batched 2 chunks at a time).
+/// bytes: 256 MiB (1024 realisations of bowe2015's 1 872 samples take 31 MB, the GPU's
+/// 3 072 of them 92 MB; a record of 100 000 samples is batched 2 chunks at a time).
 pub(super) const BATCH_NOISE_BYTES: usize = 256 << 20;
 
 /// [`Engine::chunks_per_call`] for a backend asking for `preferred` realisations, chunks
@@ -232,7 +232,8 @@ mod tests {
 
     #[test]
     fn a_batch_is_the_preferred_realisations_within_its_noise_cap() {
-        // The GPU on bowe2015 (1 872 samples): 16 chunks of 64; the CPU: one.
+        // The GPU on bowe2015 (1 872 samples): 48 chunks of 64; the CPU: one.
+        assert_eq!(batch_chunks(3072, 64, 1872), 48);
         assert_eq!(batch_chunks(1024, 64, 1872), 16);
         assert_eq!(batch_chunks(1, 64, 1872), 1);
         // 100 000 samples: 102.4 MB of noise per chunk, two fit in 256 MiB.
