@@ -142,9 +142,12 @@ pub fn reach_of(
 /// The CPU backend asking for `batch` realisations per call, as the GPU does
 /// (`CwtBackend::preferred_batch`), and counting the calls of its fused reductions: the
 /// engine then hands it several chunks at once (`study::run::monte_carlo`, "Batches").
+/// [`Batching::offloading`] also says it runs beside the host (`CwtBackend::offloads`), as
+/// the GPU does, so the engine does its host work at the same time ("Beside the device").
 pub struct Batching {
     pub inner: CpuCwt,
     pub batch: usize,
+    pub offloads: bool,
     pub calls: std::sync::atomic::AtomicUsize,
 }
 
@@ -153,7 +156,15 @@ impl Batching {
         Self {
             inner: CpuCwt::new(),
             batch,
+            offloads: false,
             calls: std::sync::atomic::AtomicUsize::new(0),
+        }
+    }
+
+    pub fn offloading(batch: usize) -> Self {
+        Self {
+            offloads: true,
+            ..Self::new(batch)
         }
     }
 
@@ -174,6 +185,9 @@ impl driveby::wavelet::CwtBackend for Batching {
     }
     fn preferred_batch(&self) -> usize {
         self.batch
+    }
+    fn offloads(&self) -> bool {
+        self.offloads
     }
     fn transform_unchecked(
         &self,

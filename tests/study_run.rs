@@ -760,6 +760,49 @@ fn batched_chunks_give_the_same_results_as_one_chunk_per_call() {
     }
 }
 
+/// Beside the device (`study::run::monte_carlo`): with a backend that runs beside the host
+/// (`CwtBackend::offloads`, the GPU) the scan's statistics, and in a variability study the
+/// chunk's deflections and scan, are computed while the backend's call runs — the same
+/// bits as one after the other; and the ensemble hands the backend one call per chunk.
+#[test]
+fn host_work_beside_an_offloading_backend_gives_the_same_results() {
+    let s = resume_study("crn");
+    let run = |s: &driveby::study::Study, b: &Batching, chunk: usize| {
+        driveby::study::run::run_resumable(
+            s,
+            b,
+            backend_info(b, "test"),
+            &RunOptions { chunk },
+            &driveby::study::run::NoProgress,
+            &NoStore,
+        )
+        .unwrap()
+    };
+    let (after, beside) = (Batching::new(32), Batching::offloading(32));
+    let (a, b) = (run(&s, &after, 8), run(&s, &beside, 8));
+    assert_eq!(rows_bits(&a), rows_bits(&b));
+    for (x, y) in a.scenarios.iter().zip(&b.scenarios) {
+        assert_eq!(bound_bits(x), bound_bits(y));
+    }
+    assert_eq!(a.realisations, b.realisations);
+    assert_eq!(after.calls(), beside.calls());
+    // A variability study (with the scan's bank and the deflections): 6 realisations and 20
+    // null pairs in chunks of 4, one backend call per chunk (2 + 5).
+    let src = format!(
+        "{}\n[variability]\nbaseline_passes = 2\nspeed_kmh = {{ mean = 120, std = 2 }}\n",
+        toml("[0.0, 0.1]", "[0.0, 0.02]", 6, 20, "").replace("speeds_kmh = [120]\n", "")
+    );
+    let v = study(&src);
+    let (after, beside) = (Batching::new(1), Batching::offloading(1));
+    let (a, b) = (run(&v, &after, 4), run(&v, &beside, 4));
+    assert_eq!(rows_bits(&a), rows_bits(&b));
+    assert_eq!(
+        format!("{:?}", a.realisations),
+        format!("{:?}", b.realisations)
+    );
+    assert_eq!((after.calls(), beside.calls()), (7, 7));
+}
+
 #[test]
 fn driveby_run_resumes_an_interrupted_run_and_leaves_no_journal() {
     let dir = tempfile::tempdir().unwrap();

@@ -32,7 +32,9 @@
 //! 4. **Indicators.** The baseline is the mean of the K noisy passes, DI = max over scales
 //!    and window of |W(baseline − tested)| for every damage case and noise level, the noisy
 //!    difference formed in f64 and transformed by the backend's fused reduction (the direct
-//!    path; the transforms cost far less than the passes here). The location estimate is the
+//!    path; the transforms cost far less than the passes here), one call for all the
+//!    differences of a chunk, beside the chunk's deflections and scan statistics on the host
+//!    where the backend offloads (`monte_carlo`, "Beside the device"). The location estimate is the
 //!    grid position of the argmax. Null pairs give DI_null(ε) and τ(ε) as in
 //!    `monte_carlo.rs`; the statistics are those of `tabulate.rs`.
 //!
@@ -626,77 +628,89 @@ impl Engine<'_> {
         } else {
             setup.cases.len() * (n_eps + 1)
         };
-        let mut all = Vec::with_capacity(rs.len() * per_r);
-        let mut deflections = Vec::new();
-        let mut scans = Vec::new();
-        for sig in &signals {
-            let (base, tested) = sig.split_at(k);
-            let (bbar, mbar) = self
-                .clock
-                .time(Phase::Noise, || baseline_mean(base, setup.len));
-            let diffs =
-                self.clock.time(Phase::Noise, || {
-                    let len = setup.len;
-                    let mut out = Vec::with_capacity(per_r * len);
+        // Every realisation's baseline means and noisy differences, then one backend call
+        // for the whole chunk, beside the host's own statistics ("Beside the device" of
+        // `monte_carlo`; the same peaks as one call per realisation).
+        let len = setup.len;
+        let (means, diffs) = self.clock.time(Phase::Noise, || {
+            let mut diffs = Vec::with_capacity(signals.len() * per_r * len);
+            let means: Vec<(Vec<f64>, Vec<f64>)> = signals
+                .iter()
+                .map(|sig| {
+                    let (base, tested) = sig.split_at(k);
+                    let (bbar, mbar) = baseline_mean(base, len);
                     for t in tested {
                         for &eps in &study.noise_levels {
-                            out.extend((0..len).map(|i| {
+                            diffs.extend((0..len).map(|i| {
                                 (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
                             }));
                         }
                         if !null {
-                            out.extend((0..len).map(|i| bbar[i] - t.clean[i]));
+                            diffs.extend((0..len).map(|i| bbar[i] - t.clean[i]));
                         }
                     }
-                    out
-                });
-            let mut peaks = vec![
-                Peak {
-                    value: 0.0,
-                    scale_index: 0,
-                    sample: 0
-                };
-                per_r
-            ];
-            self.clock.time(Phase::Cwt, || {
-                self.backend.peaks(
-                    &setup.plan,
-                    &diffs,
-                    setup.window.clone(),
-                    None,
-                    &[1.0],
-                    &mut peaks,
-                )
-            })?;
-            all.extend(peaks);
-            if !null {
-                let base: Vec<(&[f64], &AxisNoise)> = base
-                    .iter()
-                    .map(|b| (b.clean.as_slice(), &b.noise_cov))
-                    .collect();
-                let cases: Vec<&[f64]> = tested.iter().map(|t| t.clean.as_slice()).collect();
-                let d = self.clock.time(Phase::Statistics, || {
-                    unit_deflections(
-                        &setup.x_axis,
-                        setup.reach.clone(),
-                        &base,
-                        (&tested[0].clean, &tested[0].noise_cov),
-                        &cases,
+                    (bbar, mbar)
+                })
+                .collect();
+            (means, diffs)
+        });
+        let peak0 = Peak {
+            value: 0.0,
+            scale_index: 0,
+            sample: 0,
+        };
+        let mut all = vec![peak0; signals.len() * per_r];
+        let (cwt, (deflections, scans)) = self.beside(
+            || {
+                self.clock.time(Phase::Cwt, || {
+                    self.backend.peaks(
+                        &setup.plan,
+                        &diffs,
+                        setup.window.clone(),
+                        None,
+                        &[1.0],
+                        &mut all,
                     )
-                });
-                deflections.extend(d.into_iter().map(|d| Peak {
-                    value: d,
-                    scale_index: 0,
-                    sample: 0,
-                }));
-            }
-            if let Some(b) = bank {
-                scans.extend(self.clock.time(Phase::Statistics, || {
-                    let over = setup.reach.clone();
-                    scan_peaks(b, over, &bbar, &mbar, tested, &study.noise_levels, !null)
-                }));
-            }
-        }
+                })
+            },
+            || {
+                let mut deflections = Vec::new();
+                let mut scans = Vec::new();
+                for (sig, (bbar, mbar)) in signals.iter().zip(&means) {
+                    let (base, tested) = sig.split_at(k);
+                    if !null {
+                        let base: Vec<(&[f64], &AxisNoise)> = base
+                            .iter()
+                            .map(|b| (b.clean.as_slice(), &b.noise_cov))
+                            .collect();
+                        let cases: Vec<&[f64]> =
+                            tested.iter().map(|t| t.clean.as_slice()).collect();
+                        let d = self.clock.time(Phase::Statistics, || {
+                            unit_deflections(
+                                &setup.x_axis,
+                                setup.reach.clone(),
+                                &base,
+                                (&tested[0].clean, &tested[0].noise_cov),
+                                &cases,
+                            )
+                        });
+                        deflections.extend(d.into_iter().map(|d| Peak {
+                            value: d,
+                            scale_index: 0,
+                            sample: 0,
+                        }));
+                    }
+                    if let Some(b) = bank {
+                        scans.extend(self.clock.time(Phase::Statistics, || {
+                            let over = setup.reach.clone();
+                            scan_peaks(b, over, bbar, mbar, tested, &study.noise_levels, !null)
+                        }));
+                    }
+                }
+                (deflections, scans)
+            },
+        );
+        cwt?;
         all.extend(deflections);
         all.extend(scans);
         Ok(all)
@@ -1426,18 +1440,8 @@ mod tests {
         let v = study.variability.as_ref().unwrap();
         let configs = v.configurations();
         let cpu = CpuCwt::new();
-        let e = Engine {
-            study: &study,
-            backend: &cpu,
-            progress: &NoProgress,
-            store: &NoStore,
-            resumed: 0,
-            simulated: 0,
-            chunk: 64,
-            direct: true,
-            chunks_only: false,
-            clock: Default::default(),
-        };
+        let options = super::super::RunOptions { chunk: 64 };
+        let e = Engine::new(&study, &cpu, (&NoProgress, &NoStore), &options, true, false);
         let mut setup = e.ensemble_setup(0, &configs[0], v).unwrap();
         let scan = study.scan.as_ref().unwrap();
         let bank = LazyBank::default();

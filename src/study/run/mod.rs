@@ -50,6 +50,8 @@ use super::results::{BackendInfo, StudyResults, Timings};
 use crate::backend::{BackendChoice, select_backend};
 use crate::solver::SolverError;
 use crate::wavelet::{CwtBackend, CwtError};
+use std::time::Instant;
+
 use stopwatch::{Phase, Stopwatch};
 use tabulate::SpeedOutcome;
 
@@ -273,28 +275,25 @@ fn run_with(
             chunks_only,
         );
     };
-    let mut e = Engine {
+    // The ensemble forms every noisy difference itself: the direct path.
+    let mut e = Engine::new(
         study,
         backend,
-        progress,
-        store,
-        resumed: 0,
-        simulated: 0,
-        chunk: options.chunk.max(1),
-        direct: true,
+        (progress, store),
+        options,
+        true,
         chunks_only,
-        clock: Stopwatch::default(),
-    };
+    );
     let configs = v.configurations().len() as u64;
     progress.begin(
         "ensemble",
         configs * (study.realisations + study.null_pairs) as u64,
     );
-    let before = e.clock.total();
+    let started = Instant::now();
     let out = e.run_ensemble(v)?;
     progress.end(
         "ensemble",
-        e.clock.total() - before,
+        started.elapsed().as_secs_f64(),
         &format!(
             "{} configurations × ({} realisations + {} null pairs)",
             configs, study.realisations, study.null_pairs
@@ -352,19 +351,16 @@ pub(super) fn run_plain(
     store: &dyn ChunkStore,
     chunks_only: bool,
 ) -> Result<StudyResults, RunError> {
-    let mut e = Engine {
+    // Common random numbers need one noise amplitude per signal.
+    let direct = study.method == super::Method::Direct || !study.noise_reference.is_per_signal();
+    let mut e = Engine::new(
         study,
         backend,
-        progress,
-        store,
-        resumed: 0,
-        simulated: 0,
-        chunk: options.chunk.max(1),
-        // Common random numbers need one noise amplitude per signal.
-        direct: study.method == super::Method::Direct || !study.noise_reference.is_per_signal(),
+        (progress, store),
+        options,
+        direct,
         chunks_only,
-        clock: Stopwatch::default(),
-    };
+    );
     let mut specs = passes::pass_specs(study);
     if chunks_only {
         return e.plain_chunks(&mut specs, backend_info);
@@ -404,7 +400,7 @@ pub(super) fn run_plain(
             scan.bank(&e, setup, &passes)?;
         }
     }
-    let before = e.clock.total();
+    let started = Instant::now();
     let points = pass_sweep::points(study);
     let total = ((1 + points.len())
         * study.speeds_mps.len()
@@ -432,7 +428,7 @@ pub(super) fn run_plain(
     let scenarios = study.scenarios();
     progress.end(
         "monte carlo",
-        e.clock.total() - before,
+        started.elapsed().as_secs_f64(),
         &format!(
             "{} realisations and {} null pairs per speed, {} scenarios",
             study.realisations,
@@ -498,7 +494,46 @@ struct Engine<'a> {
     clock: Stopwatch,
 }
 
-impl Engine<'_> {
+impl<'a> Engine<'a> {
+    /// An engine that has done nothing yet, with the run's chunk size; `direct`: the direct
+    /// path instead of common random numbers.
+    fn new(
+        study: &'a Study,
+        backend: &'a dyn CwtBackend,
+        (progress, store): (&'a dyn Progress, &'a dyn ChunkStore),
+        options: &RunOptions,
+        direct: bool,
+        chunks_only: bool,
+    ) -> Self {
+        Self {
+            study,
+            backend,
+            progress,
+            store,
+            resumed: 0,
+            simulated: 0,
+            chunk: options.chunk.max(1),
+            direct,
+            chunks_only,
+            clock: Stopwatch::default(),
+        }
+    }
+
+    /// `a` and `b`, at once where the backend runs beside the host
+    /// ([`CwtBackend::offloads`]: the host waits for a device there), else one after the
+    /// other (on the CPU both would share the same cores). The same results either way.
+    fn beside<A: Send, B: Send>(
+        &self,
+        a: impl FnOnce() -> A + Send,
+        b: impl FnOnce() -> B + Send,
+    ) -> (A, B) {
+        if self.backend.offloads() {
+            rayon::join(a, b)
+        } else {
+            (a(), b())
+        }
+    }
+
     /// Whether the store wants any null chunk (`null`) or any indicator chunk of speed
     /// `speed_index` of configuration `configuration` at `point` of the pass-count sweep
     /// (`None`: the study's own) ([`ChunkStore::wanted`]).
@@ -548,7 +583,7 @@ impl Engine<'_> {
         let passes = self.simulate(specs)?;
         let total = (points.len() * speeds * (study.null_pairs + study.realisations)) as u64;
         self.progress.begin("monte carlo", total);
-        let before = self.clock.total();
+        let started = Instant::now();
         let mut templates = 0;
         let per_bank = study
             .scan
@@ -582,7 +617,7 @@ impl Engine<'_> {
         }
         self.progress.end(
             "monte carlo",
-            self.clock.total() - before,
+            started.elapsed().as_secs_f64(),
             "the chunks of this shard",
         );
         Ok(StudyResults {

@@ -31,13 +31,20 @@
 //!
 //! **Batches.** A chunk (64 realisations) is the unit of the journal and of sharding, but a
 //! GPU wants far more realisations per call ([`CwtBackend::preferred_batch`](crate::wavelet::CwtBackend::preferred_batch):
-//! 1024). So the chunks of a speed are taken in groups of ⌈preferred / chunk⌉, fewer where
+//! 3 072, three submissions of 1 024 in flight). So the chunks of a speed are taken in groups of ⌈preferred / chunk⌉, fewer where
 //! the group's unit noise would pass 256 MiB ([`Engine::chunks_per_call`]); of each group, the chunks this run
 //! computes and the store lacks are computed together — their noise drawn, one call of the
 //! backend's fused reduction for all of them, the scan's statistics — and then each is
 //! saved and tallied as a chunk of its own ([`Engine::batched`]). Every backend's peaks
 //! are batch-independent, so a chunk's peaks are the same bits computed alone or in a
 //! batch, resumed or not (tested). The CPU asks for 1: one chunk per call, as before.
+//!
+//! **Beside the device.** Where the backend's calls run on another device while the host
+//! waits ([`CwtBackend::offloads`](crate::wavelet::CwtBackend::offloads): the GPU), the
+//! scan's statistics of a batch (CPU work on the same noise) run at the same time as the
+//! backend's call for it (`rayon::join`), instead of after it; on the CPU backend one after
+//! the other. Neither reads the other's results, so the peaks are the same bits; the two
+//! phases' times then overlap (`stopwatch`).
 
 use std::ops::Range;
 
@@ -192,8 +199,12 @@ impl Engine<'_> {
             (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
             point,
         );
-        let scan = bank.map(|b| self.scan_null(b, setup, &pairs));
-        let cwt = self.null_cwt_peaks(setup, passes, &pairs)?;
+        // The scan's statistics on the host beside the backend's call ("Beside the device").
+        let (scan, cwt) = self.beside(
+            || bank.map(|b| self.scan_null(b, setup, &pairs)),
+            || self.null_cwt_peaks(setup, passes, &pairs),
+        );
+        let cwt = cwt?;
         // Direct: cwt is level-major over all pairs; each chunk takes its pairs per level.
         let (total, levels) = (pairs.len(), cwt.len() / pairs.len().max(1));
         let mut at = 0;
@@ -367,11 +378,14 @@ impl Engine<'_> {
             (Purpose::BaselineNoise, Purpose::DamagedNoise),
             point,
         );
-        let per_r = match crn {
-            None => self.direct_peaks(setup, passes, &noises)?,
-            Some(table) => self.crn_peaks(setup, table, &noises)?,
-        };
-        let scan = bank.map(|b| self.scan_indicators(b, setup, &noises));
+        let (per_r, scan) = self.beside(
+            || match crn {
+                None => self.direct_peaks(setup, passes, &noises),
+                Some(table) => self.crn_peaks(setup, table, &noises),
+            },
+            || bank.map(|b| self.scan_indicators(b, setup, &noises)),
+        );
+        let per_r = per_r?;
         let per_realisation = setup.cases.len() * self.study.noise_levels.len();
         let mut at = 0;
         Ok(ranges

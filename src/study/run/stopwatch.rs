@@ -1,8 +1,10 @@
 //! Wall-clock time per phase of a run ([`Timings`]), kept apart from the numerics: a phase's
 //! work runs inside [`Stopwatch::time`], which adds its duration to that phase. Timings are
-//! reported (manifest, progress lines), never part of the data.
+//! reported (manifest, progress lines), never part of the data. Work of two phases can run
+//! at once (the scan's statistics beside a GPU's call, `monte_carlo`, "Beside the device"):
+//! each adds its own duration, so the phases can then sum to more than the wall time.
 
-use std::cell::Cell;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use crate::study::results::Timings;
@@ -23,7 +25,7 @@ pub(super) enum Phase {
 /// Seconds spent per [`Phase`] so far.
 #[derive(Debug, Default)]
 pub(super) struct Stopwatch {
-    seconds: [Cell<f64>; 4],
+    seconds: Mutex<[f64; 4]>,
 }
 
 impl Stopwatch {
@@ -31,19 +33,27 @@ impl Stopwatch {
     pub(super) fn time<T>(&self, phase: Phase, work: impl FnOnce() -> T) -> T {
         let start = Instant::now();
         let out = work();
-        let slot = &self.seconds[phase as usize];
-        slot.set(slot.get() + start.elapsed().as_secs_f64());
+        self.add(phase, start.elapsed().as_secs_f64());
         out
+    }
+
+    fn add(&self, phase: Phase, seconds: f64) {
+        self.seconds.lock().unwrap_or_else(|p| p.into_inner())[phase as usize] += seconds;
     }
 
     /// Seconds spent in `phase` so far.
     pub(super) fn seconds(&self, phase: Phase) -> f64 {
-        self.seconds[phase as usize].get()
+        self.seconds.lock().unwrap_or_else(|p| p.into_inner())[phase as usize]
     }
 
     /// Seconds spent in every phase so far.
-    pub(super) fn total(&self) -> f64 {
-        self.seconds.iter().map(Cell::get).sum()
+    #[cfg(test)]
+    fn total(&self) -> f64 {
+        self.seconds
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .sum()
     }
 
     /// Adds the phases of a sub-run's `timings` (a configuration run by the plain engine).
@@ -54,8 +64,7 @@ impl Stopwatch {
             (Phase::Cwt, timings.cwt_s),
             (Phase::Statistics, timings.statistics_s),
         ] {
-            let slot = &self.seconds[phase as usize];
-            slot.set(slot.get() + secs);
+            self.add(phase, secs);
         }
     }
 
