@@ -478,6 +478,90 @@ fn split_dispatches_give_the_same_numbers_as_one() {
     }
 }
 
+/// The pipeline cache (`gpu::pipeline_cache`): the first backend writes the cache file, a
+/// second one starts from it, and one whose file was damaged starts empty and writes a whole
+/// file again — the same peaks every time; `Off` keeps no file.
+#[test]
+fn the_pipeline_cache_is_written_reused_and_survives_a_damaged_file() {
+    use driveby::gpu::CacheLocation;
+    let dir = tempfile::tempdir().unwrap();
+    let location = CacheLocation::Dir(dir.path().join("pipelines"));
+    let open = |location: &CacheLocation| -> Option<GpuCwt> {
+        let ctx = match GpuContext::new(AdapterPolicy::Any) {
+            Ok(c) => c,
+            Err(e) if require_gpu() => panic!("DRIVEBY_REQUIRE_GPU=1 but no GPU adapter: {e}"),
+            Err(e) => {
+                eprintln!("skipping the pipeline cache test: {e}");
+                return None;
+            }
+        };
+        let options = GpuCwtOptions {
+            // The FFT pipeline too (made on first use, then saved).
+            transform: DeviceTransform::Fft,
+            ..GpuCwtOptions::default()
+        };
+        Some(GpuCwt::with_cache(ctx, options, location).expect("GPU pipelines"))
+    };
+    let Some(first) = open(&location) else {
+        return;
+    };
+    let (b, len) = (3, 700);
+    let x = signals(b, len, 5);
+    let p = plan(
+        &[6.0, 12.0, 24.0],
+        len,
+        Discretisation::Sampled,
+        Precision::F32,
+    );
+    let weights = [1.0, -0.5];
+    let peaks = |g: &GpuCwt| {
+        let mut out = vec![
+            Peak {
+                value: f64::NAN,
+                scale_index: 0,
+                sample: 0
+            };
+            b * weights.len()
+        ];
+        g.peaks(&p, &x, 50..650, None, &weights, &mut out)
+            .expect("peaks");
+        out
+    };
+    let want = peaks(&first);
+    let Some(file) = first.pipeline_cache().map(std::path::Path::to_path_buf) else {
+        // wgpu offers the cache on Vulkan only; lavapipe has it.
+        assert!(
+            !first.context().adapter().backend.contains("Vulkan"),
+            "a Vulkan adapter without a pipeline cache"
+        );
+        return;
+    };
+    let written = std::fs::read(&file).expect("the cache file is written");
+    assert!(!written.is_empty());
+    drop(first);
+    let second = open(&location).unwrap();
+    assert_eq!(second.pipeline_cache(), Some(file.as_path()));
+    assert_eq!(peaks(&second), want, "pipelines from the cache");
+    drop(second);
+    // Not a cache at all: wgpu's header check rejects it, the pipelines are compiled, and
+    // the file is replaced by a whole one.
+    std::fs::write(&file, b"not a pipeline cache").unwrap();
+    let third = open(&location).unwrap();
+    assert_eq!(peaks(&third), want, "pipelines over a damaged file");
+    let rewritten = std::fs::read(&file).unwrap();
+    assert_ne!(rewritten, b"not a pipeline cache");
+    assert!(!rewritten.is_empty());
+    let leftovers: Vec<_> = std::fs::read_dir(file.parent().unwrap())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let off = open(&CacheLocation::Off).unwrap();
+    assert_eq!(off.pipeline_cache(), None);
+    assert_eq!(peaks(&off), want);
+}
+
 #[test]
 fn gpu_refuses_f64_plans() {
     let Some(gpu) = gpu64() else { return };

@@ -803,6 +803,43 @@ fn host_work_beside_an_offloading_backend_gives_the_same_results() {
     assert_eq!((after.calls(), beside.calls()), (7, 7));
 }
 
+/// The clean passes simulated ahead of the run (`simulate_ahead`, while `driveby run` opens
+/// the backend) give the run's results bit for bit; a variability study has none ahead.
+#[test]
+fn clean_passes_simulated_ahead_give_the_same_results() {
+    use driveby::study::run::{NoProgress, run_resumable_ahead, simulate_ahead};
+    let s = resume_study("crn");
+    let cpu = CpuCwt::new();
+    let options = RunOptions { chunk: 16 };
+    let run = |ahead| {
+        run_resumable_ahead(
+            &s,
+            &cpu,
+            backend_info(&cpu, "test"),
+            &options,
+            &NoProgress,
+            &NoStore,
+            ahead,
+        )
+        .unwrap()
+    };
+    let ahead = simulate_ahead(&s, &NoProgress).unwrap();
+    assert!(ahead.is_some());
+    let (a, b) = (run(None), run(ahead));
+    assert_eq!(rows_bits(&a), rows_bits(&b));
+    for (x, y) in a.scenarios.iter().zip(&b.scenarios) {
+        assert_eq!(bound_bits(x), bound_bits(y));
+    }
+    assert_eq!(a.realisations, b.realisations);
+    assert_eq!(a.passes_simulated, b.passes_simulated);
+    assert!(b.timings.simulation_s > 0.0, "the passes' time is counted");
+    let v = study(&format!(
+        "{}\n[variability]\nbaseline_passes = 2\n",
+        toml("[0.0, 0.1]", "[0.0, 0.02]", 4, 20, "")
+    ));
+    assert!(simulate_ahead(&v, &NoProgress).unwrap().is_none());
+}
+
 #[test]
 fn driveby_run_resumes_an_interrupted_run_and_leaves_no_journal() {
     let dir = tempfile::tempdir().unwrap();

@@ -2,7 +2,8 @@
 //!
 //! Loads and validates the study (nothing is written when it is invalid), builds a rayon pool
 //! of `--threads` workers and runs everything inside it, selects the CWT backend (printing
-//! the reason), runs the Monte Carlo engine with a progress bar on a terminal (otherwise, as
+//! the reason) while the clean passes are simulated (`study::run::simulate_ahead`: a GPU's
+//! device opens and its pipelines compile meanwhile), runs the Monte Carlo engine with a progress bar on a terminal (otherwise, as
 //! in a Slurm log, a line per phase and a `done/total` line with the ETA every
 //! [`LINE_INTERVAL_S`] seconds — `DRIVEBY_PROGRESS_INTERVAL_S` overrides it; nothing with
 //! `--quiet`), then writes the dataset, the plots and the manifest into DIR (default
@@ -197,12 +198,18 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .context("building the worker pool")?;
     let threads = pool.current_num_threads();
     let result = pool.install(|| -> anyhow::Result<ExitCode> {
-        let selection =
-            driveby::backend::select_backend(study.backend).context("selecting the CWT backend")?;
+        let reporter = Reporter::new(mode);
+        // The backend opens (a GPU's device and pipelines) while the clean passes, which
+        // need none, are simulated: its start-up costs no wall time of its own.
+        let (selection, ahead) = rayon::join(
+            || driveby::backend::select_backend(study.backend),
+            || driveby::study::run::simulate_ahead(&study, &reporter),
+        );
+        let selection = selection.context("selecting the CWT backend")?;
         if mode != Mode::Quiet {
             eprintln!("backend: {}", selection.reason);
         }
-        let reporter = Reporter::new(mode);
+        let ahead = ahead.with_context(|| format!("running {}", args.study.display()))?;
         let info = driveby::study::run::backend_info(&*selection.backend, &selection.reason);
         let options = RunOptions::default();
         // Finished chunks of an interrupted earlier run of this study are taken from the
@@ -228,13 +235,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 out.join(journal::JOURNAL_DIR).display()
             );
         }
-        let run = driveby::study::run::run_resumable(
+        let run = driveby::study::run::run_resumable_ahead(
             &study,
             &*selection.backend,
             info,
             &options,
             &reporter,
             &journal,
+            ahead,
         );
         let mut results = match run {
             Ok(r) => r,

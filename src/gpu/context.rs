@@ -206,9 +206,12 @@ impl GpuContext {
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("driveby cwt device"),
             // Where the adapter has them: timestamp queries (the in-kernel time) and
-            // subgroup operations (the reductions), both in `cwt`.
+            // subgroup operations (the reductions), both in `cwt`, and the pipeline cache
+            // (`pipeline_cache`).
             required_features: adapter.features()
-                & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SUBGROUP),
+                & (wgpu::Features::TIMESTAMP_QUERY
+                    | wgpu::Features::SUBGROUP
+                    | wgpu::Features::PIPELINE_CACHE),
             // The adapter's own limits: the batch sizing in `cwt` reads them back.
             required_limits: adapter.limits(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -246,6 +249,11 @@ impl GpuContext {
     /// The adapter in use.
     pub fn adapter(&self) -> &AdapterSummary {
         &self.summary
+    }
+
+    /// wgpu's description of the adapter (the pipeline cache's key is made from it).
+    pub(super) fn adapter_info(&self) -> wgpu::AdapterInfo {
+        self._adapter.get_info()
     }
 
     /// The device's limits (the adapter's, as requested).

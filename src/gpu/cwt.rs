@@ -82,6 +82,7 @@ use wgpu::util::DeviceExt;
 use super::GpuError;
 use super::context::{AdapterPolicy, GpuContext};
 use super::fft::{self, DeviceTransform, FftParams, FftTables};
+use super::pipeline_cache::{CacheLocation, DiskCache};
 use super::shaders;
 use crate::wavelet::{
     Combinations, CwtBackend, CwtError, CwtPlan, Discretisation, Fir, Peak, Precision,
@@ -433,6 +434,8 @@ pub struct GpuCwt {
     fft_batches: AtomicUsize,
     /// The most submissions that were in flight at once.
     max_in_flight: AtomicUsize,
+    /// The on-disk pipeline cache every pipeline is made through, where there is one.
+    cache: Option<DiskCache>,
 }
 
 /// `fft_maps` of `shaders/cwt_fft.wgsl` at one size.
@@ -493,11 +496,24 @@ impl GpuCwt {
         Self::with_options(GpuContext::new(policy)?, GpuCwtOptions::default())
     }
 
-    /// Builds the pipelines on an open context.
+    /// Builds the pipelines on an open context, through the pipeline cache the environment
+    /// names ([`CacheLocation::from_env`]).
     ///
     /// # Errors
     /// A workgroup size that is not a power of two, or pipeline creation failed.
     pub fn with_options(ctx: GpuContext, options: GpuCwtOptions) -> Result<Self, GpuError> {
+        Self::with_cache(ctx, options, &CacheLocation::from_env())
+    }
+
+    /// [`Self::with_options`] with the pipeline cache at `cache` ([`super::pipeline_cache`]).
+    ///
+    /// # Errors
+    /// As [`Self::with_options`].
+    pub fn with_cache(
+        ctx: GpuContext,
+        options: GpuCwtOptions,
+        cache: &CacheLocation,
+    ) -> Result<Self, GpuError> {
         let limits = ctx.limits();
         let workgroup_size = options
             .workgroup_size
@@ -525,9 +541,18 @@ impl GpuCwt {
         }
         let subgroups =
             options.subgroups && ctx.device.features().contains(wgpu::Features::SUBGROUP);
+        let cache = DiskCache::open(&ctx.device, &ctx.adapter_info(), cache);
         let pipelines = ctx.scoped("creating the CWT pipelines", || {
-            Self::pipelines(&ctx.device, workgroup_size, subgroups)
+            Self::pipelines(
+                &ctx.device,
+                workgroup_size,
+                subgroups,
+                cache.as_ref().map(|c| &c.cache),
+            )
         })?;
+        if let Some(c) = &cache {
+            c.save();
+        }
         let timing = ctx
             .device
             .features()
@@ -559,6 +584,7 @@ impl GpuCwt {
             fft_pipelines: Mutex::new(Vec::new()),
             fft_batches: AtomicUsize::new(0),
             max_in_flight: AtomicUsize::new(0),
+            cache,
         })
     }
 
@@ -603,7 +629,17 @@ impl GpuCwt {
         }
     }
 
-    fn pipelines(device: &wgpu::Device, workgroup_size: u32, subgroups: bool) -> Pipelines {
+    /// The file of the pipeline cache in use, if any ([`super::pipeline_cache`]).
+    pub fn pipeline_cache(&self) -> Option<&std::path::Path> {
+        self.cache.as_ref().map(DiskCache::path)
+    }
+
+    fn pipelines(
+        device: &wgpu::Device,
+        workgroup_size: u32,
+        subgroups: bool,
+        cache: Option<&wgpu::PipelineCache>,
+    ) -> Pipelines {
         use binding::*;
         let cwt = shaders::cwt_module(subgroups);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -633,7 +669,7 @@ impl GpuCwt {
                     // Every workgroup variable is written before it is read.
                     zero_initialize_workgroup_memory: false,
                 },
-                cache: None,
+                cache,
             });
             (pipeline, layout)
         };
@@ -740,10 +776,13 @@ impl GpuCwt {
                     // The buffer is written in full (the bit-reversed load) before any read.
                     zero_initialize_workgroup_memory: false,
                 },
-                cache: None,
+                cache: self.cache.as_ref().map(|c| &c.cache),
             });
             FftPipeline { pipeline, layout }
         })?;
+        if let Some(c) = &self.cache {
+            c.save();
+        }
         let p = std::sync::Arc::new(p);
         made.push((log2, p.clone()));
         Ok(p)

@@ -7,6 +7,8 @@
 //! - [`cwt`]: [`GpuCwt`], the `wavelet::CwtBackend` on WGSL compute shaders (f32 only).
 //! - [`fft`]: the host's half of the FFT transform of the fused reduction (sizes, cost
 //!   model, f64 spectra).
+//! - [`pipeline_cache`]: compiled pipelines kept on disk between runs
+//!   (`$DRIVEBY_PIPELINE_CACHE`, else the user's cache folder).
 //! - [`shaders`]: every WGSL source, validated by naga in a plain `cargo test`.
 //!
 //! No wgpu type leaves this module: callers see [`AdapterSummary`], [`GpuError`] and the
@@ -15,11 +17,13 @@
 pub mod context;
 pub mod cwt;
 pub mod fft;
+pub mod pipeline_cache;
 pub mod shaders;
 
 pub use context::{AdapterLimits, AdapterPolicy, AdapterSummary, GpuContext, list_adapters};
 pub use cwt::{GpuCwt, GpuCwtOptions, IN_FLIGHT, PREFERRED_BATCH, SUBMIT_BATCH};
 pub use fft::DeviceTransform;
+pub use pipeline_cache::CacheLocation;
 
 use crate::wavelet::CwtError;
 

@@ -261,7 +261,11 @@ impl Engine<'_> {
             &super::RunOptions { chunk: self.chunk },
             self.progress,
             &store,
-            self.chunks_only,
+            if self.chunks_only {
+                super::Scope::ChunksOnly
+            } else {
+                super::Scope::Whole(None)
+            },
         )?;
         self.resumed += results.resumed_chunks;
         self.simulated += results.passes_simulated;

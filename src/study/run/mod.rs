@@ -189,6 +189,50 @@ pub fn run_resumable(
     progress: &dyn Progress,
     store: &dyn ChunkStore,
 ) -> Result<StudyResults, RunError> {
+    run_resumable_ahead(study, backend, backend_info, options, progress, store, None)
+}
+
+/// The clean passes of a plain study, simulated before its backend exists
+/// ([`simulate_ahead`]), for [`run_resumable_ahead`].
+#[derive(Debug)]
+pub struct Ahead {
+    passes: Vec<crate::solver::PassRecord>,
+    seconds: f64,
+}
+
+/// Phase 1 of a plain study ahead of its run: its clean passes, which need no backend, so
+/// that a caller can open the backend meanwhile (`driveby run` opens the GPU and builds its
+/// pipelines while these are simulated: start-up then costs no wall time). `None` for a
+/// variability study, whose passes are simulated chunk by chunk.
+///
+/// # Errors
+/// A pass that fails, as [`run`].
+pub fn simulate_ahead(study: &Study, progress: &dyn Progress) -> Result<Option<Ahead>, RunError> {
+    if study.variability.is_some() {
+        return Ok(None);
+    }
+    let clock = Stopwatch::default();
+    let passes = passes::simulate_specs(study, progress, &clock, &passes::pass_specs(study))?;
+    Ok(Some(Ahead {
+        passes,
+        seconds: clock.seconds(Phase::Simulation),
+    }))
+}
+
+/// [`run_resumable`] taking the clean passes from `ahead` ([`simulate_ahead`] of this
+/// study) instead of simulating them; the same results.
+///
+/// # Errors
+/// As [`run_resumable`].
+pub fn run_resumable_ahead(
+    study: &Study,
+    backend: &dyn CwtBackend,
+    backend_info: BackendInfo,
+    options: &RunOptions,
+    progress: &dyn Progress,
+    store: &dyn ChunkStore,
+    ahead: Option<Ahead>,
+) -> Result<StudyResults, RunError> {
     with_device_time(backend, || {
         run_with(
             study,
@@ -197,9 +241,17 @@ pub fn run_resumable(
             options,
             progress,
             store,
-            false,
+            Scope::Whole(ahead),
         )
     })
+}
+
+/// What [`run_with`] computes: the whole run (with the clean passes simulated ahead, if
+/// given), or only the chunks the store wants ([`run_chunks`]).
+#[derive(Debug)]
+enum Scope {
+    Whole(Option<Ahead>),
+    ChunksOnly,
 }
 
 /// `run()`'s results with [`Timings::device_kernels_s`] set: the backend's device time
@@ -245,7 +297,15 @@ pub fn run_chunks(
 ) -> Result<ChunkRun, RunError> {
     let info = backend_info(backend, "");
     let r = with_device_time(backend, || {
-        run_with(study, backend, info, options, progress, store, true)
+        run_with(
+            study,
+            backend,
+            info,
+            options,
+            progress,
+            store,
+            Scope::ChunksOnly,
+        )
     })?;
     Ok(ChunkRun {
         passes_simulated: r.passes_simulated,
@@ -254,7 +314,8 @@ pub fn run_chunks(
     })
 }
 
-/// [`run_resumable`], or with `chunks_only` [`run_chunks`] (whose results hold no rows).
+/// [`run_resumable`], or with [`Scope::ChunksOnly`] [`run_chunks`] (whose results hold no
+/// rows).
 fn run_with(
     study: &Study,
     backend: &dyn CwtBackend,
@@ -262,7 +323,7 @@ fn run_with(
     options: &RunOptions,
     progress: &dyn Progress,
     store: &dyn ChunkStore,
-    chunks_only: bool,
+    scope: Scope,
 ) -> Result<StudyResults, RunError> {
     let Some(v) = &study.variability else {
         return run_plain(
@@ -272,9 +333,10 @@ fn run_with(
             options,
             progress,
             store,
-            chunks_only,
+            scope,
         );
     };
+    let chunks_only = matches!(scope, Scope::ChunksOnly);
     // The ensemble forms every noisy difference itself: the direct path.
     let mut e = Engine::new(
         study,
@@ -340,17 +402,22 @@ fn run_with(
     })
 }
 
-/// The plain engine (no variability): the phases of the module docs; with `chunks_only`,
-/// only the chunks the store wants and the passes they read ([`run_chunks`]).
-pub(super) fn run_plain(
+/// The plain engine (no variability): the phases of the module docs; with
+/// [`Scope::ChunksOnly`], only the chunks the store wants and the passes they read
+/// ([`run_chunks`]).
+fn run_plain(
     study: &Study,
     backend: &dyn CwtBackend,
     backend_info: BackendInfo,
     options: &RunOptions,
     progress: &dyn Progress,
     store: &dyn ChunkStore,
-    chunks_only: bool,
+    scope: Scope,
 ) -> Result<StudyResults, RunError> {
+    let (chunks_only, ahead) = match scope {
+        Scope::Whole(ahead) => (false, ahead),
+        Scope::ChunksOnly => (true, None),
+    };
     // Common random numbers need one noise amplitude per signal.
     let direct = study.method == super::Method::Direct || !study.noise_reference.is_per_signal();
     let mut e = Engine::new(
@@ -365,7 +432,13 @@ pub(super) fn run_plain(
     if chunks_only {
         return e.plain_chunks(&mut specs, backend_info);
     }
-    let passes = e.simulate(&specs)?;
+    let passes = match ahead {
+        Some(a) if a.passes.len() == specs.len() => {
+            e.clock.add(Phase::Simulation, a.seconds);
+            a.passes
+        }
+        _ => e.simulate(&specs)?,
+    };
     let warnings = passes::pass_warnings(study, &specs, &passes);
     let setups = e.clock.time(Phase::Cwt, || {
         (0..study.speeds_mps.len())
@@ -519,19 +592,37 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// `a` and `b`, at once where the backend runs beside the host
+    /// `call` (work with a backend call in it) and `statistics` (host work timed in
+    /// [`Phase::Statistics`]), at once where the backend runs beside the host
     /// ([`CwtBackend::offloads`]: the host waits for a device there), else one after the
     /// other (on the CPU both would share the same cores). The same results either way.
+    /// Time both spent at once counts once, to `call`'s phase: it is taken off the
+    /// statistics, so the phases still add up to the wall time.
     fn beside<A: Send, B: Send>(
         &self,
-        a: impl FnOnce() -> A + Send,
-        b: impl FnOnce() -> B + Send,
+        call: impl FnOnce() -> A + Send,
+        statistics: impl FnOnce() -> B + Send,
     ) -> (A, B) {
-        if self.backend.offloads() {
-            rayon::join(a, b)
-        } else {
-            (a(), b())
+        if !self.backend.offloads() {
+            return (call(), statistics());
         }
+        let start = Instant::now();
+        let ((a, ta), (b, tb)) = rayon::join(
+            || {
+                let t = Instant::now();
+                (call(), t.elapsed())
+            },
+            || {
+                let t = Instant::now();
+                (statistics(), t.elapsed())
+            },
+        );
+        let overlap = (ta + tb).saturating_sub(start.elapsed());
+        self.clock.add(
+            Phase::Statistics,
+            -overlap.as_secs_f64().min(tb.as_secs_f64()),
+        );
+        (a, b)
     }
 
     /// Whether the store wants any null chunk (`null`) or any indicator chunk of speed

@@ -43,8 +43,8 @@
 //! waits ([`CwtBackend::offloads`](crate::wavelet::CwtBackend::offloads): the GPU), the
 //! scan's statistics of a batch (CPU work on the same noise) run at the same time as the
 //! backend's call for it (`rayon::join`), instead of after it; on the CPU backend one after
-//! the other. Neither reads the other's results, so the peaks are the same bits; the two
-//! phases' times then overlap (`stopwatch`).
+//! the other. Neither reads the other's results, so the peaks are the same bits; time the
+//! two spent at once counts once, to the backend call's phase (`Engine::beside`).
 
 use std::ops::Range;
 

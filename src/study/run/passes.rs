@@ -16,8 +16,8 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use super::stopwatch::Phase;
-use super::{Engine, RunError};
+use super::stopwatch::{Phase, Stopwatch};
+use super::{Engine, Progress, RunError};
 use crate::detect::indicator::{damage_centre_m, peak_of_combination};
 use crate::model::{Damage, ModelParams, mps_to_kmh};
 use crate::noise::{NoiseAmplitude, NoiseWindow};
@@ -175,45 +175,56 @@ pub(super) struct SpeedSetup {
 impl Engine<'_> {
     /// Phase 1: every clean pass, in parallel over passes.
     pub(super) fn simulate(&self, specs: &[PassSpec]) -> Result<Vec<PassRecord>, RunError> {
-        let study = self.study;
-        let progress = self.progress;
-        progress.begin("simulation", specs.len() as u64);
-        let passes: Vec<PassRecord> = self.clock.time(Phase::Simulation, || {
-            specs
-                .par_iter()
-                .map(|spec| {
-                    let mut model: ModelParams = study.model.clone();
-                    model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
-                    let elements = spec
-                        .damage
-                        .map(|d| study.damage_locations[d.location_index].elements.clone())
-                        .unwrap_or_default();
-                    let damage = match spec.damage {
-                        Some(_) => Damage {
-                            dead_load_sag: study.dead_load_sag,
-                            ..Damage::single(spec.level(study), &elements)
-                        },
-                        None => Damage::none(),
-                    };
-                    let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
-                        speed_kmh: mps_to_kmh(model.simulation.speed_mps),
-                        level: spec.level(study),
-                        elements,
-                        source,
-                    });
-                    progress.advance(1);
-                    r
-                })
-                .collect::<Result<_, _>>()
-        })?;
-        progress.end(
-            "simulation",
-            self.clock.seconds(Phase::Simulation),
-            &format!("{} clean passes", passes.len()),
-        );
-        Ok(passes)
+        simulate_specs(self.study, self.progress, &self.clock, specs)
     }
+}
 
+/// Phase 1 ([`Engine::simulate`]), which needs no backend: every clean pass of `specs`, in
+/// parallel over passes, its time added to `clock`'s simulation phase.
+pub(super) fn simulate_specs(
+    study: &Study,
+    progress: &dyn Progress,
+    clock: &Stopwatch,
+    specs: &[PassSpec],
+) -> Result<Vec<PassRecord>, RunError> {
+    progress.begin("simulation", specs.len() as u64);
+    let passes: Vec<PassRecord> = clock.time(Phase::Simulation, || {
+        specs
+            .par_iter()
+            .map(|spec| {
+                let mut model: ModelParams = study.model.clone();
+                model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
+                let elements = spec
+                    .damage
+                    .map(|d| study.damage_locations[d.location_index].elements.clone())
+                    .unwrap_or_default();
+                let damage = match spec.damage {
+                    Some(_) => Damage {
+                        dead_load_sag: study.dead_load_sag,
+                        ..Damage::single(spec.level(study), &elements)
+                    },
+                    None => Damage::none(),
+                };
+                let r = simulate_pass(&model, &damage).map_err(|source| RunError::Simulation {
+                    speed_kmh: mps_to_kmh(model.simulation.speed_mps),
+                    level: spec.level(study),
+                    elements,
+                    source,
+                });
+                progress.advance(1);
+                r
+            })
+            .collect::<Result<_, _>>()
+    })?;
+    progress.end(
+        "simulation",
+        clock.seconds(Phase::Simulation),
+        &format!("{} clean passes", passes.len()),
+    );
+    Ok(passes)
+}
+
+impl Engine<'_> {
     /// Phase 2 for speed `si`: window, plan, noise amplitudes and the clean difference maps.
     pub(super) fn prepare_speed(
         &self,

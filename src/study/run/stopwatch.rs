@@ -1,8 +1,8 @@
 //! Wall-clock time per phase of a run ([`Timings`]), kept apart from the numerics: a phase's
 //! work runs inside [`Stopwatch::time`], which adds its duration to that phase. Timings are
-//! reported (manifest, progress lines), never part of the data. Work of two phases can run
-//! at once (the scan's statistics beside a GPU's call, `monte_carlo`, "Beside the device"):
-//! each adds its own duration, so the phases can then sum to more than the wall time.
+//! reported (manifest, progress lines), never part of the data. Where the statistics run
+//! beside a GPU's call (`monte_carlo`, "Beside the device") the time both spent at once is
+//! counted once, to the call's phase, so the phases still add up to the wall time.
 
 use std::sync::Mutex;
 use std::time::Instant;
@@ -37,7 +37,8 @@ impl Stopwatch {
         out
     }
 
-    fn add(&self, phase: Phase, seconds: f64) {
+    /// Adds `seconds` to `phase` (work timed elsewhere: the clean passes simulated ahead).
+    pub(super) fn add(&self, phase: Phase, seconds: f64) {
         self.seconds.lock().unwrap_or_else(|p| p.into_inner())[phase as usize] += seconds;
     }
 
