@@ -260,16 +260,28 @@ fn bench_combination_batch(
         let taps: usize = plan.filters().iter().map(|f| f.taps.len()).sum();
         let coefficients = (b * m * l) as f64;
         let fir_flops = 2.0 * (b * m * window.len() * taps) as f64;
+        // The reduction: R + Σ_m w_m·W_m per row and coefficient, 2 FLOP per signal.
+        let reduce_flops = 2.0 * (m * table.rows()) as f64 * (b * l) as f64;
+        // Device memory a call must touch at least: every map coefficient written and read
+        // once (the FFT transform stores them; the direct one keeps them in registers, so
+        // for it this overstates), each realisation's read of the reference stack (mostly
+        // from L2), the signals' upload.
+        let bytes = 8.0 * coefficients
+            + 4.0 * (b * table.references().len()) as f64
+            + 4.0 * (b * m * n) as f64;
         println!(
             "{group_name}/{label}: in-kernel {:.3} ms per call ({b} realisations × {m} maps × \
              {} scales × {} samples, {} rows): {:.1} M coefficients/s, FIR {:.1} GFLOP/s \
-             (FP32, 2 per tap) inside the kernels",
+             (FP32, 2 per tap), FIR + reduction {:.1} GFLOP/s, {:.1} GB/s of maps, \
+             references and signals (L2 hits included) inside the kernels",
             kernel * 1e3,
             scales.len(),
             window.len(),
             table.rows(),
             coefficients / kernel / 1e6,
-            fir_flops / kernel / 1e9
+            fir_flops / kernel / 1e9,
+            (fir_flops + reduce_flops) / kernel / 1e9,
+            bytes / kernel / 1e9
         );
     }
 }

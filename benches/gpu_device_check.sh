@@ -82,6 +82,7 @@ for line in sys.stdin:
 fi
 
 status=0
+bench_tee() { "$@" | tee /tmp/devcheck-bench.txt; return "${PIPESTATUS[0]}"; }
 step() { # step NAME COMMAND...: runs, prints, remembers the first failure
   echo; echo "=== $1"; shift
   local t0=$SECONDS
@@ -119,7 +120,7 @@ if command -v cargo >/dev/null && [[ -z "${DEVCHECK_PREBUILT:-}" ]]; then
   step "GPU unit tests" timeout 120 cargo test --release --lib gpu
   step "GPU suite (tests/gpu.rs, tests/combine.rs, tests/cli_devices.rs)" timeout 180 \
     cargo test --release --test tests -- gpu:: combine:: cpu_and_gpu cli_devices
-  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" timeout 300 cargo bench --bench cwt -- "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
+  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" bench_tee timeout 300 cargo bench --bench cwt -- "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
   driveby=(cargo run --release -q --)
 else
   [[ -x "$dev/tests" ]] || { echo "no cargo and no .devcheck/: run --prepare here, carry .devcheck" >&2; exit 1; }
@@ -129,9 +130,27 @@ else
   # devices listing above stands in for it.
   step "GPU suite (tests/gpu.rs, tests/combine.rs, quick study cpu vs gpu)" timeout 180 \
     "$dev/tests" gpu:: combine:: cpu_and_gpu
-  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" timeout 300 "$dev/bench_cwt" --bench "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
+  step "bench cwt -- gpu|cwt_peaks_cpu|cwt_combination_cpu" bench_tee timeout 300 "$dev/bench_cwt" --bench "gpu|cwt_peaks_cpu|cwt_combination_cpu" "${bench_args[@]}"
   driveby=("$dev/driveby")
 fi
+# The in-kernel rates as fractions of the card's peaks (FP32 without tensor cores, DRAM
+# bandwidth; the vendor's figures for the cards the device tool lends).
+step "in-kernel rates / the card's peaks" python3 - <<'PY'
+import re, subprocess
+name = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"],
+                      capture_output=True, text=True).stdout.strip()
+peaks = {"H100 PCIe": (51.2, 2.0), "H100 NVL": (60.0, 3.9), "H100": (66.9, 3.35), "H200": (66.9, 4.8)}
+key = next((k for k in peaks if k in name), None)
+if key is None:
+    print(f"no peak figures for {name!r}"); raise SystemExit(0)
+tflops, tbs = peaks[key]
+print(f"{name}: FP32 {tflops} TFLOP/s, DRAM {tbs} TB/s")
+for line in open("/tmp/devcheck-bench.txt"):
+    m = re.search(r"^(\S+): in-kernel .*FIR \+ reduction ([\d.]+) GFLOP/s, ([\d.]+) GB/s", line)
+    if m:
+        g, b = float(m[2]), float(m[3])
+        print(f"{m[1]}: {g / (tflops * 1e3):.1%} of FP32 peak, {b / (tbs * 1e3):.1%} of DRAM bandwidth")
+PY
 # The whole paper study on each backend of this machine: wall time and phase timings.
 bowe() { # bowe BACKEND [STUDY [TAG]]
   local study=${2:-studies/bowe2015.toml} out=/tmp/devcheck-bowe-$1${3:-}
