@@ -1047,7 +1047,13 @@ impl GpuCwt {
         }
         {
             let slice = staging.slice(..self.staging_len(bytes));
-            let view = slice.get_mapped_range().map_err(|e| fail(e.to_string()))?;
+            let view = match slice.get_mapped_range() {
+                Ok(v) => v,
+                Err(e) => {
+                    staging.unmap();
+                    return Err(fail(e.to_string()));
+                }
+            };
             read(&view[..bytes as usize]);
             if let Some(t) = &self.timing {
                 let at = Self::stamp_offset(bytes) as usize;
