@@ -778,14 +778,18 @@ fn host_work_beside_an_offloading_backend_gives_the_same_results() {
         )
         .unwrap()
     };
-    let (after, beside) = (Batching::new(32), Batching::offloading(32));
-    let (a, b) = (run(&s, &after, 8), run(&s, &beside, 8));
-    assert_eq!(rows_bits(&a), rows_bits(&b));
-    for (x, y) in a.scenarios.iter().zip(&b.scenarios) {
-        assert_eq!(bound_bits(x), bound_bits(y));
+    // 16 per call: groups of two chunks of 8, so the noise of each next group is drawn
+    // while the current one's call runs (3 null chunks: 2 + 1; 5 indicator chunks: 2 + 2 + 1).
+    for batch in [32, 16] {
+        let (after, beside) = (Batching::new(batch), Batching::offloading(batch));
+        let (a, b) = (run(&s, &after, 8), run(&s, &beside, 8));
+        assert_eq!(rows_bits(&a), rows_bits(&b), "{batch}");
+        for (x, y) in a.scenarios.iter().zip(&b.scenarios) {
+            assert_eq!(bound_bits(x), bound_bits(y), "{batch}");
+        }
+        assert_eq!(a.realisations, b.realisations, "{batch}");
+        assert_eq!(after.calls(), beside.calls(), "{batch}");
     }
-    assert_eq!(a.realisations, b.realisations);
-    assert_eq!(after.calls(), beside.calls());
     // A variability study (with the scan's bank and the deflections): 6 realisations and 20
     // null pairs in chunks of 4, one backend call per chunk (2 + 5).
     let src = format!(

@@ -6,11 +6,13 @@
 
 use std::ops::Range;
 
+use super::stopwatch::Phase;
 use super::{Engine, RunError};
 use crate::study::PassPoint;
 use crate::wavelet::Peak;
 
-/// The most unit noise a batch of chunks holds at once ([`Engine::chunks_per_call`]),
+/// The most unit noise a batch of chunks holds ([`Engine::chunks_per_call`]; beside a GPU
+/// the next batch's is drawn during the current one's call, so two are held at once),
 /// bytes: 256 MiB (1024 realisations of bowe2015's 1 872 samples take 31 MB, the GPU's
 /// 3 072 of them 92 MB; a record of 100 000 samples is batched 2 chunks at a time).
 pub(super) const BATCH_NOISE_BYTES: usize = 256 << 20;
@@ -29,6 +31,14 @@ fn batch_chunks(preferred: usize, chunk: usize, samples: usize) -> usize {
 /// A chunk of a batch ([`Engine::batched`]): its key, and its peaks where the batch
 /// computed them.
 pub(super) type Batched = (ChunkKey, Option<Vec<Peak>>);
+
+/// The unit noise of a batch's realisations, one pair of signals each
+/// (`monte_carlo::noise_pairs`).
+pub(super) type Pairs = Vec<(Vec<f64>, Vec<f64>)>;
+
+/// The noise of the next batch, drawn while the device computed this one
+/// ([`Engine::batched`]), with the chunks it is for.
+pub(super) type Drawn = Option<(Vec<Range<usize>>, Pairs)>;
 
 /// The peak a chunk this run does not compute stands for ([`ChunkStore::wanted`]).
 const PLACEHOLDER: Peak = Peak {
@@ -176,30 +186,70 @@ impl Engine<'_> {
         batch_chunks(self.backend.preferred_batch(), self.chunk, samples)
     }
 
-    /// The key of each chunk of `group` (`key_of`) and the peaks of those that this run
-    /// computes and the store lacks, computed by one call of `compute` when there are two
-    /// or more of them; `None` for the others (which [`Self::stored_or`] then loads, or
-    /// computes alone).
-    pub(super) fn batched(
+    /// The chunks of `group` that one batch computes: those this run computes and the
+    /// store lacks, when there are two or more of them (else none: [`Self::stored_or`] loads
+    /// or computes each alone).
+    fn batch_todo(
         &self,
         group: &[Range<usize>],
-        key_of: impl Fn(&Range<usize>) -> ChunkKey,
-        compute: impl FnOnce(&Self, &[Range<usize>]) -> Result<Vec<Vec<Peak>>, RunError>,
-    ) -> Result<Vec<Batched>, RunError> {
-        let mut out: Vec<Batched> = group.iter().map(|rs| (key_of(rs), None)).collect();
-        if out.len() < 2 {
+        key_of: &impl Fn(&Range<usize>) -> ChunkKey,
+    ) -> Vec<usize> {
+        if group.len() < 2 {
             // A group of one (the CPU's): nothing to batch, and no store lookup here beside
             // the one stored_or makes.
-            return Ok(out);
+            return Vec::new();
         }
-        let todo: Vec<usize> = (0..out.len())
-            .filter(|&i| self.store.wanted(&out[i].0) && !self.store.contains(&out[i].0))
+        let todo: Vec<usize> = (0..group.len())
+            .filter(|&i| {
+                let key = key_of(&group[i]);
+                self.store.wanted(&key) && !self.store.contains(&key)
+            })
             .collect();
-        if todo.len() < 2 {
+        if todo.len() < 2 { Vec::new() } else { todo }
+    }
+
+    /// The key of each chunk of `group` (`key_of`) and the peaks of those that this run
+    /// computes and the store lacks, computed by one call of `compute` on their noise
+    /// (`noise`, or what `drawn` holds for them) when there are two or more of them; `None`
+    /// for the others (which [`Self::stored_or`] then loads, or computes alone).
+    ///
+    /// Where the backend offloads ([`crate::wavelet::CwtBackend::offloads`]), the noise of
+    /// the batch of `next` (the following group) is drawn while `compute` runs and left in
+    /// `drawn` for that group's call (`monte_carlo`, "Beside the device"): the same noise,
+    /// drawn earlier.
+    pub(super) fn batched(
+        &self,
+        (group, next): (&[Range<usize>], Option<&[Range<usize>]>),
+        key_of: impl Fn(&Range<usize>) -> ChunkKey,
+        noise: impl Fn(&[Range<usize>]) -> Pairs + Sync,
+        drawn: &mut Drawn,
+        compute: impl FnOnce(&Self, &[Range<usize>], Pairs) -> Result<Vec<Vec<Peak>>, RunError> + Send,
+    ) -> Result<Vec<Batched>, RunError> {
+        let mut out: Vec<Batched> = group.iter().map(|rs| (key_of(rs), None)).collect();
+        let todo = self.batch_todo(group, &key_of);
+        if todo.is_empty() {
             return Ok(out);
         }
         let ranges: Vec<Range<usize>> = todo.iter().map(|&i| group[i].clone()).collect();
-        for (i, p) in todo.into_iter().zip(compute(self, &ranges)?) {
+        let pairs = match drawn.take() {
+            Some((r, p)) if r == ranges => p,
+            _ => noise(&ranges),
+        };
+        let ahead: Vec<Range<usize>> = match next {
+            Some(g) if self.backend.offloads() => self
+                .batch_todo(g, &key_of)
+                .iter()
+                .map(|&i| g[i].clone())
+                .collect(),
+            _ => Vec::new(),
+        };
+        let (peaks, ahead) = self.beside(
+            || compute(self, &ranges, pairs),
+            Phase::Noise,
+            || (!ahead.is_empty()).then(|| (ahead.clone(), noise(&ahead))),
+        );
+        *drawn = ahead;
+        for (i, p) in todo.into_iter().zip(peaks?) {
             out[i].1 = Some(p);
         }
         Ok(out)

@@ -677,6 +677,7 @@ impl Engine<'_> {
                     )
                 })
             },
+            Phase::Statistics,
             || {
                 let mut deflections = Vec::new();
                 let mut scans = Vec::new();

@@ -592,19 +592,19 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// `call` (work with a backend call in it) and `statistics` (host work timed in
-    /// [`Phase::Statistics`]), at once where the backend runs beside the host
-    /// ([`CwtBackend::offloads`]: the host waits for a device there), else one after the
-    /// other (on the CPU both would share the same cores). The same results either way.
-    /// Time both spent at once counts once, to `call`'s phase: it is taken off the
-    /// statistics, so the phases still add up to the wall time.
+    /// `call` (work with a backend call in it) and `host` (host work timed in `phase`), at
+    /// once where the backend runs beside the host ([`CwtBackend::offloads`]: the host
+    /// waits for a device there), else one after the other (on the CPU both would share the
+    /// same cores). The same results either way. Time both spent at once counts once, to
+    /// `call`'s phase: it is taken off `phase`, so the phases still add up to the wall time.
     fn beside<A: Send, B: Send>(
         &self,
         call: impl FnOnce() -> A + Send,
-        statistics: impl FnOnce() -> B + Send,
+        phase: Phase,
+        host: impl FnOnce() -> B + Send,
     ) -> (A, B) {
         if !self.backend.offloads() {
-            return (call(), statistics());
+            return (call(), host());
         }
         let start = Instant::now();
         let ((a, ta), (b, tb)) = rayon::join(
@@ -614,14 +614,12 @@ impl<'a> Engine<'a> {
             },
             || {
                 let t = Instant::now();
-                (statistics(), t.elapsed())
+                (host(), t.elapsed())
             },
         );
         let overlap = (ta + tb).saturating_sub(start.elapsed());
-        self.clock.add(
-            Phase::Statistics,
-            -overlap.as_secs_f64().min(tb.as_secs_f64()),
-        );
+        self.clock
+            .add(phase, -overlap.as_secs_f64().min(tb.as_secs_f64()));
         (a, b)
     }
 

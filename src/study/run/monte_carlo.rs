@@ -41,9 +41,10 @@
 //!
 //! **Beside the device.** Where the backend's calls run on another device while the host
 //! waits ([`CwtBackend::offloads`](crate::wavelet::CwtBackend::offloads): the GPU), the
-//! scan's statistics of a batch (CPU work on the same noise) run at the same time as the
-//! backend's call for it (`rayon::join`), instead of after it; on the CPU backend one after
-//! the other. Neither reads the other's results, so the peaks are the same bits; time the
+//! host works while the device does: the scan's statistics of a batch (CPU work on the same
+//! noise) run at the same time as the backend's call for it (`rayon::join`), and so does
+//! the drawing of the next batch's unit noise ([`Engine::batched`]; two batches' noise are
+//! then held at once); on the CPU backend one after the other. Neither reads the other's results, so the peaks are the same bits; time the
 //! two spent at once counts once, to the backend call's phase (`Engine::beside`).
 
 use std::ops::Range;
@@ -51,7 +52,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use super::bank::{BankSummary, Scan, SpeedBank};
-use super::chunks::{ChunkKey, chunk_ranges};
+use super::chunks::{ChunkKey, Pairs, chunk_ranges};
 use super::passes::{Case, SpeedSetup};
 use super::stopwatch::Phase;
 use super::tabulate::Cell;
@@ -69,6 +70,12 @@ const PEAK0: Peak = Peak {
     scale_index: 0,
     sample: 0,
 };
+
+/// The purposes of a null pair's two unit noises: (n̄_null, n_null).
+const NULL_NOISE: (Purpose, Purpose) = (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise);
+/// The purposes of a realisation's two unit noises: n̄_b (the baseline mean) and n_d (the
+/// tested pass, or the mean of the tested passes).
+const TEST_NOISE: (Purpose, Purpose) = (Purpose::BaselineNoise, Purpose::DamagedNoise);
 
 /// Why a common-random-numbers weight exists: validation sends pointwise noise, which has
 /// none, to the direct path.
@@ -123,13 +130,23 @@ impl Engine<'_> {
         let mut null_scan: Vec<Vec<f64>> =
             vec![Vec::new(); if scan.is_some() { levels.len() } else { 0 }];
         let ranges: Vec<Range<usize>> = chunk_ranges(study.null_pairs, self.chunk).collect();
-        for group in ranges.chunks(self.chunks_per_call(setup.n)) {
+        let groups: Vec<&[Range<usize>]> = ranges.chunks(self.chunks_per_call(setup.n)).collect();
+        let mut drawn = None;
+        for (g, &group) in groups.iter().enumerate() {
             let key_of =
                 |rs: &Range<usize>| ChunkKey::new(setup.speed_index, true, rs).at_passes(point);
-            let batch = self.batched(group, key_of, |e, todo| {
-                let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
-                e.null_chunks(setup, passes, bank, todo, point)
-            })?;
+            let noise = |rs: &[Range<usize>]| self.noise_pairs(setup, rs, NULL_NOISE, point);
+            let next = groups.get(g + 1).copied();
+            let batch = self.batched(
+                (group, next),
+                key_of,
+                noise,
+                &mut drawn,
+                |e, todo, pairs| {
+                    let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
+                    e.null_chunks(setup, passes, bank, todo, &pairs)
+                },
+            )?;
             for (rs, (key, pre)) in group.iter().zip(batch) {
                 // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
                 // with a bank one unit scan maximum per pair.
@@ -139,10 +156,9 @@ impl Engine<'_> {
                     Some(p) => Ok(p),
                     None => {
                         let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
-                        Ok(
-                            e.null_chunks(setup, passes, bank, std::slice::from_ref(rs), point)?
-                                .remove(0),
-                        )
+                        let one = std::slice::from_ref(rs);
+                        let pairs = e.noise_pairs(setup, one, NULL_NOISE, point);
+                        Ok(e.null_chunks(setup, passes, bank, one, &pairs)?.remove(0))
                     }
                 })?;
                 let (peaks, scan) = peaks.split_at(cwt);
@@ -190,19 +206,13 @@ impl Engine<'_> {
         passes: &[PassRecord],
         bank: Option<&SpeedBank>,
         ranges: &[Range<usize>],
-        point: Option<PassPoint>,
+        pairs: &Pairs,
     ) -> Result<Vec<Vec<Peak>>, RunError> {
-        // (n̄_null, n_null) unit noises, one pair per null realisation.
-        let pairs = self.noise_pairs(
-            setup,
-            ranges,
-            (Purpose::NullBaselineNoise, Purpose::NullHealthyNoise),
-            point,
-        );
         // The scan's statistics on the host beside the backend's call ("Beside the device").
-        let (scan, cwt) = self.beside(
-            || bank.map(|b| self.scan_null(b, setup, &pairs)),
-            || self.null_cwt_peaks(setup, passes, &pairs),
+        let (cwt, scan) = self.beside(
+            || self.null_cwt_peaks(setup, passes, pairs),
+            Phase::Statistics,
+            || bank.map(|b| self.scan_null(b, setup, pairs)),
         );
         let cwt = cwt?;
         // Direct: cwt is level-major over all pairs; each chunk takes its pairs per level.
@@ -291,13 +301,23 @@ impl Engine<'_> {
         };
         let mut bank_summary = None;
         let ranges: Vec<Range<usize>> = chunk_ranges(study.realisations, self.chunk).collect();
-        for group in ranges.chunks(self.chunks_per_call(setup.n)) {
+        let groups: Vec<&[Range<usize>]> = ranges.chunks(self.chunks_per_call(setup.n)).collect();
+        let mut drawn = None;
+        for (g, &group) in groups.iter().enumerate() {
             let key_of =
                 |rs: &Range<usize>| ChunkKey::new(setup.speed_index, false, rs).at_passes(point);
-            let batch = self.batched(group, key_of, |e, todo| {
-                let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
-                e.indicator_chunks(setup, passes, (crn.as_ref(), bank), todo, point)
-            })?;
+            let noise = |rs: &[Range<usize>]| self.noise_pairs(setup, rs, TEST_NOISE, point);
+            let next = groups.get(g + 1).copied();
+            let batch = self.batched(
+                (group, next),
+                key_of,
+                noise,
+                &mut drawn,
+                |e, todo, pairs| {
+                    let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
+                    e.indicator_chunks(setup, passes, (crn.as_ref(), bank), todo, &pairs)
+                },
+            )?;
             for (rs, (key, pre)) in group.iter().zip(batch) {
                 // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
                 // the same order.
@@ -313,15 +333,12 @@ impl Engine<'_> {
                     let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
                     let mut p = match pre {
                         Some(p) => p,
-                        None => e
-                            .indicator_chunks(
-                                setup,
-                                passes,
-                                (crn.as_ref(), bank),
-                                std::slice::from_ref(rs),
-                                point,
-                            )?
-                            .remove(0),
+                        None => {
+                            let one = std::slice::from_ref(rs);
+                            let pairs = e.noise_pairs(setup, one, TEST_NOISE, point);
+                            e.indicator_chunks(setup, passes, (crn.as_ref(), bank), one, &pairs)?
+                                .remove(0)
+                        }
                     };
                     if summary > 0
                         && let Some(b) = bank
@@ -368,22 +385,15 @@ impl Engine<'_> {
         passes: &[PassRecord],
         (crn, bank): (Option<&Combinations>, Option<&SpeedBank>),
         ranges: &[Range<usize>],
-        point: Option<PassPoint>,
+        noises: &Pairs,
     ) -> Result<Vec<Vec<Peak>>, RunError> {
-        // Unit noises: n̄_b (baseline mean) and n_d (tested pass, or the mean of the tested
-        // passes) per realisation.
-        let noises = self.noise_pairs(
-            setup,
-            ranges,
-            (Purpose::BaselineNoise, Purpose::DamagedNoise),
-            point,
-        );
         let (per_r, scan) = self.beside(
             || match crn {
-                None => self.direct_peaks(setup, passes, &noises),
-                Some(table) => self.crn_peaks(setup, table, &noises),
+                None => self.direct_peaks(setup, passes, noises),
+                Some(table) => self.crn_peaks(setup, table, noises),
             },
-            || bank.map(|b| self.scan_indicators(b, setup, &noises)),
+            Phase::Statistics,
+            || bank.map(|b| self.scan_indicators(b, setup, noises)),
         );
         let per_r = per_r?;
         let per_realisation = setup.cases.len() * self.study.noise_levels.len();
