@@ -226,19 +226,32 @@ impl TwoChain {
         debug_assert_eq!(k, kd);
         let (head, rest) = b.split_at_mut(m);
         let (sep, tail) = rest.split_at_mut(kd);
+        let zero = [T::default(); 2];
         // Lane 0 (A) stays zero past its `m` rows: B's extra rows run on lane 1 alone.
-        scratch.clear();
-        scratch.resize(nb + 2 * kd, [T::default(); 2]);
-        let y = &mut scratch[..];
-        for (yp, h) in y[kd..kd + m].iter_mut().zip(head.iter()) {
-            yp[0] = *h;
+        if K > 0 {
+            // The packed sweeps read the right-hand side from `head` and `tail` and write
+            // every row of both chains, so only the zero padding either side, lane 0 past
+            // `m` and B's extra rows are set here (no full clear, no copy of `b` in).
+            scratch.resize(nb + 2 * kd, zero);
+            scratch[..kd].fill(zero);
+            scratch[kd + nb..].fill(zero);
+            for (i, yp) in scratch[kd + m..kd + nb].iter_mut().enumerate() {
+                *yp = [T::default(), tail[nb - 1 - (m + i)]];
+            }
+        } else {
+            scratch.clear();
+            scratch.resize(nb + 2 * kd, zero);
+            for (yp, h) in scratch[kd..kd + m].iter_mut().zip(head.iter()) {
+                yp[0] = *h;
+            }
+            for (yp, t) in scratch[kd..kd + nb].iter_mut().zip(tail.iter().rev()) {
+                yp[1] = *t;
+            }
         }
-        for (yp, t) in y[kd..kd + nb].iter_mut().zip(tail.iter().rev()) {
-            yp[1] = *t;
-        }
+        let y = &mut scratch[..nb + 2 * kd];
         // Forward sweeps: both chains in one packed row, then B's last row(s) alone.
         if K > 0 {
-            forward_pairs::<K, T>(&self.fwd2, y, m);
+            forward_pairs::<K, T>(&self.fwd2, y, m, |p| [head[p], tail[nb - 1 - p]]);
         } else {
             for p in 0..m {
                 forward_pair::<K, T>(k, &self.fwd2, y, p);
@@ -259,11 +272,14 @@ impl TwoChain {
             }
             sep[s] = v;
         }
-        // Diagonal.
-        for (yp, d) in y[kd..kd + m].iter_mut().zip(&self.ca.dinv) {
+        // Diagonal. With `K > 0` only the rows from `lo` on, which the separator's coupling
+        // corrects below (the last `kd` of each chain) and B's extra rows; the packed backward
+        // sweep scales the rows before `lo` as it reads them (the same products).
+        let lo = if K > 0 { m - kd } else { 0 };
+        for (yp, d) in y[kd + lo..kd + m].iter_mut().zip(&self.ca.dinv[lo..]) {
             yp[0] *= *d;
         }
-        for (yp, d) in y[kd..kd + nb].iter_mut().zip(&self.cb.dinv) {
+        for (yp, d) in y[kd + lo..kd + nb].iter_mut().zip(&self.cb.dinv[lo..]) {
             yp[1] *= *d;
         }
         for s in 0..kd {
@@ -288,17 +304,33 @@ impl TwoChain {
             backward_row::<K, T>(k, &self.cb.bwd, y, p);
         }
         if K > 0 {
-            backward_pairs::<K, T>(&self.bwd2, y, m);
+            // Rows 0..m straight into `head` and `tail`; B's extra rows from the buffer.
+            let (da, db) = (&self.ca.dinv, &self.cb.dinv);
+            let z = |p: usize| {
+                let v = y[p + K];
+                if p < lo {
+                    [v[0] * da[p], v[1] * db[p]]
+                } else {
+                    v
+                }
+            };
+            backward_pairs::<K, T>(&self.bwd2, y, m, z, |p, v| {
+                head[p] = v[0];
+                tail[nb - 1 - p] = v[1];
+            });
+            for (i, yp) in y[kd + m..kd + nb].iter().enumerate() {
+                tail[nb - 1 - (m + i)] = yp[1];
+            }
         } else {
             for p in (0..m).rev() {
                 backward_pair::<K, T>(k, &self.bwd2, y, p);
             }
-        }
-        for (h, yp) in head.iter_mut().zip(&y[kd..kd + m]) {
-            *h = yp[0];
-        }
-        for (t, yp) in tail.iter_mut().zip(y[kd..kd + nb].iter().rev()) {
-            *t = yp[1];
+            for (h, yp) in head.iter_mut().zip(&y[kd..kd + m]) {
+                *h = yp[0];
+            }
+            for (t, yp) in tail.iter_mut().zip(y[kd..kd + nb].iter().rev()) {
+                *t = yp[1];
+            }
         }
     }
 }
@@ -388,9 +420,15 @@ fn row_end<T: Lanes>(b: [T; 2], s: [T; 2], x: [T; 2], l: [f64; 2]) -> [T; 2] {
 /// time, the last `K` results kept in registers: row `p + 1` then waits on row `p` for one
 /// multiply and one subtract, not also for a store and a reload of the value just written
 /// (store-to-load forwarding adds about five cycles to each row of the dependency chain).
-/// The same arithmetic in the same order as the row-by-row loop.
+/// The same arithmetic in the same order as the row-by-row loop; row `p`'s right-hand side
+/// is `b(p)` (the buffer's row `p` is written, never read).
 #[inline(always)]
-fn forward_pairs<const K: usize, T: Lanes>(fwd: &[[f64; 2]], y: &mut [[T; 2]], rows: usize) {
+fn forward_pairs<const K: usize, T: Lanes>(
+    fwd: &[[f64; 2]],
+    y: &mut [[T; 2]],
+    rows: usize,
+    b: impl Fn(usize) -> [T; 2],
+) {
     // win[t] = y[p + t]: the K values before row p's.
     let mut win: [[T; 2]; K] = std::array::from_fn(|t| y[t]);
     for (p, l) in fwd.chunks_exact(K).take(rows).enumerate() {
@@ -400,7 +438,7 @@ fn forward_pairs<const K: usize, T: Lanes>(fwd: &[[f64; 2]], y: &mut [[T; 2]], r
                 s[c] += win[t][c] * l[t][c];
             }
         }
-        let v = row_end(y[p + K], s, win[K - 1], l[K - 1]);
+        let v = row_end(b(p), s, win[K - 1], l[K - 1]);
         y[p + K] = v;
         for t in 0..K - 1 {
             win[t] = win[t + 1];
@@ -410,9 +448,17 @@ fn forward_pairs<const K: usize, T: Lanes>(fwd: &[[f64; 2]], y: &mut [[T; 2]], r
 }
 
 /// [`backward_pair`] for the rows `rows − 1` down to `0` with `K > 0` known at compile time,
-/// the `K` results after row `p` kept in registers (see [`forward_pairs`]).
+/// the `K` results after row `p` kept in registers (see [`forward_pairs`]); row `p` reads
+/// `z(p)` (its value after the forward sweep and the diagonal) and its result goes to
+/// `out(p, ·)`, not back into the buffer, whose rows from `rows` on seed the window.
 #[inline(always)]
-fn backward_pairs<const K: usize, T: Lanes>(bwd: &[[f64; 2]], y: &mut [[T; 2]], rows: usize) {
+fn backward_pairs<const K: usize, T: Lanes>(
+    bwd: &[[f64; 2]],
+    y: &[[T; 2]],
+    rows: usize,
+    z: impl Fn(usize) -> [T; 2],
+    mut out: impl FnMut(usize, [T; 2]),
+) {
     // win[t] = y[p + K + 1 + t]: the K values after row p's, for p = rows − 1 first.
     let mut win: [[T; 2]; K] = std::array::from_fn(|t| y[rows + K + t]);
     for (p, u) in bwd.chunks_exact(K).take(rows).enumerate().rev() {
@@ -422,8 +468,8 @@ fn backward_pairs<const K: usize, T: Lanes>(bwd: &[[f64; 2]], y: &mut [[T; 2]], 
                 s[c] += win[t][c] * u[t][c];
             }
         }
-        let v = row_end(y[p + K], s, win[0], u[0]);
-        y[p + K] = v;
+        let v = row_end(z(p), s, win[0], u[0]);
+        out(p, v);
         for t in (1..K).rev() {
             win[t] = win[t - 1];
         }
@@ -494,6 +540,36 @@ mod tests {
                     x[i],
                     expected[i]
                 );
+            }
+        }
+    }
+
+    /// Four lanes solved together through a scratch buffer left dirty (NaN, then a larger
+    /// solve's values) equal each lane solved alone, bit for bit: the packed sweeps write
+    /// every row they later read.
+    #[test]
+    fn lanes_through_a_dirty_scratch_equal_single_solves() {
+        use crate::linalg::lanes::{F64x4, Lanes};
+        let mut scratch = vec![[F64x4::splat(f64::NAN); 2]; 700];
+        for (case, n) in [501usize, 30, 29, 31].into_iter().enumerate() {
+            let (b, _) = random_spd(n, 6, 900 + case as u64);
+            let tc = TwoChain::new(&b).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(5 + case as u64);
+            let rhs: Vec<[f64; 4]> = (0..n)
+                .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+                .collect();
+            let mut x: Vec<F64x4> = rhs.iter().map(|r| F64x4(*r)).collect();
+            tc.solve_in_place_with(&mut x, &mut scratch);
+            for lane in 0..4 {
+                let mut one: Vec<f64> = rhs.iter().map(|r| r[lane]).collect();
+                tc.solve_in_place(&mut one);
+                for i in 0..n {
+                    assert_eq!(
+                        x[i].lane(lane).to_bits(),
+                        one[i].to_bits(),
+                        "n={n} lane {lane} row {i}"
+                    );
+                }
             }
         }
     }
