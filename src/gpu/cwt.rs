@@ -30,7 +30,7 @@
 //! [`SUBMIT_BATCH`] realisations (fewer where the adapter's binding or the dispatch cap
 //! says so), and up to [`IN_FLIGHT`] of them are on the queue at once: submission i is
 //! written into frame i mod [`IN_FLIGHT`] (its own signals or spectra, maps, partials,
-//! peaks, staging and uniforms: [`Frame`]) while the earlier ones run, and before a frame is
+//! peaks, staging and uniforms: `Frame`) while the earlier ones run, and before a frame is
 //! written again its previous submission is waited for by its submission index and read
 //! back. So the host's work on one submission (the f64 spectra, the f32 conversion, the
 //! upload) overlaps the device's on the ones before it, and nothing waits on the whole
@@ -131,7 +131,7 @@ pub const MAX_COMBINE_SIGNALS: u32 = 4;
 /// ≈ 30 M coefficients.
 pub const SUBMIT_BATCH: usize = 1024;
 /// Submissions of the fused reduction one call keeps in flight (module docs, "In
-/// flight"): each has its own working buffers ([`Frame`]).
+/// flight"): each has its own working buffers (`Frame`).
 pub const IN_FLIGHT: usize = 3;
 /// Realisations per call of the fused reductions the GPU asks the study engine for
 /// ([`CwtBackend::preferred_batch`]): [`IN_FLIGHT`] submissions of [`SUBMIT_BATCH`].
