@@ -87,3 +87,27 @@ fn devices_without_a_vulkan_driver_lists_none_and_auto_picks_cpu() {
         "auto must say it runs the CPU because there is no adapter:\n{text}"
     );
 }
+
+/// `driveby run --backend gpu` with the Vulkan drivers hidden: the backend's own error (the
+/// clean passes simulated while it opens are stopped, and their stop is not what is
+/// reported), a non-zero exit and no results folder.
+#[test]
+fn run_without_a_gpu_fails_with_the_backend_error_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let study = concat!(env!("CARGO_MANIFEST_DIR"), "/studies/bowe2015.toml");
+    let o = driveby()
+        .args(["run", study, "--backend", "gpu", "--quiet", "--out"])
+        .arg(&out)
+        .env_remove("WGPU_BACKEND")
+        .env("VK_ICD_FILENAMES", "/nonexistent")
+        .env("VK_DRIVER_FILES", "/nonexistent")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("selecting the CWT backend"), "{err}");
+    assert!(err.contains("no GPU adapter"), "{err}");
+    assert!(!err.contains("stopped"), "{err}");
+    assert!(!out.exists(), "a results folder was left");
+}

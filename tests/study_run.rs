@@ -827,8 +827,13 @@ fn clean_passes_simulated_ahead_give_the_same_results() {
         )
         .unwrap()
     };
-    let ahead = simulate_ahead(&s, &NoProgress).unwrap();
+    let ahead = simulate_ahead(&s, &NoProgress, &|| false).unwrap();
     assert!(ahead.is_some());
+    // Stopped (`driveby run`: the backend failed to open): no pass is simulated.
+    assert!(matches!(
+        simulate_ahead(&s, &NoProgress, &|| true),
+        Err(RunError::Stopped)
+    ));
     let (a, b) = (run(None), run(ahead));
     assert_eq!(rows_bits(&a), rows_bits(&b));
     for (x, y) in a.scenarios.iter().zip(&b.scenarios) {
@@ -841,7 +846,11 @@ fn clean_passes_simulated_ahead_give_the_same_results() {
         "{}\n[variability]\nbaseline_passes = 2\n",
         toml("[0.0, 0.1]", "[0.0, 0.02]", 4, 20, "")
     ));
-    assert!(simulate_ahead(&v, &NoProgress).unwrap().is_none());
+    assert!(
+        simulate_ahead(&v, &NoProgress, &|| false)
+            .unwrap()
+            .is_none()
+    );
 }
 
 #[test]

@@ -201,9 +201,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         let reporter = Reporter::new(mode);
         // The backend opens (a GPU's device and pipelines) while the clean passes, which
         // need none, are simulated: its start-up costs no wall time of its own.
+        // A backend that fails to open stops the simulation at its next pass: its error
+        // comes first and at once.
+        let failed = std::sync::atomic::AtomicBool::new(false);
         let (selection, ahead) = rayon::join(
-            || driveby::backend::select_backend(study.backend),
-            || driveby::study::run::simulate_ahead(&study, &reporter),
+            || {
+                let s = driveby::backend::select_backend(study.backend);
+                failed.store(s.is_err(), std::sync::atomic::Ordering::Relaxed);
+                s
+            },
+            || {
+                let stop = || failed.load(std::sync::atomic::Ordering::Relaxed);
+                driveby::study::run::simulate_ahead(&study, &reporter, &stop)
+            },
         );
         let selection = selection.context("selecting the CWT backend")?;
         if mode != Mode::Quiet {

@@ -127,6 +127,9 @@ pub enum RunError {
     },
     #[error("the scan's template bank at {speed_kmh:.2} km/h: {message}")]
     Scan { speed_kmh: f64, message: String },
+    /// The clean passes simulated ahead were stopped by their caller ([`simulate_ahead`]).
+    #[error("the simulation of the clean passes was stopped before it finished")]
+    Stopped,
     /// A threshold or indicator overflowed (`finite`).
     #[error(
         "{what} is not finite ({value}): it overflows f64 (is a noise level or a signal far \
@@ -203,16 +206,23 @@ pub struct Ahead {
 /// Phase 1 of a plain study ahead of its run: its clean passes, which need no backend, so
 /// that a caller can open the backend meanwhile (`driveby run` opens the GPU and builds its
 /// pipelines while these are simulated: start-up then costs no wall time). `None` for a
-/// variability study, whose passes are simulated chunk by chunk.
+/// variability study, whose passes are simulated chunk by chunk. `stop` is asked before
+/// each pass (`driveby run`: whether the backend failed to open, so that its error comes
+/// without waiting for the passes).
 ///
 /// # Errors
-/// A pass that fails, as [`run`].
-pub fn simulate_ahead(study: &Study, progress: &dyn Progress) -> Result<Option<Ahead>, RunError> {
+/// A pass that fails, as [`run`]; [`RunError::Stopped`] once `stop()` is true.
+pub fn simulate_ahead(
+    study: &Study,
+    progress: &dyn Progress,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<Option<Ahead>, RunError> {
     if study.variability.is_some() {
         return Ok(None);
     }
     let clock = Stopwatch::default();
-    let passes = passes::simulate_specs(study, progress, &clock, &passes::pass_specs(study))?;
+    let specs = passes::pass_specs(study);
+    let passes = passes::simulate_specs(study, progress, &clock, &specs, stop)?;
     Ok(Some(Ahead {
         passes,
         seconds: clock.seconds(Phase::Simulation),

@@ -175,23 +175,28 @@ pub(super) struct SpeedSetup {
 impl Engine<'_> {
     /// Phase 1: every clean pass, in parallel over passes.
     pub(super) fn simulate(&self, specs: &[PassSpec]) -> Result<Vec<PassRecord>, RunError> {
-        simulate_specs(self.study, self.progress, &self.clock, specs)
+        simulate_specs(self.study, self.progress, &self.clock, specs, &|| false)
     }
 }
 
 /// Phase 1 ([`Engine::simulate`]), which needs no backend: every clean pass of `specs`, in
-/// parallel over passes, its time added to `clock`'s simulation phase.
+/// parallel over passes, its time added to `clock`'s simulation phase. Once `stop()` says
+/// so, the passes not yet begun are not simulated and the result is [`RunError::Stopped`].
 pub(super) fn simulate_specs(
     study: &Study,
     progress: &dyn Progress,
     clock: &Stopwatch,
     specs: &[PassSpec],
+    stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Vec<PassRecord>, RunError> {
     progress.begin("simulation", specs.len() as u64);
     let passes: Vec<PassRecord> = clock.time(Phase::Simulation, || {
         specs
             .par_iter()
             .map(|spec| {
+                if stop() {
+                    return Err(RunError::Stopped);
+                }
                 let mut model: ModelParams = study.model.clone();
                 model.simulation.speed_mps = study.speeds_mps[spec.speed_index];
                 let elements = spec
