@@ -3,8 +3,9 @@
 //! Loads and validates the study (nothing is written when it is invalid), builds a rayon pool
 //! of `--threads` workers and runs everything inside it, selects the CWT backend (printing
 //! the reason) while the clean passes are simulated (`study::run::simulate_ahead`: a GPU's
-//! device opens and its pipelines compile meanwhile), runs the Monte Carlo engine with a progress bar on a terminal (otherwise, as
-//! in a Slurm log, a line per phase and a `done/total` line with the ETA every
+//! device opens and its pipelines compile meanwhile; a backend that fails stops them),
+//! runs the Monte Carlo engine with a progress bar on a terminal (otherwise, as in a Slurm
+//! log, a line per phase and a `done/total` line with the ETA every
 //! [`LINE_INTERVAL_S`] seconds — `DRIVEBY_PROGRESS_INTERVAL_S` overrides it; nothing with
 //! `--quiet`), then writes the dataset, the plots and the manifest into DIR (default
 //! `results/<study name>`).

@@ -185,6 +185,18 @@ struct PassSignal {
     noise_cov: AxisNoise,
 }
 
+/// The most noisy differences one backend call of the ensemble holds (`ensemble_chunk`),
+/// bytes: 64 MiB (a chunk of 64 realisations of 3 cases × (5 + 1) levels over 2 000 points
+/// takes 18 MB and goes in one call; the paper's 31 cases × (6 + 1) levels over 3 000
+/// points, 333 MB, in six).
+const ENSEMBLE_CALL_BYTES: usize = 64 << 20;
+
+/// Realisations per backend call of the ensemble with `per_r` differences of `len` samples
+/// each: as many as [`ENSEMBLE_CALL_BYTES`] holds, at least one.
+fn realisations_per_call(per_r: usize, len: usize) -> usize {
+    (ENSEMBLE_CALL_BYTES / (8 * per_r * len).max(1)).max(1)
+}
+
 impl Engine<'_> {
     /// Every configuration of a variability study: the rows of each, tagged with its index.
     pub(super) fn run_ensemble(&mut self, v: &Variability) -> Result<EnsembleOutcome, RunError> {
@@ -633,89 +645,98 @@ impl Engine<'_> {
             setup.cases.len() * (n_eps + 1)
         };
         // Every realisation's baseline means and noisy differences, then one backend call
-        // for the whole chunk, beside the host's own statistics ("Beside the device" of
-        // `monte_carlo`; the same peaks as one call per realisation).
+        // for them, beside the host's own statistics ("Beside the device" of `monte_carlo`;
+        // the same peaks as one call per realisation): the whole chunk at once, or as many
+        // realisations as keep the differences within ENSEMBLE_CALL_BYTES.
         let len = setup.len;
-        let (means, diffs) = self.clock.time(Phase::Noise, || {
-            let mut diffs = Vec::with_capacity(signals.len() * per_r * len);
-            let means: Vec<(Vec<f64>, Vec<f64>)> = signals
-                .iter()
-                .map(|sig| {
-                    let (base, tested) = sig.split_at(k);
-                    let (bbar, mbar) = baseline_mean(base, len);
-                    for t in tested {
-                        for &eps in &study.noise_levels {
-                            diffs.extend((0..len).map(|i| {
-                                (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
+        let per_call = realisations_per_call(per_r, len);
+        let mut all = Vec::with_capacity(signals.len() * per_r);
+        let (mut deflections, mut scans) = (Vec::new(), Vec::new());
+        for signals in signals.chunks(per_call) {
+            let (means, diffs) = self.clock.time(Phase::Noise, || {
+                let mut diffs = Vec::with_capacity(signals.len() * per_r * len);
+                let means: Vec<(Vec<f64>, Vec<f64>)> = signals
+                    .iter()
+                    .map(|sig| {
+                        let (base, tested) = sig.split_at(k);
+                        let (bbar, mbar) = baseline_mean(base, len);
+                        for t in tested {
+                            for &eps in &study.noise_levels {
+                                diffs.extend((0..len).map(|i| {
+                                    (bbar[i] + eps * mbar[i]) - (t.clean[i] + eps * t.noise[i])
+                                }));
+                            }
+                            if !null {
+                                diffs.extend((0..len).map(|i| bbar[i] - t.clean[i]));
+                            }
+                        }
+                        (bbar, mbar)
+                    })
+                    .collect();
+                (means, diffs)
+            });
+            let peak0 = Peak {
+                value: 0.0,
+                scale_index: 0,
+                sample: 0,
+            };
+            let mut part = vec![peak0; signals.len() * per_r];
+            let (cwt, (d, sc)) = self.beside(
+                || {
+                    self.clock.time(Phase::Cwt, || {
+                        self.backend.peaks(
+                            &setup.plan,
+                            &diffs,
+                            setup.window.clone(),
+                            None,
+                            &[1.0],
+                            &mut part,
+                        )
+                    })
+                },
+                Phase::Statistics,
+                || {
+                    let mut deflections = Vec::new();
+                    let mut scans = Vec::new();
+                    for (sig, (bbar, mbar)) in signals.iter().zip(&means) {
+                        let (base, tested) = sig.split_at(k);
+                        if !null {
+                            let base: Vec<(&[f64], &AxisNoise)> = base
+                                .iter()
+                                .map(|b| (b.clean.as_slice(), &b.noise_cov))
+                                .collect();
+                            let cases: Vec<&[f64]> =
+                                tested.iter().map(|t| t.clean.as_slice()).collect();
+                            let d = self.clock.time(Phase::Statistics, || {
+                                unit_deflections(
+                                    &setup.x_axis,
+                                    setup.reach.clone(),
+                                    &base,
+                                    (&tested[0].clean, &tested[0].noise_cov),
+                                    &cases,
+                                )
+                            });
+                            deflections.extend(d.into_iter().map(|d| Peak {
+                                value: d,
+                                scale_index: 0,
+                                sample: 0,
                             }));
                         }
-                        if !null {
-                            diffs.extend((0..len).map(|i| bbar[i] - t.clean[i]));
+                        if let Some(b) = bank {
+                            scans.extend(self.clock.time(Phase::Statistics, || {
+                                let over = setup.reach.clone();
+                                scan_peaks(b, over, bbar, mbar, tested, &study.noise_levels, !null)
+                            }));
                         }
                     }
-                    (bbar, mbar)
-                })
-                .collect();
-            (means, diffs)
-        });
-        let peak0 = Peak {
-            value: 0.0,
-            scale_index: 0,
-            sample: 0,
-        };
-        let mut all = vec![peak0; signals.len() * per_r];
-        let (cwt, (deflections, scans)) = self.beside(
-            || {
-                self.clock.time(Phase::Cwt, || {
-                    self.backend.peaks(
-                        &setup.plan,
-                        &diffs,
-                        setup.window.clone(),
-                        None,
-                        &[1.0],
-                        &mut all,
-                    )
-                })
-            },
-            Phase::Statistics,
-            || {
-                let mut deflections = Vec::new();
-                let mut scans = Vec::new();
-                for (sig, (bbar, mbar)) in signals.iter().zip(&means) {
-                    let (base, tested) = sig.split_at(k);
-                    if !null {
-                        let base: Vec<(&[f64], &AxisNoise)> = base
-                            .iter()
-                            .map(|b| (b.clean.as_slice(), &b.noise_cov))
-                            .collect();
-                        let cases: Vec<&[f64]> =
-                            tested.iter().map(|t| t.clean.as_slice()).collect();
-                        let d = self.clock.time(Phase::Statistics, || {
-                            unit_deflections(
-                                &setup.x_axis,
-                                setup.reach.clone(),
-                                &base,
-                                (&tested[0].clean, &tested[0].noise_cov),
-                                &cases,
-                            )
-                        });
-                        deflections.extend(d.into_iter().map(|d| Peak {
-                            value: d,
-                            scale_index: 0,
-                            sample: 0,
-                        }));
-                    }
-                    if let Some(b) = bank {
-                        scans.extend(self.clock.time(Phase::Statistics, || {
-                            let over = setup.reach.clone();
-                            scan_peaks(b, over, bbar, mbar, tested, &study.noise_levels, !null)
-                        }));
-                    }
-                }
-                (deflections, scans)
-            },
-        );
-        cwt?;
+                    (deflections, scans)
+                },
+            );
+            cwt?;
+            all.extend(part);
+            deflections.extend(d);
+            scans.extend(sc);
+        }
         all.extend(deflections);
         all.extend(scans);
         Ok(all)
@@ -1432,6 +1453,15 @@ mod tests {
     /// simulated here (nominal healthy minus nominal damaged pass), S = max_k ⟨Δ, u_k⟩/‖u_k‖
     /// by plain sums; d = ‖s‖/√(1/K + 1) for absolute noise (unit σ on every pass) with s
     /// the healthy minus the damaged tested pass.
+    #[test]
+    fn an_ensemble_call_holds_at_most_64_mib_of_differences() {
+        // 3 cases × (5 + 1) levels over 2 000 points: 288 kB a realisation, 233 per call
+        // (a chunk of 64 in one); 31 cases × 7 over 3 000: 5.2 MB, 12 per call.
+        assert_eq!(realisations_per_call(18, 2000), 233);
+        assert_eq!(realisations_per_call(217, 3000), 12);
+        assert_eq!(realisations_per_call(1, 100_000_000), 1);
+    }
+
     #[test]
     fn a_realisations_scan_and_deflection_are_those_of_its_signals() {
         let src = "name = \"t\"\nseed = 5\nrealisations = 2\nnull_pairs = 20\n\

@@ -45,13 +45,13 @@ mod tabulate;
 
 pub use chunks::{ChunkKey, ChunkStore, NoStore};
 
+use std::time::Instant;
+
 use super::Study;
 use super::results::{BackendInfo, StudyResults, Timings};
 use crate::backend::{BackendChoice, select_backend};
 use crate::solver::SolverError;
 use crate::wavelet::{CwtBackend, CwtError};
-use std::time::Instant;
-
 use stopwatch::{Phase, Stopwatch};
 use tabulate::SpeedOutcome;
 
