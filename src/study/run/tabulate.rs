@@ -178,10 +178,6 @@ pub(super) fn scenario_rows(
 ) -> (Vec<ScenarioRow>, Vec<RealisationRow>, Curves) {
     let n_eps = study.noise_levels.len();
     let tol = study.localisation_tolerance_m;
-    let mut rows = Vec::with_capacity(scenarios.len());
-    let mut realisations = Vec::new();
-    let mut curves = Curves::default();
-    let mut samples = Vec::with_capacity(scenarios.len());
     // The bounds of every scenario, in parallel (each a pure function of the clean passes).
     let all_bounds: Vec<(f64, f64, Option<f64>)> = scenarios
         .par_iter()
@@ -198,100 +194,119 @@ pub(super) fn scenario_rows(
             )
         })
         .collect();
-    for (sc, &(deflection, pod_mf, pod_np)) in scenarios.iter().zip(&all_bounds) {
-        let setup = &setups[sc.speed_index];
-        let c = setup.case_of[sc.location_index][sc.damage_index];
-        let case = &setup.cases[c];
-        let outcome = &outcomes[sc.speed_index];
-        let cell = &outcome.cells[c * n_eps + sc.noise_index];
-        let tau = outcome.tau[sc.noise_index];
-        let located = cell.localisation.is_some();
-        let x = &passes[setup.healthy].front_bogie_x_m;
-        let if_located = |v: f64| if located { v } else { f64::NAN };
-        let mut row = scenario_row(
-            study,
-            sc,
-            sc.speed_mps,
-            cell,
-            tau,
-            NoiseFree {
-                di: case.peak.value,
-                x_m: if located {
-                    x[case.peak.sample]
-                } else {
-                    f64::NAN
-                },
-                scale: if_located(study.scales[case.peak.scale_index]),
-            },
-        );
-        let null = &outcome.null_di[sc.noise_index];
-        let bank = outcome.bank.as_ref();
-        let scan_null = outcome.scan.as_ref();
-        let scan = bank.zip(scan_null).map(|(b, sn)| {
-            let tau_s = sn.tau[sc.noise_index];
-            scan_stats(
+    // Every scenario's row, ROC curves, POD-model sample and realisation rows, in parallel
+    // and gathered in scenario order (each a pure function of its cell).
+    let per_scenario: Vec<_> = scenarios
+        .par_iter()
+        .zip(&all_bounds)
+        .enumerate()
+        .map(|(index, (sc, &(deflection, pod_mf, pod_np)))| {
+            let mut roc_out = Vec::new();
+            let mut realisations = Vec::new();
+            let setup = &setups[sc.speed_index];
+            let c = setup.case_of[sc.location_index][sc.damage_index];
+            let case = &setup.cases[c];
+            let outcome = &outcomes[sc.speed_index];
+            let cell = &outcome.cells[c * n_eps + sc.noise_index];
+            let tau = outcome.tau[sc.noise_index];
+            let located = cell.localisation.is_some();
+            let x = &passes[setup.healthy].front_bogie_x_m;
+            let if_located = |v: f64| if located { v } else { f64::NAN };
+            let mut row = scenario_row(
+                study,
+                sc,
+                sc.speed_mps,
                 cell,
-                b,
-                tau_s,
-                &sn.null[sc.noise_index],
-                b.noise_free(c),
-                case.damage.map(|_| case.x_c),
-                tol,
-            )
-        });
-        let auc = scenario_rocs(
-            &mut curves.roc,
-            sc.index,
-            cell,
-            null,
-            scan_null.map(|sn| sn.null[sc.noise_index].as_slice()),
-            &[deflection],
-            study.false_alarm_rate,
-        );
-        row.bounds = Some(ScenarioBounds {
-            deflection,
-            pod_matched_filter: pod_mf,
-            pod_neyman_pearson: pod_np,
-            auc,
-            scan: scan.clone(),
-        });
-        samples.push(handbook::Sample {
-            row: rows.len(),
-            di: &cell.di,
-            tau,
-            null_median: quantile_of(null, 0.5),
-            scan: outcome.scan.as_ref().map(|sn| {
-                (
-                    cell.scan.as_slice(),
-                    sn.tau[sc.noise_index],
-                    quantile_of(&sn.null[sc.noise_index], 0.5),
+                tau,
+                NoiseFree {
+                    di: case.peak.value,
+                    x_m: if located {
+                        x[case.peak.sample]
+                    } else {
+                        f64::NAN
+                    },
+                    scale: if_located(study.scales[case.peak.scale_index]),
+                },
+            );
+            let null = &outcome.null_di[sc.noise_index];
+            let bank = outcome.bank.as_ref();
+            let scan_null = outcome.scan.as_ref();
+            let scan = bank.zip(scan_null).map(|(b, sn)| {
+                let tau_s = sn.tau[sc.noise_index];
+                scan_stats(
+                    cell,
+                    b,
+                    tau_s,
+                    &sn.null[sc.noise_index],
+                    b.noise_free(c),
+                    case.damage.map(|_| case.x_c),
+                    tol,
                 )
-            }),
-        });
-        rows.push(row);
-        if study.outputs.realisations {
-            let time = &passes[setup.healthy].time_s;
-            for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
-                let x_hat = locate(x, smp as usize);
-                realisations.push(RealisationRow {
-                    scenario: sc.index,
-                    realisation: r,
-                    di,
-                    scale_index: si as usize,
-                    scale: study.scales[si as usize],
-                    sample: smp as usize,
-                    time_s: time[smp as usize],
-                    x_hat_m: x_hat,
-                    hit: located && is_hit(x_hat, case.x_c, tol),
-                    detected: is_detected(di, tau),
-                    tested: None,
-                    scan: bank
-                        .zip(scan.as_ref())
-                        .map(|(b, st)| b.realisation(cell, r, st.threshold)),
-                    deflection: None,
-                });
+            });
+            let auc = scenario_rocs(
+                &mut roc_out,
+                sc.index,
+                cell,
+                null,
+                scan_null.map(|sn| sn.null[sc.noise_index].as_slice()),
+                &[deflection],
+                study.false_alarm_rate,
+            );
+            row.bounds = Some(ScenarioBounds {
+                deflection,
+                pod_matched_filter: pod_mf,
+                pod_neyman_pearson: pod_np,
+                auc,
+                scan: scan.clone(),
+            });
+            let sample = handbook::Sample {
+                row: index,
+                di: &cell.di,
+                tau,
+                null_median: quantile_of(null, 0.5),
+                scan: outcome.scan.as_ref().map(|sn| {
+                    (
+                        cell.scan.as_slice(),
+                        sn.tau[sc.noise_index],
+                        quantile_of(&sn.null[sc.noise_index], 0.5),
+                    )
+                }),
+            };
+            if study.outputs.realisations {
+                let time = &passes[setup.healthy].time_s;
+                for (r, (&di, &(si, smp))) in cell.di.iter().zip(&cell.argmax).enumerate() {
+                    let x_hat = locate(x, smp as usize);
+                    realisations.push(RealisationRow {
+                        scenario: sc.index,
+                        realisation: r,
+                        di,
+                        scale_index: si as usize,
+                        scale: study.scales[si as usize],
+                        sample: smp as usize,
+                        time_s: time[smp as usize],
+                        x_hat_m: x_hat,
+                        hit: located && is_hit(x_hat, case.x_c, tol),
+                        detected: is_detected(di, tau),
+                        tested: None,
+                        scan: bank
+                            .zip(scan.as_ref())
+                            .map(|(b, st)| b.realisation(cell, r, st.threshold)),
+                        deflection: None,
+                    });
+                }
             }
-        }
+            (row, roc_out, sample, realisations)
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(scenarios.len());
+    let mut realisations = Vec::new();
+    let mut curves = Curves::default();
+    let mut samples = Vec::with_capacity(scenarios.len());
+    for (row, roc_out, sample, r) in per_scenario {
+        rows.push(row);
+        curves.roc.extend(roc_out);
+        samples.push(sample);
+        realisations.extend(r);
     }
     curves.pod_models = handbook::pod_models(&rows, &samples);
     (rows, realisations, curves)
@@ -354,13 +369,14 @@ pub(super) fn roc_rows(
     if r.points.is_empty() {
         return;
     }
+    // The grid and the points both ascend in rate: one cursor walks the points once.
+    let mut k = 0;
     for f in roc_grid(alpha) {
-        let p = r
-            .points
-            .iter()
-            .take_while(|p| p.false_alarm_rate <= f)
-            .last()
-            .expect("the first point has rate 0");
+        while k + 1 < r.points.len() && r.points[k + 1].false_alarm_rate <= f {
+            k += 1;
+        }
+        let p = &r.points[k];
+        assert!(p.false_alarm_rate <= f, "the first point has rate 0");
         out.push(RocRow {
             scenario,
             detector,
@@ -483,4 +499,51 @@ pub(super) fn summarise(study: &Study, rows: &[ScenarioRow]) -> Vec<SummaryRow> 
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `roc_rows` walks the points once; at every rate of the grid its row is the last
+    /// point with false-alarm rate ≤ f, as `Roc::pod_at` finds it by a search from the start
+    /// (samples of small integers, so that ties make runs of equal rates).
+    #[test]
+    fn roc_rows_match_a_search_from_the_start_at_every_rate() {
+        let mut state = 12345u64;
+        let mut draw = |n: usize| -> Vec<f64> {
+            (0..n)
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    ((state >> 33) % 7) as f64
+                })
+                .collect()
+        };
+        for (n_null, n_test, alpha) in [(50, 40, 0.05), (7, 300, 0.013), (1000, 3, 0.1)] {
+            let r = roc(
+                &draw(n_null),
+                &draw(n_test).iter().map(|v| v + 1.0).collect::<Vec<_>>(),
+            );
+            let mut rows = Vec::new();
+            roc_rows(&mut rows, 3, "cwt", &r, alpha);
+            let grid = roc_grid(alpha);
+            assert_eq!(rows.len(), grid.len());
+            for (row, &f) in rows.iter().zip(&grid) {
+                let oracle = r
+                    .points
+                    .iter()
+                    .take_while(|p| p.false_alarm_rate <= f)
+                    .last()
+                    .unwrap();
+                assert_eq!(row.false_alarm_rate, f);
+                assert_eq!(row.pod.to_bits(), r.pod_at(f).to_bits(), "f = {f}");
+                assert_eq!(
+                    row.threshold.to_bits(),
+                    oracle.threshold.to_bits(),
+                    "f = {f}"
+                );
+                assert_eq!((row.scenario, row.detector, row.auc), (3, "cwt", r.auc));
+            }
+        }
+    }
 }
