@@ -22,6 +22,7 @@
 //! `0.009000000000000001`), km/h and positions to 1e-9 (no `1.78e-15 m`). Each field's
 //! unit is in its metadata ([`super::units`]).
 
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 use super::table::{Column, Table};
@@ -670,62 +671,82 @@ pub fn write_tables(
         path: dir.to_path_buf(),
         source,
     })?;
-    let mut written = Vec::new();
-    let mut kept = super::plot::Tables::new();
-    let mut put = |stem: &str, t: Table| -> Result<(), OutputError> {
-        let p = dir.join(format!("{stem}.parquet"));
-        t.write(&p)?;
-        written.push(p);
-        if keep.contains(&stem) {
-            kept.insert(stem, t);
-        }
-        Ok(())
-    };
-    put("detectability", detectability_table(study, results))?;
-    put("summary", summary_table(study, results))?;
+    // Each table is built and written by its own job, the jobs in parallel (the larger
+    // tables' string columns and encoding dominate); gathered in this order.
+    type Job<'a> = (&'static str, Box<dyn Fn() -> Table + Send + Sync + 'a>);
+    let meta = metadata(study, results);
+    let meta = &meta;
+    let mut jobs: Vec<Job> = vec![
+        (
+            "detectability",
+            Box::new(|| detectability_table(study, results)),
+        ),
+        ("summary", Box::new(|| summary_table(study, results))),
+    ];
     if study.outputs.realisations {
-        put("realisations", realisations_table(study, results))?;
+        jobs.push((
+            "realisations",
+            Box::new(|| realisations_table(study, results)),
+        ));
         if !results.passes.is_empty() {
-            put("passes", passes_table(study, results))?;
+            jobs.push(("passes", Box::new(|| passes_table(study, results))));
         }
     }
     if study.outputs.signals {
-        put("signals", signals_table(study, results))?;
+        jobs.push(("signals", Box::new(|| signals_table(study, results))));
     }
     if !results.maps.is_empty() {
-        put("scalograms", scalograms_table(study, results))?;
+        jobs.push(("scalograms", Box::new(|| scalograms_table(study, results))));
     }
-    let meta = metadata(study, results);
     if !results.roc.is_empty() {
-        put(
+        jobs.push((
             "roc",
-            with_meta(super::bounds::roc_table(study, results), &meta),
-        )?;
+            Box::new(|| with_meta(super::bounds::roc_table(study, results), meta)),
+        ));
     }
     if !results.pod_models.is_empty() {
-        put(
+        jobs.push((
             "pod_model",
-            with_meta(super::bounds::pod_model_table(study, results), &meta),
-        )?;
+            Box::new(|| with_meta(super::bounds::pod_model_table(study, results), meta)),
+        ));
     }
     if results.pod_models.iter().any(|m| !m.curve.is_empty()) {
-        put(
+        jobs.push((
             "pod_model_curves",
-            with_meta(super::bounds::pod_model_curves_table(study, results), &meta),
-        )?;
+            Box::new(|| with_meta(super::bounds::pod_model_curves_table(study, results), meta)),
+        ));
     }
     if !results.pass_sweep.is_empty() {
-        put(
+        jobs.push((
             "pass_sweep",
-            with_meta(super::pass_sweep::pass_sweep_table(study, results), &meta),
-        )?;
-        put(
+            Box::new(|| with_meta(super::pass_sweep::pass_sweep_table(study, results), meta)),
+        ));
+        jobs.push((
             "pass_sweep_summary",
-            with_meta(
-                super::pass_sweep::pass_sweep_summary_table(study, results),
-                &meta,
-            ),
-        )?;
+            Box::new(|| {
+                with_meta(
+                    super::pass_sweep::pass_sweep_summary_table(study, results),
+                    meta,
+                )
+            }),
+        ));
+    }
+    let done: Vec<(PathBuf, Option<Table>)> = jobs
+        .par_iter()
+        .map(|(stem, build)| {
+            let p = dir.join(format!("{stem}.parquet"));
+            let t = build();
+            t.write(&p)?;
+            Ok((p, keep.contains(stem).then_some(t)))
+        })
+        .collect::<Result<_, OutputError>>()?;
+    let mut written = Vec::with_capacity(done.len());
+    let mut kept = super::plot::Tables::new();
+    for ((stem, _), (p, t)) in jobs.iter().zip(done) {
+        written.push(p);
+        if let Some(t) = t {
+            kept.insert(stem, t);
+        }
     }
     Ok((written, kept))
 }
