@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Compare two `driveby run` results folders bit for bit.
 
-    python3 tests/compare_datasets.py BEFORE_DIR AFTER_DIR [--rows-only] [--max-diffs N]
+    python3 tests/compare_datasets.py BEFORE_DIR AFTER_DIR [--rows-only] [--png-pixels] [--max-diffs N]
 
 Every Parquet file of either folder must exist in both, with the same schema, the same number
 of rows and, row by row, the same values: floats compared by their bit patterns (so NaN equals
@@ -15,6 +15,10 @@ dataset). PNG plots are compared byte for byte. Exits 0 when everything matches,
 manifest, which name the thread count): for two runs of one build with other settings that
 must not change results, e.g. `--threads 1` against the default (.ci/run does).
 
+`--png-pixels` compares each PNG's header and decoded image data instead of its bytes: for a
+change of the PNG encoder (its deflate backend or level), which gives other bytes for the
+same pixels.
+
 Used to check that a refactor changes no result (issue 8): run each study before and after,
 then compare the two folders (.ci/run does it for bowe2015 when DRIVEBY_BASELINE names the
 results folder of a run before the change).
@@ -24,6 +28,7 @@ import json
 import math
 import struct
 import sys
+import zlib
 from pathlib import Path
 
 import pyarrow as pa
@@ -106,6 +111,23 @@ def compare_parquet(name, before, after, diffs, max_diffs, rows_only=False):
                     return
 
 
+def png_pixels(path):
+    """A PNG's IHDR chunk and its inflated image data (the filtered scanlines)."""
+    data = path.read_bytes()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        return data
+    i, header, idat = 8, b"", b""
+    while i + 8 <= len(data):
+        (n,) = struct.unpack(">I", data[i : i + 4])
+        kind = data[i + 4 : i + 8]
+        if kind == b"IHDR":
+            header = data[i + 8 : i + 8 + n]
+        elif kind == b"IDAT":
+            idat += data[i + 8 : i + 8 + n]
+        i += 12 + n
+    return header + zlib.decompress(idat)
+
+
 def strip_manifest(manifest):
     m = {k: v for k, v in manifest.items() if k not in IGNORED_MANIFEST_KEYS}
     if isinstance(m.get("study"), dict):
@@ -127,6 +149,9 @@ def main(argv):
     rows_only = "--rows-only" in args
     if rows_only:
         args.remove("--rows-only")
+    pixels = "--png-pixels" in args
+    if pixels:
+        args.remove("--png-pixels")
     if "--max-diffs" in args:
         i = args.index("--max-diffs")
         max_diffs = int(args[i + 1])
@@ -152,6 +177,9 @@ def main(argv):
         elif name == "manifest.json":
             if not rows_only:
                 compare_manifest(b, a, diffs)
+        elif pixels and name.endswith(".png"):
+            if png_pixels(b) != png_pixels(a):
+                diffs.append(f"{name}: pixels differ")
         elif b.read_bytes() != a.read_bytes():
             diffs.append(f"{name}: bytes differ")
         checked += 1
