@@ -16,5 +16,6 @@ pub mod stream;
 
 pub use measurement::{NoiseAmplitude, NoiseReference, NoiseWindow};
 pub use stream::{
-    Purpose, fill_unit_noise, mean_unit_noise, slot_stream, standard_normals, unit_noise,
+    Purpose, fill_unit_noise, fill_unit_noise_over, mean_unit_noise, mean_unit_noise_over,
+    slot_stream, standard_normals, unit_noise,
 };

@@ -183,6 +183,46 @@ pub fn fill_unit_noise(
     standard_normals(&mut rng, out);
 }
 
+/// [`fill_unit_noise`] drawn only over `range` of `out`: each `out[i]`, i in `range`, is
+/// bit for bit what the whole fill puts there, and every other entry is set to 0. The
+/// stream is moved straight to the first pair the range needs (normal j uses 64-bit words
+/// 2⌊j/2⌋ and 2⌊j/2⌋ + 1, i.e. 32-bit word 4⌊j/2⌋: module docs), so the pairs before it
+/// cost nothing and those after it are not drawn: for a signal of which only the reach of a
+/// window is ever read (`CwtPlan::reach`), the rest of the Box–Muller work is skipped.
+///
+/// # Panics
+/// If `range` does not lie in `out`.
+pub fn fill_unit_noise_over(
+    study_seed: u64,
+    purpose: Purpose,
+    realisation: u64,
+    slot: u64,
+    out: &mut [f64],
+    range: std::ops::Range<usize>,
+) {
+    assert!(
+        range.start <= range.end && range.end <= out.len(),
+        "fill_unit_noise_over: {range:?} outside {} samples",
+        out.len()
+    );
+    out[..range.start].fill(0.0);
+    out[range.end..].fill(0.0);
+    if range.is_empty() {
+        return;
+    }
+    let mut rng = slot_stream(study_seed, purpose, realisation, slot);
+    let first = range.start / 2;
+    rng.set_word_pos(4 * first as u128);
+    for pair in first..range.end.div_ceil(2) {
+        let (n0, n1) = box_muller(rng.next_u64(), rng.next_u64());
+        for (j, v) in [(2 * pair, n0), (2 * pair + 1, n1)] {
+            if range.contains(&j) {
+                out[j] = v;
+            }
+        }
+    }
+}
+
 /// The mean of the unit noises of slots `0..k` of (seed, purpose, realisation), each `len`
 /// long: the unit noise of a baseline averaged over k noisy passes (the slots summed in
 /// order, then divided by k).
@@ -196,16 +236,42 @@ pub fn mean_unit_noise(
     k: u64,
     len: usize,
 ) -> Vec<f64> {
+    mean_unit_noise_over(study_seed, purpose, realisation, k, len, 0..len)
+}
+
+/// [`mean_unit_noise`] drawn only over `range` ([`fill_unit_noise_over`]): the same values
+/// there, bit for bit, and 0 elsewhere.
+///
+/// # Panics
+/// If `k` is 0 or `range` does not lie in `0..len`.
+pub fn mean_unit_noise_over(
+    study_seed: u64,
+    purpose: Purpose,
+    realisation: u64,
+    k: u64,
+    len: usize,
+    range: std::ops::Range<usize>,
+) -> Vec<f64> {
     assert!(k > 0, "mean_unit_noise: no slot to average");
     let mut acc = vec![0.0; len];
     let mut slot_noise = vec![0.0; len];
     for slot in 0..k {
-        fill_unit_noise(study_seed, purpose, realisation, slot, &mut slot_noise);
-        for (a, v) in acc.iter_mut().zip(&slot_noise) {
+        fill_unit_noise_over(
+            study_seed,
+            purpose,
+            realisation,
+            slot,
+            &mut slot_noise,
+            range.clone(),
+        );
+        for (a, v) in acc[range.clone()]
+            .iter_mut()
+            .zip(&slot_noise[range.clone()])
+        {
             *a += v;
         }
     }
-    for a in &mut acc {
+    for a in &mut acc[range] {
         *a /= k as f64;
     }
     acc
@@ -214,6 +280,43 @@ pub fn mean_unit_noise(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Drawn over a range, every sample of the range has the bits of the whole fill (the
+    /// sequential definition) and the rest is 0: ranges starting and ending on odd and even
+    /// samples, of odd and even lengths, empty, whole, and across ChaCha's 64-word blocks.
+    #[test]
+    fn noise_over_a_range_is_the_whole_fill_there_and_zero_elsewhere() {
+        for len in [1usize, 2, 7, 40, 333] {
+            let mut whole = vec![0.0; len];
+            fill_unit_noise(11, Purpose::DamagedNoise, 4, 2, &mut whole);
+            let mut cuts = vec![0..len, 0..0, len..len, 0..1, len - 1..len];
+            if len > 20 {
+                cuts.extend([1..len, 3..18, 16..17, 15..33, 31..len - 1, 32..len]);
+            }
+            for range in cuts {
+                let mut out = vec![f64::NAN; len];
+                fill_unit_noise_over(11, Purpose::DamagedNoise, 4, 2, &mut out, range.clone());
+                for (i, (o, w)) in out.iter().zip(&whole).enumerate() {
+                    let want = if range.contains(&i) { *w } else { 0.0 };
+                    assert_eq!(
+                        o.to_bits(),
+                        want.to_bits(),
+                        "len {len}, {range:?}, sample {i}"
+                    );
+                }
+                let m = mean_unit_noise_over(11, Purpose::BaselineNoise, 4, 3, len, range.clone());
+                let m_whole = mean_unit_noise(11, Purpose::BaselineNoise, 4, 3, len);
+                for (i, (o, w)) in m.iter().zip(&m_whole).enumerate() {
+                    let want = if range.contains(&i) { *w } else { 0.0 };
+                    assert_eq!(
+                        o.to_bits(),
+                        want.to_bits(),
+                        "mean: len {len}, {range:?}, {i}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn mean_unit_noise_is_the_average_of_the_slots() {

@@ -7,9 +7,12 @@
 //!    noise level, location or speed, so realisation r uses the same noise everywhere in the
 //!    grid (common random numbers; a slower speed's longer record extends the same stream, so
 //!    the speeds' estimates are paired, not independent): [`Purpose::BaselineNoise`] slots 0..K for the K baseline passes (the baseline
-//!    is their mean, [`mean_unit_noise`]), [`Purpose::DamagedNoise`] slot 0 for the tested
-//!    pass, [`Purpose::NullBaselineNoise`] slots 0..K and [`Purpose::NullHealthyNoise`] slot 0
-//!    for the null pairs (realisation = null pair index).
+//!    is their mean, [`mean_unit_noise`](crate::noise::mean_unit_noise)),
+//!    [`Purpose::DamagedNoise`] slot 0 for the tested pass, [`Purpose::NullBaselineNoise`]
+//!    slots 0..K and [`Purpose::NullHealthyNoise`] slot 0 for the null pairs (realisation =
+//!    null pair index). Each unit noise is drawn only over the reach of the window (the
+//!    samples any statistic reads; [`crate::noise::fill_unit_noise_over`]): the same values
+//!    there as the whole signal's stream, 0 outside.
 //! 4. **Null and threshold** ([`Engine::thresholds`]). DI_null = max |W(baseline) −
 //!    W(healthy')| of a fresh noisy baseline and an independent noisy healthy pass,
 //!    `null_pairs` times. By linearity DI_null(ε) = ε·r_h·max |W(m)|, m = n̄_null − n_null,
@@ -59,7 +62,7 @@ use super::tabulate::Cell;
 use super::{Engine, RunError};
 use crate::detect::stats::threshold;
 use crate::noise::NoiseAmplitude;
-use crate::noise::stream::{Purpose, mean_unit_noise, unit_noise};
+use crate::noise::stream::{Purpose, fill_unit_noise_over, mean_unit_noise_over};
 use crate::solver::PassRecord;
 use crate::study::PassPoint;
 use crate::wavelet::{Combinations, Peak};
@@ -519,8 +522,11 @@ impl Engine<'_> {
     /// (mean of K_b unit noises of `baseline`, mean of K_t unit noises of `other`) for each
     /// realisation of the chunks `ranges` (one batch, "Batches"), slots 0..K of each purpose:
     /// K_b = the study's baseline passes and K_t = 1 (slot 0 itself), or those of `point` of
-    /// the pass-count sweep (nested: its first slots are the study's own). In parallel over
-    /// all the batch's realisations, in index order.
+    /// the pass-count sweep (nested: its first slots are the study's own). Drawn only over
+    /// the setup's reach (`fill_unit_noise_over`: the same values there, 0 outside), the
+    /// samples the window's coefficients, the bounds and the scan read: on bowe2015 1 160 of
+    /// 1 872, 0.62× the Box–Muller work. In parallel over all the batch's realisations, in
+    /// index order.
     fn noise_pairs(
         &self,
         setup: &SpeedSetup,
@@ -529,7 +535,7 @@ impl Engine<'_> {
         point: Option<PassPoint>,
     ) -> Vec<(Vec<f64>, Vec<f64>)> {
         let (kb, kt) = point.map_or((self.study.baseline_passes, 1), |p| (p.baseline, p.tested));
-        let (seed, n) = (self.study.seed, setup.n);
+        let (seed, n, reach) = (self.study.seed, setup.n, setup.reach.clone());
         let realisations: Vec<usize> = ranges.iter().flat_map(Range::clone).collect();
         self.clock.time(Phase::Noise, || {
             realisations
@@ -537,11 +543,13 @@ impl Engine<'_> {
                 .map(|r| {
                     let r = r as u64;
                     (
-                        mean_unit_noise(seed, baseline, r, kb as u64, n),
+                        mean_unit_noise_over(seed, baseline, r, kb as u64, n, reach.clone()),
                         if kt == 1 {
-                            unit_noise(seed, other, r, 0, n)
+                            let mut v = vec![0.0; n];
+                            fill_unit_noise_over(seed, other, r, 0, &mut v, reach.clone());
+                            v
                         } else {
-                            mean_unit_noise(seed, other, r, kt as u64, n)
+                            mean_unit_noise_over(seed, other, r, kt as u64, n, reach.clone())
                         },
                     )
                 })
