@@ -323,6 +323,7 @@ impl Engine<'_> {
             .flat_map(|m| (0..templates.len()).map(move |t| (m, t)))
             .collect();
         self.progress.begin("template bank", jobs.len() as u64);
+        let before = self.clock.seconds(Phase::Simulation);
         let sims: Vec<PassRecord> = self.clock.time(Phase::Simulation, || {
             jobs.par_iter()
                 .map(|&(m, t)| {
@@ -345,9 +346,10 @@ impl Engine<'_> {
                 })
                 .collect::<Result<_, _>>()
         })?;
+        // The bank's own seconds (the simulation phase also holds the clean passes').
         self.progress.end(
             "template bank",
-            self.clock.seconds(Phase::Simulation),
+            self.clock.seconds(Phase::Simulation) - before,
             &format!(
                 "{} templates per speed ({} locations × {})",
                 templates.len(),
