@@ -101,7 +101,7 @@ where
     F: FnOnce(&Canvas) -> Result<(), String>,
 {
     let svg = plotters_svg(size, draw)?;
-    Ok(crisp_rects(&coalesce_cells(&svg)))
+    Ok(crisp_rects(&paint_opacity(&coalesce_cells(&svg))))
 }
 
 /// The figure as plotters writes it.
@@ -186,6 +186,51 @@ fn png_bytes(tree: &usvg::Tree, dpi: u32) -> Result<Vec<u8>, String> {
         w.write_image_data(&rgb).map_err(|e| e.to_string())?;
     }
     Ok(out)
+}
+
+/// `svg` with the element opacity of each translucent shape that is only stroked or only
+/// filled moved onto that paint (`stroke-opacity` / `fill-opacity`).
+///
+/// plotters writes a colour's alpha as the element's `opacity`, and an element with
+/// opacity < 1 is a group to a renderer: resvg draws it into a layer of its own and
+/// composites that (the figures' dashed grids and confidence bands: ≈ 90 layers in a POD
+/// figure; 0.82× the time of `driveby plot` on bowe2015). For a shape with one paint the
+/// two are the same picture (a stroke or a fill covers each pixel once, whatever the path's
+/// self-overlap), so the shape is painted straight onto the canvas instead: at 150 and 300
+/// dpi the pixels agree to 3 levels of 255, the rounding of the blend (tested). Below about
+/// 100 dpi a 1-pixel stroke is a hairline, which tiny-skia blends segment by segment, so a
+/// join of a translucent hairline is a little darker than its layer would have made it.
+/// Text, and shapes both filled and stroked, keep their `opacity`.
+fn paint_opacity(svg: &str) -> String {
+    const SHAPES: [&str; 6] = [
+        "<line ",
+        "<polyline ",
+        "<polygon ",
+        "<rect ",
+        "<circle ",
+        "<path ",
+    ];
+    let mut out = String::with_capacity(svg.len());
+    for line in svg.split_inclusive('\n') {
+        let translucent = line
+            .split_once(" opacity=\"")
+            .and_then(|(_, rest)| rest.split_once('"'))
+            .and_then(|(v, _)| v.parse::<f64>().ok())
+            .is_some_and(|v| v < 1.0);
+        let shape = SHAPES.iter().any(|t| line.starts_with(t));
+        let stroked = line.contains(" stroke=\"") && !line.contains(" stroke=\"none\"");
+        let filled = !line.starts_with("<line ") && !line.contains(" fill=\"none\"");
+        let paint = match (translucent && shape, stroked, filled) {
+            (true, true, false) => Some(" stroke-opacity=\""),
+            (true, false, true) => Some(" fill-opacity=\""),
+            _ => None,
+        };
+        match paint {
+            Some(p) => out.push_str(&line.replacen(" opacity=\"", p, 1)),
+            None => out.push_str(line),
+        }
+    }
+    out
 }
 
 /// One filled, stroke-less `<rect>` line as plotters writes it:
@@ -361,6 +406,82 @@ mod tests {
         let at = |x: usize, y: usize| &p[3 * (y * 96 + x)..3 * (y * 96 + x) + 3];
         assert_eq!(at(25, 25), &[0, 255, 255]);
         assert_eq!(at(10, 10), &[0, 0, 0]);
+    }
+
+    /// Translucent shapes of one paint: a self-crossing polyline, a band, a dashed grid
+    /// line, outlined and filled rectangles and circles, and text; then an opaque line.
+    fn translucent(root: &Canvas) -> Result<(), String> {
+        let e = |r: Result<(), DrawingAreaErrorKind<_>>| r.map_err(|e| e.to_string());
+        let blue = RGBColor(30, 90, 200);
+        e(root.draw(&PathElement::new(
+            [(5, 5), (90, 60), (90, 5), (5, 60)],
+            blue.mix(0.6).stroke_width(7),
+        )))?;
+        e(root.draw(&Polygon::new(
+            [(10, 70), (80, 40), (85, 90)],
+            RED.mix(0.18).filled(),
+        )))?;
+        e(root.draw(&Rectangle::new(
+            [(20, 20), (60, 80)],
+            GREEN.mix(0.12).filled(),
+        )))?;
+        e(root.draw(&Rectangle::new(
+            [(30, 10), (70, 50)],
+            BLACK.mix(0.5).stroke_width(3),
+        )))?;
+        e(root.draw(&Circle::new((50, 50), 20, blue.mix(0.4).filled())))?;
+        e(root.draw(&Circle::new((40, 40), 15, RED.mix(0.7).stroke_width(4))))?;
+        e(root.draw(&PathElement::new([(0, 45), (96, 45)], BLACK.mix(0.3))))?;
+        e(root.draw(&Text::new(
+            "POD 90 %",
+            (8, 75),
+            (FAMILY, 14).into_font().color(&BLACK.mix(0.6)),
+        )))?;
+        e(root.draw(&PathElement::new(
+            [(0, 92), (96, 92)],
+            BLACK.stroke_width(2),
+        )))
+    }
+
+    #[test]
+    fn translucent_shapes_of_one_paint_are_painted_without_layers_and_look_the_same() {
+        let raw = plotters_svg((96, 96), translucent).unwrap();
+        let fast = paint_opacity(&raw);
+        // Every translucent shape lost its element opacity; the text kept it.
+        let element_opacity = |svg: &str, tag: &str| {
+            svg.lines()
+                .filter(|l| l.starts_with(tag) && !l.contains(" opacity=\"1\""))
+                .filter(|l| l.contains(" opacity=\""))
+                .count()
+        };
+        for tag in ["<polyline ", "<polygon ", "<rect ", "<circle ", "<line "] {
+            assert_eq!(element_opacity(&fast, tag), 0, "{tag}: {fast}");
+        }
+        assert_eq!(element_opacity(&fast, "<text "), 1, "{fast}");
+        assert_eq!(fast.matches(" stroke-opacity=\"").count(), 4, "{fast}");
+        assert_eq!(fast.matches(" fill-opacity=\"").count(), 3, "{fast}");
+        // usvg makes a layer of each element with opacity < 1: only the text's is left.
+        let groups = |svg: &str| {
+            let tree = usvg::Tree::from_str(svg, svg_options()).unwrap();
+            tree.to_string(&usvg::WriteOptions::default())
+                .matches("<g opacity=")
+                .count()
+        };
+        assert!(groups(&raw) >= 8, "{raw}");
+        assert_eq!(groups(&fast), 1);
+        // The same picture to the rounding of the blend.
+        for dpi in [150, 300] {
+            let a = pixels(&encode(&raw, FigureFormat::Png, dpi).unwrap());
+            let b = pixels(&encode(&fast, FigureFormat::Png, dpi).unwrap());
+            assert_eq!(a.len(), b.len());
+            let worst = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+            assert!(worst <= 3, "dpi {dpi}: a channel differs by {worst}");
+            // The translucency is there: the band's centroid (under the square and the
+            // disc too) is neither the page nor any one paint.
+            let (w, at) = (dpi as usize, |css: usize| css * dpi as usize / 96);
+            let k = 3 * (at(67) * w + at(58));
+            assert!(![[255, 255, 255], [255, 0, 0]].contains(&[b[k], b[k + 1], b[k + 2]]));
+        }
     }
 
     #[test]
