@@ -211,15 +211,22 @@ pub fn fill_unit_noise_over(
         return;
     }
     let mut rng = slot_stream(study_seed, purpose, realisation, slot);
-    let first = range.start / 2;
-    rng.set_word_pos(4 * first as u128);
-    for pair in first..range.end.div_ceil(2) {
+    rng.set_word_pos(4 * (range.start / 2) as u128);
+    let mut j = range.start;
+    if j % 2 == 1 {
+        // The range starts on a pair's sine.
+        out[j] = box_muller(rng.next_u64(), rng.next_u64()).1;
+        j += 1;
+    }
+    // Whole pairs, both values used (so the sine and cosine are one `sincos` call).
+    for pair in out[j..range.end].chunks_exact_mut(2) {
         let (n0, n1) = box_muller(rng.next_u64(), rng.next_u64());
-        for (j, v) in [(2 * pair, n0), (2 * pair + 1, n1)] {
-            if range.contains(&j) {
-                out[j] = v;
-            }
-        }
+        pair[0] = n0;
+        pair[1] = n1;
+    }
+    if (range.end - j) % 2 == 1 {
+        // The range ends on a pair's cosine.
+        out[range.end - 1] = box_muller(rng.next_u64(), rng.next_u64()).0;
     }
 }
 
