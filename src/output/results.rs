@@ -672,7 +672,9 @@ pub fn write_tables(
         source,
     })?;
     // Each table is built and written by its own job, the jobs in parallel (the larger
-    // tables' string columns and encoding dominate); gathered in this order.
+    // tables' string columns and encoding dominate); gathered in this order. Several tables
+    // are then in memory at once, not one: where it matters (`realisations`, one row per
+    // realisation and scenario) that one table is most of their sum anyway.
     type Job<'a> = (&'static str, Box<dyn Fn() -> Table + Send + Sync + 'a>);
     let meta = metadata(study, results);
     let meta = &meta;

@@ -298,9 +298,14 @@ pub(super) fn scenario_rows(
             (row, roc_out, sample, realisations)
         })
         .collect();
+    // Sized up front: the realisation rows can be most of the run's memory, and each
+    // scenario's own are freed as they are moved over.
     let mut rows = Vec::with_capacity(scenarios.len());
-    let mut realisations = Vec::new();
-    let mut curves = Curves::default();
+    let mut realisations = Vec::with_capacity(per_scenario.iter().map(|p| p.3.len()).sum());
+    let mut curves = Curves {
+        roc: Vec::with_capacity(per_scenario.iter().map(|p| p.1.len()).sum()),
+        ..Curves::default()
+    };
     let mut samples = Vec::with_capacity(scenarios.len());
     for (row, roc_out, sample, r) in per_scenario {
         rows.push(row);
