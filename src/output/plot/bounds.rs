@@ -1,8 +1,9 @@
 //! The figures of the detection limits (issue 12), per (configuration, speed, location)
 //! group, drawn from their own tables:
 //!
-//! - `roc_*` (`roc.parquet`): the ROC at one damage level (the group's middle damaged level)
-//!   for every noise level > 0 — the paper's rule (solid), the scan (dashed) and the
+//! - `roc_*` (`roc.parquet`): the ROC at one damage level (where the paper's rule's POD at
+//!   the group's highest noise level is nearest ½, `roc_level`) for every noise level > 0 —
+//!   the paper's rule (solid), the scan (dashed) and the
 //!   matched-filter bound (dotted), one colour per noise level, the area under each curve in
 //!   the legend, the chance line and the study's false-alarm rate;
 //! - `pod_model_*` (`pod_model_curves.parquet`): per noise level > 0, the Monte Carlo POD of
@@ -55,10 +56,42 @@ fn roc_points(t: &Table) -> Result<Vec<RocPoint>, String> {
         .collect())
 }
 
-/// The group's middle damaged level (the one the ROC figure shows).
+/// The damaged level the ROC figure shows ([`roc_level`] of the group's rows).
 fn chosen_level(g: &Group) -> Option<f64> {
-    let damaged: Vec<f64> = g.levels().into_iter().filter(|&l| l > 0.0).collect();
-    damaged.get(damaged.len() / 2).copied()
+    roc_level(
+        g.rows
+            .iter()
+            .map(|r| (r.damage_level, r.noise_level, r.pod)),
+    )
+}
+
+/// Of (damage level, noise level, POD of the paper's rule) rows, the damaged level where
+/// the rule is least sure at the highest noise level: its POD there nearest ½ (the lower
+/// level on a tie), so that the hardest noise level's curve lies mid-way between chance
+/// and certainty and the others show how far above it they are. (At a level where every
+/// noise level detects nearly always, every curve is the unit step and the figure says
+/// nothing: the middle of bowe2015's grid, 16 %, was such a level.) The middle damaged
+/// level when no row has noise or a POD.
+fn roc_level(rows: impl Iterator<Item = (f64, f64, f64)>) -> Option<f64> {
+    let rows: Vec<(f64, f64, f64)> = rows.filter(|r| r.0 > 0.0).collect();
+    let top = rows
+        .iter()
+        .map(|r| r.1)
+        .filter(|&e| e > 0.0)
+        .max_by(f64::total_cmp);
+    let nearest = top.and_then(|top| {
+        rows.iter()
+            .filter(|r| r.1 == top && r.2.is_finite())
+            .min_by(|a, b| {
+                let d = |r: &&(f64, f64, f64)| (r.2 - 0.5).abs();
+                d(a).total_cmp(&d(b)).then(a.0.total_cmp(&b.0))
+            })
+            .map(|r| r.0)
+    });
+    nearest.or_else(|| {
+        let damaged = super::data::sorted(rows.iter().map(|r| r.0));
+        damaged.get(damaged.len() / 2).copied()
+    })
 }
 
 fn roc_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
@@ -360,6 +393,33 @@ fn draw_pod_model(
 mod tests {
     use super::*;
     use crate::output::table::Column;
+
+    #[test]
+    fn the_roc_is_drawn_where_the_noisiest_level_is_least_sure() {
+        // bowe2015's POD at 5 % noise (and a lower noise level saturated early).
+        let pods5 = [0.042, 0.065, 0.171, 0.5, 0.875, 0.993, 1.0];
+        let rows = |pods: &[f64]| -> Vec<(f64, f64, f64)> {
+            pods.iter()
+                .enumerate()
+                .flat_map(|(k, &p)| {
+                    let level = k as f64 / 100.0;
+                    [
+                        (level, 0.02, (p * 4.0).min(1.0)),
+                        (level, 0.05, p),
+                        (level, 0.0, 1.0),
+                    ]
+                })
+                .collect()
+        };
+        assert_eq!(roc_level(rows(&pods5).into_iter()), Some(0.03));
+        // A tie goes to the lower level; the healthy control is never chosen; NaN is skipped.
+        let tie = [0.5, 0.6, 0.4, f64::NAN, 0.9];
+        assert_eq!(roc_level(rows(&tie).into_iter()), Some(0.01));
+        // No noise: the middle damaged level (of 1 … 6 %), as before.
+        let quiet: Vec<(f64, f64, f64)> = (0..=6).map(|k| (k as f64 / 100.0, 0.0, 1.0)).collect();
+        assert_eq!(roc_level(quiet.into_iter()), Some(0.04));
+        assert_eq!(roc_level(std::iter::empty()), None);
+    }
 
     #[test]
     fn the_stems_of_these_figures_carry_their_group() {
