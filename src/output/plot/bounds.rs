@@ -111,12 +111,32 @@ fn roc_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
         .collect()
 }
 
-/// The legend's name of a detector, with its line style (the legend draws every key solid).
+/// The legend's name of a detector's line style key.
 fn detector_name(detector: &str) -> &'static str {
     match detector {
-        "cwt" => "paper's rule (solid)",
-        "scan" => "scan (dashed)",
-        _ => "matched filter, bound (dotted)",
+        "cwt" => "paper's rule",
+        "scan" => "scan",
+        _ => "matched filter (bound)",
+    }
+}
+
+/// A detector's name in a noise level's list of AUCs.
+fn detector_short_name(detector: &str) -> &'static str {
+    match detector {
+        "cwt" => "rule",
+        "scan" => "scan",
+        _ => "bound",
+    }
+}
+
+/// A detector's line style in the legend's 24-pixel key, as the curves draw it: solid,
+/// dashed 10 / 6 (drawn as 10 / 4 / 10), dotted 3 / 4; four segments (x from, x to), the
+/// unused ones of zero length (butt caps: nothing drawn).
+fn line_key(detector: &str) -> [(i32, i32); 4] {
+    match detector {
+        "cwt" => [(0, 24), (24, 24), (24, 24), (24, 24)],
+        "scan" => [(0, 10), (14, 24), (24, 24), (24, 24)],
+        _ => [(0, 3), (7, 10), (14, 17), (21, 24)],
     }
 }
 
@@ -165,8 +185,31 @@ fn draw_roc(
         .iter()
         .filter(|r| r.damage_level.to_bits() == level.to_bits() && r.noise_level > 0.0)
         .collect();
+    // The legend: one key per line style (black), then one entry per noise level with the
+    // AUC of each detector (15 entries before, which hid the curves they described).
+    let key = BLACK.stroke_width(2);
+    for detector in ["cwt", "scan", "matched_filter"] {
+        let has = rows.iter().any(|r| {
+            points
+                .iter()
+                .any(|p| p.scenario == r.scenario && p.detector == detector)
+        });
+        if !has {
+            continue;
+        }
+        let dashes = line_key(detector);
+        chart
+            .draw_series(LineSeries::new(Vec::<(f64, f64)>::new(), key))
+            .map_err(s)?
+            .label(detector_name(detector))
+            .legend(move |(x, y)| {
+                let seg = |k: usize| PathElement::new([(dashes[k].0, 0), (dashes[k].1, 0)], key);
+                EmptyElement::at((x, y)) + seg(0) + seg(1) + seg(2) + seg(3)
+            });
+    }
     for (k, r) in rows.iter().enumerate() {
         let c = style::series_colour(k);
+        let mut aucs = Vec::new();
         for detector in ["cwt", "scan", "matched_filter"] {
             let pts: Vec<(f64, f64)> = points
                 .iter()
@@ -181,19 +224,27 @@ fn draw_roc(
                 .iter()
                 .find(|p| p.scenario == r.scenario && p.detector == detector)
                 .map_or(f64::NAN, |p| p.auc);
+            aucs.push(format!(
+                "{} {}",
+                detector_short_name(detector),
+                style::number(auc, 3)
+            ));
             let style = c.stroke_width(2);
-            let series = match detector {
+            match detector {
                 "cwt" => chart.draw_series(LineSeries::new(pts, style)),
                 "scan" => chart.draw_series(DashedLineSeries::new(pts, 10, 6, style)),
                 _ => chart.draw_series(DashedLineSeries::new(pts, 3, 4, style)),
             }
             .map_err(s)?;
-            series
+        }
+        if !aucs.is_empty() {
+            chart
+                .draw_series(LineSeries::new(Vec::<(f64, f64)>::new(), c.stroke_width(2)))
+                .map_err(s)?
                 .label(format!(
-                    "noise {} %, {}, AUC {}",
+                    "noise {} %: AUC {}",
                     style::pct(r.noise_level),
-                    detector_name(detector),
-                    style::number(auc, 3)
+                    aucs.join(", ")
                 ))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], c.stroke_width(2)));
         }
