@@ -55,7 +55,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use super::bank::{BankSummary, Scan, SpeedBank};
-use super::chunks::{ChunkKey, Pairs, chunk_ranges};
+use super::chunks::{Batched, ChunkKey, Drawn, Pairs, chunk_ranges};
 use super::passes::{Case, SpeedSetup};
 use super::stopwatch::Phase;
 use super::tabulate::Cell;
@@ -135,22 +135,19 @@ impl Engine<'_> {
         let ranges: Vec<Range<usize>> = chunk_ranges(study.null_pairs, self.chunk).collect();
         let groups: Vec<&[Range<usize>]> = ranges.chunks(self.chunks_per_call(setup.n)).collect();
         let mut drawn = None;
-        for (g, &group) in groups.iter().enumerate() {
-            let key_of =
-                |rs: &Range<usize>| ChunkKey::new(setup.speed_index, true, rs).at_passes(point);
-            let noise = |rs: &[Range<usize>]| self.noise_pairs(setup, rs, NULL_NOISE, point);
-            let next = groups.get(g + 1).copied();
-            let batch = self.batched(
-                (group, next),
-                key_of,
-                noise,
+        for g in 0..groups.len() {
+            let batch = self.speed_batch(
+                setup,
+                (&groups, g),
+                true,
+                point,
                 &mut drawn,
                 |e, todo, pairs| {
                     let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
                     e.null_chunks(setup, passes, bank, todo, &pairs)
                 },
             )?;
-            for (rs, (key, pre)) in group.iter().zip(batch) {
+            for (rs, (key, pre)) in groups[g].iter().zip(batch) {
                 // Direct: the peaks of every noise level, level-major; CRN: one per pair; then
                 // with a bank one unit scan maximum per pair.
                 let cwt = rs.len() * if self.direct { levels.len() } else { 1 };
@@ -306,22 +303,19 @@ impl Engine<'_> {
         let ranges: Vec<Range<usize>> = chunk_ranges(study.realisations, self.chunk).collect();
         let groups: Vec<&[Range<usize>]> = ranges.chunks(self.chunks_per_call(setup.n)).collect();
         let mut drawn = None;
-        for (g, &group) in groups.iter().enumerate() {
-            let key_of =
-                |rs: &Range<usize>| ChunkKey::new(setup.speed_index, false, rs).at_passes(point);
-            let noise = |rs: &[Range<usize>]| self.noise_pairs(setup, rs, TEST_NOISE, point);
-            let next = groups.get(g + 1).copied();
-            let batch = self.batched(
-                (group, next),
-                key_of,
-                noise,
+        for g in 0..groups.len() {
+            let batch = self.speed_batch(
+                setup,
+                (&groups, g),
+                false,
+                point,
                 &mut drawn,
                 |e, todo, pairs| {
                     let bank = scan.map(|s| s.bank(e, setup, passes)).transpose()?;
                     e.indicator_chunks(setup, passes, (crn.as_ref(), bank), todo, &pairs)
                 },
             )?;
-            for (rs, (key, pre)) in group.iter().zip(batch) {
+            for (rs, (key, pre)) in groups[g].iter().zip(batch) {
                 // peaks[i · C·E + c · E + e] for realisation rs.start + i; then the scan's, in
                 // the same order.
                 let cwt = rs.len() * per_realisation;
@@ -517,6 +511,27 @@ impl Engine<'_> {
             all.push(out);
         }
         Ok(all)
+    }
+
+    /// [`Self::batched`] for chunk group `g` of `groups` of one speed: the null pairs'
+    /// (`null`) or the realisations', at `point` of the pass-count sweep. Their chunk keys
+    /// and noise purposes follow from `null`; the next group's noise may be drawn beside
+    /// this group's call.
+    fn speed_batch(
+        &self,
+        setup: &SpeedSetup,
+        (groups, g): (&[&[Range<usize>]], usize),
+        null: bool,
+        point: Option<PassPoint>,
+        drawn: &mut Drawn,
+        compute: impl FnOnce(&Self, &[Range<usize>], Pairs) -> Result<Vec<Vec<Peak>>, RunError> + Send,
+    ) -> Result<Vec<Batched>, RunError> {
+        let key_of =
+            |rs: &Range<usize>| ChunkKey::new(setup.speed_index, null, rs).at_passes(point);
+        let purposes = if null { NULL_NOISE } else { TEST_NOISE };
+        let noise = |rs: &[Range<usize>]| self.noise_pairs(setup, rs, purposes, point);
+        let next = groups.get(g + 1).copied();
+        self.batched((groups[g], next), key_of, noise, drawn, compute)
     }
 
     /// (mean of K_b unit noises of `baseline`, mean of K_t unit noises of `other`) for each
