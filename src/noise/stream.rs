@@ -296,31 +296,27 @@ mod tests {
         for len in [1usize, 2, 7, 40, 333] {
             let mut whole = vec![0.0; len];
             fill_unit_noise(11, Purpose::DamagedNoise, 4, 2, &mut whole);
+            let mean_whole = mean_unit_noise(11, Purpose::BaselineNoise, 4, 3, len);
             let mut cuts = vec![0..len, 0..0, len..len, 0..1, len - 1..len];
             if len > 20 {
                 cuts.extend([1..len, 3..18, 16..17, 15..33, 31..len - 1, 32..len]);
             }
             for range in cuts {
+                let check = |what: &str, over: &[f64], whole: &[f64]| {
+                    for (i, (o, w)) in over.iter().zip(whole).enumerate() {
+                        let want = if range.contains(&i) { *w } else { 0.0 };
+                        assert_eq!(
+                            o.to_bits(),
+                            want.to_bits(),
+                            "{what}: len {len}, {range:?}, {i}"
+                        );
+                    }
+                };
                 let mut out = vec![f64::NAN; len];
                 fill_unit_noise_over(11, Purpose::DamagedNoise, 4, 2, &mut out, range.clone());
-                for (i, (o, w)) in out.iter().zip(&whole).enumerate() {
-                    let want = if range.contains(&i) { *w } else { 0.0 };
-                    assert_eq!(
-                        o.to_bits(),
-                        want.to_bits(),
-                        "len {len}, {range:?}, sample {i}"
-                    );
-                }
+                check("fill", &out, &whole);
                 let m = mean_unit_noise_over(11, Purpose::BaselineNoise, 4, 3, len, range.clone());
-                let m_whole = mean_unit_noise(11, Purpose::BaselineNoise, 4, 3, len);
-                for (i, (o, w)) in m.iter().zip(&m_whole).enumerate() {
-                    let want = if range.contains(&i) { *w } else { 0.0 };
-                    assert_eq!(
-                        o.to_bits(),
-                        want.to_bits(),
-                        "mean: len {len}, {range:?}, {i}"
-                    );
-                }
+                check("mean", &m, &mean_whole);
             }
         }
     }
