@@ -655,26 +655,11 @@ pub fn scalograms_table(study: &Study, results: &StudyResults) -> Table {
     with_meta(t, &metadata(study, results))
 }
 
-/// Writes every table of the dataset into `dir` (created if missing), each atomically;
-/// returns the paths written, in order, and the tables named in `keep` (file stems) for the
-/// figures.
-///
-/// # Errors
-/// A folder that cannot be created, or a failed write (naming the file).
-pub fn write_tables(
-    dir: &Path,
-    study: &Study,
-    results: &StudyResults,
-    keep: &[&str],
-) -> Result<(Vec<PathBuf>, super::plot::Tables), OutputError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    // Each table is built and written by its own job, the jobs in parallel (the larger
-    // tables' string columns and encoding dominate); gathered in this order. Several tables
-    // are then in memory at once, not one: where it matters (`realisations`, one row per
-    // realisation and scenario) that one table is most of their sum anyway.
+/// Every table of the dataset, each built by its own job, the jobs in parallel (the larger
+/// tables' string columns dominate), in the order they are written and listed (file stems).
+/// They are all in memory at once: where it matters (`realisations`, one row per
+/// realisation and scenario) that one table is most of their sum anyway.
+fn build_tables(study: &Study, results: &StudyResults) -> Vec<(&'static str, Table)> {
     type Job<'a> = (&'static str, Box<dyn Fn() -> Table + Send + Sync + 'a>);
     let meta = metadata(study, results);
     let meta = &meta;
@@ -733,24 +718,25 @@ pub fn write_tables(
             }),
         ));
     }
-    let done: Vec<(PathBuf, Option<Table>)> = jobs
+    jobs.par_iter()
+        .map(|(stem, build)| (*stem, build()))
+        .collect()
+}
+
+/// Writes `tables` into `dir` as `{stem}.parquet`, each atomically, in parallel; returns
+/// the paths in the order of `tables`.
+///
+/// # Errors
+/// The first failed write in that order (naming the file).
+fn write_tables(dir: &Path, tables: &[(&str, &Table)]) -> Result<Vec<PathBuf>, OutputError> {
+    tables
         .par_iter()
-        .map(|(stem, build)| {
+        .map(|(stem, t)| {
             let p = dir.join(format!("{stem}.parquet"));
-            let t = build();
             t.write(&p)?;
-            Ok((p, keep.contains(stem).then_some(t)))
+            Ok(p)
         })
-        .collect::<Result<_, OutputError>>()?;
-    let mut written = Vec::with_capacity(done.len());
-    let mut kept = super::plot::Tables::new();
-    for ((stem, _), (p, t)) in jobs.iter().zip(done) {
-        written.push(p);
-        if let Some(t) = t {
-            kept.insert(stem, t);
-        }
-    }
-    Ok((written, kept))
+        .collect()
 }
 
 /// Writes the whole dataset into `dir`: the tables, the plots (when the study asks for
@@ -781,27 +767,57 @@ pub fn write_dataset(
             });
         }
     }
-    // The figures are drawn from the tables as written (`output::plot`), as `driveby plot`
-    // draws them from the files.
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    // The figures' tables move into `kept`, the others stay; `order` lists them all.
+    let mut kept = super::plot::Tables::new();
     let keep = if study.outputs.plots {
         super::plot::figure_tables()
     } else {
         Vec::new()
     };
-    let (mut files, tables) = write_tables(dir, study, results, &keep)?;
-    if study.outputs.plots {
-        let data =
-            super::plot::FigureData::new(&tables).map_err(|message| OutputError::Format {
-                path: dir.to_path_buf(),
-                message,
-            })?;
-        files.extend(super::plot::write_figures(
-            dir,
-            &data,
-            super::plot::FigureFormat::Png,
-            super::plot::DEFAULT_DPI,
-        )?);
-    }
+    let others: Vec<(&str, Option<Table>)> = build_tables(study, results)
+        .into_iter()
+        .map(|(stem, t)| {
+            if keep.contains(&stem) {
+                kept.insert(stem, t);
+                (stem, None)
+            } else {
+                (stem, Some(t))
+            }
+        })
+        .collect();
+    let order: Vec<(&str, &Table)> = others
+        .iter()
+        .map(|(stem, t)| (*stem, t.as_ref().or_else(|| kept.get(stem)).expect("kept")))
+        .collect();
+    let mut files = if study.outputs.plots {
+        // The figures are drawn from the tables as written (`output::plot`), as `driveby
+        // plot` draws them from the files, while the tables are written (one pool: on
+        // bowe2015 the largest table, the scalograms, takes a third of the figures' time).
+        let data = super::plot::FigureData::new(&kept).map_err(|message| OutputError::Format {
+            path: dir.to_path_buf(),
+            message,
+        })?;
+        let (written, figures) = rayon::join(
+            || write_tables(dir, &order),
+            || {
+                super::plot::write_figures(
+                    dir,
+                    &data,
+                    super::plot::FigureFormat::Png,
+                    super::plot::DEFAULT_DPI,
+                )
+            },
+        );
+        let mut files = written?;
+        files.extend(figures?);
+        files
+    } else {
+        write_tables(dir, &order)?
+    };
     // What an earlier run wrote and this one did not (a smaller study's missing tables,
     // plots of damage levels it no longer has) goes before the manifest vouches for the
     // folder; files driveby did not write stay (output::folder).

@@ -140,11 +140,12 @@ fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     })
 }
 
-/// Writes every figure of `data` into `dir` as `{stem}.{format}`; returns the paths written,
-/// in [`FIGURES`] order. Figures are drawn in parallel and written in order.
+/// Writes every figure of `data` into `dir` as `{stem}.{format}`, each drawn and written
+/// (atomically) by its own job, the jobs in parallel; returns the paths written, in
+/// [`FIGURES`] order.
 ///
 /// # Errors
-/// A drawing or I/O failure, naming the file.
+/// The first failure in that order: a drawing or I/O failure, naming the file.
 pub fn write_figures(
     dir: &Path,
     data: &FigureData,
@@ -152,22 +153,14 @@ pub fn write_figures(
     dpi: u32,
 ) -> Result<Vec<PathBuf>, OutputError> {
     let figures: Vec<Figure> = FIGURES.iter().flat_map(|k| (k.figures)(data)).collect();
-    let paths: Vec<PathBuf> = figures
-        .iter()
-        .map(|f| dir.join(format!("{}.{}", f.stem, format.extension())))
-        .collect();
-    let rendered: Vec<Result<Vec<u8>, String>> = figures
+    figures
         .par_iter()
-        .map(|f| render_figure(f, format, dpi))
-        .collect();
-    for (path, bytes) in paths.iter().zip(rendered) {
-        let bytes = bytes.map_err(|message| OutputError::Format {
-            path: path.clone(),
-            message,
-        })?;
-        write_bytes(path, &bytes)?;
-    }
-    Ok(paths)
+        .map(|f| {
+            let path = dir.join(format!("{}.{}", f.stem, format.extension()));
+            write_figure(&path, f, format, dpi)?;
+            Ok(path)
+        })
+        .collect()
 }
 
 /// The tables of [`figure_tables`] in `dir`, read back, and every figure drawn from them
