@@ -105,7 +105,7 @@ fn roc_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
             Some(Figure {
                 stem: group_stem("roc", g.configuration_name(data), g.kmh, g.elements),
                 size: LINE_FIGURE,
-                draw: Box::new(move |root| draw_roc(root, data, table, &g, level)),
+                draw: Box::new(move |root, _| draw_roc(root, data, table, &g, level)),
             })
         })
         .collect()
@@ -335,7 +335,7 @@ fn pod_model_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
         .map(|g| Figure {
             stem: group_stem("pod_model", g.configuration_name(data), g.kmh, g.elements),
             size: LINE_FIGURE,
-            draw: Box::new(move |root| draw_pod_model(root, data, table, &g)),
+            draw: Box::new(move |root, _| draw_pod_model(root, data, table, &g)),
         })
         .collect()
 }

@@ -50,7 +50,7 @@ fn figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
             Some(Figure {
                 stem: group_stem("d90_by_configuration", None, kmh, &first.damage_elements),
                 size: (760, 540),
-                draw: Box::new(move |root| draw(root, data, &rows, kmh, max_level)),
+                draw: Box::new(move |root, _| draw(root, data, &rows, kmh, max_level)),
             })
         })
         .collect()

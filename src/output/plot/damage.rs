@@ -23,7 +23,7 @@ fn figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
     vec![Figure {
         stem: STEM.into(),
         size: LINE_FIGURE,
-        draw: Box::new(move |root| draw(root, data)),
+        draw: Box::new(move |root, _| draw(root, data)),
     }]
 }
 

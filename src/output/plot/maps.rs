@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use super::data::FigureData;
 use super::names::{after_place, file_pct, is_pct, place};
 use super::style::{self, AXIS, LEGEND, MAP_FIGURE, TICK, Ticks, axis_range, s};
-use super::{Canvas, Figure, FigureKind};
+use super::{Canvas, CellLayers, Figure, FigureKind, PixelCell};
 use crate::output::OutputError;
 use crate::study::results::DifferenceMap;
 use crate::wavelet::pseudo_frequency_hz;
@@ -33,7 +33,7 @@ fn figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
                 file_pct(m.noise_level)
             ),
             size: MAP_FIGURE,
-            draw: Box::new(move |root| draw(root, &study_view(m, kmh))),
+            draw: Box::new(move |root, layers| draw(root, layers, &study_view(m, kmh))),
         })
         .collect()
 }
@@ -101,7 +101,7 @@ pub fn draw_difference_map(path: &Path, map: &MapView) -> Result<(), OutputError
     let fig = Figure {
         stem: String::new(),
         size: MAP_FIGURE,
-        draw: Box::new(|root| draw(root, map)),
+        draw: Box::new(|root, layers| draw(root, layers, map)),
     };
     super::write_figure(path, &fig, super::FigureFormat::Png, super::DEFAULT_DPI)
 }
@@ -135,7 +135,7 @@ pub(super) fn fitted_title<'t>(area: &Canvas, text: &'t str, width: u32) -> (&'t
     (text, size)
 }
 
-fn draw(root: &Canvas, map: &MapView) -> Result<(), String> {
+fn draw(root: &Canvas, layers: &mut CellLayers, map: &MapView) -> Result<(), String> {
     let (width, _) = root.dim_in_pixel();
     let (main, bar) = root.split_horizontally(width - 110);
     let w = map.x_m.len();
@@ -186,7 +186,8 @@ fn draw(root: &Canvas, map: &MapView) -> Result<(), String> {
         .draw()
         .map_err(s)?;
     if cells_ok {
-        // A run of equal colour in a row is one rectangle (the same picture, fewer shapes).
+        // A run of equal colour in a row is one cell (the same picture, fewer shapes),
+        // handed to the renderer as a cell layer in plotters' pixel coordinates.
         let mut cells = Vec::new();
         for si in 0..nscales {
             let row = &map.values[si * w..(si + 1) * w];
@@ -197,14 +198,15 @@ fn draw(root: &Canvas, map: &MapView) -> Result<(), String> {
                 while k < w && style::diverging(row[k] / scale) == c {
                     k += 1;
                 }
-                cells.push(Rectangle::new(
-                    [(xe[j], ye[si]), (xe[k], ye[si + 1])],
-                    c.filled(),
+                cells.push(PixelCell::between(
+                    chart.backend_coord(&(xe[j], ye[si])),
+                    chart.backend_coord(&(xe[k], ye[si + 1])),
+                    c,
                 ));
                 j = k;
             }
         }
-        chart.draw_series(cells).map_err(s)?;
+        layers.push(&main, cells)?;
     }
     if let Some((x, label)) = &map.marker {
         chart
@@ -280,6 +282,43 @@ mod tests {
         assert_eq!(edges(&[10.0, 20.0, 40.0]), vec![5.0, 15.0, 30.0, 50.0]);
         assert_eq!(edges(&[3.0]), vec![2.5, 3.5]);
         assert_eq!(edges(&[]), vec![0.0, 1.0]);
+    }
+
+    /// A difference map as a cell layer is the figure its cells drawn as plotters
+    /// rectangles make: the same SVG, the same pixels.
+    #[test]
+    fn a_map_drawn_as_a_cell_layer_is_the_map_drawn_as_rectangles() {
+        let (w, ns) = (97, 9);
+        let x_m: Vec<f64> = (0..w).map(|j| 0.21 * j as f64 - 1.3).collect();
+        let scales: Vec<f64> = (0..ns).map(|s| 10.0 + 5.0 * s as f64).collect();
+        let values: Vec<f64> = (0..w * ns)
+            .map(|i| ((i % w) as f64 * 0.13).sin() * (1.0 + (i / w) as f64) - 0.4)
+            .collect();
+        let map = MapView {
+            title: "a test map".into(),
+            x_desc: "x, m",
+            x_m: &x_m,
+            scales: &scales,
+            dt_s: 1e-3,
+            values: &values,
+            peak: (9.6, 8, 12),
+            marker: Some((5.0, "damage".into())),
+        };
+        let layered = super::super::render::draw_svg(MAP_FIGURE, |r, l| draw(r, l, &map)).unwrap();
+        let reference =
+            super::super::render::draw_svg_as_rectangles(MAP_FIGURE, |r, l| draw(r, l, &map))
+                .unwrap();
+        assert!(
+            reference.matches("<path ").count() > 50,
+            "the cells are drawn"
+        );
+        assert_eq!(layered.svg(), reference);
+        let png = layered
+            .encode(super::super::FigureFormat::Png, 150)
+            .unwrap();
+        let plain =
+            super::super::render::encode(&reference, super::super::FigureFormat::Png, 150).unwrap();
+        assert_eq!(png, plain, "the same PNG bytes");
     }
 
     #[test]

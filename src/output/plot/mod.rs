@@ -54,12 +54,12 @@ use rayon::prelude::*;
 
 pub use data::{FigureData, Tables};
 pub use maps::{MapView, draw_difference_map};
-pub use render::{Canvas, DEFAULT_DPI, DPI_RANGE, FigureFormat};
+pub use render::{Canvas, CellLayers, DEFAULT_DPI, DPI_RANGE, FigureFormat, PixelCell};
 
 use super::OutputError;
 
 /// How a [`Figure`] draws itself on a [`Canvas`].
-pub type Draw<'a> = Box<dyn Fn(&Canvas) -> Result<(), String> + Send + Sync + 'a>;
+pub type Draw<'a> = Box<dyn Fn(&Canvas, &mut CellLayers) -> Result<(), String> + Send + Sync + 'a>;
 
 /// One figure to draw: its file stem (the name without the extension), its size in CSS
 /// pixels (96 per inch) and how to draw it.
@@ -127,8 +127,7 @@ pub fn write_figure(
 }
 
 fn render_figure(fig: &Figure, format: FigureFormat, dpi: u32) -> Result<Vec<u8>, String> {
-    let svg = render::draw_svg(fig.size, |root| (fig.draw)(root))?;
-    render::encode(&svg, format, dpi)
+    render::draw_svg(fig.size, |root, layers| (fig.draw)(root, layers))?.encode(format, dpi)
 }
 
 fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {

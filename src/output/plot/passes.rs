@@ -94,7 +94,7 @@ fn passes_needed_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
         .map(|g| Figure {
             stem: group_stem("passes_needed", None, g.kmh, g.elements),
             size: LINE_FIGURE,
-            draw: Box::new(move |root| draw_passes_needed(root, table, &g)),
+            draw: Box::new(move |root, _| draw_passes_needed(root, table, &g)),
         })
         .collect()
 }
@@ -218,7 +218,7 @@ fn d90_figures<'b>(data: &'b FigureData<'_>) -> Vec<Figure<'b>> {
         .map(|g| Figure {
             stem: group_stem("d90_vs_passes", None, g.kmh, g.elements),
             size: LINE_FIGURE,
-            draw: Box::new(move |root| draw_d90(root, table, &g)),
+            draw: Box::new(move |root, _| draw_d90(root, table, &g)),
         })
         .collect()
 }

@@ -40,7 +40,7 @@ fn per_group<'b>(
         .map(|g| Figure {
             stem: group_stem(base, g.configuration_name(data), g.kmh, g.elements),
             size,
-            draw: Box::new(move |root| draw(root, data, &g)),
+            draw: Box::new(move |root, _| draw(root, data, &g)),
         })
         .collect()
 }

@@ -9,6 +9,10 @@
 //!   viewer, with or without the font);
 //! - **PDF**: [`svg2pdf`], vector, 1 CSS pixel = 0.75 pt.
 //!
+//! A heat map's cells do not go through plotters: the figure hands them over as
+//! [`CellLayers`] (in plotters' pixel coordinates), which the PNG paints straight into its
+//! pixels and SVG and PDF write as paths; the same figure either way.
+//!
 //! Rendering is deterministic: the same figure gives the same bytes in every format.
 
 use std::collections::HashMap;
@@ -90,18 +94,22 @@ fn svg_options() -> &'static usvg::Options<'static> {
     })
 }
 
-/// Draws a `size` (CSS pixels) figure with `draw` and returns its SVG text: plotters'
-/// output with its runs of disjoint filled rectangles as one path per colour
-/// (`coalesce_cells`) and every rectangle drawn without anti-aliasing.
+/// Draws a `size` (CSS pixels) figure with `draw`: plotters' SVG with its runs of disjoint
+/// filled rectangles as one path per colour (`coalesce_cells`) and every rectangle drawn
+/// without anti-aliasing, and the heat-map cells `draw` handed over as [`CellLayers`].
 ///
 /// # Errors
 /// What `draw` returns, or a drawing failure.
-pub fn draw_svg<F>(size: (u32, u32), draw: F) -> Result<String, String>
+pub fn draw_svg<F>(size: (u32, u32), draw: F) -> Result<Drawing, String>
 where
-    F: FnOnce(&Canvas) -> Result<(), String>,
+    F: FnOnce(&Canvas, &mut CellLayers) -> Result<(), String>,
 {
-    let svg = plotters_svg(size, draw)?;
-    Ok(crisp_rects(&paint_opacity(&coalesce_cells(&svg))))
+    let mut layers = CellLayers::default();
+    let svg = plotters_svg(size, |root| draw(root, &mut layers))?;
+    Ok(Drawing {
+        svg: crisp_rects(&paint_opacity(&coalesce_cells(&svg))),
+        layers: layers.layers,
+    })
 }
 
 /// The figure as plotters writes it.
@@ -118,6 +126,271 @@ where
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(svg)
+}
+
+/// One heat-map cell in CSS pixels (plotters' backend coordinates): the upper-left corner,
+/// the width and height (≥ 0), and an opaque colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelCell {
+    pub x: i32,
+    pub y: i32,
+    pub w: i32,
+    pub h: i32,
+    pub rgb: [u8; 3],
+}
+
+impl PixelCell {
+    /// The cell between two corners in backend coordinates, as plotters draws a
+    /// `Rectangle` between them (the corners sorted).
+    pub fn between(a: (i32, i32), b: (i32, i32), colour: RGBColor) -> Self {
+        Self {
+            x: a.0.min(b.0),
+            y: a.1.min(b.1),
+            w: a.0.abs_diff(b.0) as i32,
+            h: a.1.abs_diff(b.1) as i32,
+            rgb: [colour.0, colour.1, colour.2],
+        }
+    }
+
+    fn rect(&self) -> [i64; 4] {
+        [self.x, self.y, self.w, self.h].map(i64::from)
+    }
+}
+
+/// **Cell layers**: a heat map's thousands of cells, handed to the renderer instead of
+/// drawn through plotters. As SVG elements (plotters' text, parsed back by usvg, one path
+/// per colour filled by resvg) a difference map's 18 000 cells were two thirds of its
+/// drawing time; here each layer leaves a marker in the SVG (a zero-size rectangle of a
+/// reserved colour, which draws nothing) where its cells belong in the painting order, and
+///
+/// - the PNG is painted in segments: the SVG up to a marker, then that layer's cells
+///   filled straight into the pixels (the same paths, the same non-anti-aliased fill resvg
+///   gives a `crispEdges` path), then the SVG up to the next marker, and so on;
+/// - SVG and PDF get the cells as the paths `coalesce_cells` would have made of plotters'
+///   rectangles, written in place of the marker ([`Drawing::svg`]).
+///
+/// Either way the figure is the one plotters would have drawn, pixel for pixel and byte
+/// for byte (tested against drawing the same cells as plotters rectangles).
+#[derive(Debug, Default)]
+pub struct CellLayers {
+    layers: Vec<Vec<PixelCell>>,
+    /// Draw the cells as plotters rectangles instead (the reference the layers are
+    /// tested against).
+    as_rectangles: bool,
+}
+
+/// Green and blue of the markers' reserved colour; red is the layer's index.
+const MARKER_GB: &str = "7ED1";
+
+impl CellLayers {
+    /// Puts `cells` at this point of the drawing (a marker drawn on `area`, any area of the
+    /// figure's canvas).
+    ///
+    /// # Errors
+    /// A drawing failure, or more than 256 layers in one figure.
+    pub fn push(&mut self, area: &Canvas, cells: Vec<PixelCell>) -> Result<(), String> {
+        if self.as_rectangles {
+            let (bx, by) = area.get_base_pixel();
+            for c in &cells {
+                let [r, g, b] = c.rgb;
+                let (x, y) = (c.x - bx, c.y - by);
+                area.draw(&Rectangle::new(
+                    [(x, y), (x + c.w, y + c.h)],
+                    RGBColor(r, g, b).filled(),
+                ))
+                .map_err(|e| e.to_string())?;
+            }
+            return Ok(());
+        }
+        let i = u8::try_from(self.layers.len()).map_err(|_| "more than 256 cell layers")?;
+        area.draw(&Rectangle::new(
+            [(0, 0), (0, 0)],
+            RGBColor(i, 0x7E, 0xD1).filled(),
+        ))
+        .map_err(|e| e.to_string())?;
+        self.layers.push(cells);
+        Ok(())
+    }
+}
+
+/// `draw` as plotters alone draws it, every cell layer as plotters rectangles: the SVG the
+/// layers must reproduce ([`Drawing::svg`], and the PNG its pixels).
+#[cfg(test)]
+pub(super) fn draw_svg_as_rectangles<F>(size: (u32, u32), draw: F) -> Result<String, String>
+where
+    F: FnOnce(&Canvas, &mut CellLayers) -> Result<(), String>,
+{
+    let mut layers = CellLayers {
+        as_rectangles: true,
+        ..CellLayers::default()
+    };
+    let svg = plotters_svg(size, |root| draw(root, &mut layers))?;
+    Ok(crisp_rects(&paint_opacity(&coalesce_cells(&svg))))
+}
+
+/// The layer index of a marker line of [`CellLayers::push`].
+fn marker(line: &str) -> Option<usize> {
+    let rest = line.strip_prefix("<rect ")?;
+    let (_, tail) = rest.split_once(" width=\"0\" height=\"0\" opacity=\"1\" fill=\"#")?;
+    let hex = tail.strip_suffix(&format!("{MARKER_GB}\" stroke=\"none\"/>"))?;
+    (hex.len() == 2)
+        .then(|| usize::from_str_radix(hex, 16).ok())
+        .flatten()
+}
+
+/// A drawn figure: its SVG (with a marker per cell layer) and the layers' cells.
+#[derive(Debug)]
+pub struct Drawing {
+    svg: String,
+    layers: Vec<Vec<PixelCell>>,
+}
+
+impl Drawing {
+    /// The whole figure as SVG text: every layer's cells written as paths in place of its
+    /// marker.
+    pub fn svg(&self) -> String {
+        let mut out = String::with_capacity(self.svg.len());
+        for line in self.svg.split_inclusive('\n') {
+            match marker(line.trim_end_matches('\n')).and_then(|i| self.layers.get(i)) {
+                Some(cells) => write_layer(cells, &mut out),
+                None => out.push_str(line),
+            }
+        }
+        out
+    }
+
+    /// The file bytes of the figure in `format` (`dpi` for PNG).
+    ///
+    /// # Errors
+    /// An SVG that does not parse, or a failed conversion.
+    pub fn encode(&self, format: FigureFormat, dpi: u32) -> Result<Vec<u8>, String> {
+        match format {
+            FigureFormat::Png if !self.layers.is_empty() => self.layered_png(dpi),
+            _ => encode(&self.svg(), format, dpi),
+        }
+    }
+
+    /// The PNG painted in segments (see [`CellLayers`]): each segment of the SVG between
+    /// markers a document of its own (the `<svg>` line, its elements, `</svg>`).
+    fn layered_png(&self, dpi: u32) -> Result<Vec<u8>, String> {
+        let lines: Vec<&str> = self.svg.split_inclusive('\n').collect();
+        let close = lines.iter().rposition(|l| l.trim_end() == "</svg>");
+        let (Some(close), Some(header)) = (close, lines.first().filter(|l| l.starts_with("<svg")))
+        else {
+            return encode(&self.svg(), FigureFormat::Png, dpi);
+        };
+        let mut segments: Vec<(String, Option<&[PixelCell]>)> = Vec::new();
+        let mut doc = header.to_string();
+        for line in &lines[1..close] {
+            match marker(line.trim_end_matches('\n')).and_then(|i| self.layers.get(i)) {
+                Some(cells) => {
+                    doc.push_str("</svg>\n");
+                    segments.push((std::mem::replace(&mut doc, header.to_string()), Some(cells)));
+                }
+                None => doc.push_str(line),
+            }
+        }
+        doc.push_str("</svg>\n");
+        segments.push((doc, None));
+        let trees = segments
+            .iter()
+            .map(|(doc, _)| usvg::Tree::from_str(doc, svg_options()).map_err(|e| e.to_string()))
+            .collect::<Result<Vec<_>, String>>()?;
+        let k = dpi as f32 / CSS_DPI;
+        let mut pixmap = blank_pixmap(&trees[0], k)?;
+        let transform = resvg::tiny_skia::Transform::from_scale(k, k);
+        for (tree, (_, cells)) in trees.iter().zip(&segments) {
+            resvg::render(tree, transform, &mut pixmap.as_mut());
+            if let Some(cells) = cells {
+                fill_cells(&mut pixmap, cells, transform);
+            }
+        }
+        png_of(&pixmap, dpi)
+    }
+}
+
+/// `cells` as `coalesce_cells` writes a run of plotters' rectangles (after `crisp_rects`):
+/// each run that shares no pixel as one path per colour, a run of one as its rectangle.
+fn write_layer(cells: &[PixelCell], out: &mut String) {
+    let paints: HashMap<[u8; 3], String> = cells
+        .iter()
+        .map(|c| {
+            let [r, g, b] = c.rgb;
+            (
+                c.rgb,
+                format!("opacity=\"1\" fill=\"#{r:02X}{g:02X}{b:02X}\""),
+            )
+        })
+        .collect();
+    let cells: Vec<Cell> = cells
+        .iter()
+        .map(|c| {
+            let [x, y, w, h] = c.rect();
+            Cell {
+                x,
+                y,
+                w,
+                h,
+                paint: &paints[&c.rgb],
+            }
+        })
+        .collect();
+    let mut i = 0;
+    while i < cells.len() {
+        let run = disjoint_prefix(&cells[i..], |c| [c.x, c.y, c.w, c.h]).max(1);
+        if run == 1 {
+            let c = &cells[i];
+            let _ = writeln!(
+                out,
+                "<rect shape-rendering=\"crispEdges\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" {} stroke=\"none\"/>",
+                c.x, c.y, c.w, c.h, c.paint
+            );
+        } else {
+            write_paths(&cells[i..i + run], out);
+        }
+        i += run;
+    }
+}
+
+/// `cells` filled into `pixmap` as resvg fills the paths [`write_layer`] writes: per run
+/// that shares no pixel, one path per colour in the order the colours first appear, the
+/// non-zero rule, no anti-aliasing (`crispEdges`).
+fn fill_cells(
+    pixmap: &mut resvg::tiny_skia::Pixmap,
+    cells: &[PixelCell],
+    transform: resvg::tiny_skia::Transform,
+) {
+    use resvg::tiny_skia::{FillRule, Paint, PathBuilder};
+    let mut i = 0;
+    while i < cells.len() {
+        let run = disjoint_prefix(&cells[i..], PixelCell::rect).max(1);
+        let mut paths: Vec<([u8; 3], PathBuilder)> = Vec::new();
+        let mut index: HashMap<[u8; 3], usize> = HashMap::new();
+        for c in &cells[i..i + run] {
+            let k = *index.entry(c.rgb).or_insert_with(|| {
+                paths.push((c.rgb, PathBuilder::new()));
+                paths.len() - 1
+            });
+            if c.w > 0 && c.h > 0 {
+                let pb = &mut paths[k].1;
+                let (x, y, w, h) = (c.x as f32, c.y as f32, c.w as f32, c.h as f32);
+                pb.move_to(x, y);
+                pb.line_to(x + w, y);
+                pb.line_to(x + w, y + h);
+                pb.line_to(x, y + h);
+                pb.close();
+            }
+        }
+        for ([r, g, b], pb) in paths {
+            if let Some(path) = pb.finish() {
+                let mut paint = Paint::default();
+                paint.set_color_rgba8(r, g, b, 255);
+                paint.anti_alias = false;
+                pixmap.fill_path(&path, &paint, FillRule::Winding, transform, None);
+            }
+        }
+        i += run;
+    }
 }
 
 /// Axis-aligned rectangles (map cells, frames, colour bars) edge to edge, without the
@@ -147,6 +420,17 @@ pub fn encode(svg: &str, format: FigureFormat, dpi: u32) -> Result<Vec<u8>, Stri
 /// `tree` rasterised at `dpi` as an RGB PNG with its resolution recorded.
 fn png_bytes(tree: &usvg::Tree, dpi: u32) -> Result<Vec<u8>, String> {
     let k = dpi as f32 / CSS_DPI;
+    let mut pixmap = blank_pixmap(tree, k)?;
+    resvg::render(
+        tree,
+        resvg::tiny_skia::Transform::from_scale(k, k),
+        &mut pixmap.as_mut(),
+    );
+    png_of(&pixmap, dpi)
+}
+
+/// A white pixmap of `tree`'s size at `k` device pixels per CSS pixel.
+fn blank_pixmap(tree: &usvg::Tree, k: f32) -> Result<resvg::tiny_skia::Pixmap, String> {
     let size = tree.size();
     let (w, h) = (
         (size.width() * k).round().max(1.0) as u32,
@@ -155,11 +439,12 @@ fn png_bytes(tree: &usvg::Tree, dpi: u32) -> Result<Vec<u8>, String> {
     let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h)
         .ok_or_else(|| format!("a {w} × {h} pixel image is too large"))?;
     pixmap.fill(resvg::tiny_skia::Color::WHITE);
-    resvg::render(
-        tree,
-        resvg::tiny_skia::Transform::from_scale(k, k),
-        &mut pixmap.as_mut(),
-    );
+    Ok(pixmap)
+}
+
+/// An opaque `pixmap` as an RGB PNG recording `dpi`.
+fn png_of(pixmap: &resvg::tiny_skia::Pixmap, dpi: u32) -> Result<Vec<u8>, String> {
+    let (w, h) = (pixmap.width(), pixmap.height());
     // Opaque (white background): premultiplied RGBA is plain RGBA; alpha dropped.
     let rgb: Vec<u8> = pixmap
         .data()
@@ -246,6 +531,9 @@ struct Cell<'a> {
 }
 
 fn parse_cell(line: &str) -> Option<Cell<'_>> {
+    if marker(line).is_some() {
+        return None;
+    }
     let rest = line.strip_prefix("<rect x=\"")?;
     let (x, rest) = rest.split_once("\" y=\"")?;
     let (y, rest) = rest.split_once("\" width=\"")?;
@@ -269,26 +557,35 @@ const MAX_CHECKED_PIXELS: i64 = 1 << 24;
 
 /// How many of the first `cells` share no pixel with one another (zero-area cells share
 /// none): the length of the run that can be painted in any order.
-fn disjoint_prefix(cells: &[Cell]) -> usize {
-    let x0 = cells.iter().map(|c| c.x).min().unwrap_or(0);
-    let y0 = cells.iter().map(|c| c.y).min().unwrap_or(0);
-    let x1 = cells.iter().map(|c| c.x + c.w).max().unwrap_or(0);
-    let y1 = cells.iter().map(|c| c.y + c.h).max().unwrap_or(0);
+fn disjoint_prefix<C>(cells: &[C], rect: impl Fn(&C) -> [i64; 4]) -> usize {
+    let x0 = cells.iter().map(|c| rect(c)[0]).min().unwrap_or(0);
+    let y0 = cells.iter().map(|c| rect(c)[1]).min().unwrap_or(0);
+    let x1 = cells
+        .iter()
+        .map(|c| rect(c)[0] + rect(c)[2])
+        .max()
+        .unwrap_or(0);
+    let y1 = cells
+        .iter()
+        .map(|c| rect(c)[1] + rect(c)[3])
+        .max()
+        .unwrap_or(0);
     let (bw, bh) = (x1 - x0, y1 - y0);
     if bw.saturating_mul(bh) > MAX_CHECKED_PIXELS {
         return cells.len().min(1);
     }
     let mut seen = vec![false; (bw * bh) as usize];
     for (k, c) in cells.iter().enumerate() {
-        let rows = (c.y - y0..c.y - y0 + c.h).map(|y| (y * bw + c.x - x0) as usize);
+        let [x, y, w, h] = rect(c);
+        let rows = (y - y0..y - y0 + h).map(|y| (y * bw + x - x0) as usize);
         if rows
             .clone()
-            .any(|r| seen[r..r + c.w as usize].contains(&true))
+            .any(|r| seen[r..r + w as usize].contains(&true))
         {
             return k;
         }
         for r in rows {
-            seen[r..r + c.w as usize].fill(true);
+            seen[r..r + w as usize].fill(true);
         }
     }
     cells.len()
@@ -312,31 +609,37 @@ fn coalesce_cells(svg: &str) -> String {
             .iter()
             .map_while(|l| parse_cell(l.trim_end_matches('\n')))
             .collect();
-        let run = disjoint_prefix(&cells);
+        let run = disjoint_prefix(&cells, |c| [c.x, c.y, c.w, c.h]);
         if run < 2 {
             out.push_str(lines[i]);
             i += 1;
             continue;
         }
-        let mut paths: Vec<(&str, String)> = Vec::new();
-        let mut index: HashMap<&str, usize> = HashMap::new();
-        for c in &cells[..run] {
-            let k = *index.entry(c.paint).or_insert_with(|| {
-                paths.push((c.paint, String::new()));
-                paths.len() - 1
-            });
-            let d = &mut paths[k].1;
-            let _ = write!(d, "M{} {}h{}v{}h{}z", c.x, c.y, c.w, c.h, -c.w);
-        }
-        for (paint, d) in paths {
-            let _ = writeln!(
-                out,
-                "<path d=\"{d}\" {paint} stroke=\"none\" shape-rendering=\"crispEdges\"/>"
-            );
-        }
+        write_paths(&cells[..run], &mut out);
         i += run;
     }
     out
+}
+
+/// `cells`, which share no pixel, as one `crispEdges` path per paint, in the order the
+/// paints first appear.
+fn write_paths(cells: &[Cell], out: &mut String) {
+    let mut paths: Vec<(&str, String)> = Vec::new();
+    let mut index: HashMap<&str, usize> = HashMap::new();
+    for c in cells {
+        let k = *index.entry(c.paint).or_insert_with(|| {
+            paths.push((c.paint, String::new()));
+            paths.len() - 1
+        });
+        let d = &mut paths[k].1;
+        let _ = write!(d, "M{} {}h{}v{}h{}z", c.x, c.y, c.w, c.h, -c.w);
+    }
+    for (paint, d) in paths {
+        let _ = writeln!(
+            out,
+            "<path d=\"{d}\" {paint} stroke=\"none\" shape-rendering=\"crispEdges\"/>"
+        );
+    }
 }
 
 #[cfg(test)]
@@ -390,7 +693,7 @@ mod tests {
     #[test]
     fn coalesced_cells_paint_the_same_pixels_as_the_rectangles() {
         let raw = plotters_svg((96, 80), |r| cells(r, 20, 15)).unwrap();
-        let fast = draw_svg((96, 80), |r| cells(r, 20, 15)).unwrap();
+        let fast = draw_svg((96, 80), |r, _| cells(r, 20, 15)).unwrap().svg();
         // One path per colour for the 300 map cells; the background (before them) and the
         // overlapping pair (after them) stay rectangles.
         assert_eq!(raw.matches("<rect ").count(), 1 + 300 + 2);
@@ -406,6 +709,71 @@ mod tests {
         let at = |x: usize, y: usize| &p[3 * (y * 96 + x)..3 * (y * 96 + x) + 3];
         assert_eq!(at(25, 25), &[0, 255, 255]);
         assert_eq!(at(10, 10), &[0, 0, 0]);
+    }
+
+    /// A filled square, then a layer of `nx × ny` cells in four colours on uneven pixel
+    /// edges (some of zero width), a line over them, a second layer of two overlapping
+    /// cells (order matters there) and text.
+    fn layered(root: &Canvas, layers: &mut CellLayers, nx: usize, ny: usize) -> Result<(), String> {
+        let e = |r: Result<(), DrawingAreaErrorKind<_>>| r.map_err(|e| e.to_string());
+        e(root.draw(&Rectangle::new([(1, 1), (12, 12)], BLUE.filled())))?;
+        let colours = [[255, 0, 0], [0, 0, 255], [0, 128, 0], [200, 120, 10]];
+        let edge = |k: usize| (k * 37 / 10) as i32 + 3;
+        let flat = |k: usize| (k * 7 / 10) as i32 + 3;
+        let mut cells = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                cells.push(PixelCell::between(
+                    (edge(i), flat(j) + edge(j)),
+                    (edge(i + 1), flat(j + 1) + edge(j + 1)),
+                    {
+                        let [r, g, b] = colours[(i * i + 3 * j) % 4];
+                        RGBColor(r, g, b)
+                    },
+                ));
+            }
+        }
+        layers.push(root, cells)?;
+        e(root.draw(&PathElement::new([(0, 0), (90, 70)], BLACK.stroke_width(2))))?;
+        let cell = |x, y, w, h, rgb| PixelCell { x, y, w, h, rgb };
+        layers.push(
+            root,
+            vec![
+                cell(5, 5, 25, 25, [0, 0, 0]),
+                cell(20, 20, 20, 20, [0, 255, 255]),
+            ],
+        )?;
+        e(root.draw(&Text::new("ΔW", (60, 80), (FAMILY, 12).into_font())))
+    }
+
+    #[test]
+    fn cell_layers_give_the_figure_plotters_rectangles_give() {
+        let size = (96, 110);
+        let draw = |r: &Canvas, l: &mut CellLayers| layered(r, l, 20, 15);
+        let drawing = draw_svg(size, draw).unwrap();
+        let reference = draw_svg_as_rectangles(size, draw).unwrap();
+        // The reference has the 300 map cells as paths, the two overlapping ones and the
+        // square as rectangles; the layers write the same SVG in place of their markers.
+        assert_eq!(reference.matches("<path ").count(), 4, "{reference:.3000}");
+        assert_eq!(drawing.svg(), reference);
+        assert!(!drawing.svg().contains(MARKER_GB), "no marker left");
+        // The drawing's own SVG holds markers instead of the cells.
+        assert_eq!(drawing.svg.matches(MARKER_GB).count(), 2);
+        assert_eq!(drawing.svg.matches("<path ").count(), 0);
+        for dpi in [24, 72, 96, 150, 300] {
+            let png = drawing.encode(FigureFormat::Png, dpi).unwrap();
+            let plain = encode(&reference, FigureFormat::Png, dpi).unwrap();
+            assert_eq!(pixels(&png), pixels(&plain), "dpi {dpi}");
+        }
+        // The cyan cell is painted over the black one, and the line over the map.
+        let p = pixels(&drawing.encode(FigureFormat::Png, 96).unwrap());
+        let at = |x: usize, y: usize| &p[3 * (y * 96 + x)..3 * (y * 96 + x) + 3];
+        assert_eq!(at(25, 25), &[0, 255, 255]);
+        assert_eq!(at(10, 10), &[0, 0, 0]);
+        assert_eq!(at(45, 35), &[0, 0, 0], "the line crosses the map");
+        // The vector formats are drawn from the same SVG.
+        let svg = drawing.encode(FigureFormat::Svg, 150).unwrap();
+        assert_eq!(svg, encode(&reference, FigureFormat::Svg, 150).unwrap());
     }
 
     /// Translucent shapes of one paint: a self-crossing polyline, a band, a dashed grid
@@ -500,9 +868,9 @@ mod tests {
             c(3, 1, 2, 2),
             c(9, 9, 1, 1),
         ];
-        assert_eq!(disjoint_prefix(&run), 3);
-        assert_eq!(disjoint_prefix(&run[3..]), 2);
-        assert_eq!(disjoint_prefix(&[]), 0);
+        assert_eq!(disjoint_prefix(&run, |c| [c.x, c.y, c.w, c.h]), 3);
+        assert_eq!(disjoint_prefix(&run[3..], |c| [c.x, c.y, c.w, c.h]), 2);
+        assert_eq!(disjoint_prefix(&[], |c: &Cell| [c.x, c.y, c.w, c.h]), 0);
         let line = r##"<rect x="3" y="-4" width="5" height="6" opacity="0.5" fill="#0A0B0C" stroke="none"/>"##;
         let cell = parse_cell(line).unwrap();
         assert_eq!((cell.x, cell.y, cell.w, cell.h), (3, -4, 5, 6));
@@ -514,7 +882,7 @@ mod tests {
 
     #[test]
     fn every_format_has_its_signature_and_is_deterministic() {
-        let svg = draw_svg((96, 48), line).unwrap();
+        let svg = draw_svg((96, 48), |r, _| line(r)).unwrap().svg();
         for f in FigureFormat::ALL {
             let a = encode(&svg, f, 192).unwrap();
             assert_eq!(a, encode(&svg, f, 192).unwrap(), "{f:?}");
@@ -534,7 +902,7 @@ mod tests {
 
     #[test]
     fn png_size_and_resolution_follow_the_dpi() {
-        let svg = draw_svg((96, 48), line).unwrap();
+        let svg = draw_svg((96, 48), |r, _| line(r)).unwrap().svg();
         let png = encode(&svg, FigureFormat::Png, 300).unwrap();
         let d = png::Decoder::new(std::io::Cursor::new(png));
         let r = d.read_info().unwrap();
@@ -550,7 +918,7 @@ mod tests {
 
     #[test]
     fn pdf_page_is_the_figure_size_in_points() {
-        let svg = draw_svg((96, 48), line).unwrap();
+        let svg = draw_svg((96, 48), |r, _| line(r)).unwrap().svg();
         let pdf = encode(&svg, FigureFormat::Pdf, DEFAULT_DPI).unwrap();
         let text = String::from_utf8_lossy(&pdf);
         // 96 × 48 CSS px = 1 in × 0.5 in = 72 pt × 36 pt.
