@@ -13,7 +13,8 @@
 //! [`CellLayers`] (in plotters' pixel coordinates), which the PNG paints straight into its
 //! pixels and SVG and PDF write as paths; the same figure either way.
 //!
-//! Rendering is deterministic: the same figure gives the same bytes in every format.
+//! Rendering is deterministic: the same figure gives the same bytes in every format, in
+//! every process (the PDF's resource dictionaries sorted: `sorted_resources`).
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -412,9 +413,90 @@ pub fn encode(svg: &str, format: FigureFormat, dpi: u32) -> Result<Vec<u8>, Stri
             svg2pdf::ConversionOptions::default(),
             svg2pdf::PageOptions { dpi: CSS_DPI },
         )
+        .map(sorted_resources)
         .map_err(|e| e.to_string()),
         FigureFormat::Png => png_bytes(&tree, dpi),
     }
+}
+
+/// `pdf` (as svg2pdf writes it) with the entries of every resource dictionary in name
+/// order.
+///
+/// svg2pdf keeps a page's resources in a hash map and lists them in its iteration order,
+/// which changes from one conversion to the next (std's hasher is seeded per map): the same
+/// figure gave other bytes each time, though the same document. The entries are lines of
+/// their own (`/gs12 19 0 R`, by pdf-writer) between `/ExtGState <<` (or `/XObject`, …)
+/// and `>>`, outside every stream; sorting them keeps the dictionary's length, so every
+/// offset of the cross-reference table still holds.
+fn sorted_resources(mut pdf: Vec<u8>) -> Vec<u8> {
+    const DICTS: [&[u8]; 6] = [
+        b"/ExtGState <<\n",
+        b"/XObject <<\n",
+        b"/Pattern <<\n",
+        b"/Shading <<\n",
+        b"/Font <<\n",
+        b"/ColorSpace <<\n",
+    ];
+    let find = |hay: &[u8], needle: &[u8]| hay.windows(needle.len()).position(|w| w == needle);
+    // Byte ranges of the streams' data (binary: never searched).
+    let mut streams = Vec::new();
+    let mut at = 0;
+    while let Some(k) = find(&pdf[at..], b">>\nstream\n") {
+        let start = at + k + 10;
+        let end = find(&pdf[start..], b"\nendstream").map_or(pdf.len(), |e| start + e);
+        streams.push(start..end);
+        at = end;
+    }
+    let mut at = 0;
+    while at < pdf.len() {
+        let next = DICTS
+            .iter()
+            .filter_map(|d| find(&pdf[at..], d).map(|k| (at + k, d.len())))
+            .min();
+        let Some((k, len)) = next else { break };
+        at = k + len;
+        if let Some(s) = streams.iter().find(|s| s.contains(&k)) {
+            at = s.end;
+            continue;
+        }
+        // The entry lines up to the closing `>>`.
+        let body = at;
+        let mut lines: Vec<&[u8]> = Vec::new();
+        let mut end = body;
+        for line in pdf[body..].split(|&b| b == b'\n') {
+            let t = line.trim_ascii();
+            if t == b">>" || !(t.starts_with(b"/") && t.ends_with(b" 0 R")) {
+                break;
+            }
+            lines.push(line);
+            end += line.len() + 1;
+        }
+        let key = |l: &&[u8]| {
+            let name = l
+                .trim_ascii()
+                .split(|&b| b == b' ')
+                .next()
+                .unwrap_or_default();
+            let digits = name.iter().rev().take_while(|b| b.is_ascii_digit()).count();
+            let (stem, number) = name.split_at(name.len() - digits);
+            let n: u64 = std::str::from_utf8(number)
+                .ok()
+                .and_then(|d| d.parse().ok())
+                .unwrap_or(0);
+            (stem.to_vec(), n, l.to_vec())
+        };
+        let mut sorted = lines.clone();
+        sorted.sort_by_cached_key(key);
+        let joined: Vec<u8> = sorted
+            .iter()
+            .flat_map(|l| l.iter().chain(b"\n"))
+            .copied()
+            .collect();
+        debug_assert_eq!(joined.len(), end - body);
+        pdf[body..end].copy_from_slice(&joined);
+        at = end;
+    }
+    pdf
 }
 
 /// `tree` rasterised at `dpi` as an RGB PNG with its resolution recorded.
@@ -898,6 +980,53 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// svg2pdf lists a page's resources in hash-map order (a new order per conversion):
+    /// eight translucent shapes give eight graphics states, and two conversions of the
+    /// figure must still be the same bytes.
+    #[test]
+    fn pdf_of_translucent_shapes_is_the_same_bytes_every_time() {
+        let svg = draw_svg((96, 96), |r, _| translucent(r)).unwrap().svg();
+        let first = encode(&svg, FigureFormat::Pdf, 150).unwrap();
+        let text = String::from_utf8_lossy(&first);
+        assert!(
+            text.matches("/Type /ExtGState").count() >= 7,
+            "{text:.2000}"
+        );
+        for k in 0..4 {
+            let again = encode(&svg, FigureFormat::Pdf, 150).unwrap();
+            assert!(again == first, "conversion {k} gave other bytes");
+        }
+        // The dictionary lists its states in name order.
+        let names: Vec<u32> = text
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("/gs"))
+            .filter_map(|l| l.split_once(' ').and_then(|(n, _)| n.parse().ok()))
+            .collect();
+        assert!(names.len() >= 7 && names.is_sorted(), "{names:?}");
+        // Every offset of the cross-reference table still points at its object.
+        let tail = |from: usize| String::from_utf8_lossy(&first[from..]).into_owned();
+        let at = first
+            .windows(10)
+            .rposition(|w| w == b"startxref\n")
+            .unwrap();
+        let xref: usize = tail(at + 10).lines().next().unwrap().parse().unwrap();
+        let table = tail(xref);
+        let mut rows = table.lines().skip(1);
+        let (start, count) = rows.next().unwrap().split_once(' ').unwrap();
+        let (start, count): (usize, usize) = (start.parse().unwrap(), count.parse().unwrap());
+        let mut objects = 0;
+        for (k, row) in rows.take(count).enumerate() {
+            let f: Vec<&str> = row.split_whitespace().collect();
+            if f[2] == "n" {
+                let offset: usize = f[0].parse().unwrap();
+                let obj = format!("{} 0 obj", start + k);
+                assert!(first[offset..].starts_with(obj.as_bytes()), "{obj}");
+                objects += 1;
+            }
+        }
+        assert!(objects >= 8, "{objects} objects");
     }
 
     #[test]
