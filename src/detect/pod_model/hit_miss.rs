@@ -47,6 +47,7 @@ use super::{
     sandwich, z_confidence,
 };
 use crate::detect::stats::POD_TARGET;
+use rayon::prelude::*;
 
 /// A fitted hit/miss POD model (module docs).
 #[derive(Debug, Clone, PartialEq)]
@@ -345,12 +346,15 @@ pub struct HitMissChoice {
 /// # Panics
 /// If `sizes` and `hits` differ in length.
 pub fn fit_hit_miss_best(sizes: &[f64], hits: &[bool]) -> Result<HitMissChoice, PodModelError> {
-    let mut fits = Vec::with_capacity(4);
-    for link in Link::ALL {
-        for scale in SizeScale::ALL {
-            fits.push((link, scale, fit_hit_miss(sizes, hits, link, scale)));
-        }
-    }
+    // The four fits in parallel (independent), listed in this order.
+    let models: Vec<(Link, SizeScale)> = Link::ALL
+        .into_iter()
+        .flat_map(|link| SizeScale::ALL.into_iter().map(move |scale| (link, scale)))
+        .collect();
+    let fits: Vec<_> = models
+        .into_par_iter()
+        .map(|(link, scale)| (link, scale, fit_hit_miss(sizes, hits, link, scale)))
+        .collect();
     let best = fits
         .iter()
         .filter_map(|(_, _, f)| f.as_ref().ok())
