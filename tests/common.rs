@@ -79,6 +79,9 @@ impl ChunkStore for Interrupted {
         }
         self.inner.save(key, peaks)
     }
+    fn flush(&self) -> Result<(), String> {
+        self.inner.flush()
+    }
 }
 
 /// Runs `s` on the CPU with chunks of `chunk` realisations, keeping them in `store`.

@@ -643,6 +643,9 @@ impl ChunkStore for Recording {
     fn wanted(&self, key: &ChunkKey) -> bool {
         self.want.as_ref().is_none_or(|w| w.contains(key))
     }
+    fn flush(&self) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// `run_chunks` with any subset of the chunks wanted — here chunk i of the plan by shard
@@ -759,6 +762,9 @@ impl ChunkStore for Replay {
     }
     fn save(&self, key: &ChunkKey, _: &[Peak]) -> Result<(), String> {
         panic!("{} computed though it is stored", key.file_name())
+    }
+    fn flush(&self) -> Result<(), String> {
+        Ok(())
     }
 }
 

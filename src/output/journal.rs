@@ -15,6 +15,19 @@
 //! written the journal is removed, so a finished run leaves none. Only the run holding the
 //! folder's lock (`output::folder`) opens it.
 //!
+//! # Writing in the background
+//!
+//! [`Journal::save`] hands a finished chunk to the journal's writer thread and returns: the
+//! chunk is encoded and written (atomically, as above) while the engine computes the next
+//! one, instead of one core encoding and writing while the other waits for it (on bowe2015
+//! 32 chunks of ≈ 0.8 ms each). Until it is on disk the chunk is *in flight*: `contains`
+//! counts it, `load` waits for it. [`ChunkStore::flush`] waits for every chunk in flight and
+//! returns the first failed write (the engine calls it at the end of a run, so a run whose
+//! chunk could not be saved fails, and one that failed for another reason still leaves every
+//! chunk it finished); a save after a failed write returns that failure at once; `remove`,
+//! `is_empty` and dropping the journal wait as well. An interrupted process loses at most
+//! the chunks in flight, which were not yet done: they are recomputed.
+//!
 //! # The fingerprint
 //!
 //! The study text's SHA-256, the engine version, the backend name and precision, and the
@@ -71,9 +84,10 @@
 //! silently, as a journal of an edited study always was, and so is a chunk file of the
 //! earlier binary format (`.bin`).
 
+use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock, mpsc};
 
 use arrow_array::{
     Array, ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, UInt32Array,
@@ -537,6 +551,69 @@ pub struct Journal {
     created: OnceLock<()>,
     /// Chunks that failed a check: `file: fault`.
     rejected: Mutex<Vec<String>>,
+    /// The writer thread, started by the first save (module docs, "Writing in the
+    /// background").
+    writer: Mutex<Option<Writer>>,
+    /// What the writer has not finished, and its first failure.
+    in_flight: Arc<Mutex<InFlight>>,
+}
+
+/// The writer thread of a [`Journal`] and the queue it takes its work from.
+#[derive(Debug)]
+struct Writer {
+    jobs: mpsc::Sender<Job>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+/// Work for the writer: a chunk to encode and write, or a flush to answer once everything
+/// queued before it is done.
+enum Job {
+    Save {
+        path: PathBuf,
+        key: ChunkKey,
+        peaks: Vec<Peak>,
+    },
+    Flush(mpsc::Sender<()>),
+}
+
+/// The chunks queued and not yet written (by file name), and the first failed write.
+#[derive(Debug, Default)]
+struct InFlight {
+    names: HashSet<String>,
+    failure: Option<String>,
+}
+
+impl Writer {
+    fn start(run: String, in_flight: Arc<Mutex<InFlight>>) -> Result<Self, String> {
+        let (jobs, queue) = mpsc::channel::<Job>();
+        let thread = std::thread::Builder::new()
+            .name("driveby-journal".into())
+            .spawn(move || {
+                for job in queue {
+                    match job {
+                        Job::Save { path, key, peaks } => {
+                            let written = write_atomically(&path, |f| {
+                                f.write_all(&encode_chunk(&key, &run, &peaks))
+                                    .map_err(|source| OutputError::Io {
+                                        path: path.clone(),
+                                        source,
+                                    })
+                            });
+                            let mut s = in_flight.lock().unwrap_or_else(|e| e.into_inner());
+                            if let Err(e) = written {
+                                s.failure.get_or_insert_with(|| e.to_string());
+                            }
+                            s.names.remove(&key.file_name());
+                        }
+                        Job::Flush(done) => {
+                            let _ = done.send(());
+                        }
+                    }
+                }
+            })
+            .map_err(|e| format!("starting the journal's writer thread: {e}"))?;
+        Ok(Self { jobs, thread })
+    }
 }
 
 impl Journal {
@@ -563,6 +640,8 @@ impl Journal {
             run: run_id(fingerprint),
             created: OnceLock::new(),
             rejected: Mutex::new(Vec::new()),
+            writer: Mutex::new(None),
+            in_flight: Arc::default(),
         };
         let io = |path: &Path| {
             let path = path.to_path_buf();
@@ -666,8 +745,9 @@ impl Journal {
         Ok(())
     }
 
-    /// Whether no chunk has been saved.
+    /// Whether no chunk has been saved (once the chunks in flight are written).
     pub fn is_empty(&self) -> bool {
+        let _ = self.wait();
         std::fs::read_dir(&self.dir).map_or(true, |d| {
             !d.filter_map(|e| e.ok())
                 .any(|e| is_chunk_file(&e.file_name().to_string_lossy()))
@@ -679,6 +759,7 @@ impl Journal {
     /// # Errors
     /// The folder cannot be removed.
     pub fn remove(self) -> Result<(), OutputError> {
+        self.stop();
         match std::fs::remove_dir_all(&self.dir) {
             Ok(()) => Ok(()),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
@@ -690,9 +771,53 @@ impl Journal {
     }
 }
 
+impl Journal {
+    /// Waits until every chunk queued so far is written; the first failed write, if any.
+    fn wait(&self) -> Result<(), String> {
+        let writer = self.writer.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(w) = writer.as_ref() {
+            let (done, answer) = mpsc::channel();
+            if w.jobs.send(Job::Flush(done)).is_err() || answer.recv().is_err() {
+                return Err("the journal's writer thread stopped".into());
+            }
+        }
+        drop(writer);
+        self.failure()
+    }
+
+    /// The first failed write, if any.
+    fn failure(&self) -> Result<(), String> {
+        let s = self.in_flight.lock().unwrap_or_else(|e| e.into_inner());
+        s.failure.clone().map_or(Ok(()), Err)
+    }
+
+    /// Ends the writer thread once it has written everything queued.
+    fn stop(&self) {
+        let writer = self.writer.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some(Writer { jobs, thread }) = writer {
+            drop(jobs);
+            let _ = thread.join();
+        }
+    }
+
+    fn in_flight(&self, name: &str) -> bool {
+        let s = self.in_flight.lock().unwrap_or_else(|e| e.into_inner());
+        s.names.contains(name)
+    }
+}
+
+impl Drop for Journal {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
 impl ChunkStore for Journal {
     fn load(&self, key: &ChunkKey) -> Option<Vec<Peak>> {
         let name = key.file_name();
+        if self.in_flight(&name) {
+            let _ = self.wait();
+        }
         let bytes = std::fs::read(self.dir.join(&name)).ok()?;
         match verify_chunk(&bytes, Some(key), &self.run) {
             Ok(p) => Some(p),
@@ -706,20 +831,38 @@ impl ChunkStore for Journal {
 
     fn contains(&self, key: &ChunkKey) -> bool {
         // `open` checked every file there; one damaged since fails at `load`.
-        self.dir.join(key.file_name()).is_file()
+        let name = key.file_name();
+        self.in_flight(&name) || self.dir.join(name).is_file()
     }
 
+    /// Queues the chunk for the writer thread (module docs, "Writing in the background").
     fn save(&self, key: &ChunkKey, peaks: &[Peak]) -> Result<(), String> {
+        self.failure()?;
         self.create().map_err(|e| e.to_string())?;
-        let path = self.dir.join(key.file_name());
-        write_atomically(&path, |f| {
-            f.write_all(&encode_chunk(key, &self.run, peaks))
-                .map_err(|source| OutputError::Io {
-                    path: path.clone(),
-                    source,
-                })
-        })
-        .map_err(|e| e.to_string())
+        let name = key.file_name();
+        let mut writer = self.writer.lock().unwrap_or_else(|e| e.into_inner());
+        if writer.is_none() {
+            *writer = Some(Writer::start(self.run.clone(), self.in_flight.clone())?);
+        }
+        let w = writer.as_ref().expect("started above");
+        self.in_flight
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .names
+            .insert(name.clone());
+        let job = Job::Save {
+            path: self.dir.join(&name),
+            key: *key,
+            peaks: peaks.to_vec(),
+        };
+        if w.jobs.send(job).is_err() {
+            return Err("the journal's writer thread stopped".into());
+        }
+        Ok(())
+    }
+
+    fn flush(&self) -> Result<(), String> {
+        self.wait()
     }
 }
 
@@ -937,12 +1080,54 @@ mod tests {
     /// Two processes computing one chunk (a scheduler's retry beside the first try) both
     /// save it: each writes a temporary file and renames it into place, and both hold the
     /// same bytes, so a reader at any moment finds the one sound chunk, never a mix.
+    /// A save returns once the chunk is queued: the store counts it at once, a load waits
+    /// for it, and a write that fails is the error of the flush and of every later save.
+    #[test]
+    fn chunks_are_written_in_the_background_and_a_failed_write_is_reported() {
+        let dir = tempfile::tempdir().unwrap();
+        let (j, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        for start in [0, 3, 6] {
+            j.save(&key(start), &peaks()).unwrap();
+            assert!(j.contains(&key(start)), "in flight counts");
+        }
+        assert_eq!(j.load(&key(3)), Some(peaks()), "a load waits for its chunk");
+        j.flush().unwrap();
+        let jdir = dir.path().join(JOURNAL_DIR);
+        for start in [0, 3, 6] {
+            assert!(jdir.join(key(start).file_name()).is_file());
+        }
+        // The folder replaced by a file: the next write cannot create its temporary.
+        std::fs::remove_dir_all(&jdir).unwrap();
+        std::fs::write(&jdir, b"not a folder").unwrap();
+        j.save(&key(9), &peaks()).unwrap();
+        let e = j.flush().unwrap_err();
+        assert!(e.contains(JOURNAL_DIR), "{e}");
+        assert_eq!(j.save(&key(12), &peaks()).unwrap_err(), e);
+        assert!(!j.contains(&key(12)));
+    }
+
+    /// Dropping a journal writes what it had queued.
+    #[test]
+    fn a_dropped_journal_has_written_its_chunks() {
+        let dir = tempfile::tempdir().unwrap();
+        {
+            let (j, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
+            for start in (0..60).step_by(3) {
+                j.save(&key(start), &peaks()).unwrap();
+            }
+        }
+        let (j, found) = Journal::open(dir.path(), "fp 1\n").unwrap();
+        assert_eq!(found, 20);
+        assert_eq!(j.load(&key(57)), Some(peaks()));
+    }
+
     #[test]
     fn two_writers_of_one_chunk_never_leave_a_damaged_file() {
         let dir = tempfile::tempdir().unwrap();
         let (a, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
         let (b, _) = Journal::open(dir.path(), "fp 1\n").unwrap();
         a.save(&key(0), &peaks()).unwrap();
+        a.flush().unwrap();
         let path = dir.path().join(JOURNAL_DIR).join(key(0).file_name());
         let want = std::fs::read(&path).unwrap();
         let run = run_id("fp 1\n");
@@ -952,6 +1137,7 @@ mod tests {
                     for _ in 0..100 {
                         j.save(&key(0), &peaks()).unwrap();
                     }
+                    j.flush().unwrap();
                 });
             }
             for _ in 0..300 {

@@ -229,6 +229,10 @@ impl ChunkStore for MergedChunks {
         ))
     }
 
+    fn flush(&self) -> Result<(), String> {
+        Ok(())
+    }
+
     fn contains(&self, key: &ChunkKey) -> bool {
         self.chunks.contains_key(&ord(key))
     }
@@ -370,6 +374,9 @@ impl ChunkStore for ShardStore {
     }
     fn contains(&self, key: &ChunkKey) -> bool {
         self.journal.contains(key)
+    }
+    fn flush(&self) -> Result<(), String> {
+        self.journal.flush()
     }
     fn wanted(&self, key: &ChunkKey) -> bool {
         self.asked

@@ -134,6 +134,13 @@ pub trait ChunkStore: Sync {
     fn wanted(&self, _key: &ChunkKey) -> bool {
         true
     }
+    /// Waits until every chunk saved so far is kept (a store may write in the background,
+    /// as the journal does); the first chunk that could not be kept is the error. No
+    /// default: a store that wraps another passes it on.
+    ///
+    /// # Errors
+    /// A message naming what could not be written.
+    fn flush(&self) -> Result<(), String>;
 }
 
 /// Keeps nothing: every chunk is computed.
@@ -144,6 +151,9 @@ impl ChunkStore for NoStore {
         None
     }
     fn save(&self, _: &ChunkKey, _: &[Peak]) -> Result<(), String> {
+        Ok(())
+    }
+    fn flush(&self) -> Result<(), String> {
         Ok(())
     }
 }

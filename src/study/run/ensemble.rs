@@ -806,6 +806,9 @@ impl super::ChunkStore for Namespaced<'_> {
         self.inner
             .contains(&key.in_configuration(self.configuration))
     }
+    fn flush(&self) -> Result<(), String> {
+        self.inner.flush()
+    }
 }
 
 /// What one configuration contributes to the results: its scenarios, realisations, drawn

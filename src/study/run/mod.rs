@@ -243,7 +243,7 @@ pub fn run_resumable_ahead(
     store: &dyn ChunkStore,
     ahead: Option<Ahead>,
 ) -> Result<StudyResults, RunError> {
-    with_device_time(backend, || {
+    completed(backend, store, || {
         run_with(
             study,
             backend,
@@ -264,14 +264,21 @@ enum Scope {
     ChunksOnly,
 }
 
-/// `run()`'s results with [`Timings::device_kernels_s`] set: the backend's device time
-/// during the run ([`CwtBackend::device_time`]; `None` where the backend measures none).
-fn with_device_time(
+/// `run()`'s results once every chunk it saved is kept (`store` may write in the
+/// background, as the journal does: flushed also when the run failed, and a chunk that
+/// could not be kept fails the run), with [`Timings::device_kernels_s`] set: the backend's
+/// device time during the run ([`CwtBackend::device_time`]; `None` where the backend
+/// measures none).
+fn completed(
     backend: &dyn CwtBackend,
+    store: &dyn ChunkStore,
     run: impl FnOnce() -> Result<StudyResults, RunError>,
 ) -> Result<StudyResults, RunError> {
     let before = backend.device_time();
-    let mut results = run()?;
+    let results = run();
+    let kept = store.flush().map_err(RunError::Journal);
+    let mut results = results?;
+    kept?;
     results.timings.device_kernels_s = before
         .zip(backend.device_time())
         .map(|(a, b)| b.saturating_sub(a).as_secs_f64());
@@ -306,7 +313,7 @@ pub fn run_chunks(
     store: &dyn ChunkStore,
 ) -> Result<ChunkRun, RunError> {
     let info = backend_info(backend, "");
-    let r = with_device_time(backend, || {
+    let r = completed(backend, store, || {
         run_with(
             study,
             backend,
