@@ -298,6 +298,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 t.elapsed().as_secs_f64()
             );
         }
+        // The process ends here: the memory of the results and of the backend's plans and
+        // caches (10–15 ms of one core to free allocation by allocation on bowe2015) goes
+        // back to the system with it.
+        std::mem::forget(results);
+        std::mem::forget(selection);
         Ok(ExitCode::SUCCESS)
     });
     // A folder this run created and left empty (a failure before the first chunk) goes.

@@ -719,6 +719,7 @@ fn build_tables(study: &Study, results: &StudyResults) -> Vec<(&'static str, Tab
         ));
     }
     jobs.par_iter()
+        .with_max_len(1)
         .map(|(stem, build)| (*stem, build()))
         .collect()
 }
@@ -731,6 +732,7 @@ fn build_tables(study: &Study, results: &StudyResults) -> Vec<(&'static str, Tab
 fn write_tables(dir: &Path, tables: &[(&str, &Table)]) -> Result<Vec<PathBuf>, OutputError> {
     tables
         .par_iter()
+        .with_max_len(1)
         .map(|(stem, t)| {
             let p = dir.join(format!("{stem}.parquet"));
             t.write(&p)?;
@@ -797,13 +799,14 @@ pub fn write_dataset(
         // The figures are drawn from the tables as written (`output::plot`), as `driveby
         // plot` draws them from the files, while the tables are written (one pool: on
         // bowe2015 the largest table, the scalograms, takes a third of the figures' time).
-        let data = super::plot::FigureData::new(&kept).map_err(|message| OutputError::Format {
-            path: dir.to_path_buf(),
-            message,
-        })?;
         let (written, figures) = rayon::join(
             || write_tables(dir, &order),
             || {
+                let data =
+                    super::plot::FigureData::new(&kept).map_err(|message| OutputError::Format {
+                        path: dir.to_path_buf(),
+                        message,
+                    })?;
                 super::plot::write_figures(
                     dir,
                     &data,

@@ -154,6 +154,7 @@ pub fn write_figures(
     let figures: Vec<Figure> = FIGURES.iter().flat_map(|k| (k.figures)(data)).collect();
     figures
         .par_iter()
+        .with_max_len(1)
         .map(|f| {
             let path = dir.join(format!("{}.{}", f.stem, format.extension()));
             write_figure(&path, f, format, dpi)?;

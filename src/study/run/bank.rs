@@ -326,6 +326,7 @@ impl Engine<'_> {
         let before = self.clock.seconds(Phase::Simulation);
         let sims: Vec<PassRecord> = self.clock.time(Phase::Simulation, || {
             jobs.par_iter()
+                .with_max_len(1)
                 .map(|&(m, t)| {
                     let tpl = &templates[t];
                     let model = &models[m];

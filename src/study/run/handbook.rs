@@ -52,6 +52,7 @@ pub(super) fn pod_models(rows: &[ScenarioRow], samples: &[Sample]) -> Vec<PodMod
     keys.sort_unstable();
     keys.dedup();
     keys.par_iter()
+        .with_max_len(1)
         .map(|&key| group_models(rows, samples, key))
         .collect::<Vec<_>>()
         .concat()

@@ -191,8 +191,12 @@ pub(super) fn simulate_specs(
 ) -> Result<Vec<PassRecord>, RunError> {
     progress.begin("simulation", specs.len() as u64);
     let passes: Vec<PassRecord> = clock.time(Phase::Simulation, || {
+        // One job per pass (not rayon's halves of the list): a core that runs out of passes
+        // takes the next one, instead of idling while the other finishes its half (on
+        // bowe2015 ≈ 2 passes, 30 ms of one core).
         specs
             .par_iter()
+            .with_max_len(1)
             .map(|spec| {
                 if stop() {
                     return Err(RunError::Stopped);
