@@ -728,16 +728,18 @@ fn build_tables(study: &Study, results: &StudyResults) -> Vec<(&'static str, Tab
 /// the paths in the order of `tables`.
 ///
 /// # Errors
-/// The first failed write in that order (naming the file).
+/// The first failed write in that order (naming the file; gathered in order first, as
+/// rayon's collect into a Result returns any one of the errors).
 fn write_tables(dir: &Path, tables: &[(&str, &Table)]) -> Result<Vec<PathBuf>, OutputError> {
     tables
         .par_iter()
         .with_max_len(1)
         .map(|(stem, t)| {
             let p = dir.join(format!("{stem}.parquet"));
-            t.write(&p)?;
-            Ok(p)
+            t.write(&p).map(|()| p)
         })
+        .collect::<Vec<_>>()
+        .into_iter()
         .collect()
 }
 

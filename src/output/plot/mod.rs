@@ -157,9 +157,12 @@ pub fn write_figures(
         .with_max_len(1)
         .map(|f| {
             let path = dir.join(format!("{}.{}", f.stem, format.extension()));
-            write_figure(&path, f, format, dpi)?;
-            Ok(path)
+            write_figure(&path, f, format, dpi).map(|()| path)
         })
+        // Gathered in order first, so that the error reported is the first in that order
+        // (rayon's collect into a Result returns any one of them).
+        .collect::<Vec<_>>()
+        .into_iter()
         .collect()
 }
 
