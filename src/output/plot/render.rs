@@ -276,8 +276,14 @@ impl Drawing {
     fn layered_png(&self, dpi: u32) -> Result<Vec<u8>, String> {
         let lines: Vec<&str> = self.svg.split_inclusive('\n').collect();
         let close = lines.iter().rposition(|l| l.trim_end() == "</svg>");
-        let (Some(close), Some(header)) = (close, lines.first().filter(|l| l.starts_with("<svg")))
-        else {
+        // A segment is a document of its own: one that could refer to another's definitions
+        // (plotters writes none) is painted whole instead, the cells as paths.
+        let self_contained = !self.svg.contains("<defs") && !self.svg.contains("url(#");
+        let (Some(close), Some(header), true) = (
+            close,
+            lines.first().filter(|l| l.starts_with("<svg")),
+            self_contained,
+        ) else {
             return encode(&self.svg(), FigureFormat::Png, dpi);
         };
         let mut segments: Vec<(String, Option<&[PixelCell]>)> = Vec::new();
@@ -856,6 +862,22 @@ mod tests {
         // The vector formats are drawn from the same SVG.
         let svg = drawing.encode(FigureFormat::Svg, 150).unwrap();
         assert_eq!(svg, encode(&reference, FigureFormat::Svg, 150).unwrap());
+        // With definitions a later segment could refer to, the figure is painted whole.
+        let (head, body) = drawing.svg.split_once('\n').unwrap();
+        let with_defs = Drawing {
+            svg: format!("{head}\n<defs></defs>\n{body}"),
+            layers: drawing.layers.clone(),
+        };
+        let (rh, rb) = reference.split_once('\n').unwrap();
+        let plain = encode(
+            &format!("{rh}\n<defs></defs>\n{rb}"),
+            FigureFormat::Png,
+            150,
+        );
+        assert_eq!(
+            pixels(&with_defs.encode(FigureFormat::Png, 150).unwrap()),
+            pixels(&plain.unwrap())
+        );
     }
 
     /// Translucent shapes of one paint: a self-crossing polyline, a band, a dashed grid
