@@ -155,83 +155,94 @@ fn fit_detector(
     };
     // The hit/miss models and the signal-response model, side by side.
     let (hit_miss, signal_response) = rayon::join(
-        || {
-            let mut rows = Vec::with_capacity(4);
-            match fit_hit_miss_best(&sizes, &hits) {
-                Ok(choice) => {
-                    for (link, scale, fit) in &choice.fits {
-                        let mut row = PodModelRow {
-                            link: link.name(),
-                            size_scale: scale.name(),
-                            ..base.clone()
-                        };
-                        match fit {
-                            Ok(f) => {
-                                fill_hit_miss(&mut row, f);
-                                row.chosen =
-                                    f.link == choice.best.link && f.scale == choice.best.scale;
-                                if row.chosen {
-                                    row.curve = curve(f, &sizes);
-                                }
-                            }
-                            Err(e) => row.note = e.to_string(),
-                        }
-                        rows.push(row);
-                    }
-                }
-                Err(e) => rows.push(PodModelRow {
-                    link: "",
-                    note: e.to_string(),
-                    ..base.clone()
-                }),
-            }
-            rows
-        },
-        || {
-            // â vs a: one threshold and floor per noise level (the group shares them).
-            let (tau, floor) = data.first().map_or((f64::NAN, f64::NAN), |d| (d.2, d.3));
-            let mut row = PodModelRow {
-                model: "signal_response",
-                link: "normal",
-                size_scale: SizeScale::Log.name(),
-                response_scale: SizeScale::Log.name(),
-                decision: tau,
-                floor,
-                ..base.clone()
-            };
-            let censoring = Censoring {
-                floor: Some(floor),
-                saturation: None,
-            };
-            match fit_signal_response(
-                &sizes,
-                &responses,
-                SizeScale::Log,
-                SizeScale::Log,
-                censoring,
-                tau,
-            ) {
-                Ok(f) => {
-                    row.intercept = f.intercept;
-                    row.slope = f.slope;
-                    row.sigma = f.sigma;
-                    row.covariance = f.covariance;
-                    row.log_likelihood = f.log_likelihood;
-                    row.censored = Some((f.censored_below, f.censored_above));
-                    row.a50 = f.a50.unwrap_or(f64::NAN);
-                    row.a90 = f.a90.unwrap_or(f64::NAN);
-                    row.a90_95 = f.a90_95.unwrap_or(f64::NAN);
-                    if let Some(l) = f.limitation {
-                        row.note = l.to_string();
-                    }
-                }
-                Err(e) => row.note = e.to_string(),
-            }
-            row
-        },
+        || hit_miss_rows(&base, &sizes, &hits),
+        || signal_response_row(&base, data, &sizes, &responses),
     );
     out.extend(hit_miss);
     out.push(signal_response);
+}
+
+/// The four hit/miss rows of one detector (or one row saying why none could be fitted),
+/// the chosen model's with its curve.
+fn hit_miss_rows(base: &PodModelRow, sizes: &[f64], hits: &[bool]) -> Vec<PodModelRow> {
+    let mut rows = Vec::with_capacity(4);
+    match fit_hit_miss_best(sizes, hits) {
+        Ok(choice) => {
+            for (link, scale, fit) in &choice.fits {
+                let mut row = PodModelRow {
+                    link: link.name(),
+                    size_scale: scale.name(),
+                    ..base.clone()
+                };
+                match fit {
+                    Ok(f) => {
+                        fill_hit_miss(&mut row, f);
+                        row.chosen = f.link == choice.best.link && f.scale == choice.best.scale;
+                        if row.chosen {
+                            row.curve = curve(f, sizes);
+                        }
+                    }
+                    Err(e) => row.note = e.to_string(),
+                }
+                rows.push(row);
+            }
+        }
+        Err(e) => rows.push(PodModelRow {
+            link: "",
+            note: e.to_string(),
+            ..base.clone()
+        }),
+    }
+    rows
+}
+
+/// The signal-response (â vs a) row of one detector.
+fn signal_response_row(
+    base: &PodModelRow,
+    data: &[(f64, &[f64], f64, f64)],
+    sizes: &[f64],
+    responses: &[f64],
+) -> PodModelRow {
+    // â vs a: one threshold and floor per noise level (the group shares them).
+    let (tau, floor) = data.first().map_or((f64::NAN, f64::NAN), |d| (d.2, d.3));
+    let mut row = PodModelRow {
+        model: "signal_response",
+        link: "normal",
+        size_scale: SizeScale::Log.name(),
+        response_scale: SizeScale::Log.name(),
+        decision: tau,
+        floor,
+        ..base.clone()
+    };
+    let censoring = Censoring {
+        floor: Some(floor),
+        saturation: None,
+    };
+    match fit_signal_response(
+        sizes,
+        responses,
+        SizeScale::Log,
+        SizeScale::Log,
+        censoring,
+        tau,
+    ) {
+        Ok(f) => {
+            row.intercept = f.intercept;
+            row.slope = f.slope;
+            row.sigma = f.sigma;
+            row.covariance = f.covariance;
+            row.log_likelihood = f.log_likelihood;
+            row.censored = Some((f.censored_below, f.censored_above));
+            row.a50 = f.a50.unwrap_or(f64::NAN);
+            row.a90 = f.a90.unwrap_or(f64::NAN);
+            row.a90_95 = f.a90_95.unwrap_or(f64::NAN);
+            if let Some(l) = f.limitation {
+                row.note = l.to_string();
+            }
+        }
+        Err(e) => row.note = e.to_string(),
+    }
+    row
 }
 
 /// The fitted POD and its 95 % lower bound at 61 levels from 0 to the largest size (in
