@@ -3,6 +3,8 @@
 //!
 //! - [`stream`]: the ChaCha8 stream of one (seed, [`Purpose`], realisation, slot) and our own
 //!   Box–Muller standard normals (values pinned by a golden test).
+//! - [`normal`]: the Box–Muller arithmetic itself (our own `ln`, sine and cosine of a
+//!   fraction of a turn), the same bits on every platform, vectorised over blocks of pairs.
 //! - [`factors`]: the distributions of pass-to-pass factors (speed, payload, temperature, …)
 //!   and their draws.
 //! - [`irregularity`]: vertical rail irregularity spectra (FRA, German, tables) and their
@@ -12,6 +14,7 @@
 pub mod factors;
 pub mod irregularity;
 pub mod measurement;
+pub mod normal;
 pub mod stream;
 
 pub use measurement::{NoiseAmplitude, NoiseReference, NoiseWindow};

@@ -25,8 +25,15 @@
 //! start of the fill: a fill of `len` values consumes 2⌈len/2⌉ words (the sine of the last
 //! pair is dropped when `len` is odd). A golden test (`tests/data/golden/noise_first_draws.json`)
 //! fixes the first words and normals of every purpose for seed 1, realisation 0.
+//!
+//! The logarithm, sine and cosine are our own ([`super::normal`], since version 0.6.0; the
+//! platform's libm before), so the normals are the same bits on every platform; the words
+//! are drawn in blocks (`RngCore::fill_bytes`, the same words in the same order as
+//! `next_u64`) and transformed a block of pairs at a time.
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
+
+use super::normal;
 
 /// What a stream of random numbers is for. Part of the stream key.
 ///
@@ -123,35 +130,43 @@ pub fn slot_stream(study_seed: u64, purpose: Purpose, realisation: u64, slot: u6
     rng
 }
 
-/// 2⁻⁵³: turns the top 53 bits of a word into a multiple of the f64 spacing on [0, 1).
-const TWO_POW_M53: f64 = 1.0 / (1u64 << 53) as f64;
-
 /// Fills `out` with independent standard normal draws N(0, 1) from `rng` by the Box–Muller
 /// transform described in the module docs (2⌈len/2⌉ words consumed).
 ///
 /// Dimensionless. The values depend on the rng position at entry, so two fills of 3 do
 /// not equal one fill of 6 (the odd tail drops a sine); draw a signal in one call.
 pub fn standard_normals(rng: &mut ChaCha8Rng, out: &mut [f64]) {
-    let mut pairs = out.chunks_exact_mut(2);
-    for pair in &mut pairs {
-        let (n0, n1) = box_muller(rng.next_u64(), rng.next_u64());
-        pair[0] = n0;
-        pair[1] = n1;
-    }
-    if let [last] = pairs.into_remainder() {
-        *last = box_muller(rng.next_u64(), rng.next_u64()).0;
+    let whole = out.len() / 2 * 2;
+    let (pairs, last) = out.split_at_mut(whole);
+    whole_pairs(rng, pairs);
+    if let [last] = last {
+        *last = normal::pair(rng.next_u64(), rng.next_u64()).0;
     }
 }
 
-/// One Box–Muller pair from two 64-bit words (module docs).
-#[inline]
+/// Words drawn per block by [`whole_pairs`] (4 KiB on the stack).
+const WORDS: usize = 512;
+
+/// Fills `out` (even length) with whole Box–Muller pairs: the next `out.len()` 64-bit words
+/// of `rng`, drawn a block at a time and transformed by [`normal::pairs`].
+fn whole_pairs(rng: &mut ChaCha8Rng, out: &mut [f64]) {
+    debug_assert!(out.len().is_multiple_of(2));
+    let mut words = [0u64; WORDS];
+    for chunk in out.chunks_mut(WORDS) {
+        let w = &mut words[..chunk.len()];
+        // The byte stream of the u32 words `next_u64` would read, two at a time, low first.
+        rng.fill_bytes(bytemuck::cast_slice_mut(w));
+        for v in w.iter_mut() {
+            *v = u64::from_le(*v);
+        }
+        normal::pairs(w, chunk);
+    }
+}
+
+/// One Box–Muller pair from two 64-bit words (module docs; [`normal::pair`]).
+#[cfg(test)]
 fn box_muller(w1: u64, w2: u64) -> (f64, f64) {
-    // u1 ∈ (0, 1] so that ln u1 is finite; u2 ∈ [0, 1).
-    let u1 = ((w1 >> 11) + 1) as f64 * TWO_POW_M53;
-    let u2 = (w2 >> 11) as f64 * TWO_POW_M53;
-    let r = (-2.0 * u1.ln()).sqrt();
-    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-    (r * c, r * s)
+    normal::pair(w1, w2)
 }
 
 /// `len` unit-variance normal draws for (seed, purpose, realisation, slot): the start of
@@ -215,18 +230,15 @@ pub fn fill_unit_noise_over(
     let mut j = range.start;
     if j % 2 == 1 {
         // The range starts on a pair's sine.
-        out[j] = box_muller(rng.next_u64(), rng.next_u64()).1;
+        out[j] = normal::pair(rng.next_u64(), rng.next_u64()).1;
         j += 1;
     }
-    // Whole pairs, both values used (so the sine and cosine are one `sincos` call).
-    for pair in out[j..range.end].chunks_exact_mut(2) {
-        let (n0, n1) = box_muller(rng.next_u64(), rng.next_u64());
-        pair[0] = n0;
-        pair[1] = n1;
-    }
+    // Whole pairs, both values used.
+    let whole = (range.end - j) / 2 * 2;
+    whole_pairs(&mut rng, &mut out[j..j + whole]);
     if (range.end - j) % 2 == 1 {
         // The range ends on a pair's cosine.
-        out[range.end - 1] = box_muller(rng.next_u64(), rng.next_u64()).0;
+        out[range.end - 1] = normal::pair(rng.next_u64(), rng.next_u64()).0;
     }
 }
 
@@ -385,6 +397,35 @@ mod tests {
         // A longer fill starts with the shorter one when the shorter length is even.
         let long = unit_noise(3, Purpose::DamagedNoise, 5, 0, 40);
         assert_eq!(&long[..16], &alone[..16]);
+    }
+
+    /// A fill, whose words are drawn in blocks, is the pair of every two `next_u64` words
+    /// in turn, bit for bit: lengths across the block of words, odd and even, from a stream
+    /// positioned on an odd 32-bit word; the stream ends where the words do.
+    #[test]
+    fn block_fills_are_pairs_of_next_u64_words() {
+        for len in [0usize, 1, 2, 3, 17, 511, 512, 513, 1024, 1025, 2000] {
+            for start in [0u128, 3, 64] {
+                let mut a = stream(21, Purpose::NullBaselineNoise, 9);
+                a.set_word_pos(start);
+                let mut b = a.clone();
+                let mut got = vec![0.0; len];
+                standard_normals(&mut a, &mut got);
+                let mut want = Vec::with_capacity(len + 1);
+                while want.len() < len {
+                    let (n0, n1) = normal::pair(b.next_u64(), b.next_u64());
+                    want.extend([n0, n1]);
+                }
+                want.truncate(len);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "len {len}, start {start}");
+                assert_eq!(
+                    a.get_word_pos(),
+                    b.get_word_pos(),
+                    "len {len}, start {start}"
+                );
+            }
+        }
     }
 
     #[test]
