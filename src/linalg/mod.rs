@@ -14,17 +14,18 @@
 //! The pass loop (`solver::pass`, with the solve, the product, the wheel system and the
 //! Newmark update inlined into it) and [`BandedSym::inverse_columns`] are compiled for the
 //! baseline x86-64 (SSE2) and, behind a run-time check of the CPU
-//! (`is_x86_feature_detected!`), for AVX2; the one-lane pass loop also for AVX-512 (F + VL).
+//! (`is_x86_feature_detected!`), for AVX2 and for AVX-512 (F + VL).
 //! The builds do the same IEEE-754 operations in the same order — Rust never contracts
 //! `a·b + c` into a fused multiply–add and never reassociates floating-point sums — so every
 //! result is the same bit for bit on any x86-64 CPU (tested: `solver::pass`,
 //! `simd_and_baseline_builds_agree_bit_for_bit`); AVX2 only holds four lanes in one register
-//! instead of two, and AVX-512 gives the one-lane loop 32 vector registers instead of 16
-//! (the likely reason it is faster; not profiled). Measured (BENCHMARKS.md): four passes stepped
-//! together 0.60×, one pass 0.93× (AVX2 against SSE2); one pass 0.91× (AVX-512 against AVX2,
-//! on a Zen 4 core). The lanes stay on AVX2: a whole-crate `target-cpu=native` build stepped
-//! four lanes 1.06× slower, and eight lanes (an `F64x8`) under AVX-512 cost the same per
-//! pass as two groups of four.
+//! instead of two, and AVX-512 gives the loops 32 vector registers instead of 16 (the likely
+//! reason it is faster, also for four lanes, which keep 256-bit vectors: the solve's window
+//! of the last 6 rows of both chains is 12 registers on its own; not profiled). Measured (BENCHMARKS.md): four passes stepped together 0.60×, one
+//! pass 0.93× (AVX2 against SSE2); one pass 0.91×, four lanes 0.85× (AVX-512 against AVX2,
+//! on a Zen 4 core). A whole-crate `target-cpu=native` build stepped four lanes 1.06×
+//! slower, and eight lanes (an `F64x8`) under AVX-512 cost the same per pass as two groups
+//! of four.
 pub mod banded;
 pub mod lanes;
 pub mod twochain;

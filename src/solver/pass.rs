@@ -663,8 +663,8 @@ fn run_lanes<T: Lanes>(
 }
 
 /// The pass loop for `T::WIDTH` lanes, one record per lane: [`run_passes_impl`] compiled
-/// for AVX-512 (one lane) or AVX2 where the CPU has them, else for the baseline x86-64
-/// (SSE2); the same bits every way ([`crate::linalg`], "Instruction sets").
+/// for AVX-512 or AVX2 where the CPU has them, else for the baseline x86-64 (SSE2); the
+/// same bits every way ([`crate::linalg`], "Instruction sets").
 fn run_passes<T: Lanes>(
     model: &ModelParams,
     damage: &Damage,
@@ -672,8 +672,7 @@ fn run_passes<T: Lanes>(
     head: Option<usize>,
 ) -> Result<Vec<PassRecord>, SolverError> {
     #[cfg(target_arch = "x86_64")]
-    if T::WIDTH == 1
-        && std::arch::is_x86_feature_detected!("avx512f")
+    if std::arch::is_x86_feature_detected!("avx512f")
         && std::arch::is_x86_feature_detected!("avx512vl")
     {
         // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above), hence AVX2.
@@ -1319,10 +1318,30 @@ mod instruction_set_tests {
                 );
             }
         }
-        let dispatched = run_passes::<F64x4>(&model, &damage, &profiles, None).unwrap();
         let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles, None).unwrap();
-        for (l, (a, b)) in dispatched.iter().zip(&baseline).enumerate() {
-            assert_eq!(bits(a), bits(b), "lane {l}");
+        let mut builds = vec![(
+            "dispatched",
+            run_passes::<F64x4>(&model, &damage, &profiles, None).unwrap(),
+        )];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked above).
+                let a = unsafe { run_passes_avx2::<F64x4>(&model, &damage, &profiles, None) };
+                builds.push(("AVX2", a.unwrap()));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above).
+                let a = unsafe { run_passes_avx512::<F64x4>(&model, &damage, &profiles, None) };
+                builds.push(("AVX-512", a.unwrap()));
+            }
+        }
+        for (name, recs) in &builds {
+            for (l, (a, b)) in recs.iter().zip(&baseline).enumerate() {
+                assert_eq!(bits(a), bits(b), "{name}, lane {l}");
+            }
         }
         let mut kfac = crate::model::track::TrackBridge::assemble(
             &model,
