@@ -2,9 +2,9 @@
 //! fraction of a turn, vectorised over blocks of pairs.
 //!
 //! Every standard normal of a study is `√(−2 ln u₁)·(cos 2πu₂, sin 2πu₂)` ([`super::stream`]).
-//! Through the platform's libm that cost ≈ 28 ns a pair, most of a Monte Carlo realisation's
+//! Through the platform's libm that cost ≈ 34 ns a pair, most of a Monte Carlo realisation's
 //! noise (one `log` and one `sincos` call per pair, never vectorised), and the last bits
-//! depended on the libm (glibc, musl and macOS round differently). The functions here are
+//! depended on the libm (glibc, musl and macOS need not round alike). The functions here are
 //! plain IEEE-754 arithmetic (additions, multiplications, one division, one square root, bit
 //! manipulation), so
 //!
@@ -24,7 +24,7 @@
 //! 2s + s·R(s²) with R(z) = Σₖ 2zᵏ/(2k + 1), k = 1…10 (|s| ≤ 0.1716, so the first omitted
 //! term is below 10⁻¹⁸ relative). As in fdlibm's `e_log.c` (Sun Microsystems 1993), 2s is
 //! written f − (f²/2 − s·f²/2) so that the exact f carries the leading bits, and ln 2 is
-//! split into a 32-bit head (e·head is exact) and its tail:
+//! split into a head of 32 significant bits (e·head is exact) and its tail:
 //! `ln x = e·ln2_hi − ((f²/2 − (s·(f²/2 + R) + e·ln2_lo)) − f)`.
 //! Tested against the platform's `ln` (≤ 1 ulp over 10⁶ arguments) and 50-digit values
 //! (`tests/data/golden/normal_functions.json`, mpmath).

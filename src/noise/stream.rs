@@ -26,7 +26,7 @@
 //! pair is dropped when `len` is odd). A golden test (`tests/data/golden/noise_first_draws.json`)
 //! fixes the first words and normals of every purpose for seed 1, realisation 0.
 //!
-//! The logarithm, sine and cosine are our own ([`super::normal`], since version 0.6.0; the
+//! The logarithm, sine and cosine are our own ([`super::normal`], since version 0.5.1; the
 //! platform's libm before), so the normals are the same bits on every platform; the words
 //! are drawn in blocks (`RngCore::fill_bytes`, the same words in the same order as
 //! `next_u64`) and transformed a block of pairs at a time.
