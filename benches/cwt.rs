@@ -236,7 +236,10 @@ fn bench_combination_batch(
         b * table.rows()
     ];
     group.throughput(Throughput::Elements((b * m * l) as u64));
+    // Whether criterion's filter selected this benchmark (it calls the routine only then).
+    let mut ran = false;
     group.bench_function(BenchmarkId::new(label, n), |bench| {
+        ran = true;
         bench.iter(|| {
             backend
                 .combination_peaks(&plan, &x, window.clone(), &table, &mut peaks)
@@ -247,7 +250,11 @@ fn bench_combination_batch(
     group.finish();
     // The device's own time (timestamp queries), where the backend measures it: the rate
     // inside the kernels, and the FIR's multiply–adds as FP32 operations (2 per tap), for
-    // the achieved fraction of the card's peak.
+    // the achieved fraction of the card's peak. Only for a benchmark the filter selected:
+    // on lavapipe (which has timestamp queries) ten unasked calls took minutes.
+    if !ran {
+        return;
+    }
     if let Some(before) = backend.device_time() {
         let calls = 10;
         for _ in 0..calls {
