@@ -21,9 +21,9 @@
 //! `simd_and_baseline_builds_agree_bit_for_bit`); AVX2 only holds four lanes in one register
 //! instead of two, and AVX-512 gives the loops 32 vector registers instead of 16 (the likely
 //! reason it is faster, also for four lanes, which keep 256-bit vectors: the solve's window
-//! of the last 6 rows of both chains is 12 registers on its own; not profiled). Measured (BENCHMARKS.md): four passes stepped together 0.60×, one
-//! pass 0.93× (AVX2 against SSE2); one pass 0.91×, four lanes 0.85× (AVX-512 against AVX2,
-//! on a Zen 4 core). A whole-crate `target-cpu=native` build stepped four lanes 1.06×
+//! of the last 6 rows of both chains is 12 registers on its own; not profiled). Measured
+//! (BENCHMARKS.md): four passes stepped together 0.60×, one pass 0.93× (AVX2 against SSE2);
+//! one pass 0.91×, four lanes 0.85× (AVX-512 against AVX2, on a Zen 4 core). A whole-crate `target-cpu=native` build stepped four lanes 1.06×
 //! slower, and eight lanes (an `F64x8`) under AVX-512 cost the same per pass as two groups
 //! of four.
 pub mod banded;

@@ -1295,54 +1295,37 @@ mod instruction_set_tests {
                 )
             })
             .collect();
-        let dispatched = run_passes::<f64>(&model, &damage, &profiles[..1], None).unwrap();
-        let baseline = run_passes_impl::<f64>(&model, &damage, &profiles[..1], None).unwrap();
-        assert_eq!(bits(&dispatched[0]), bits(&baseline[0]), "one pass");
-        #[cfg(target_arch = "x86_64")]
-        {
-            let avx2 = std::arch::is_x86_feature_detected!("avx2");
-            let avx512 = std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl");
-            if avx2 {
-                // SAFETY: the CPU has AVX2 (checked above).
-                let a = unsafe { run_passes_avx2::<f64>(&model, &damage, &profiles[..1], None) };
-                assert_eq!(bits(&a.unwrap()[0]), bits(&baseline[0]), "one pass, AVX2");
-            }
-            if avx512 {
-                // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above).
-                let a = unsafe { run_passes_avx512::<f64>(&model, &damage, &profiles[..1], None) };
-                assert_eq!(
-                    bits(&a.unwrap()[0]),
-                    bits(&baseline[0]),
-                    "one pass, AVX-512"
-                );
-            }
-        }
-        let baseline = run_passes_impl::<F64x4>(&model, &damage, &profiles, None).unwrap();
-        let mut builds = vec![(
-            "dispatched",
-            run_passes::<F64x4>(&model, &damage, &profiles, None).unwrap(),
-        )];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked above).
-                let a = unsafe { run_passes_avx2::<F64x4>(&model, &damage, &profiles, None) };
-                builds.push(("AVX2", a.unwrap()));
-            }
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
+        // Every build the CPU has, by name, lane by lane against the baseline build.
+        fn check_builds<T: Lanes>(model: &ModelParams, damage: &Damage, profiles: &[RailProfile]) {
+            let baseline = run_passes_impl::<T>(model, damage, profiles, None).unwrap();
+            let mut builds = vec![(
+                "dispatched",
+                run_passes::<T>(model, damage, profiles, None).unwrap(),
+            )];
+            #[cfg(target_arch = "x86_64")]
             {
-                // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above).
-                let a = unsafe { run_passes_avx512::<F64x4>(&model, &damage, &profiles, None) };
-                builds.push(("AVX-512", a.unwrap()));
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2 (checked above).
+                    let a = unsafe { run_passes_avx2::<T>(model, damage, profiles, None) };
+                    builds.push(("AVX2", a.unwrap()));
+                }
+                if std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                {
+                    // SAFETY: the CPU has AVX-512F and AVX-512VL (checked above).
+                    let a = unsafe { run_passes_avx512::<T>(model, damage, profiles, None) };
+                    builds.push(("AVX-512", a.unwrap()));
+                }
+            }
+            for (name, recs) in &builds {
+                assert_eq!(recs.len(), baseline.len(), "{name}: one record per lane");
+                for (l, (a, b)) in recs.iter().zip(&baseline).enumerate() {
+                    assert_eq!(bits(a), bits(b), "{name}, {} lane(s), lane {l}", T::WIDTH);
+                }
             }
         }
-        for (name, recs) in &builds {
-            for (l, (a, b)) in recs.iter().zip(&baseline).enumerate() {
-                assert_eq!(bits(a), bits(b), "{name}, lane {l}");
-            }
-        }
+        check_builds::<f64>(&model, &damage, &profiles[..1]);
+        check_builds::<F64x4>(&model, &damage, &profiles);
         let mut kfac = crate::model::track::TrackBridge::assemble(
             &model,
             &damage,
